@@ -1,0 +1,72 @@
+use serde::{Deserialize, Serialize};
+
+use super::{Validate, check};
+use crate::ConfigError;
+
+/// Which reference the mission flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trajectory {
+    /// Hold `hover_position_m`.
+    Hover,
+    /// The paper's periodic 3D square (Section V).
+    Square,
+    /// A horizontal circle about `center_m`.
+    Circle,
+    /// A horizontal figure-eight (lemniscate of Gerono) about `center_m`.
+    FigureEight,
+}
+
+/// The reference trajectory. Before `start_s` every trajectory hovers at `hover_position_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionParams {
+    pub trajectory: Trajectory,
+    /// Hover point before the trajectory starts, m. Section V: p_d = (1, -1, 2).
+    pub hover_position_m: [f64; 3],
+    /// Start of the trajectory, s. Section V: 30 s.
+    pub start_s: f64,
+    /// Desired heading ψ_d, rad (NOTES.md (j): 0).
+    pub yaw_rad: f64,
+    /// Square: duration of one edge, s (Section V: 20 s, so one lap is 80 s).
+    pub leg_s: f64,
+    /// Square: the vertices C1..C4; the lap closes back to C1.
+    pub vertices_m: [[f64; 3]; 4],
+    /// Circle and figure-eight: centre, m.
+    pub center_m: [f64; 3],
+    /// Circle and figure-eight: radius (half width), m.
+    pub radius_m: f64,
+    /// Circle and figure-eight: period of one lap, s.
+    pub period_s: f64,
+}
+
+impl Default for MissionParams {
+    fn default() -> Self {
+        Self {
+            trajectory: Trajectory::Square,
+            hover_position_m: [1.0, -1.0, 2.0],
+            start_s: 30.0,
+            yaw_rad: 0.0,
+            leg_s: 20.0,
+            vertices_m: [[1.0, -1.0, 2.0], [5.0, -1.0, 4.0], [5.0, 3.0, 2.0], [1.0, 3.0, 4.0]],
+            center_m: [3.0, 1.0, 3.0],
+            radius_m: 2.0,
+            period_s: 20.0,
+        }
+    }
+}
+
+impl Validate for MissionParams {
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        check::all_finite(path, "hover_position_m", &self.hover_position_m)?;
+        check::non_negative(path, "start_s", self.start_s)?;
+        check::finite(path, "yaw_rad", self.yaw_rad)?;
+        check::positive(path, "leg_s", self.leg_s)?;
+        for (i, v) in self.vertices_m.iter().enumerate() {
+            check::all_finite(path, &format!("vertices_m[{i}]"), v)?;
+        }
+        check::all_finite(path, "center_m", &self.center_m)?;
+        check::positive(path, "radius_m", self.radius_m)?;
+        check::positive(path, "period_s", self.period_s)
+    }
+}

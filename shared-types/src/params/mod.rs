@@ -1,0 +1,20 @@
+//! Parameter structs. Every field has a documented default; the defaults reproduce the
+//! paper's scenario (Table I, Section V) with the readings of `paper/NOTES.md`.
+//! All structs deserialize from TOML with missing fields taking their defaults, and
+//! unknown fields rejected so that a typo never passes silently.
+
+mod baselines;
+mod gains;
+mod mission;
+mod scenario;
+mod validate;
+mod vehicle;
+mod wind;
+
+pub use baselines::*;
+pub use gains::*;
+pub use mission::*;
+pub use scenario::*;
+pub use validate::{Validate, check};
+pub use vehicle::*;
+pub use wind::*;

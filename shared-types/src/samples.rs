@@ -1,0 +1,185 @@
+//! The fixed-layout samples of `DESIGN.md`. Every sample is `#[repr(C)]`, `Copy`,
+//! `ZeroCopySend`, carries an explicit versioned type name and starts with a [`Header`].
+//! Sizes are checked at compile time so that a layout change is a deliberate act
+//! (bump the `@vN` in the type name with it).
+
+use iceoryx2::prelude::*;
+
+/// Leading header of every sample.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::Header@v1")]
+pub struct Header {
+    /// Lockstep tick (simulation) or publish counter (real time).
+    pub seq: u64,
+    /// Simulated time of the data, ns.
+    pub t_sim_ns: u64,
+    /// `CLOCK_MONOTONIC` at publication, ns (latency stamps).
+    pub t_pub_ns: u64,
+    /// Which node published it (see [`source`]).
+    pub source: u32,
+    /// Validity and failsafe bits (see [`flags`]).
+    pub flags: u32,
+}
+
+/// Values of [`Header::source`].
+pub mod source {
+    pub const PLANT: u32 = 1;
+    pub const WIND: u32 = 2;
+    pub const MISSION: u32 = 3;
+    pub const POSITION: u32 = 4;
+    pub const ATTITUDE: u32 = 5;
+    pub const LOGGER: u32 = 6;
+    pub const BRIDGE: u32 = 7;
+    pub const LAUNCHER: u32 = 8;
+}
+
+/// Bits of [`Header::flags`].
+pub mod flags {
+    /// The payload is valid.
+    pub const VALID: u32 = 1 << 0;
+    /// The publisher is in failsafe.
+    pub const FAILSAFE: u32 = 1 << 1;
+    /// The publisher's inputs are stale.
+    pub const STALE_INPUT: u32 = 1 << 2;
+    /// The vehicle is touching the ground.
+    pub const ON_GROUND: u32 = 1 << 3;
+    /// Four rotor thrusts are filled in ([`super::ActuatorCommand::rotor_thrust`]).
+    pub const HAS_ROTORS: u32 = 1 << 4;
+}
+
+/// Rigid-body state of the vehicle (world frame z up, body frame z along thrust).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::VehicleState@v1")]
+pub struct VehicleState {
+    pub header: Header,
+    /// Position in the world frame, m.
+    pub p: [f64; 3],
+    /// Velocity in the world frame, m/s.
+    pub v: [f64; 3],
+    /// Attitude, Hamilton `[w, x, y, z]`, rotating body to world.
+    pub q: [f64; 4],
+    /// Angular velocity in the body frame, rad/s.
+    pub omega: [f64; 3],
+}
+
+/// Wind at the vehicle: air velocity in the world frame.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::Wind@v1")]
+pub struct Wind {
+    pub header: Header,
+    /// Total air velocity (mean plus turbulence), world frame, m/s.
+    pub velocity: [f64; 3],
+    /// The turbulent part alone, world frame, m/s.
+    pub gust: [f64; 3],
+}
+
+/// Position reference with feed-forward.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::Reference@v1")]
+pub struct Reference {
+    pub header: Header,
+    pub p: [f64; 3],
+    pub v: [f64; 3],
+    pub a: [f64; 3],
+    /// Desired heading, rad.
+    pub yaw: f64,
+}
+
+/// Output of the position controller, input of the attitude controller.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::AttitudeSetpoint@v1")]
+pub struct AttitudeSetpoint {
+    pub header: Header,
+    /// Desired attitude, Hamilton `[w, x, y, z]`.
+    pub q_d: [f64; 4],
+    /// Collective thrust, N.
+    pub thrust: f64,
+    /// Desired body rate, rad/s (zero by Remark 4.5 for the paper's law).
+    pub omega_d: [f64; 3],
+}
+
+/// What the plant (or the vehicle) applies.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::ActuatorCommand@v1")]
+pub struct ActuatorCommand {
+    pub header: Header,
+    /// Collective thrust along body z, N.
+    pub thrust: f64,
+    /// Body torque, N·m.
+    pub torque: [f64; 3],
+    /// Per-rotor thrusts, N, when [`flags::HAS_ROTORS`] is set.
+    pub rotor_thrust: [f64; 4],
+}
+
+/// Internals of the controllers, for monitoring and the paper's figures.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::ControllerStatus@v1")]
+pub struct ControllerStatus {
+    pub header: Header,
+    /// Translational disturbance estimate Δ̂_T (or the baseline's integral/adaptive term), m/s².
+    pub delta_t_hat: [f64; 3],
+    /// Rotational disturbance estimate Δ̂_R, N·m.
+    pub delta_r_hat: [f64; 3],
+    /// Position sliding surface s.
+    pub sliding_surface: [f64; 3],
+    /// Position tracking error e_1T = p - p_d, m.
+    pub position_error: [f64; 3],
+    /// Attitude error q̃_v.
+    pub attitude_error: [f64; 3],
+}
+
+/// Liveness of a node.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("skyloop::Heartbeat@v1")]
+pub struct Heartbeat {
+    pub header: Header,
+    /// Process id of the node.
+    pub pid: u32,
+    /// Node state (0 starting, 1 running, 2 failsafe, 3 stopping).
+    pub state: u32,
+    /// Ticks handled since start.
+    pub ticks: u64,
+}
+
+const _: () = {
+    assert!(size_of::<Header>() == 32);
+    assert!(size_of::<VehicleState>() == 32 + 13 * 8);
+    assert!(size_of::<Wind>() == 32 + 6 * 8);
+    assert!(size_of::<Reference>() == 32 + 10 * 8);
+    assert!(size_of::<AttitudeSetpoint>() == 32 + 8 * 8);
+    assert!(size_of::<ActuatorCommand>() == 32 + 8 * 8);
+    assert!(size_of::<ControllerStatus>() == 32 + 15 * 8);
+    assert!(size_of::<Heartbeat>() == 32 + 16);
+};
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn type_names_are_explicit_and_versioned() {
+        // SAFETY: type_name only returns the name given by the derive.
+        let names = unsafe {
+            [
+                VehicleState::type_name(),
+                Wind::type_name(),
+                Reference::type_name(),
+                AttitudeSetpoint::type_name(),
+                ActuatorCommand::type_name(),
+                ControllerStatus::type_name(),
+                Heartbeat::type_name(),
+            ]
+        };
+        for n in names {
+            assert!(n.starts_with("skyloop::") && n.ends_with("@v1"), "{n}");
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! Topic names. One name serves both worlds: the iceoryx2 service `skyloop/<vehicle>/<topic>`
+//! is also the Zenoh key expression of the same topic.
+
+pub const STATE: &str = "state";
+pub const WIND: &str = "wind";
+pub const REFERENCE: &str = "reference";
+pub const ATTITUDE_SETPOINT: &str = "attitude_setpoint";
+pub const ACTUATOR: &str = "actuator";
+pub const CONTROLLER_STATUS: &str = "controller_status";
+pub const HEARTBEAT: &str = "heartbeat";
+
+/// The service or key name of `topic` for `vehicle`.
+pub fn service_name(vehicle: &str, topic: &str) -> String {
+    format!("skyloop/{vehicle}/{topic}")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn names_follow_the_design() {
+        assert_eq!(super::service_name("uav1", super::STATE), "skyloop/uav1/state");
+    }
+}
