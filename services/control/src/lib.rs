@@ -1,1 +1,110 @@
+//! Control laws: the paper's I&I-BSMC position law (eqs 25–27), the reference attitude
+//! (eqs 28–31), the quaternion I&I attitude law (eqs 47–49), and the baselines.
+//!
+//! Every law is a pure struct with `step(inputs, dt) -> outputs`; nothing here touches IPC.
+//! A controller is a position law (state and reference to thrust and desired attitude)
+//! paired with an attitude law (state and desired attitude to torque).
 
+pub mod baselines;
+pub mod ii_attitude;
+pub mod iibsmc;
+pub mod quat;
+pub mod reference_attitude;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use skyloop_types::{ControllerKind, Controllers};
+
+/// What a controller believes about the vehicle. It can differ from the plant's truth
+/// (the scenario's wrong parameters from t = 15 s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Model {
+    pub mass: f64,
+    /// Principal inertia diag(J), kg·m².
+    pub inertia: Vector3<f64>,
+    pub gravity: f64,
+}
+
+/// The measured vehicle state, as the controllers see it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct State {
+    pub p: Vector3<f64>,
+    pub v: Vector3<f64>,
+    /// Body to world.
+    pub q: UnitQuaternion<f64>,
+    /// Body frame.
+    pub omega: Vector3<f64>,
+}
+
+/// Position reference with feed-forward.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    pub p: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub a: Vector3<f64>,
+    pub yaw: f64,
+}
+
+/// Output of a position law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionOutput {
+    /// Collective thrust U_T, N.
+    pub thrust: f64,
+    /// Desired attitude q_d.
+    pub q_d: UnitQuaternion<f64>,
+    /// Desired body rate (zero for laws that follow Remark 4.5).
+    pub omega_d: Vector3<f64>,
+    /// Commanded acceleration u_p (thrust direction times U_T / m̂), m/s².
+    pub accel_cmd: Vector3<f64>,
+    /// Disturbance estimate Δ̂_T, or the law's integral/adaptive term, m/s².
+    pub delta_hat: Vector3<f64>,
+    /// Sliding surface s (zero for laws without one).
+    pub sliding_surface: Vector3<f64>,
+}
+
+/// Output of an attitude law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeOutput {
+    /// Body torque Γ, N·m.
+    pub torque: Vector3<f64>,
+    /// Disturbance estimate Δ̂_R, or the law's integral/adaptive term, N·m.
+    pub delta_hat: Vector3<f64>,
+    /// Attitude error q̃_v (hemisphere-corrected).
+    pub error: Vector3<f64>,
+}
+
+pub trait PositionLaw: Send {
+    fn step(&mut self, state: &State, reference: &Reference, model: &Model, dt: f64) -> PositionOutput;
+}
+
+pub trait AttitudeLaw: Send {
+    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput;
+}
+
+/// A full controller: position law and attitude law.
+pub struct Controller {
+    pub position: Box<dyn PositionLaw>,
+    pub attitude: Box<dyn AttitudeLaw>,
+}
+
+/// Builds the controller `kind` with its gains from `gains`.
+pub fn build(kind: ControllerKind, gains: &Controllers) -> Controller {
+    use baselines::*;
+    let ii_att = || Box::new(ii_attitude::IiAttitude::new(&gains.iibsmc.attitude)) as Box<dyn AttitudeLaw>;
+    match kind {
+        ControllerKind::Iibsmc => Controller { position: Box::new(iibsmc::IiBsmc::new(&gains.iibsmc.position)), attitude: ii_att() },
+        ControllerKind::IibsmcPid => {
+            Controller { position: Box::new(pid::EquivalentPid::new(&gains.iibsmc.position)), attitude: ii_att() }
+        }
+        ControllerKind::Pid => Controller { position: Box::new(pid::PidPosition::new(&gains.pid)), attitude: Box::new(pid::PidAttitude::new(&gains.pid)) },
+        ControllerKind::Qism => {
+            Controller { position: Box::new(qism::QismPosition::new(&gains.qism)), attitude: Box::new(qism::QismAttitude::new(&gains.qism)) }
+        }
+        ControllerKind::Rabc => {
+            Controller { position: Box::new(rabc::RabcPosition::new(&gains.rabc)), attitude: Box::new(rabc::RabcAttitude::new(&gains.rabc)) }
+        }
+        ControllerKind::Geometric => Controller {
+            position: Box::new(geometric::GeometricPosition::new(&gains.geometric)),
+            attitude: Box::new(geometric::GeometricAttitude::new(&gains.geometric)),
+        },
+    }
+}

@@ -1,0 +1,175 @@
+//! Tracking metrics and the run summary. The same accumulator runs in the in-process
+//! runner, in the process graph's logger and in `skyloop report`, so their numbers agree.
+
+use serde::{Deserialize, Serialize};
+use skyloop_types::VehicleState;
+
+/// Root-mean-square tracking error per axis and in 3D (the RMS of ‖e‖, NOTES.md (o)), m.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Rms {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub xyz: f64,
+}
+
+/// Sums of squares over a window; turned into [`Rms`] at the end.
+#[derive(Debug, Clone, Copy, Default)]
+struct SquareSums {
+    n: u64,
+    e2: [f64; 3],
+    max_norm: f64,
+}
+
+impl SquareSums {
+    fn add(&mut self, e: [f64; 3]) {
+        self.n += 1;
+        for i in 0..3 {
+            self.e2[i] += e[i] * e[i];
+        }
+        self.max_norm = self.max_norm.max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
+    }
+
+    fn rms(&self) -> Rms {
+        if self.n == 0 {
+            return Rms::default();
+        }
+        let n = self.n as f64;
+        let [x, y, z] = self.e2.map(|s| (s / n).sqrt());
+        Rms { x, y, z, xyz: (x * x + y * y + z * z).sqrt() }
+    }
+}
+
+/// Accumulates the error `p − p_ref` and the control effort at every physics tick.
+#[derive(Debug, Clone, Default)]
+pub struct Metrics {
+    window_start_s: f64,
+    all: SquareSums,
+    window: SquareSums,
+    thrust2: f64,
+    torque2: f64,
+}
+
+/// Control effort over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Effort {
+    /// RMS of the collective thrust U_T, N.
+    pub thrust_rms_n: f64,
+    /// RMS of ‖Γ‖, N·m.
+    pub torque_rms_nm: f64,
+}
+
+/// What every run reports. `rms` and `rms_after_15s` keep their names whatever the window
+/// start is; `rms_window_start_s` says where the second window began.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub controller: String,
+    pub rms: Rms,
+    pub rms_after_15s: Rms,
+    pub rms_window_start_s: f64,
+    pub max_error_m: f64,
+    pub max_error_after_15s_m: f64,
+    pub effort: Effort,
+    pub steps: u64,
+    pub sim_s: f64,
+    pub wall_s: f64,
+    pub seed: u64,
+    /// FNV-1a 64 of the final state's bits, hex: equal exactly when the runs are bit-identical.
+    pub final_state_hash: String,
+    /// Which readings of NOTES.md produced the numbers.
+    pub reading: String,
+}
+
+impl Metrics {
+    pub fn new(window_start_s: f64) -> Self {
+        Self { window_start_s, ..Default::default() }
+    }
+
+    /// Adds one tick at simulated time `t`.
+    pub fn add(&mut self, t: f64, p: [f64; 3], p_ref: [f64; 3], thrust: f64, torque: [f64; 3]) {
+        let e = [p[0] - p_ref[0], p[1] - p_ref[1], p[2] - p_ref[2]];
+        self.all.add(e);
+        if t >= self.window_start_s - 1e-12 {
+            self.window.add(e);
+        }
+        self.thrust2 += thrust * thrust;
+        self.torque2 += torque.iter().map(|x| x * x).sum::<f64>();
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.all.n
+    }
+
+    pub fn rms(&self) -> Rms {
+        self.all.rms()
+    }
+
+    pub fn rms_window(&self) -> Rms {
+        self.window.rms()
+    }
+
+    pub fn effort(&self) -> Effort {
+        let n = self.all.n.max(1) as f64;
+        Effort { thrust_rms_n: (self.thrust2 / n).sqrt(), torque_rms_nm: (self.torque2 / n).sqrt() }
+    }
+
+    /// Finishes into a summary.
+    #[allow(clippy::too_many_arguments)]
+    pub fn summary(&self, controller: &str, seed: u64, sim_s: f64, wall_s: f64, final_state: &VehicleState, reading: String) -> Summary {
+        Summary {
+            controller: controller.to_string(),
+            rms: self.all.rms(),
+            rms_after_15s: self.window.rms(),
+            rms_window_start_s: self.window_start_s,
+            max_error_m: self.all.max_norm,
+            max_error_after_15s_m: self.window.max_norm,
+            effort: self.effort(),
+            steps: self.all.n,
+            sim_s,
+            wall_s,
+            seed,
+            final_state_hash: state_hash(final_state),
+            reading,
+        }
+    }
+}
+
+/// FNV-1a 64 over the bits of p, v, q, ω (not the header: its wall-clock stamps differ).
+pub fn state_hash(s: &VehicleState) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for x in s.p.iter().chain(&s.v).chain(&s.q).chain(&s.omega) {
+        for b in x.to_bits().to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_3d_is_the_root_sum_of_axis_squares() {
+        let mut m = Metrics::new(1.0);
+        m.add(0.0, [3.0, 0.0, 0.0], [0.0; 3], 0.0, [0.0; 3]);
+        m.add(1.0, [0.0, 4.0, 0.0], [0.0; 3], 0.0, [0.0; 3]);
+        let r = m.rms();
+        assert!((r.x - (4.5f64).sqrt()).abs() < 1e-12 && (r.y - 8.0f64.sqrt()).abs() < 1e-12);
+        assert!((r.xyz - 12.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(m.rms_window().y, 4.0);
+        assert_eq!(m.rms_window().x, 0.0);
+    }
+
+    #[test]
+    fn hash_sees_every_bit() {
+        let a = VehicleState::default();
+        let mut b = a;
+        b.omega[2] = f64::from_bits(1);
+        assert_ne!(state_hash(&a), state_hash(&b));
+        let mut c = a;
+        c.header.t_pub_ns = 99;
+        assert_eq!(state_hash(&a), state_hash(&c));
+    }
+}
