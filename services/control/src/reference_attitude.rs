@@ -52,11 +52,10 @@ mod tests {
             let r = q.to_rotation_matrix();
             assert!((r * Vector3::z() - a.normalize()).norm() < 1e-12);
             assert!((u - a.norm()).abs() < 1e-12);
-            // x_bd lies in the vertical plane of the heading, pointing forward.
-            let x = r * Vector3::x();
+            // Eq 30: y_bd ⟂ ψ_bd; eq 31: x_bd lies in the plane of z_bd and ψ_bd, forward.
             let psi = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
-            assert!(x.dot(&Vector3::new(-yaw.sin(), yaw.cos(), 0.0)).abs() < 1e-12);
-            assert!(x.dot(&psi) > 0.0);
+            assert!((r * Vector3::y()).dot(&psi).abs() < 1e-12);
+            assert!((r * Vector3::x()).dot(&psi) > 0.0);
         }
     }
 

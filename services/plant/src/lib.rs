@@ -1,1 +1,364 @@
+//! The vehicle: one rapier3d-f64 rigid body obeying eqs 6–7 of the paper, on a flat ground.
+//!
+//! ```text
+//! m v̇ = U_T R e3 − m g e3 + F_aero,        F_aero = −K_dT (v − v_wind)       (world frame)
+//! J ω̇ = −ω × Jω + Γ − l K_dR ω + d_R,      d_R = (h e3) × (Rᵀ F_aero)         (body frame)
+//! ```
+//!
+//! `F_aero` is the paper's drag `−K_dT v` taken on the air-relative velocity (NOTES.md (a)), with
+//! `K_dT` constant in the world frame as eq 6 writes it; it acts at the centre of pressure, `h`
+//! above the centre of mass, which gives the wind torque `d_R`. `(U_T, Γ)` are applied directly
+//! (NOTES.md (k)) unless the rotor profile is on ([`rotors`]).
+//!
+//! rapier integrates (semi-implicit Euler over `num_solver_iterations` substeps) and owns the
+//! contact with the ground. Gravity is handed to rapier as its world gravity rather than added
+//! as a force: it enters the same per-substep velocity increment as our forces either way, but
+//! this way rapier applies it as an acceleration (exact for any mass) and the vehicle's `g` is
+//! the only gravity in the world.
+//!
+//! The gyroscopic term and the attitude at which body-fixed loads are applied are handled by
+//! the plant, not by rapier: see [`Plant::step`] and `DESIGN-NOTES` in the crate docs below.
+//!
+//! # The gyroscopic term
+//!
+//! rapier 0.36 does integrate `−ω × Jω` (`RigidBody::gyroscopic_forces_enabled`, on by default):
+//! each substep it takes one explicit Euler step of the body-frame momentum `L ← L − h ω × L`
+//! and rescales `L` to its old norm. That conserves `|L|` exactly but is first order: the
+//! rescaling changes the energy by `½ h² |ω×L|² (u·J⁻¹u − 2E/|L|²)` per substep
+//! (`u = (ω×L)/|ω×L|`), which for the Table I body is always positive, so the kinetic energy
+//! of a torque-free tumble creeps up linearly in time. Beyond that, rapier holds every torque
+//! fixed in the world frame over the step while the body turns, so a body-fixed torque is
+//! applied at the step-start attitude: another O(h²) local, O(h) global error.
+//!
+//! The plant therefore switches rapier's correction off and supplies the whole rotational
+//! right-hand side itself as an explicit-midpoint (second-order) increment, converted into
+//! the world torque that rapier's substep pattern turns into exactly that body-frame increment
+//! (see [`Plant::step`]). The torque-free tests measure both schemes.
 
+mod rotors;
+
+pub use rotors::Mixer;
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use rapier3d_f64::prelude as rp;
+use skyloop_types::{ConfigError, Validate, Vehicle};
+
+use rotors::RotorLayer;
+
+/// Rigid-body state, SI units. `q` rotates body to world (Hamilton); `omega` is in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    pub p: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub q: UnitQuaternion<f64>,
+    /// Angular velocity, body frame, rad/s.
+    pub omega: Vector3<f64>,
+    /// The collision box touches the ground (its lowest corner within [`ON_GROUND_TOLERANCE_M`]).
+    pub on_ground: bool,
+}
+
+impl PlantState {
+    /// At rest at `p`, level.
+    pub fn at_rest(p: Vector3<f64>) -> Self {
+        Self { p, v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros(), on_ground: false }
+    }
+}
+
+/// Actuator command held over one step: collective thrust along +body z (N) and body torque (N·m).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Command {
+    pub thrust: f64,
+    pub torque: Vector3<f64>,
+}
+
+/// A parameter or initial state the plant cannot run with.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{field}` = {value} is out of range: it must be {limit}")]
+pub struct PlantError {
+    pub field: String,
+    pub value: String,
+    pub limit: String,
+}
+
+impl PlantError {
+    fn new(field: &str, value: impl std::fmt::Debug, limit: &str) -> Self {
+        Self { field: field.to_string(), value: format!("{value:?}"), limit: limit.to_string() }
+    }
+}
+
+impl From<ConfigError> for PlantError {
+    fn from(e: ConfigError) -> Self {
+        match e {
+            ConfigError::OutOfRange { field, value, limit } => Self { field, value, limit },
+            other => Self { field: "vehicle".into(), value: "?".into(), limit: other.to_string() },
+        }
+    }
+}
+
+/// Largest step the plant accepts, s. The contact, the drag and the attitude dynamics
+/// (ωn ≈ 20 rad/s, NOTES.md (h)) are resolved well at 1 kHz; beyond 100 Hz they are not.
+pub const MAX_DT_S: f64 = 0.01;
+/// Smallest step, s (the scenario's own lower bound).
+pub const MIN_DT_S: f64 = 1e-6;
+/// Lowest corner of the collision box at most this high counts as on the ground, m.
+pub const ON_GROUND_TOLERANCE_M: f64 = 1e-3;
+/// rapier substeps per step (`IntegrationParameters::num_solver_iterations`, rapier's default):
+/// the plant's conversion of body-frame loads depends on it (see [`Plant::step`]).
+pub const SUBSTEPS: usize = 4;
+/// Penetration rapier leaves uncorrected, m (its default is 5 mm).
+const ALLOWED_PENETRATION_M: f64 = 1e-3;
+const FRICTION: f64 = 0.8;
+
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GyroScheme {
+    /// No gyroscopic term at all.
+    None,
+    /// rapier's own per-substep correction; loads at the step-start attitude.
+    Rapier,
+    /// The plant's explicit-midpoint increment (the default).
+    Midpoint,
+}
+
+/// The vehicle and its world.
+pub struct Plant {
+    dt: f64,
+    inertia: Vector3<f64>,
+    drag_t: Vector3<f64>,
+    /// `l K_dR`, N·m·s.
+    drag_r: Vector3<f64>,
+    cop_m: f64,
+    half_extents: Vector3<f64>,
+    rotors: Option<RotorLayer>,
+    gyro: GyroScheme,
+    /// `(S − 1)/(2S)` for S rapier substeps: see [`Plant::step`].
+    torque_lead: f64,
+
+    gravity: rp::Vector,
+    params: rp::IntegrationParameters,
+    pipeline: rp::PhysicsPipeline,
+    islands: rp::IslandManager,
+    broad_phase: rp::BroadPhaseBvh,
+    narrow_phase: rp::NarrowPhase,
+    bodies: rp::RigidBodySet,
+    colliders: rp::ColliderSet,
+    impulse_joints: rp::ImpulseJointSet,
+    multibody_joints: rp::MultibodyJointSet,
+    soft_bodies: rp::SoftBodySet,
+    ccd: rp::CCDSolver,
+    body: rp::RigidBodyHandle,
+}
+
+// The plant's edge: nalgebra inside, glam at rapier's API.
+fn to_rp(v: &Vector3<f64>) -> rp::Vector {
+    rp::Vector::new(v.x, v.y, v.z)
+}
+fn from_rp(v: rp::Vector) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+fn rot_to_rp(q: &UnitQuaternion<f64>) -> rp::Rotation {
+    rp::Rotation::from_xyzw(q.i, q.j, q.k, q.w)
+}
+fn rot_from_rp(r: &rp::Rotation) -> UnitQuaternion<f64> {
+    // rapier renormalises every substep; renormalise anyway so the type's invariant is ours.
+    UnitQuaternion::from_quaternion(Quaternion::new(r.w, r.x, r.y, r.z))
+}
+
+impl Plant {
+    pub fn new(vehicle: &Vehicle, initial: &PlantState, dt: f64) -> Result<Plant, PlantError> {
+        Self::with_gyro_scheme(vehicle, initial, dt, GyroScheme::Midpoint)
+    }
+
+    #[doc(hidden)]
+    pub fn with_gyro_scheme(
+        vehicle: &Vehicle,
+        initial: &PlantState,
+        dt: f64,
+        gyro: GyroScheme,
+    ) -> Result<Plant, PlantError> {
+        vehicle.validate("vehicle")?;
+        if !(dt.is_finite() && (MIN_DT_S..=MAX_DT_S).contains(&dt)) {
+            return Err(PlantError::new("dt", dt, &format!("finite and in [{MIN_DT_S}, {MAX_DT_S}] s")));
+        }
+        let r = &vehicle.rotors;
+        if r.enabled && r.yaw_moment_per_thrust_m <= 0.0 {
+            // With k = 0 the mixer cannot make yaw torque, so it has no inverse.
+            return Err(PlantError::new(
+                "vehicle.rotors.yaw_moment_per_thrust_m",
+                r.yaw_moment_per_thrust_m,
+                "> 0 when rotors.enabled",
+            ));
+        }
+        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        for (name, v) in [("initial.p", &initial.p), ("initial.v", &initial.v), ("initial.omega", &initial.omega)] {
+            if !finite(v) {
+                return Err(PlantError::new(name, v, "finite in every component"));
+            }
+        }
+        if !initial.q.coords.iter().all(|x| x.is_finite()) {
+            return Err(PlantError::new("initial.q", initial.q, "a finite unit quaternion"));
+        }
+        let half_extents = Vector3::from(vehicle.collision_half_extents_m);
+        let lowest = lowest_point(&initial.p, &initial.q, &half_extents);
+        if lowest < -1e-9 {
+            return Err(PlantError::new("initial.p", initial.p, "such that the collision box is above the ground z = 0"));
+        }
+
+        let mut params = rp::IntegrationParameters { dt, num_solver_iterations: SUBSTEPS, ..Default::default() };
+        params.normalized_allowed_linear_error = ALLOWED_PENETRATION_M / params.length_unit;
+        let substeps = SUBSTEPS as f64;
+
+        let mut bodies = rp::RigidBodySet::new();
+        let mut colliders = rp::ColliderSet::new();
+        colliders.insert(
+            rp::ColliderBuilder::new(rp::SharedShape::halfspace(rp::Vector::Z)).friction(FRICTION).build(),
+        );
+        let inertia = Vector3::from(vehicle.inertia_kgm2);
+        let body = bodies.insert(
+            rp::RigidBodyBuilder::dynamic()
+                .pose(rp::Pose::from_parts(to_rp(&initial.p), rot_to_rp(&initial.q)))
+                .linvel(to_rp(&initial.v))
+                .angvel(to_rp(&(initial.q * initial.omega)))
+                // Mass and inertia are the vehicle's, not the box's (its collider has no density).
+                .additional_mass_properties(rp::MassProperties::new(
+                    rp::Vector::ZERO,
+                    vehicle.mass_kg,
+                    to_rp(&inertia),
+                ))
+                .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
+                // A sleeping body would ignore a small thrust change; a plant never sleeps.
+                .can_sleep(false)
+                // rapier caps a body's rotation at 45° per step unless told otherwise; the plant
+                // must not silently clip physics (at 1 kHz the cap is 785 rad/s anyway).
+                .allow_fast_rotation(true),
+        );
+        let e = &half_extents;
+        colliders.insert_with_parent(
+            rp::ColliderBuilder::cuboid(e.x, e.y, e.z).density(0.0).friction(FRICTION).build(),
+            body,
+            &mut bodies,
+        );
+
+        let rotors = r.enabled.then(|| {
+            // Start at hover trim so a plant started in the air does not drop while the motors spin up.
+            RotorLayer::new(r, vehicle.arm_m, vehicle.mass_kg * vehicle.gravity_mps2 / 4.0)
+        });
+        Ok(Plant {
+            dt,
+            inertia,
+            drag_t: Vector3::from(vehicle.drag_translational),
+            drag_r: Vector3::from(vehicle.drag_rotational) * vehicle.drag_radius_m,
+            cop_m: vehicle.center_of_pressure_m,
+            half_extents,
+            rotors,
+            gyro,
+            torque_lead: (substeps - 1.0) / (2.0 * substeps),
+            gravity: rp::Vector::new(0.0, 0.0, -vehicle.gravity_mps2),
+            params,
+            pipeline: rp::PhysicsPipeline::new(),
+            islands: rp::IslandManager::new(),
+            broad_phase: rp::BroadPhaseBvh::new(),
+            narrow_phase: rp::NarrowPhase::new(),
+            bodies,
+            colliders,
+            impulse_joints: rp::ImpulseJointSet::new(),
+            multibody_joints: rp::MultibodyJointSet::new(),
+            soft_bodies: rp::SoftBodySet::new(),
+            ccd: rp::CCDSolver::new(),
+            body,
+        })
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Advances one physics step of dt with `cmd` and the world-frame wind velocity (air velocity).
+    ///
+    /// A non-finite command or wind component is taken as zero (motors cut, still air) rather
+    /// than handed to rapier, which would quarantine the body for good.
+    ///
+    /// Loads, with `h = dt`, `S` rapier substeps, state `(q, ω)` at the step start:
+    /// 1. `τ(ω) = Γ − l K_dR ω + d_R`, `f(ω) = J⁻¹(τ(ω) − ω × Jω)`; midpoint `ω̄ = ω + ½h f(ω)`.
+    ///    The body-frame increment wanted is `Δω = h f(ω̄)` (explicit midpoint, second order).
+    /// 2. rapier adds a world torque as `S` equal world-frame increments while the body turns
+    ///    by `h ω̄` over the step; seen from the body, the increments drift back by `(S−1)/(2S)`
+    ///    of that turn on average. So the increment is handed over pre-rotated by
+    ///    `Exp((S−1)/(2S) h ω̄)` and converted to the world torque `R J (that)/h`.
+    /// 3. Thrust `U_T R e3` is applied at the mid-step attitude `R Exp(½ h ω̄)`, the second-order
+    ///    quadrature of a body-fixed force over the step.
+    pub fn step(&mut self, cmd: &Command, wind: &Vector3<f64>) {
+        let s = self.state();
+        let finite = cmd.thrust.is_finite() && cmd.torque.iter().all(|x| x.is_finite());
+        let (thrust, torque) = if finite { (cmd.thrust, cmd.torque) } else { (0.0, Vector3::zeros()) };
+        let wind = if wind.iter().all(|x| x.is_finite()) { *wind } else { Vector3::zeros() };
+        let (thrust, torque) = match &mut self.rotors {
+            Some(r) => r.step(thrust, &torque, self.dt),
+            None => (thrust, torque),
+        };
+
+        let f_aero = -self.drag_t.component_mul(&(s.v - wind));
+        let d_r = Vector3::new(0.0, 0.0, self.cop_m).cross(&(s.q.inverse() * f_aero));
+        let j = self.inertia;
+        let body_torque = |w: &Vector3<f64>| torque + d_r - self.drag_r.component_mul(w);
+        let (force_w, torque_w) = match self.gyro {
+            GyroScheme::None | GyroScheme::Rapier => {
+                (s.q * Vector3::z() * thrust + f_aero, s.q * body_torque(&s.omega))
+            }
+            GyroScheme::Midpoint => {
+                let h = self.dt;
+                let accel = |w: &Vector3<f64>| (body_torque(w) - w.cross(&j.component_mul(w))).component_div(&j);
+                let w_mid = s.omega + accel(&s.omega) * (0.5 * h);
+                let alpha = UnitQuaternion::from_scaled_axis(w_mid * (self.torque_lead * h)) * accel(&w_mid);
+                let q_mid = s.q * UnitQuaternion::from_scaled_axis(w_mid * (0.5 * h));
+                (q_mid * Vector3::z() * thrust + f_aero, s.q * j.component_mul(&alpha))
+            }
+        };
+
+        let rb = &mut self.bodies[self.body];
+        rb.reset_forces(false);
+        rb.reset_torques(false);
+        rb.add_force(to_rp(&force_w), true);
+        rb.add_torque(to_rp(&torque_w), true);
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+
+    pub fn state(&self) -> PlantState {
+        let rb = &self.bodies[self.body];
+        let p = from_rp(rb.translation());
+        let q = rot_from_rp(rb.rotation());
+        PlantState {
+            p,
+            v: from_rp(rb.linvel()),
+            q,
+            omega: q.inverse() * from_rp(rb.angvel()),
+            on_ground: lowest_point(&p, &q, &self.half_extents) <= ON_GROUND_TOLERANCE_M,
+        }
+    }
+
+    /// With the rotor profile on: the four rotor thrusts actually produced (after lag and limits). None otherwise.
+    pub fn rotor_thrusts(&self) -> Option<[f64; 4]> {
+        self.rotors.as_ref().map(RotorLayer::thrusts)
+    }
+}
+
+/// Height of the lowest corner of the collision box: the support point of the box along −z.
+fn lowest_point(p: &Vector3<f64>, q: &UnitQuaternion<f64>, half: &Vector3<f64>) -> f64 {
+    let r = q.to_rotation_matrix();
+    let reach: f64 = (0..3).map(|j| r[(2, j)].abs() * half[j]).sum();
+    p.z - reach
+}

@@ -1,0 +1,9 @@
+//! The `skyloop` command's library: node cores behind samples, the in-process runner,
+//! Table II, sweeps, figures and output. `main.rs` is only the command line.
+
+pub mod figures;
+pub mod nodes;
+pub mod output;
+pub mod sim;
+pub mod sweep;
+pub mod table2;

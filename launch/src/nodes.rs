@@ -1,0 +1,210 @@
+//! Each node's core behind its samples: the pure step a process shell calls between reading and
+//! writing shared memory, and that the in-process runner composes in one loop. Because both
+//! paths move the same sample bytes through the same functions, they give the same bits.
+
+use nalgebra::Vector3;
+use skyloop_control::{Controller, Model, Reference as CtrlReference, State};
+use skyloop_types::convert::{arr3, arr4, quat, quat_from_euler_zyx, vec3};
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerKind, ControllerStatus, Header, ModelError, Reference, Vehicle, VehicleState,
+    Wind, flags, source,
+};
+
+/// Simulated time of lockstep tick `seq`.
+pub fn tick_time(seq: u64, dt: f64) -> f64 {
+    seq as f64 * dt
+}
+
+fn header(seq: u64, dt: f64, source: u32) -> Header {
+    Header { seq, t_sim_ns: (tick_time(seq, dt) * 1e9).round() as u64, t_pub_ns: 0, source, flags: flags::VALID }
+}
+
+/// What the controllers believe about the vehicle at time `t`: the truth until the scenario's
+/// model error sets in, then the wrong mass and inertia (NOTES.md (m)).
+pub fn believed_model(vehicle: &Vehicle, error: &ModelError, t: f64) -> Model {
+    let (mf, jf) = if t >= error.at_s { (error.mass_factor, error.inertia_factor) } else { (1.0, 1.0) };
+    Model { mass: vehicle.mass_kg * mf, inertia: Vector3::from(vehicle.inertia_kgm2) * jf, gravity: vehicle.gravity_mps2 }
+}
+
+fn controller_state(s: &VehicleState) -> State {
+    State { p: vec3(s.p), v: vec3(s.v), q: quat(s.q), omega: vec3(s.omega) }
+}
+
+/// The plant node: owns time, publishes the state of each tick, steps on the actuator command.
+pub struct PlantNode {
+    plant: skyloop_plant::Plant,
+    dt: f64,
+    seq: u64,
+}
+
+impl PlantNode {
+    pub fn new(cfg: &Config) -> anyhow::Result<Self> {
+        let s = &cfg.scenario;
+        let [r, p, y] = s.initial_euler_deg.map(f64::to_radians);
+        let initial = skyloop_plant::PlantState {
+            p: vec3(s.initial_position_m),
+            v: Vector3::zeros(),
+            q: quat_from_euler_zyx(r, p, y),
+            omega: Vector3::zeros(),
+            on_ground: false,
+        };
+        let plant = skyloop_plant::Plant::new(&cfg.vehicle, &initial, s.dt_s)?;
+        Ok(Self { plant, dt: s.dt_s, seq: 0 })
+    }
+
+    /// The state sample of the current tick.
+    pub fn state(&self) -> VehicleState {
+        let st = self.plant.state();
+        let mut h = header(self.seq, self.dt, source::PLANT);
+        if st.on_ground {
+            h.flags |= flags::ON_GROUND;
+        }
+        VehicleState { header: h, p: arr3(&st.p), v: arr3(&st.v), q: arr4(&st.q), omega: arr3(&st.omega) }
+    }
+
+    /// Applies the command and wind of the current tick and advances to the next.
+    pub fn step(&mut self, cmd: &ActuatorCommand, wind: &Wind) {
+        self.plant.step(&skyloop_plant::Command { thrust: cmd.thrust, torque: vec3(cmd.torque) }, &vec3(wind.velocity));
+        self.seq += 1;
+    }
+
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+
+    pub fn rotor_thrusts(&self) -> Option<[f64; 4]> {
+        self.plant.rotor_thrusts()
+    }
+}
+
+/// The wind node: a function of the tick alone, so it can run ahead of the control path.
+pub struct WindNode {
+    dryden: skyloop_wind::Dryden,
+    dt: f64,
+    seq: u64,
+}
+
+impl WindNode {
+    pub fn new(cfg: &Config) -> Self {
+        let dryden = skyloop_wind::Dryden::new(&cfg.wind, cfg.scenario.dt_s, cfg.mission.hover_position_m[2], cfg.seed);
+        Self { dryden, dt: cfg.scenario.dt_s, seq: 0 }
+    }
+
+    /// The wind of the next tick.
+    pub fn step(&mut self) -> Wind {
+        let w = self.dryden.step();
+        let out = Wind { header: header(self.seq, self.dt, source::WIND), velocity: arr3(&w.velocity), gust: arr3(&w.gust) };
+        self.seq += 1;
+        out
+    }
+}
+
+/// The mission node: the reference of a tick.
+pub struct MissionNode {
+    mission: skyloop_mission::Mission,
+    dt: f64,
+}
+
+impl MissionNode {
+    pub fn new(cfg: &Config) -> Self {
+        Self { mission: skyloop_mission::Mission::new(&cfg.mission), dt: cfg.scenario.dt_s }
+    }
+
+    pub fn reference(&self, seq: u64) -> Reference {
+        let r = self.mission.reference(tick_time(seq, self.dt));
+        Reference { header: header(seq, self.dt, source::MISSION), p: arr3(&r.p), v: arr3(&r.v), a: arr3(&r.a), yaw: r.yaw }
+    }
+}
+
+/// Position controller node: state and reference of tick k to the attitude setpoint of tick k.
+/// Runs every `ticks_per_update` ticks and holds its output in between.
+pub struct PositionNode {
+    law: Box<dyn skyloop_control::PositionLaw>,
+    vehicle: Vehicle,
+    model_error: ModelError,
+    dt: f64,
+    every: u64,
+    last: (AttitudeSetpoint, ControllerStatus),
+}
+
+/// Attitude controller node: state and setpoint of tick k to the actuator command of tick k.
+pub struct AttitudeNode {
+    law: Box<dyn skyloop_control::AttitudeLaw>,
+    vehicle: Vehicle,
+    model_error: ModelError,
+    dt: f64,
+    every: u64,
+    last: (ActuatorCommand, [f64; 3], [f64; 3]),
+}
+
+/// Both controller nodes of `kind`, configured from `cfg`.
+pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, AttitudeNode) {
+    let Controller { position, attitude } = skyloop_control::build(kind, &cfg.controllers);
+    let s = &cfg.scenario;
+    (
+        PositionNode {
+            law: position,
+            vehicle: cfg.vehicle.clone(),
+            model_error: s.model_error.clone(),
+            dt: s.dt_s,
+            every: s.ticks_per_update(s.position_rate_hz),
+            last: Default::default(),
+        },
+        AttitudeNode {
+            law: attitude,
+            vehicle: cfg.vehicle.clone(),
+            model_error: s.model_error.clone(),
+            dt: s.dt_s,
+            every: s.ticks_per_update(s.attitude_rate_hz),
+            last: Default::default(),
+        },
+    )
+}
+
+impl PositionNode {
+    /// The setpoint and the position part of the controller status for tick `state.header.seq`.
+    pub fn step(&mut self, state: &VehicleState, reference: &Reference) -> (AttitudeSetpoint, ControllerStatus) {
+        let seq = state.header.seq;
+        if seq % self.every == 0 {
+            let t = tick_time(seq, self.dt);
+            let model = believed_model(&self.vehicle, &self.model_error, t);
+            let r = CtrlReference { p: vec3(reference.p), v: vec3(reference.v), a: vec3(reference.a), yaw: reference.yaw };
+            let out = self.law.step(&controller_state(state), &r, &model, self.dt * self.every as f64);
+            let setpoint = AttitudeSetpoint { header: Header::default(), q_d: arr4(&out.q_d), thrust: out.thrust, omega_d: arr3(&out.omega_d) };
+            let status = ControllerStatus {
+                header: Header::default(),
+                delta_t_hat: arr3(&out.delta_hat),
+                sliding_surface: arr3(&out.sliding_surface),
+                position_error: [state.p[0] - reference.p[0], state.p[1] - reference.p[1], state.p[2] - reference.p[2]],
+                ..Default::default()
+            };
+            self.last = (setpoint, status);
+        }
+        let (mut sp, mut st) = self.last;
+        sp.header = header(seq, self.dt, source::POSITION);
+        st.header = sp.header;
+        (sp, st)
+    }
+}
+
+impl AttitudeNode {
+    /// The actuator command for tick `state.header.seq`; also fills the attitude part of `status`.
+    pub fn step(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint, status: &mut ControllerStatus) -> ActuatorCommand {
+        let seq = state.header.seq;
+        if seq % self.every == 0 {
+            let t = tick_time(seq, self.dt);
+            let model = believed_model(&self.vehicle, &self.model_error, t);
+            let out = self.law.step(&controller_state(state), &quat(setpoint.q_d), &vec3(setpoint.omega_d), &model, self.dt * self.every as f64);
+            let cmd = ActuatorCommand { header: Header::default(), thrust: setpoint.thrust, torque: arr3(&out.torque), rotor_thrust: [0.0; 4] };
+            self.last = (cmd, arr3(&out.delta_hat), arr3(&out.error));
+        } else {
+            // The thrust follows the latest setpoint even between attitude updates.
+            self.last.0.thrust = setpoint.thrust;
+        }
+        let (mut cmd, delta_r_hat, attitude_error) = self.last;
+        cmd.header = header(seq, self.dt, source::ATTITUDE);
+        status.delta_r_hat = delta_r_hat;
+        status.attitude_error = attitude_error;
+        cmd
+    }
+}

@@ -1,0 +1,72 @@
+//! skyloop-runtime: everything a process shell shares, and the only crate that touches
+//! iceoryx2 (0.10) directly.
+//!
+//! * [`Runtime`] — the process's node, configured by [`NodeOptions`] (vehicle, run prefix,
+//!   name); services are named `skyloop/<vehicle>/<topic>`.
+//! * [`Publisher`] / [`Subscriber`] — typed ports for the shared-types samples; publishing
+//!   stamps `header.t_pub_ns` ([`monotonic_ns`]) and wakes subscribers through a paired event
+//!   service.
+//! * [`Waiter`] / [`WaitList`] — blocking waits with timeouts on an iceoryx2 WaitSet, and the
+//!   lockstep barrier [`WaitList::wait_for_seq`] ([`wait_for_seq`] one-shot).
+//! * [`HeartbeatPublisher`] — liveness from the caller's loop.
+//! * [`shutdown_requested`] — SIGINT/SIGTERM, which also wake every wait.
+//! * [`init_tracing`] — RUST_LOG, compact, stderr.
+//! * [`cleanup_dead_nodes`] / [`remove_prefix_files`] — resource hygiene for a prefix.
+//!
+//! A shell's loop, in lockstep:
+//!
+//! ```no_run
+//! use std::time::Duration;
+//! use skyloop_runtime::*;
+//! use skyloop_types::{ActuatorCommand, VehicleState, source, topics};
+//!
+//! fn main() -> Result<()> {
+//!     init_tracing("attitude");
+//!     let rt = Runtime::new(NodeOptions::new("uav1", "sl-run42_", "attitude"))?;
+//!     let state = rt.subscriber::<VehicleState>(topics::STATE)?;
+//!     let actuator = rt.publisher::<ActuatorCommand>(topics::ACTUATOR)?;
+//!     let mut heartbeat = HeartbeatPublisher::new(&rt, source::ATTITUDE, Duration::from_millis(500))?;
+//!     let mut waiter = Waiter::new()?;
+//!     let inputs = waiter.attach(&[&state])?;
+//!     let mut k = 0;
+//!     while !shutdown_requested() {
+//!         heartbeat.tick(NodeStatus::Running, k)?;
+//!         let budget = heartbeat.time_until_due().max(Duration::from_millis(1));
+//!         let s = match inputs.wait_for_seq(&state, k, budget) {
+//!             Ok(s) => s,
+//!             Err(RuntimeError::Timeout { .. }) => continue, // only the heartbeat was due
+//!             Err(RuntimeError::Shutdown { .. }) => break,
+//!             Err(e) => return Err(e),
+//!         };
+//!         let mut out = ActuatorCommand::default(); // = core.step(&s, dt)
+//!         out.header = s.header;
+//!         actuator.publish(out)?;
+//!         k += 1;
+//!     }
+//!     Ok(())
+//! }
+//! ```
+
+mod clock;
+mod error;
+mod heartbeat;
+mod hygiene;
+mod logging;
+mod message;
+pub mod names;
+mod ports;
+mod runtime;
+mod shutdown;
+mod wait;
+
+pub use clock::monotonic_ns;
+pub use error::{Result, RuntimeError};
+pub use heartbeat::{HeartbeatPublisher, NodeStatus};
+pub use hygiene::{CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, remove_prefix_files};
+pub use logging::init_tracing;
+pub use message::{HasHeader, Message};
+pub use names::unique_prefix;
+pub use ports::{Publisher, Subscriber, SubscriberOptions};
+pub use runtime::{NodeOptions, Runtime, ServiceLimits};
+pub use shutdown::{install_shutdown_handler, request_shutdown, shutdown_requested};
+pub use wait::{MAX_ATTACHED, ReadySet, WaitList, WaitOutcome, Waiter, Wakeable, wait_for_seq};

@@ -1,0 +1,136 @@
+//! Names: the service `skyloop/<vehicle>/<topic>` (shared with Zenoh), its event twin, and
+//! the iceoryx2 prefix that isolates one run (or one test) from every other on the host.
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use skyloop_types::topics;
+
+use crate::error::{Result, RuntimeError};
+
+/// Appended to a topic's service name to name the event service that wakes its subscribers.
+/// iceoryx2 would allow the same name (the messaging pattern is part of a service's identity),
+/// but a distinct name keeps `iox2 service list` and foreign-language readers unambiguous.
+pub const EVENT_SUFFIX: &str = "/event";
+
+/// Longest prefix accepted. iceoryx2 builds names such as
+/// `<prefix><40 hex>_<30 digits>_<30 digits>.connection`, and a file name has 255 bytes.
+pub const MAX_PREFIX_LEN: usize = 64;
+
+/// The pub-sub service name of `topic` for `vehicle`.
+pub fn service_name(vehicle: &str, topic: &str) -> String {
+    topics::service_name(vehicle, topic)
+}
+
+/// The event service paired with a pub-sub service.
+pub fn event_service_name(service_name: &str) -> String {
+    format!("{service_name}{EVENT_SUFFIX}")
+}
+
+fn invalid(what: &'static str, value: &str, reason: &str) -> RuntimeError {
+    RuntimeError::InvalidName {
+        what,
+        value: value.to_owned(),
+        reason: reason.to_owned(),
+    }
+}
+
+/// A vehicle is one path segment of the service name.
+pub fn validate_vehicle(vehicle: &str) -> Result<()> {
+    if vehicle.is_empty() {
+        return Err(invalid("vehicle", vehicle, "must not be empty"));
+    }
+    if !vehicle
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
+    {
+        return Err(invalid("vehicle", vehicle, "only [A-Za-z0-9_-] is allowed"));
+    }
+    Ok(())
+}
+
+/// A topic may have several segments (`cmd/setpoint`) but no empty one.
+pub fn validate_topic(topic: &str) -> Result<()> {
+    if topic.is_empty() || topic.split('/').any(str::is_empty) {
+        return Err(invalid("topic", topic, "needs non-empty '/'-separated segments"));
+    }
+    if !topic
+        .bytes()
+        .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'/')
+    {
+        return Err(invalid("topic", topic, "only [A-Za-z0-9_/-] is allowed"));
+    }
+    if topic == "event" || topic.ends_with(EVENT_SUFFIX) {
+        return Err(invalid("topic", topic, "the suffix \"/event\" is reserved for wake-up services"));
+    }
+    Ok(())
+}
+
+/// A prefix is `[A-Za-z0-9-]+_`: one underscore, at the end.
+///
+/// Why so strict: cleanup deletes every file whose name *starts with* the prefix. If prefixes
+/// could extend one another (`run1` and `run10`), cleaning one run would delete another's
+/// files. With a single `_` that only ends the prefix, no valid prefix starts with another.
+pub fn validate_prefix(prefix: &str) -> Result<()> {
+    let Some(body) = prefix.strip_suffix('_') else {
+        return Err(invalid("prefix", prefix, "must end with '_'"));
+    };
+    if body.is_empty() || prefix.len() > MAX_PREFIX_LEN {
+        return Err(invalid(
+            "prefix",
+            prefix,
+            &format!("needs 2..={MAX_PREFIX_LEN} characters"),
+        ));
+    }
+    if !body.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        return Err(invalid(
+            "prefix",
+            prefix,
+            "only [A-Za-z0-9-] before the final '_' (no other '_' so no prefix extends another)",
+        ));
+    }
+    Ok(())
+}
+
+/// A prefix unique to this process and call: `sl-<tag>-<pid>-<n>-<clock>_`.
+/// `tag` is sanitised (anything outside `[A-Za-z0-9-]` becomes `-`, at most 24 characters),
+/// so a test name makes a readable tag. The clock part keeps a recycled pid from reusing
+/// the prefix of an earlier, crashed run.
+pub fn unique_prefix(tag: &str) -> String {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let tag: String = tag
+        .chars()
+        .take(24)
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '-' })
+        .collect();
+    let clock = (crate::clock::monotonic_ns() / 1_000) as u32;
+    format!("sl-{tag}-{:x}-{n:x}-{clock:x}_", std::process::id())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefixes_are_prefix_free() {
+        assert!(validate_prefix("run1_").is_ok());
+        assert!(validate_prefix("run1").is_err());
+        assert!(validate_prefix("run_1_").is_err());
+        assert!(validate_prefix("_").is_err());
+        assert!(validate_prefix("a.b_").is_err());
+        let p = unique_prefix("my_test::name");
+        validate_prefix(&p).unwrap();
+        assert_ne!(p, unique_prefix("my_test::name"));
+    }
+
+    #[test]
+    fn names_follow_the_design() {
+        assert_eq!(service_name("uav1", "state"), "skyloop/uav1/state");
+        assert_eq!(event_service_name("skyloop/uav1/state"), "skyloop/uav1/state/event");
+        assert!(validate_topic("cmd/setpoint").is_ok());
+        assert!(validate_topic("cmd//setpoint").is_err());
+        assert!(validate_topic("state/event").is_err());
+        assert!(validate_vehicle("uav-1").is_ok());
+        assert!(validate_vehicle("uav/1").is_err());
+    }
+}

@@ -1,0 +1,271 @@
+//! Typed ports. Each topic is two iceoryx2 services: the pub-sub service that carries the
+//! samples and an event service (same name + [`EVENT_SUFFIX`](crate::names::EVENT_SUFFIX))
+//! that wakes subscribers, so that waiting is a blocking call and never a polling loop.
+//!
+//! Transport is zero-copy; receiving copies the sample (< 200 B) out of shared memory, so a
+//! shell never holds a slot of the publisher's segment and cannot exhaust its loans.
+
+use std::cell::Cell;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+use crate::clock::monotonic_ns;
+use crate::error::{Result, RuntimeError};
+use crate::message::Message;
+use crate::names::event_service_name;
+use crate::runtime::ServiceLimits;
+
+type PubSubService<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type EventService = event::PortFactory<ipc::Service>;
+
+fn service_name_of(name: &str) -> Result<ServiceName> {
+    ServiceName::new(name).map_err(|e| RuntimeError::InvalidName {
+        what: "service name",
+        value: name.to_owned(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// Opens (or creates) both services of a topic with the run's limits.
+fn open_topic<T: Message>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    limits: &ServiceLimits,
+) -> Result<(PubSubService<T>, EventService)> {
+    let data = node
+        .service_builder(&service_name_of(name)?)
+        .publish_subscribe::<T>()
+        .history_size(limits.history_size)
+        .subscriber_max_buffer_size(limits.subscriber_max_buffer_size)
+        .max_subscribers(limits.max_subscribers)
+        .max_publishers(limits.max_publishers)
+        .max_nodes(limits.max_nodes)
+        // A slow subscriber loses its oldest samples instead of blocking the publisher: the
+        // plant (or the vehicle link) must never stall on a lagging logger.
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| RuntimeError::ipc(format!("opening service {name}"), e))?;
+    let event_name = event_service_name(name);
+    let wake = node
+        .service_builder(&service_name_of(&event_name)?)
+        .event()
+        .max_listeners(limits.max_subscribers)
+        .max_notifiers(limits.max_publishers)
+        .max_nodes(limits.max_nodes)
+        .open_or_create()
+        .map_err(|e| RuntimeError::ipc(format!("opening event service {event_name}"), e))?;
+    Ok((data, wake))
+}
+
+/// Publishes `T` on one topic and wakes its subscribers.
+#[derive(Debug)]
+pub struct Publisher<T: Message> {
+    service_name: String,
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    data: PubSubService<T>,
+    _wake: EventService,
+}
+
+impl<T: Message> Publisher<T> {
+    pub(crate) fn create(node: &Node<ipc::Service>, service_name: String, limits: &ServiceLimits) -> Result<Self> {
+        let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
+        let publisher = data
+            .publisher_builder()
+            .create()
+            .map_err(|e| RuntimeError::ipc(format!("creating a publisher on {service_name}"), e))?;
+        let notifier = wake
+            .notifier_builder()
+            .create()
+            .map_err(|e| RuntimeError::ipc(format!("creating a notifier on {service_name}"), e))?;
+        Ok(Self {
+            service_name,
+            publisher,
+            notifier,
+            data,
+            _wake: wake,
+        })
+    }
+
+    /// `skyloop/<vehicle>/<topic>`.
+    pub fn service_name(&self) -> &str {
+        &self.service_name
+    }
+
+    /// Stamps `header.t_pub_ns` (CLOCK_MONOTONIC, taken in shared memory right before the
+    /// send), publishes, then notifies. `seq`, `t_sim_ns`, `source` and `flags` are the
+    /// caller's. Returns how many subscribers received the sample.
+    pub fn publish(&self, sample: T) -> Result<usize> {
+        let mut slot = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| RuntimeError::ipc(format!("loaning a sample on {}", self.service_name), e))?
+            .write_payload(sample);
+        slot.payload_mut().header_mut().t_pub_ns = monotonic_ns();
+        let delivered = slot
+            .send()
+            .map_err(|e| RuntimeError::ipc(format!("publishing on {}", self.service_name), e))?;
+        // Notify after the send: a subscriber woken by this event is sure to find the sample.
+        self.notify()?;
+        Ok(delivered)
+    }
+
+    /// Connects subscribers that joined since the last publish, hands them the history, and
+    /// wakes them. Publishing does this implicitly; call it when a late joiner must get the
+    /// last sample while this publisher has nothing new to say (e.g. the plant blocked at tick 0).
+    pub fn update_connections(&self) -> Result<()> {
+        self.publisher
+            .update_connections()
+            .map_err(|e| RuntimeError::ipc(format!("updating connections of {}", self.service_name), e))?;
+        self.notify()
+    }
+
+    /// Subscribers currently registered on the topic (any node of the prefix).
+    pub fn subscriber_count(&self) -> usize {
+        self.data.dynamic_config().number_of_subscribers()
+    }
+
+    fn notify(&self) -> Result<()> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| RuntimeError::ipc(format!("notifying subscribers of {}", self.service_name), e))
+    }
+}
+
+/// How one subscriber buffers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SubscriberOptions {
+    /// Samples held before the oldest is overwritten. At most
+    /// [`ServiceLimits::subscriber_max_buffer_size`].
+    pub buffer_size: usize,
+    /// Past samples wanted on joining (at most [`ServiceLimits::history_size`] and `buffer_size`).
+    pub history: usize,
+}
+
+impl Default for SubscriberOptions {
+    fn default() -> Self {
+        // Lockstep consumers read every tick; 16 leaves room for a publisher that runs a few
+        // ticks ahead (wind, mission) without losing any.
+        Self {
+            buffer_size: 16,
+            history: 1,
+        }
+    }
+}
+
+/// Receives `T` from one topic; attach it to a [`WaitList`](crate::WaitList) to block until
+/// something arrives.
+#[derive(Debug)]
+pub struct Subscriber<T: Message> {
+    service_name: String,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    /// A sample taken out of the queue but not yet handed to the caller (see
+    /// [`Subscriber::put_back`]): `wait_for_seq` keeps the sample that overtook the wanted tick.
+    held: Cell<Option<T>>,
+    data: PubSubService<T>,
+    _wake: EventService,
+}
+
+impl<T: Message> Subscriber<T> {
+    pub(crate) fn create(
+        node: &Node<ipc::Service>,
+        service_name: String,
+        limits: &ServiceLimits,
+        options: SubscriberOptions,
+    ) -> Result<Self> {
+        if options.buffer_size == 0 || options.buffer_size > limits.subscriber_max_buffer_size {
+            return Err(RuntimeError::InvalidOption {
+                service: service_name,
+                reason: format!(
+                    "buffer_size {} must be in 1..={}",
+                    options.buffer_size, limits.subscriber_max_buffer_size
+                ),
+            });
+        }
+        let history = options.history.min(limits.history_size).min(options.buffer_size);
+        let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
+        let subscriber = data
+            .subscriber_builder()
+            .buffer_size(options.buffer_size)
+            .history_request(history)
+            .create()
+            .map_err(|e| RuntimeError::ipc(format!("creating a subscriber on {service_name}"), e))?;
+        let listener = wake
+            .listener_builder()
+            .create()
+            .map_err(|e| RuntimeError::ipc(format!("creating a listener on {service_name}"), e))?;
+        Ok(Self {
+            service_name,
+            subscriber,
+            listener,
+            held: Cell::new(None),
+            data,
+            _wake: wake,
+        })
+    }
+
+    /// `skyloop/<vehicle>/<topic>`.
+    pub fn service_name(&self) -> &str {
+        &self.service_name
+    }
+
+    /// The oldest unread sample, if any. Never blocks.
+    pub fn next(&self) -> Result<Option<T>> {
+        if let Some(sample) = self.held.take() {
+            return Ok(Some(sample));
+        }
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => Ok(Some(*sample.payload())),
+            Ok(None) => Ok(None),
+            Err(e) => Err(RuntimeError::ipc(format!("receiving on {}", self.service_name), e)),
+        }
+    }
+
+    /// Drains the queue and returns the newest sample (real-time consumers: only the freshest
+    /// input matters). Never blocks.
+    pub fn latest(&self) -> Result<Option<T>> {
+        let mut newest = None;
+        while let Some(sample) = self.next()? {
+            newest = Some(sample);
+        }
+        Ok(newest)
+    }
+
+    /// True if [`next`](Self::next) would return a sample.
+    pub fn has_samples(&self) -> Result<bool> {
+        if self.held.get().is_some() {
+            return Ok(true);
+        }
+        self.subscriber
+            .has_samples()
+            .map_err(|e| RuntimeError::ipc(format!("checking {} for samples", self.service_name), e))
+    }
+
+    /// Publishers currently registered on the topic (any node of the prefix).
+    pub fn publisher_count(&self) -> usize {
+        self.data.dynamic_config().number_of_publishers()
+    }
+
+    /// Makes `sample` the next one returned. Holds one sample; a second put-back replaces it.
+    pub(crate) fn put_back(&self, sample: T) {
+        self.held.set(Some(sample));
+    }
+
+    /// Consumes pending wake-ups. The samples they announced stay queued.
+    pub(crate) fn drain_wakeups(&self) -> Result<()> {
+        self.listener
+            .try_wait(|_| {})
+            .map(|_| ())
+            .map_err(|e| RuntimeError::ipc(format!("draining wake-ups of {}", self.service_name), e))
+    }
+
+    pub(crate) fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+}

@@ -1,0 +1,145 @@
+//! The process's iceoryx2 node and the factory of its typed ports.
+
+use iceoryx2::prelude::*;
+
+use crate::error::{Result, RuntimeError};
+use crate::message::Message;
+use crate::names;
+use crate::ports::{Publisher, Subscriber, SubscriberOptions};
+use crate::shutdown;
+
+/// Sizes fixed when a topic's service is *created*. Whoever opens it later must ask for no
+/// more than these (iceoryx2 treats them as minimum requirements on open), so every process
+/// of a graph must use the same limits: the defaults are that contract.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServiceLimits {
+    /// Samples a publisher keeps for subscribers that join late (delivered on its next
+    /// publish or `update_connections`).
+    pub history_size: usize,
+    /// Largest buffer any subscriber of the topic may ask for.
+    pub subscriber_max_buffer_size: usize,
+    pub max_subscribers: usize,
+    /// Every node publishes on the heartbeat topic, hence more than one or two.
+    pub max_publishers: usize,
+    pub max_nodes: usize,
+}
+
+impl Default for ServiceLimits {
+    fn default() -> Self {
+        Self {
+            history_size: 1,
+            // A data segment holds about max_subscribers * (buffer + 2) samples of < 200 B:
+            // ~200 kB per publisher, enough for a logger that lags 64 ticks behind.
+            subscriber_max_buffer_size: 64,
+            max_subscribers: 16,
+            max_publishers: 16,
+            max_nodes: 32,
+        }
+    }
+}
+
+/// Who this process is and which run it belongs to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeOptions {
+    /// Vehicle id, the `<vehicle>` of `skyloop/<vehicle>/<topic>`.
+    pub vehicle: String,
+    /// iceoryx2 global prefix (`config.global.prefix`), unique per run: processes only see
+    /// each other when their prefixes are equal. See [`names::validate_prefix`] for the form
+    /// and [`names::unique_prefix`] to make one.
+    pub prefix: String,
+    /// Node name (shown by `iox2 node list` and in logs).
+    pub name: String,
+    pub limits: ServiceLimits,
+}
+
+impl NodeOptions {
+    pub fn new(vehicle: impl Into<String>, prefix: impl Into<String>, name: impl Into<String>) -> Self {
+        Self {
+            vehicle: vehicle.into(),
+            prefix: prefix.into(),
+            name: name.into(),
+            limits: ServiceLimits::default(),
+        }
+    }
+}
+
+/// The iceoryx2 configuration of a run: defaults plus the run's prefix.
+///
+/// Built from `Config::default()` rather than `Config::global_config()` on purpose: the
+/// latter reads the first `iceoryx2.toml` found in the working directory, the user's home
+/// or /etc, which would make a run depend on where it was started.
+pub(crate) fn config_for_prefix(prefix: &str) -> Result<Config> {
+    names::validate_prefix(prefix)?;
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| RuntimeError::InvalidName {
+        what: "prefix",
+        value: prefix.to_owned(),
+        reason: format!("{e:?}"),
+    })?;
+    Ok(config)
+}
+
+/// One process's iceoryx2 node. Create it once, then its ports.
+///
+/// Ports are not `Send` (iceoryx2's `ipc::Service` is single-threaded): create them on the
+/// thread that uses them; a second thread makes its own `Runtime`.
+#[derive(Debug)]
+pub struct Runtime {
+    // Ports hold their own reference to the node's shared state, so dropping the Runtime
+    // before its ports is fine; the node's files go when the last of them is dropped.
+    node: Node<ipc::Service>,
+    options: NodeOptions,
+}
+
+impl Runtime {
+    /// Creates the node (and installs the SIGINT/SIGTERM handler, see [`shutdown`]).
+    /// Creating a node also removes the resources of dead nodes of the same prefix.
+    pub fn new(options: NodeOptions) -> Result<Self> {
+        names::validate_vehicle(&options.vehicle)?;
+        let config = config_for_prefix(&options.prefix)?;
+        let node_name = NodeName::new(&options.name).map_err(|e| RuntimeError::InvalidName {
+            what: "node name",
+            value: options.name.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        shutdown::install_shutdown_handler()?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| {
+                RuntimeError::ipc(
+                    format!("creating node {:?} with prefix {:?}", options.name, options.prefix),
+                    e,
+                )
+            })?;
+        tracing::debug!(node = %options.name, prefix = %options.prefix, vehicle = %options.vehicle, "iceoryx2 node up");
+        Ok(Self { node, options })
+    }
+
+    pub fn options(&self) -> &NodeOptions {
+        &self.options
+    }
+
+    /// `skyloop/<vehicle>/<topic>` for this runtime's vehicle.
+    pub fn service_name(&self, topic: &str) -> String {
+        names::service_name(&self.options.vehicle, topic)
+    }
+
+    /// A publisher on `topic` (`skyloop/<vehicle>/<topic>`), with its wake-up notifier.
+    pub fn publisher<T: Message>(&self, topic: &str) -> Result<Publisher<T>> {
+        names::validate_topic(topic)?;
+        Publisher::create(&self.node, self.service_name(topic), &self.options.limits)
+    }
+
+    /// A subscriber on `topic` with [`SubscriberOptions::default`].
+    pub fn subscriber<T: Message>(&self, topic: &str) -> Result<Subscriber<T>> {
+        self.subscriber_with(topic, SubscriberOptions::default())
+    }
+
+    pub fn subscriber_with<T: Message>(&self, topic: &str, options: SubscriberOptions) -> Result<Subscriber<T>> {
+        names::validate_topic(topic)?;
+        Subscriber::create(&self.node, self.service_name(topic), &self.options.limits, options)
+    }
+}
