@@ -24,8 +24,54 @@ enum Command {
     Table2(Table2Args),
     /// Sweep the boundary-layer width, the model mass error and the turbulence intensity.
     Sweep(SweepArgs),
+    /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
+    Run(RunArgs),
+    /// Run one node of a graph (the launcher starts these; see `skyloop run`).
+    Node(NodeArgs),
     /// Print the default configuration (the paper's scenario) as TOML, to copy and edit.
     Config,
+}
+
+#[derive(Args, Default)]
+struct RunArgs {
+    /// Launch file (TOML); default: the embedded launch/sim.toml.
+    file: Option<PathBuf>,
+    /// Controller, overriding the launch file's.
+    #[arg(long)]
+    controller: Option<String>,
+    /// Seed of every random stream.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Length of the run, s.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Run on the wall clock instead of in lockstep.
+    #[arg(long)]
+    realtime: bool,
+    /// Vehicle name: prefixes every service (skyloop/<vehicle>/<topic>).
+    #[arg(long)]
+    vehicle: Option<String>,
+    /// Override any configuration field, e.g. --set wind.w20_kt=30 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Run folder (launch, config, MCAP log, summary); default runs/<vehicle>-<controller>-<time>.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the summary as one JSON object (same keys as `skyloop sim --json`).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct NodeArgs {
+    /// plant, wind, mission, position, attitude or logger.
+    kind: String,
+    /// The resolved launch file of the run (the launcher writes it into the run folder).
+    #[arg(long, value_name = "FILE")]
+    launch: PathBuf,
+    /// The run folder (the logger writes the log and the summary there).
+    #[arg(long, value_name = "DIR")]
+    run_dir: PathBuf,
 }
 
 /// Where the configuration comes from; later sources override earlier ones.
@@ -38,7 +84,7 @@ struct ConfigArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Length of the run, s (default 110: 30 s hover and one lap of the square).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Override any field, e.g. --set vehicle.mass_kg=0.7 --set wind.w20_kt=30 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -108,6 +154,8 @@ fn main() -> ExitCode {
         Command::Sim(a) => cmd_sim(a),
         Command::Table2(a) => table2::command(a.config.load(), a.out, a.json),
         Command::Sweep(a) => sweep::command(a.config.load(), &a.out, a.json),
+        Command::Run(a) => cmd_run(a),
+        Command::Node(a) => cmd_node(a),
         Command::Config => {
             print!("{}", Config::default().to_toml());
             Ok(())
@@ -142,4 +190,64 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
+    use skyloop::graph::launchfile::{Launch, Mode};
+    let mut launch = Launch::load(a.file.as_deref())?;
+    if let Some(c) = &a.controller {
+        launch.controller = c.parse()?;
+    }
+    if let Some(v) = a.vehicle {
+        skyloop_runtime::names::validate_vehicle(&v)?;
+        launch.vehicle = v;
+    }
+    if a.realtime {
+        launch.mode = Mode::Realtime;
+    }
+    let mut cfg = launch.config.with_overrides(&a.overrides)?;
+    if let Some(seed) = a.seed {
+        cfg.seed = seed;
+    }
+    if let Some(d) = a.duration {
+        cfg.scenario.duration_s = d;
+    }
+    cfg.validate("").map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
+    launch.config = cfg;
+    let run_dir = a.out.unwrap_or_else(|| {
+        let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        PathBuf::from("runs").join(format!("{}-{}-{secs}", launch.vehicle, launch.controller))
+    });
+    let steps = launch.config.scenario.steps();
+    let dt = launch.config.scenario.dt_s;
+    let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir)?;
+    let bar = output::progress_bar("run", a.json);
+    let started = std::time::Instant::now();
+    sup.run(|ticks| {
+        bar.set_position(ticks * 1000 / steps.max(1));
+        let rtf = ticks as f64 * dt / started.elapsed().as_secs_f64().max(1e-9);
+        bar.set_message(format!("{:.1} s sim, {rtf:.0}x real time", ticks as f64 * dt));
+    })?;
+    bar.finish_and_clear();
+    let mut summary = sup.summary()?;
+    summary.wall_s = started.elapsed().as_secs_f64();
+    std::fs::write(run_dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", output::summary_text(&summary));
+        println!("run folder {}", run_dir.display());
+    }
+    Ok(())
+}
+
+fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
+    use skyloop::graph::topology::NodeKind;
+    let kind = NodeKind::BUILT_IN
+        .into_iter()
+        .find(|k| k.name() == a.kind)
+        .ok_or_else(|| anyhow::anyhow!("unknown node kind {:?}: one of plant, wind, mission, position, attitude, logger", a.kind))?;
+    skyloop_runtime::init_tracing(kind.name());
+    let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
+    skyloop::graph::shells::run(kind, &launch, &a.run_dir)
 }

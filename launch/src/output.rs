@@ -15,7 +15,7 @@ pub fn progress_bar(label: &str, quiet: bool) -> ProgressBar {
     if quiet {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
-    bar.set_style(ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise}").expect("valid template").progress_chars("=> "));
+    bar.set_style(ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} {msg}").expect("valid template").progress_chars("=> "));
     bar.set_prefix(label.to_string());
     bar
 }

@@ -30,6 +30,7 @@ pub struct Config {
     pub wind: WindParams,
     pub mission: MissionParams,
     pub controllers: Controllers,
+    pub failsafe: Failsafe,
 }
 
 impl Default for Config {
@@ -41,6 +42,7 @@ impl Default for Config {
             wind: WindParams::default(),
             mission: MissionParams::default(),
             controllers: Controllers::default(),
+            failsafe: Failsafe::default(),
         }
     }
 }
@@ -100,7 +102,8 @@ impl Validate for Config {
         self.vehicle.validate("vehicle")?;
         self.wind.validate("wind")?;
         self.mission.validate("mission")?;
-        self.controllers.validate("controllers")
+        self.controllers.validate("controllers")?;
+        self.failsafe.validate("failsafe")
     }
 }
 

@@ -4,10 +4,11 @@
 //! (bump the `@vN` in the type name with it).
 
 use iceoryx2::prelude::*;
+use serde::{Deserialize, Serialize};
 
 /// Leading header of every sample.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::Header@v1")]
 pub struct Header {
     /// Lockstep tick (simulation) or publish counter (real time).
@@ -46,11 +47,13 @@ pub mod flags {
     pub const ON_GROUND: u32 = 1 << 3;
     /// Four rotor thrusts are filled in ([`super::ActuatorCommand::rotor_thrust`]).
     pub const HAS_ROTORS: u32 = 1 << 4;
+    /// The last sample of a run: consumers finish when they see it.
+    pub const END: u32 = 1 << 5;
 }
 
 /// Rigid-body state of the vehicle (world frame z up, body frame z along thrust).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::VehicleState@v1")]
 pub struct VehicleState {
     pub header: Header,
@@ -66,7 +69,7 @@ pub struct VehicleState {
 
 /// Wind at the vehicle: air velocity in the world frame.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::Wind@v1")]
 pub struct Wind {
     pub header: Header,
@@ -78,7 +81,7 @@ pub struct Wind {
 
 /// Position reference with feed-forward.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::Reference@v1")]
 pub struct Reference {
     pub header: Header,
@@ -91,7 +94,7 @@ pub struct Reference {
 
 /// Output of the position controller, input of the attitude controller.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::AttitudeSetpoint@v1")]
 pub struct AttitudeSetpoint {
     pub header: Header,
@@ -105,7 +108,7 @@ pub struct AttitudeSetpoint {
 
 /// What the plant (or the vehicle) applies.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::ActuatorCommand@v1")]
 pub struct ActuatorCommand {
     pub header: Header,
@@ -119,7 +122,7 @@ pub struct ActuatorCommand {
 
 /// Internals of the controllers, for monitoring and the paper's figures.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::ControllerStatus@v1")]
 pub struct ControllerStatus {
     pub header: Header,
@@ -137,7 +140,7 @@ pub struct ControllerStatus {
 
 /// Liveness of a node.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("skyloop::Heartbeat@v1")]
 pub struct Heartbeat {
     pub header: Header,

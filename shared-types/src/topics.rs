@@ -8,6 +8,11 @@ pub const ATTITUDE_SETPOINT: &str = "attitude_setpoint";
 pub const ACTUATOR: &str = "actuator";
 pub const CONTROLLER_STATUS: &str = "controller_status";
 pub const HEARTBEAT: &str = "heartbeat";
+/// The attitude controller's half of the controller status (Δ̂_R, q̃_v).
+pub const ATTITUDE_STATUS: &str = "attitude_status";
+/// The logger's progress (a [`crate::Heartbeat`] whose `ticks` is the last tick written): in
+/// lockstep the plant waits for it so that the logger never falls a buffer behind.
+pub const LOGGER_PROGRESS: &str = "logger_progress";
 
 /// The service or key name of `topic` for `vehicle`.
 pub fn service_name(vehicle: &str, topic: &str) -> String {

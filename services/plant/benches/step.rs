@@ -1,14 +1,30 @@
+//! Cost of one `Plant::step` at 1 kHz: in flight (the common case), in flight with the rotor
+//! profile, and resting on the ground (the contact solver runs).
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use skyloop_plant::{Command, Plant, PlantState};
 use skyloop_types::Vehicle;
 
 fn bench(c: &mut Criterion) {
-    let veh = Vehicle::default();
-    let mut plant = Plant::new(&veh, &PlantState::at_rest(Vector3::new(0.0, 0.0, 2.0)), 1e-3).unwrap();
-    let cmd = Command { thrust: veh.mass_kg * veh.gravity_mps2, torque: Vector3::new(1e-4, -1e-4, 1e-5) };
-    let wind = Vector3::new(2.0, 0.0, 0.0);
-    c.bench_function("plant_step_hover", |b| b.iter(|| plant.step(&cmd, &wind)));
+    let mut with_rotors = Vehicle::default();
+    with_rotors.rotors.enabled = true;
+    let cases = [
+        ("flight_hover", Vehicle::default(), 2.0, true),
+        ("flight_hover_rotors", with_rotors, 2.0, true),
+        ("ground_rest", Vehicle::default(), 0.05, false),
+    ];
+    for (name, veh, z, thrust_on) in cases {
+        let mut plant = Plant::new(&veh, &PlantState::at_rest(Vector3::new(0.0, 0.0, z)), 1e-3).unwrap();
+        let thrust = if thrust_on { veh.mass_kg * veh.gravity_mps2 } else { 0.0 };
+        let cmd = Command { thrust, torque: Vector3::zeros() };
+        let wind = Vector3::zeros();
+        // Settle first (the grounded case reaches its resting contact).
+        for _ in 0..1000 {
+            plant.step(&cmd, &wind);
+        }
+        c.bench_function(name, |b| b.iter(|| plant.step(&cmd, &wind)));
+    }
 }
 
 criterion_group!(benches, bench);

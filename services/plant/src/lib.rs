@@ -8,32 +8,33 @@
 //! `F_aero` is the paper's drag `−K_dT v` taken on the air-relative velocity (NOTES.md (a)), with
 //! `K_dT` constant in the world frame as eq 6 writes it; it acts at the centre of pressure, `h`
 //! above the centre of mass, which gives the wind torque `d_R`. `(U_T, Γ)` are applied directly
-//! (NOTES.md (k)) unless the rotor profile is on ([`rotors`]).
+//! (NOTES.md (k)) unless the rotor profile is on (see [`Mixer`] for the layout).
 //!
-//! rapier integrates (semi-implicit Euler over `num_solver_iterations` substeps) and owns the
-//! contact with the ground. Gravity is handed to rapier as its world gravity rather than added
-//! as a force: it enters the same per-substep velocity increment as our forces either way, but
-//! this way rapier applies it as an acceleration (exact for any mass) and the vehicle's `g` is
-//! the only gravity in the world.
-//!
-//! The gyroscopic term and the attitude at which body-fixed loads are applied are handled by
-//! the plant, not by rapier: see [`Plant::step`] and `DESIGN-NOTES` in the crate docs below.
+//! rapier integrates (semi-implicit Euler over [`SUBSTEPS`] substeps) and owns the contact with
+//! the ground. Gravity is handed to rapier as its world gravity rather than added as a force:
+//! it enters the same per-substep velocity increment as our forces either way, but rapier
+//! applies it as an acceleration (exact for any mass) and the vehicle's `g` is then the only
+//! gravity in the world, with nothing to keep in step.
 //!
 //! # The gyroscopic term
 //!
-//! rapier 0.36 does integrate `−ω × Jω` (`RigidBody::gyroscopic_forces_enabled`, on by default):
-//! each substep it takes one explicit Euler step of the body-frame momentum `L ← L − h ω × L`
-//! and rescales `L` to its old norm. That conserves `|L|` exactly but is first order: the
-//! rescaling changes the energy by `½ h² |ω×L|² (u·J⁻¹u − 2E/|L|²)` per substep
-//! (`u = (ω×L)/|ω×L|`), which for the Table I body is always positive, so the kinetic energy
-//! of a torque-free tumble creeps up linearly in time. Beyond that, rapier holds every torque
-//! fixed in the world frame over the step while the body turns, so a body-fixed torque is
-//! applied at the step-start attitude: another O(h²) local, O(h) global error.
+//! rapier 0.36 has one (`RigidBodyBuilder::gyroscopic_forces_enabled`, on by default): each
+//! substep it takes an explicit Euler step of the body-frame momentum, `L ← L − h ω × L`, and
+//! rescales `L` back to its old norm (`gyroscopic_corrected_angvel` in `dynamics/rigid_body.rs`).
+//! That keeps `|L|` exactly but is first order in energy: the rescale changes it by
+//! `½ h² |ω×L|² (u·J⁻¹u − 2E/|L|²)` per substep, `u` the unit vector along `ω×L`, which for the
+//! Table I body is never negative, so a torque-free tumble gains energy linearly in time
+//! (5e-4 of it in 5 s at 1 kHz for ω0 = (2, −1, 3) rad/s; 4e-3 in 40 s). Besides, rapier holds
+//! each torque fixed in the world over the step while the body turns, so a body-fixed torque
+//! lands at the step-start attitude: another O(h) global error.
 //!
-//! The plant therefore switches rapier's correction off and supplies the whole rotational
-//! right-hand side itself as an explicit-midpoint (second-order) increment, converted into
-//! the world torque that rapier's substep pattern turns into exactly that body-frame increment
-//! (see [`Plant::step`]). The torque-free tests measure both schemes.
+//! So the plant turns rapier's correction off and hands rapier the whole rotational right-hand
+//! side as one explicit-midpoint (second-order) increment, pre-rotated so that rapier's substep
+//! pattern delivers it exactly in the body frame ([`Plant::step`]). Energy error in the same
+//! tumble: 3e-8 in 5 s, quartering with the step. What remains first order is rapier's attitude
+//! update itself (it turns the body with the end-of-substep ω), a bounded lag of
+//! `(h_s/2)(ω(t) − ω(0))` that tilts `L` by ~2e-4 at 1 kHz, the rotational twin of the free-fall
+//! offset `½ g h_s t`. `tests/physics.rs` measures all three schemes.
 
 mod rotors;
 
@@ -108,7 +109,12 @@ pub const SUBSTEPS: usize = 4;
 /// Penetration rapier leaves uncorrected, m (its default is 5 mm).
 const ALLOWED_PENETRATION_M: f64 = 1e-3;
 const FRICTION: f64 = 0.8;
+/// Half width of the ground slab, m: far beyond any mission, small enough for its contact
+/// geometry to stay well conditioned in f64.
+pub const GROUND_HALF_WIDTH_M: f64 = 1.0e4;
 
+/// How the rotational right-hand side reaches rapier. Only [`GyroScheme::Midpoint`] is for use;
+/// the others stay so that the tests can show what it fixes.
 #[doc(hidden)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum GyroScheme {
@@ -165,6 +171,7 @@ fn rot_from_rp(r: &rp::Rotation) -> UnitQuaternion<f64> {
 }
 
 impl Plant {
+    /// A plant at `initial` (its `on_ground` is ignored: the plant derives it) stepping by `dt`.
     pub fn new(vehicle: &Vehicle, initial: &PlantState, dt: f64) -> Result<Plant, PlantError> {
         Self::with_gyro_scheme(vehicle, initial, dt, GyroScheme::Midpoint)
     }
@@ -200,8 +207,13 @@ impl Plant {
         }
         let half_extents = Vector3::from(vehicle.collision_half_extents_m);
         let lowest = lowest_point(&initial.p, &initial.q, &half_extents);
-        if lowest < -1e-9 {
-            return Err(PlantError::new("initial.p", initial.p, "such that the collision box is above the ground z = 0"));
+        // A state saved while resting sits up to the allowed penetration into the ground.
+        if lowest < -ALLOWED_PENETRATION_M {
+            return Err(PlantError::new(
+                "initial.p",
+                initial.p,
+                &format!("such that the collision box is above the ground z = 0 (within {ALLOWED_PENETRATION_M} m)"),
+            ));
         }
 
         let mut params = rp::IntegrationParameters { dt, num_solver_iterations: SUBSTEPS, ..Default::default() };
@@ -210,8 +222,15 @@ impl Plant {
 
         let mut bodies = rp::RigidBodySet::new();
         let mut colliders = rp::ColliderSet::new();
+        // The ground: a slab whose top face is z = 0. Not a half-space: its bounding box is
+        // unbounded, so the broad phase pairs it with the vehicle at any height and the narrow
+        // phase runs every step (4.5 µs a step in flight against 3.1 µs with the slab).
+        let g = GROUND_HALF_WIDTH_M;
         colliders.insert(
-            rp::ColliderBuilder::new(rp::SharedShape::halfspace(rp::Vector::Z)).friction(FRICTION).build(),
+            rp::ColliderBuilder::cuboid(g, g, 1.0)
+                .translation(rp::Vector::new(0.0, 0.0, -1.0))
+                .friction(FRICTION)
+                .build(),
         );
         let inertia = Vector3::from(vehicle.inertia_kgm2);
         let body = bodies.insert(
@@ -220,11 +239,7 @@ impl Plant {
                 .linvel(to_rp(&initial.v))
                 .angvel(to_rp(&(initial.q * initial.omega)))
                 // Mass and inertia are the vehicle's, not the box's (its collider has no density).
-                .additional_mass_properties(rp::MassProperties::new(
-                    rp::Vector::ZERO,
-                    vehicle.mass_kg,
-                    to_rp(&inertia),
-                ))
+                .additional_mass_properties(rp::MassProperties::new(rp::Vector::ZERO, vehicle.mass_kg, to_rp(&inertia)))
                 .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
                 // A sleeping body would ignore a small thrust change; a plant never sleeps.
                 .can_sleep(false)
@@ -281,10 +296,11 @@ impl Plant {
     /// Loads, with `h = dt`, `S` rapier substeps, state `(q, ω)` at the step start:
     /// 1. `τ(ω) = Γ − l K_dR ω + d_R`, `f(ω) = J⁻¹(τ(ω) − ω × Jω)`; midpoint `ω̄ = ω + ½h f(ω)`.
     ///    The body-frame increment wanted is `Δω = h f(ω̄)` (explicit midpoint, second order).
-    /// 2. rapier adds a world torque as `S` equal world-frame increments while the body turns
-    ///    by `h ω̄` over the step; seen from the body, the increments drift back by `(S−1)/(2S)`
-    ///    of that turn on average. So the increment is handed over pre-rotated by
-    ///    `Exp((S−1)/(2S) h ω̄)` and converted to the world torque `R J (that)/h`.
+    /// 2. rapier adds a world torque τ_w as `S` equal world-frame increments `(h/S) I_w⁻¹ τ_w`
+    ///    while the body turns by `h ω̄`; seen from the body, those increments are turned back
+    ///    by `(S−1)/(2S)` of that turn on average (an O(h²) error per step if ignored). So the
+    ///    acceleration is handed over pre-turned, `α' = Exp((S−1)/(2S) h ω̄) f(ω̄)`, as the world
+    ///    torque `τ_w = R J α'` (rapier divides by `I_w = R J Rᵀ`).
     /// 3. Thrust `U_T R e3` is applied at the mid-step attitude `R Exp(½ h ω̄)`, the second-order
     ///    quadrature of a body-fixed force over the step.
     pub fn step(&mut self, cmd: &Command, wind: &Vector3<f64>) {

@@ -3,12 +3,12 @@
 //!
 //! Rotor layout (body x forward, y left, z up), `a = d/√2`:
 //!
-//! | rotor | position    | turns, seen from above | yaw reaction on the body |
-//! |-------|-------------|------------------------|--------------------------|
-//! | 0     | front-left  `(+a, +a)` | clockwise         | `+k f` (about +z)        |
-//! | 1     | front-right `(+a, −a)` | counter-clockwise | `−k f`                   |
-//! | 2     | rear-right  `(−a, −a)` | clockwise         | `+k f`                   |
-//! | 3     | rear-left   `(−a, +a)` | counter-clockwise | `−k f`                   |
+//! | rotor | position                | turns, seen from above | yaw reaction on the body |
+//! |-------|-------------------------|------------------------|--------------------------|
+//! | 0     | front-left  `(+a, +a)`  | clockwise              | `+k f` (about +z)        |
+//! | 1     | front-right `(+a, −a)`  | counter-clockwise      | `−k f`                   |
+//! | 2     | rear-right  `(−a, −a)`  | clockwise              | `+k f`                   |
+//! | 3     | rear-left   `(−a, +a)`  | counter-clockwise      | `−k f`                   |
 //!
 //! A rotor's drag torque on the air is opposite to its spin, so the body is twisted the other
 //! way. Diagonal rotors spin alike, so equal thrusts give no yaw.

@@ -11,12 +11,7 @@ const DT: f64 = 1e-3;
 
 /// The paper's vehicle with every aerodynamic term off.
 fn vacuum() -> Vehicle {
-    Vehicle {
-        drag_translational: [0.0; 3],
-        drag_rotational: [0.0; 3],
-        center_of_pressure_m: 0.0,
-        ..Vehicle::default()
-    }
+    Vehicle { drag_translational: [0.0; 3], drag_rotational: [0.0; 3], center_of_pressure_m: 0.0, ..Vehicle::default() }
 }
 
 fn hover_thrust(v: &Vehicle) -> Command {
@@ -132,8 +127,9 @@ fn tumble(j: [f64; 3], w0: Vector3<f64>, dt: f64, t_end: f64, scheme: GyroScheme
 
 /// Tolerances for a torque-free tumble, from the integration order:
 /// - energy: the rotational right-hand side is explicit midpoint (local error O(h³)), so the
-///   relative energy error after T is below (hΩ)² ΩT, Ω = |J⁻¹(ω×Jω)|/|ω| the rate at which ω
-///   turns in the body;
+///   relative energy error after T scales as (hΩ)² ΩT, Ω = |J⁻¹(ω×Jω)|/|ω| the rate at which ω
+///   turns in the body; it must stay below that with a unit constant (a first-order scheme's
+///   error, hΩ·ΩT, is (hΩ)⁻¹ ≈ 750 times larger), and the convergence ratio checks the order;
 /// - momentum: rapier advances the attitude with the end-of-substep ω, so the attitude lags the
 ///   exact one by (h_s/2)(ω(t) − ω(0)) in the world (bounded, not drifting; the rotational twin
 ///   of the free-fall offset), which turns L by at most (h_s/2)·2 max|ω|, h_s = h/SUBSTEPS.
@@ -231,17 +227,20 @@ fn wind_torque_acts_at_the_centre_of_pressure() {
     plant.step(&hover_thrust(&veh), &wind);
     let measured = plant.state().omega / DT;
     assert!((measured - alpha).norm() <= DT * DT * alpha.norm().powi(2), "{measured} vs {alpha}");
-    // And the body is pushed downwind at K w / m.
+    // And the body is pushed downwind at K w / m, plus the tilt of the thrust at the mid-step
+    // attitude (¼ h² |α| rad, the vehicle has started to pitch) times g.
     let a = plant.state().v / DT;
     let expect = veh.drag_translational[0] * wind.x / veh.mass_kg;
-    assert!((a.x - expect).abs() < 1e-9 * expect && a.y.abs() < 1e-12);
+    let tilt = 0.25 * DT * DT * alpha.norm();
+    assert!((a.x - expect).abs() <= 1.01 * veh.gravity_mps2 * tilt, "{} vs {expect}", a.x);
+    assert!(a.y.abs() < 1e-12);
 }
 
 #[test]
 fn thrust_acts_along_body_z() {
     // Tilted 30° in roll: a(0) = (U_T/m) R e3 − g e3.
     let veh = vacuum();
-    let q = UnitQuaternion::from_euler_angles(0.5236, 0.0, 0.7);
+    let q = UnitQuaternion::from_euler_angles(std::f64::consts::FRAC_PI_6, 0.0, 0.7);
     let init = PlantState { q, ..PlantState::at_rest(Vector3::new(0.0, 0.0, 10.0)) };
     let mut plant = Plant::new(&veh, &init, DT).unwrap();
     let thrust = 10.0;
@@ -249,6 +248,27 @@ fn thrust_acts_along_body_z() {
     let a = plant.state().v / DT;
     let expect = q * Vector3::z() * (thrust / veh.mass_kg) - Vector3::new(0.0, 0.0, veh.gravity_mps2);
     assert!((a - expect).norm() < 1e-9, "{a} vs {expect}");
+}
+
+#[test]
+fn thrust_follows_the_turning_body() {
+    // Spinning about body x (a principal axis, so ω stays constant) at ω with thrust U: the body
+    // z axis is (0, −sin ωt, cos ωt), hence v(t) = (U/m) (0, (cos ωt − 1)/ω, sin ωt / ω) − g t e3.
+    // Thrust at the mid-step attitude is the midpoint rule: error (U/m) t (hω)²/24; rapier's
+    // linearised attitude update turns by 2 atan(hω/2), a phase error t h² ω³/12 worth
+    // (U/m)(2/ω) of velocity per radian. Thrust at the step-start attitude would be off by
+    // (U/m) h, 0.015 m/s here.
+    let veh = vacuum();
+    let (u, w, t_end) = (10.0, 3.0, 2.0);
+    let init = PlantState { omega: Vector3::new(w, 0.0, 0.0), ..PlantState::at_rest(Vector3::new(0.0, 0.0, 100.0)) };
+    let mut plant = Plant::new(&veh, &init, DT).unwrap();
+    run(&mut plant, &Command { thrust: u, torque: Vector3::zeros() }, &Vector3::zeros(), t_end);
+    let a = u / veh.mass_kg;
+    let exact = Vector3::new(0.0, a * ((w * t_end).cos() - 1.0) / w, a * (w * t_end).sin() / w - veh.gravity_mps2 * t_end);
+    let err = (plant.state().v - exact).norm();
+    let bound = a * t_end * (DT * w).powi(2) / 24.0 + a * 2.0 / w * t_end * DT * DT * w.powi(3) / 12.0;
+    println!("spinning thrust: |Δv| = {err:.2e} m/s (bound {bound:.2e})");
+    assert!(err <= bound, "{err:e} > {bound:e}");
 }
 
 /// Heights of the lowest corner of the collision box.
@@ -268,14 +288,16 @@ fn dropped_vehicle_lands_rests_and_takes_off() {
         init.p.z = 0.5 - lowest(&init, &half); // lowest corner 0.5 m up
         let mut plant = Plant::new(&veh, &init, DT).unwrap();
         let e0 = m * g * init.p.z;
-        let (mut deepest, mut touched, mut rebound) = (f64::MAX, false, 0.0f64);
+        let (mut deepest, mut touch_z, mut rebound) = (f64::MAX, None, 0.0f64);
         for _ in 0..3000 {
             plant.step(&Command::default(), &Vector3::zeros());
             let s = plant.state();
             deepest = deepest.min(lowest(&s, &half));
-            touched |= s.on_ground;
-            if touched {
-                rebound = rebound.max(lowest(&s, &half));
+            if s.on_ground && touch_z.is_none() {
+                touch_z = Some(s.p.z);
+            }
+            if let Some(z) = touch_z {
+                rebound = rebound.max(s.p.z - z);
             }
             // No energy appears from the contact: kinetic + potential never exceed the start.
             let j = Vector3::from(veh.inertia_kgm2);
@@ -283,14 +305,20 @@ fn dropped_vehicle_lands_rests_and_takes_off() {
             assert!(e <= e0 + 1e-9, "energy grew to {e} from {e0}");
         }
         let s = plant.state();
+        let tilt = (s.q * Vector3::z()).angle(&Vector3::z());
+        println!(
+            "drop from tilt {:.3} rad: deepest {deepest:.2e} m, CoM rebound {rebound:.2e} m, rest z − half height {:.2e} m, tilt {tilt:.1e} rad",
+            q0.angle(),
+            s.p.z - half[2]
+        );
         // Impact at √(2 g 0.5) ≈ 3.1 m/s: rapier's speculative contact stops it within a few mm.
         assert!(deepest > -3e-3, "penetrated {deepest} m");
-        // Restitution 0: it may not hop off the ground by more than the contact's softness.
-        assert!(rebound < 2e-3, "rebounded {rebound} m");
+        // Restitution 0: the centre of mass may not rise after the first touch (a corner may
+        // lift a few mm as a tilted box pivots flat; that is rigid-body physics, not a bounce).
+        assert!(rebound < 1e-3, "centre of mass rebounded {rebound} m");
         // At rest, flat on its face, at the half height (minus rapier's 1 mm allowed penetration).
         assert!(s.on_ground && s.v.norm() < 1e-3 && s.omega.norm() < 1e-2, "{s:?}");
         assert!((s.p.z - half[2]).abs() < 1.5e-3, "resting at z = {}", s.p.z);
-        let tilt = (s.q * Vector3::z()).angle(&Vector3::z());
         assert!(tilt < 1e-3, "tilt {tilt} rad");
 
         // Take-off: U_T = 1.5 m g. Once clear, m v̇_z = ½ m g − K_z v_z, so
@@ -301,10 +329,14 @@ fn dropped_vehicle_lands_rests_and_takes_off() {
         let s = plant.state();
         let (a, lambda) = (0.5 * g, veh.drag_translational[2] / m);
         let exact = z0 + a / lambda * (1.0 - (1.0 - (-lambda).exp()) / lambda);
+        println!("take-off: z(1 s) − exact = {:.2e} m", s.p.z - exact);
         assert!(!s.on_ground && s.v.z > 0.0);
-        // The bound: the ½ a h t offset of semi-implicit Euler plus the contact's release
-        // (the last mm of penetration pushed back within a few steps).
-        assert!((s.p.z - exact).abs() < 2e-3, "z = {} vs {exact}", s.p.z);
+        // The bound: semi-implicit Euler runs ahead by ½ h_s v(T); drag sampled at the step
+        // start lags, leaving v too high by at most ½ h λ v(t), so z by ½ h λ v(T) T; and the
+        // resting penetration (< 0.2 mm) is released.
+        let v_end = a / lambda * (1.0 - (-lambda).exp());
+        let bound = 0.5 * DT / SUBSTEPS as f64 * v_end + 0.5 * DT * lambda * v_end * 1.0 + 2e-4;
+        assert!((s.p.z - exact).abs() < bound, "z = {} vs {exact} (bound {bound:e})", s.p.z);
     }
 }
 
@@ -312,7 +344,10 @@ fn dropped_vehicle_lands_rests_and_takes_off() {
 fn same_inputs_give_bit_identical_states() {
     let mut veh = Vehicle::default();
     veh.rotors.enabled = true;
-    let init = PlantState { q: UnitQuaternion::from_euler_angles(0.2, -0.1, 0.4), ..PlantState::at_rest(Vector3::new(0.0, 0.0, 0.3)) };
+    let init = PlantState {
+        q: UnitQuaternion::from_euler_angles(0.2, -0.1, 0.4),
+        ..PlantState::at_rest(Vector3::new(0.0, 0.0, 0.3))
+    };
     let mut a = Plant::new(&veh, &init, DT).unwrap();
     let mut b = Plant::new(&veh, &init, DT).unwrap();
     for k in 0..5000 {
@@ -368,6 +403,21 @@ fn rotor_profile_applies_lagged_saturated_thrusts() {
     let a = (plant.state().v.z - v0) / DT;
     let expect = (4.0 * veh.rotors.thrust_max_n - veh.drag_translational[2] * v0) / veh.mass_kg - veh.gravity_mps2;
     assert!((a - expect).abs() < 1e-6 * expect.abs(), "{a} vs {expect}");
+}
+
+#[test]
+fn initial_state_round_trips_through_rapier() {
+    let init = PlantState {
+        p: Vector3::new(1.0, -1.0, 2.0),
+        v: Vector3::new(0.3, -0.2, 0.1),
+        q: UnitQuaternion::from_euler_angles(0.0349, -0.0349, -0.2618),
+        omega: Vector3::new(0.5, -1.0, 2.0),
+        on_ground: true, // ignored
+    };
+    let s = Plant::new(&Vehicle::default(), &init, DT).unwrap().state();
+    assert!((s.p - init.p).norm() < 1e-15 && (s.v - init.v).norm() < 1e-15);
+    assert!(s.q.angle_to(&init.q) < 1e-15 && (s.omega - init.omega).norm() < 1e-14);
+    assert!(!s.on_ground);
 }
 
 #[test]

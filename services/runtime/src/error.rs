@@ -32,7 +32,9 @@ pub enum RuntimeError {
     /// A later tick arrived before the wanted one: the wanted tick was skipped (a publisher
     /// ran ahead or samples overflowed the buffer). The later sample is kept for the next
     /// `Subscriber::next`/`latest`.
-    #[error("{service}: waited for seq {wanted} but seq {got} arrived first (tick {wanted} was skipped)")]
+    #[error(
+        "{service}: waited for seq {wanted} but seq {got} arrived first (tick {wanted} was skipped)"
+    )]
     SeqSkipped {
         service: String,
         wanted: u64,

@@ -24,8 +24,8 @@ use std::fs;
 use std::io::ErrorKind;
 use std::path::{Path, PathBuf};
 
-use iceoryx2::prelude::*;
 use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
 
 use crate::error::{Result, RuntimeError};
 use crate::runtime::config_for_prefix;
@@ -78,8 +78,14 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<CleanupReport> {
 /// The iceoryx2 directories of the default root, plus /dev/shm.
 fn roots() -> (PathBuf, PathBuf, PathBuf) {
     let global = &Config::default().global;
-    let path = |p: &iceoryx2::prelude::Path| PathBuf::from(String::from_utf8_lossy(p.as_bytes()).into_owned());
-    (path(global.root_path()), path(&global.service_dir()), path(&global.node_dir()))
+    let path = |p: &iceoryx2::prelude::Path| {
+        PathBuf::from(String::from_utf8_lossy(p.as_bytes()).into_owned())
+    };
+    (
+        path(global.root_path()),
+        path(&global.service_dir()),
+        path(&global.node_dir()),
+    )
 }
 
 fn entries(dir: &Path) -> Result<Vec<fs::DirEntry>> {

@@ -62,7 +62,9 @@ mod wait;
 pub use clock::monotonic_ns;
 pub use error::{Result, RuntimeError};
 pub use heartbeat::{HeartbeatPublisher, NodeStatus};
-pub use hygiene::{CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, remove_prefix_files};
+pub use hygiene::{
+    CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, remove_prefix_files,
+};
 pub use logging::init_tracing;
 pub use message::{HasHeader, Message};
 pub use names::unique_prefix;

@@ -2,11 +2,12 @@
 //! line prefixed with the node name (several processes write into one launcher terminal).
 
 use std::fmt;
+use std::io::IsTerminal;
 
 use iceoryx2::prelude::{LogLevel, set_log_level_from_env_or};
 use tracing::{Event, Subscriber};
 use tracing_subscriber::EnvFilter;
-use tracing_subscriber::fmt::format::{Format, Compact, Writer};
+use tracing_subscriber::fmt::format::{Compact, Format, Writer};
 use tracing_subscriber::fmt::{FmtContext, FormatEvent, FormatFields};
 use tracing_subscriber::registry::LookupSpan;
 
@@ -20,7 +21,12 @@ where
     S: Subscriber + for<'a> LookupSpan<'a>,
     N: for<'a> FormatFields<'a> + 'static,
 {
-    fn format_event(&self, ctx: &FmtContext<'_, S, N>, mut writer: Writer<'_>, event: &Event<'_>) -> fmt::Result {
+    fn format_event(
+        &self,
+        ctx: &FmtContext<'_, S, N>,
+        mut writer: Writer<'_>,
+        event: &Event<'_>,
+    ) -> fmt::Result {
         write!(writer, "[{}] ", self.node)?;
         self.inner.format_event(ctx, writer, event)
     }
@@ -36,9 +42,21 @@ pub fn init_tracing(node_name: &str) {
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        // Colour codes only for a person at a terminal, not in a launcher's captured logs.
+        .with_ansi(std::io::stderr().is_terminal())
         .event_format(NodePrefixed {
             node: node_name.to_owned(),
             inner: Format::default().compact(),
         })
         .try_init();
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn init_twice_is_harmless() {
+        super::init_tracing("test-node");
+        super::init_tracing("test-node");
+        tracing::info!("tracing is up");
+    }
 }

@@ -51,7 +51,11 @@ pub fn validate_vehicle(vehicle: &str) -> Result<()> {
 /// A topic may have several segments (`cmd/setpoint`) but no empty one.
 pub fn validate_topic(topic: &str) -> Result<()> {
     if topic.is_empty() || topic.split('/').any(str::is_empty) {
-        return Err(invalid("topic", topic, "needs non-empty '/'-separated segments"));
+        return Err(invalid(
+            "topic",
+            topic,
+            "needs non-empty '/'-separated segments",
+        ));
     }
     if !topic
         .bytes()
@@ -60,7 +64,11 @@ pub fn validate_topic(topic: &str) -> Result<()> {
         return Err(invalid("topic", topic, "only [A-Za-z0-9_/-] is allowed"));
     }
     if topic == "event" || topic.ends_with(EVENT_SUFFIX) {
-        return Err(invalid("topic", topic, "the suffix \"/event\" is reserved for wake-up services"));
+        return Err(invalid(
+            "topic",
+            topic,
+            "the suffix \"/event\" is reserved for wake-up services",
+        ));
     }
     Ok(())
 }
@@ -101,7 +109,13 @@ pub fn unique_prefix(tag: &str) -> String {
     let tag: String = tag
         .chars()
         .take(24)
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '-' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '-'
+            }
+        })
         .collect();
     let clock = (crate::clock::monotonic_ns() / 1_000) as u32;
     format!("sl-{tag}-{:x}-{n:x}-{clock:x}_", std::process::id())
@@ -126,7 +140,10 @@ mod tests {
     #[test]
     fn names_follow_the_design() {
         assert_eq!(service_name("uav1", "state"), "skyloop/uav1/state");
-        assert_eq!(event_service_name("skyloop/uav1/state"), "skyloop/uav1/state/event");
+        assert_eq!(
+            event_service_name("skyloop/uav1/state"),
+            "skyloop/uav1/state/event"
+        );
         assert!(validate_topic("cmd/setpoint").is_ok());
         assert!(validate_topic("cmd//setpoint").is_err());
         assert!(validate_topic("state/event").is_err());

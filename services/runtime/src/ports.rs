@@ -72,7 +72,11 @@ pub struct Publisher<T: Message> {
 }
 
 impl<T: Message> Publisher<T> {
-    pub(crate) fn create(node: &Node<ipc::Service>, service_name: String, limits: &ServiceLimits) -> Result<Self> {
+    pub(crate) fn create(
+        node: &Node<ipc::Service>,
+        service_name: String,
+        limits: &ServiceLimits,
+    ) -> Result<Self> {
         let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
         let publisher = data
             .publisher_builder()
@@ -82,13 +86,18 @@ impl<T: Message> Publisher<T> {
             .notifier_builder()
             .create()
             .map_err(|e| RuntimeError::ipc(format!("creating a notifier on {service_name}"), e))?;
-        Ok(Self {
+        let publisher = Self {
             service_name,
             publisher,
             notifier,
             data,
             _wake: wake,
-        })
+        };
+        // Wake blocked subscribers so they connect to this publisher now. A publisher takes
+        // its samples along when it is dropped, except from subscribers already connected
+        // (those keep them as an "expired connection"); connecting early narrows that window.
+        publisher.notify()?;
+        Ok(publisher)
     }
 
     /// `skyloop/<vehicle>/<topic>`.
@@ -103,7 +112,9 @@ impl<T: Message> Publisher<T> {
         let mut slot = self
             .publisher
             .loan_uninit()
-            .map_err(|e| RuntimeError::ipc(format!("loaning a sample on {}", self.service_name), e))?
+            .map_err(|e| {
+                RuntimeError::ipc(format!("loaning a sample on {}", self.service_name), e)
+            })?
             .write_payload(sample);
         slot.payload_mut().header_mut().t_pub_ns = monotonic_ns();
         let delivered = slot
@@ -118,9 +129,9 @@ impl<T: Message> Publisher<T> {
     /// wakes them. Publishing does this implicitly; call it when a late joiner must get the
     /// last sample while this publisher has nothing new to say (e.g. the plant blocked at tick 0).
     pub fn update_connections(&self) -> Result<()> {
-        self.publisher
-            .update_connections()
-            .map_err(|e| RuntimeError::ipc(format!("updating connections of {}", self.service_name), e))?;
+        self.publisher.update_connections().map_err(|e| {
+            RuntimeError::ipc(format!("updating connections of {}", self.service_name), e)
+        })?;
         self.notify()
     }
 
@@ -130,10 +141,9 @@ impl<T: Message> Publisher<T> {
     }
 
     fn notify(&self) -> Result<()> {
-        self.notifier
-            .notify()
-            .map(|_| ())
-            .map_err(|e| RuntimeError::ipc(format!("notifying subscribers of {}", self.service_name), e))
+        self.notifier.notify().map(|_| ()).map_err(|e| {
+            RuntimeError::ipc(format!("notifying subscribers of {}", self.service_name), e)
+        })
     }
 }
 
@@ -188,14 +198,19 @@ impl<T: Message> Subscriber<T> {
                 ),
             });
         }
-        let history = options.history.min(limits.history_size).min(options.buffer_size);
+        let history = options
+            .history
+            .min(limits.history_size)
+            .min(options.buffer_size);
         let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
         let subscriber = data
             .subscriber_builder()
             .buffer_size(options.buffer_size)
             .history_request(history)
             .create()
-            .map_err(|e| RuntimeError::ipc(format!("creating a subscriber on {service_name}"), e))?;
+            .map_err(|e| {
+                RuntimeError::ipc(format!("creating a subscriber on {service_name}"), e)
+            })?;
         let listener = wake
             .listener_builder()
             .create()
@@ -223,7 +238,10 @@ impl<T: Message> Subscriber<T> {
         match self.subscriber.receive() {
             Ok(Some(sample)) => Ok(Some(*sample.payload())),
             Ok(None) => Ok(None),
-            Err(e) => Err(RuntimeError::ipc(format!("receiving on {}", self.service_name), e)),
+            Err(e) => Err(RuntimeError::ipc(
+                format!("receiving on {}", self.service_name),
+                e,
+            )),
         }
     }
 
@@ -242,9 +260,9 @@ impl<T: Message> Subscriber<T> {
         if self.held.get().is_some() {
             return Ok(true);
         }
-        self.subscriber
-            .has_samples()
-            .map_err(|e| RuntimeError::ipc(format!("checking {} for samples", self.service_name), e))
+        self.subscriber.has_samples().map_err(|e| {
+            RuntimeError::ipc(format!("checking {} for samples", self.service_name), e)
+        })
     }
 
     /// Publishers currently registered on the topic (any node of the prefix).
@@ -259,10 +277,9 @@ impl<T: Message> Subscriber<T> {
 
     /// Consumes pending wake-ups. The samples they announced stay queued.
     pub(crate) fn drain_wakeups(&self) -> Result<()> {
-        self.listener
-            .try_wait(|_| {})
-            .map(|_| ())
-            .map_err(|e| RuntimeError::ipc(format!("draining wake-ups of {}", self.service_name), e))
+        self.listener.try_wait(|_| {}).map(|_| ()).map_err(|e| {
+            RuntimeError::ipc(format!("draining wake-ups of {}", self.service_name), e)
+        })
     }
 
     pub(crate) fn listener(&self) -> &Listener<ipc::Service> {

@@ -53,7 +53,11 @@ pub struct NodeOptions {
 }
 
 impl NodeOptions {
-    pub fn new(vehicle: impl Into<String>, prefix: impl Into<String>, name: impl Into<String>) -> Self {
+    pub fn new(
+        vehicle: impl Into<String>,
+        prefix: impl Into<String>,
+        name: impl Into<String>,
+    ) -> Self {
         Self {
             vehicle: vehicle.into(),
             prefix: prefix.into(),
@@ -71,11 +75,12 @@ impl NodeOptions {
 pub(crate) fn config_for_prefix(prefix: &str) -> Result<Config> {
     names::validate_prefix(prefix)?;
     let mut config = Config::default();
-    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| RuntimeError::InvalidName {
-        what: "prefix",
-        value: prefix.to_owned(),
-        reason: format!("{e:?}"),
-    })?;
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| RuntimeError::InvalidName {
+            what: "prefix",
+            value: prefix.to_owned(),
+            reason: format!("{e:?}"),
+        })?;
     Ok(config)
 }
 
@@ -110,7 +115,10 @@ impl Runtime {
             .create::<ipc::Service>()
             .map_err(|e| {
                 RuntimeError::ipc(
-                    format!("creating node {:?} with prefix {:?}", options.name, options.prefix),
+                    format!(
+                        "creating node {:?} with prefix {:?}",
+                        options.name, options.prefix
+                    ),
                     e,
                 )
             })?;
@@ -138,8 +146,17 @@ impl Runtime {
         self.subscriber_with(topic, SubscriberOptions::default())
     }
 
-    pub fn subscriber_with<T: Message>(&self, topic: &str, options: SubscriberOptions) -> Result<Subscriber<T>> {
+    pub fn subscriber_with<T: Message>(
+        &self,
+        topic: &str,
+        options: SubscriberOptions,
+    ) -> Result<Subscriber<T>> {
         names::validate_topic(topic)?;
-        Subscriber::create(&self.node, self.service_name(topic), &self.options.limits, options)
+        Subscriber::create(
+            &self.node,
+            self.service_name(topic),
+            &self.options.limits,
+            options,
+        )
     }
 }

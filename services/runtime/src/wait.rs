@@ -16,7 +16,7 @@
 //! let reference = rt.subscriber::<Reference>(topics::REFERENCE)?;
 //! let mut waiter = Waiter::new()?;
 //! let inputs = waiter.attach(&[&state, &reference])?;
-//! for k in 0.. {
+//! for k in 0..1000 {
 //!     let s = inputs.wait_for_seq(&state, k, Duration::from_secs(5))?;   // lockstep barrier
 //!     let r = inputs.wait_for_seq(&reference, k, Duration::from_secs(5))?;
 //!     // ... step the core, publish the output stamped k
@@ -161,7 +161,9 @@ pub struct WaitList<'w> {
 impl std::fmt::Debug for WaitList<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let names: Vec<&str> = self.subscribers.iter().map(|s| s.service_name()).collect();
-        f.debug_struct("WaitList").field("subscribers", &names).finish()
+        f.debug_struct("WaitList")
+            .field("subscribers", &names)
+            .finish()
     }
 }
 
@@ -179,10 +181,17 @@ impl WaitList<'_> {
     /// [`SeqSkipped`](RuntimeError::SeqSkipped) if a later tick arrives first (that sample is
     /// kept for the next `next`/`latest`), [`Shutdown`](RuntimeError::Shutdown).
     /// While waiting, other attached subscribers' samples stay queued.
-    pub fn wait_for_seq<T: Message>(&self, sub: &Subscriber<T>, seq: u64, timeout: Duration) -> Result<T> {
-        let index = self.index_of(sub).ok_or_else(|| RuntimeError::NotAttached {
-            service: sub.service_name().to_owned(),
-        })?;
+    pub fn wait_for_seq<T: Message>(
+        &self,
+        sub: &Subscriber<T>,
+        seq: u64,
+        timeout: Duration,
+    ) -> Result<T> {
+        let index = self
+            .index_of(sub)
+            .ok_or_else(|| RuntimeError::NotAttached {
+                service: sub.service_name().to_owned(),
+            })?;
         let deadline = Instant::now().checked_add(timeout);
         loop {
             while let Some(sample) = sub.next()? {
@@ -198,7 +207,12 @@ impl WaitList<'_> {
                         got,
                     });
                 }
-                tracing::trace!(service = sub.service_name(), got, wanted = seq, "dropping an older tick");
+                tracing::trace!(
+                    service = sub.service_name(),
+                    got,
+                    wanted = seq,
+                    "dropping an older tick"
+                );
             }
             match self.wait_for(1 << index, remaining(deadline))? {
                 WaitOutcome::Ready(_) => {}

@@ -113,8 +113,8 @@ pub(crate) fn discrete_stationary<const N: usize>(phi: &SMatrix<f64, N, N>, qd: 
     (p + p.transpose()) / 2.0
 }
 
-/// Cholesky factor, or an eigen square root if rounding left `m` only semidefinite
-/// (e.g. σ-free Q_d of a filter whose T ≫ τ makes a state negligible).
+/// Cholesky factor, or an eigen square root should rounding leave `m` only semidefinite.
+/// A precaution: the tests find Cholesky succeeding for T/τ from 5e-9 to 2000.
 fn sqrt_psd<const N: usize>(m: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
     match Cholesky::new(*m) {
         Some(c) => c.l(),

@@ -46,8 +46,8 @@ impl Dryden {
     /// dt: sample period (s); altitude_m: height used for the scale lengths (the wind must depend
     /// on time only, not on the vehicle's state, so it can be computed ahead of the control tick).
     ///
-    /// Panics if `dt` is not positive and finite, or if the airspeed used for `τ = L/V` is not
-    /// positive (a validated [`WindParams`] has a positive floor).
+    /// Panics if `dt` is not positive and finite, or if `τ = L/V` is not (a validated
+    /// [`WindParams`] has a positive airspeed floor and an altitude floor of at least 1 ft).
     pub fn new(params: &WindParams, dt: f64, altitude_m: f64, seed: u64) -> Self {
         assert!(dt > 0.0 && dt.is_finite(), "Dryden: dt must be positive and finite, got {dt}");
         let scales = Scales::low_altitude(params, altitude_m);
@@ -57,6 +57,7 @@ impl Dryden {
             params.airspeed_floor_mps
         );
         let [tu, tv, tw] = [Axis::U, Axis::V, Axis::W].map(|a| scales.tau_s(a));
+        assert!([tu, tv, tw].iter().all(|t| *t > 0.0 && t.is_finite()), "Dryden: tau = L/V must be positive and finite, got {tu}, {tv}, {tw} s");
         Self {
             scales,
             mean: Vector3::from(params.mean_mps),

@@ -127,8 +127,7 @@ mod tests {
 
     #[test]
     fn airspeed_is_mean_speed_with_floor() {
-        let mut p = WindParams::default();
-        p.mean_mps = [3.0, 4.0, 12.0];
+        let mut p = WindParams { mean_mps: [3.0, 4.0, 12.0], ..WindParams::default() };
         assert_eq!(Scales::low_altitude(&p, 2.0).airspeed_mps, 13.0);
         p.mean_mps = [0.0, 0.3, 0.0];
         assert_eq!(Scales::low_altitude(&p, 2.0).airspeed_mps, p.airspeed_floor_mps);
@@ -136,8 +135,7 @@ mod tests {
 
     #[test]
     fn axes_follow_the_horizontal_mean_wind() {
-        let mut p = WindParams::default();
-        p.mean_mps = [3.0, 4.0, 5.0];
+        let mut p = WindParams { mean_mps: [3.0, 4.0, 5.0], ..WindParams::default() };
         let a = Scales::low_altitude(&p, 2.0).axes;
         assert!((a.column(0) - Vector3::new(0.6, 0.8, 0.0)).norm() < 1e-15);
         assert!((a.column(1) - Vector3::new(-0.8, 0.6, 0.0)).norm() < 1e-15);

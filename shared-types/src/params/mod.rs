@@ -4,6 +4,7 @@
 //! unknown fields rejected so that a typo never passes silently.
 
 mod baselines;
+mod failsafe;
 mod gains;
 mod mission;
 mod scenario;
@@ -12,6 +13,7 @@ mod vehicle;
 mod wind;
 
 pub use baselines::*;
+pub use failsafe::*;
 pub use gains::*;
 pub use mission::*;
 pub use scenario::*;

@@ -1,10 +1,526 @@
-//! PLACEHOLDER: to be replaced by the real baseline.
-pub struct PidPosition;
-impl PidPosition { pub fn new(_g: &skyloop_types::PidGains) -> Self { Self } }
-impl crate::PositionLaw for PidPosition { fn step(&mut self, _s: &crate::State, _r: &crate::Reference, _m: &crate::Model, _dt: f64) -> crate::PositionOutput { unimplemented!() } }
-pub struct PidAttitude;
-impl PidAttitude { pub fn new(_g: &skyloop_types::PidGains) -> Self { Self } }
-impl crate::AttitudeLaw for PidAttitude { fn step(&mut self, _s: &crate::State, _q: &nalgebra::UnitQuaternion<f64>, _w: &nalgebra::Vector3<f64>, _m: &crate::Model, _dt: f64) -> crate::AttitudeOutput { unimplemented!() } }
-pub struct EquivalentPid;
-impl EquivalentPid { pub fn new(_g: &skyloop_types::IiPositionGains) -> Self { Self } }
-impl crate::PositionLaw for EquivalentPid { fn step(&mut self, _s: &crate::State, _r: &crate::Reference, _m: &crate::Model, _dt: f64) -> crate::PositionOutput { unimplemented!() } }
+//! Cascaded PID (NOTES.md (q)): position P → velocity PID with acceleration feed-forward, and
+//! quaternion attitude P → body-rate PID; and [`EquivalentPid`], the linear PID that
+//! I&I-BSMC's position law equals inside its boundary layer. Gains: `docs/tuning.md`.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use skyloop_types::{EquivalentPidGains, IiPositionGains, PidGains, iibsmc_equivalent_pid};
+
+use crate::quat::error;
+use crate::reference_attitude::desired_attitude;
+use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+
+/// Backward difference of an error signal; zero on the first step (no history yet).
+#[derive(Default)]
+struct Derivative(Option<Vector3<f64>>);
+
+impl Derivative {
+    fn update(&mut self, x: Vector3<f64>, dt: f64) -> Vector3<f64> {
+        let d = match self.0 {
+            Some(prev) if dt > 0.0 => (x - prev) / dt,
+            _ => Vector3::zeros(),
+        };
+        self.0 = Some(x);
+        d
+    }
+}
+
+/// Position P → velocity PID. `v_cmd = v_d − k_p,pos e`, `e_v = v − v_cmd`,
+/// `u_p = g e3 + a_d − k_P e_v − k_I ∫e_v − k_D ė_v`.
+pub struct PidPosition {
+    gains: PidGains,
+    integral: Vector3<f64>,
+    derivative: Derivative,
+}
+
+impl PidPosition {
+    pub fn new(gains: &PidGains) -> Self {
+        Self { gains: gains.clone(), integral: Vector3::zeros(), derivative: Derivative::default() }
+    }
+}
+
+impl crate::PositionLaw for PidPosition {
+    fn step(&mut self, state: &State, r: &Reference, model: &Model, dt: f64) -> PositionOutput {
+        let g = &self.gains;
+        let e = state.p - r.p;
+        let v_cmd = r.v - Vector3::from(g.position_p).component_mul(&e);
+        let e_v = state.v - v_cmd;
+        let e_v_dot = self.derivative.update(e_v, dt);
+        // At rest under a constant disturbance Δ the integral term alone holds u_p = g e3 − Δ,
+        // so it is the law's disturbance estimate.
+        let integral_term = Vector3::from(g.velocity_i).component_mul(&self.integral);
+        let u_p = Vector3::z() * model.gravity + r.a
+            - Vector3::from(g.velocity_p).component_mul(&e_v)
+            - integral_term
+            - Vector3::from(g.velocity_d).component_mul(&e_v_dot);
+        self.integral += e_v * dt;
+        let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
+        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: integral_term, sliding_surface: Vector3::zeros() }
+    }
+}
+
+/// Quaternion P → body-rate PID. `θ = 2 q̃_v` (≈ the rotation vector), `ω_cmd = R̃ᵀω_d − k_att θ`,
+/// `e_ω = ω − ω_cmd`, `Γ = Ĵ(−k_P e_ω − k_I ∫e_ω − k_D ė_ω) [+ ω × Ĵω]`.
+pub struct PidAttitude {
+    gains: PidGains,
+    integral: Vector3<f64>,
+    derivative: Derivative,
+}
+
+impl PidAttitude {
+    pub fn new(gains: &PidGains) -> Self {
+        Self { gains: gains.clone(), integral: Vector3::zeros(), derivative: Derivative::default() }
+    }
+}
+
+impl crate::AttitudeLaw for PidAttitude {
+    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+        let g = &self.gains;
+        let j = model.inertia;
+        let w = state.omega;
+        let q_err = error(q_d, &state.q);
+        let theta = 2.0 * q_err.imag();
+        // q̃ maps body to desired axes, so its inverse brings ω_d into the body frame.
+        let w_cmd = q_err.inverse() * omega_d - Vector3::from(g.attitude_p).component_mul(&theta);
+        let e_w = w - w_cmd;
+        let e_w_dot = self.derivative.update(e_w, dt);
+        let integral_term = Vector3::from(g.rate_i).component_mul(&self.integral);
+        let accel = -Vector3::from(g.rate_p).component_mul(&e_w) - integral_term - Vector3::from(g.rate_d).component_mul(&e_w_dot);
+        let gyro = if g.gyroscopic_compensation { w.cross(&j.component_mul(&w)) } else { Vector3::zeros() };
+        self.integral += e_w * dt;
+        AttitudeOutput { torque: j.component_mul(&accel) + gyro, delta_hat: j.component_mul(&integral_term), error: q_err.imag() }
+    }
+}
+
+/// The linear PID `u_p = g e3 + a_d − kp e − kd ė − ki ∫e` that I&I-BSMC's position law equals
+/// while |s| ≪ w (tanh(s/w) ≈ s/w); gains from [`iibsmc_equivalent_pid`], which holds the
+/// derivation. It equals I&I-BSMC exactly (to the cubic term of tanh) when both start with
+/// e = 0; from e(0) ≠ 0 their outputs differ by λ(γ + K) e(0) until the integrals absorb it.
+pub struct EquivalentPid {
+    pid: EquivalentPidGains,
+    /// λ and ρ + γ + K per axis, to report the Δ̂_e that I&I-BSMC would hold.
+    lambda: Vector3<f64>,
+    e_gain: Vector3<f64>,
+    /// ρ + γ, for the sliding surface s = ė + (ρ + γ) e.
+    slope: Vector3<f64>,
+    integral: Vector3<f64>,
+}
+
+impl EquivalentPid {
+    pub fn new(gains: &IiPositionGains) -> Self {
+        let k = Vector3::from(gains.q1) / gains.boundary_layer + Vector3::from(gains.q2);
+        let slope = Vector3::from(gains.rho) + Vector3::from(gains.gamma);
+        Self { pid: iibsmc_equivalent_pid(gains), lambda: Vector3::from(gains.lambda), e_gain: slope + k, slope, integral: Vector3::zeros() }
+    }
+}
+
+impl crate::PositionLaw for EquivalentPid {
+    fn step(&mut self, state: &State, r: &Reference, model: &Model, dt: f64) -> PositionOutput {
+        let e = state.p - r.p;
+        let e_dot = state.v - r.v;
+        let integral_term = Vector3::from(self.pid.ki).component_mul(&self.integral);
+        let u_p = Vector3::z() * model.gravity + r.a
+            - Vector3::from(self.pid.kp).component_mul(&e)
+            - Vector3::from(self.pid.kd).component_mul(&e_dot)
+            - integral_term;
+        // Δ̂_e = λ(ė + (ρ + γ + K) e) + λ c0 ∫e, with λ c0 = ki.
+        let estimate = self.lambda.component_mul(&(e_dot + self.e_gain.component_mul(&e))) + integral_term;
+        self.integral += e * dt;
+        let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
+        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: estimate, sliding_surface: e_dot + self.slope.component_mul(&e) }
+    }
+}
+
+/// What the baselines' tests share: a point mass and a rigid body to fly a law in, and the
+/// identification of a closed loop's poles from its response.
+#[cfg(test)]
+pub(crate) mod rig {
+    use nalgebra::{Complex, DMatrix, DVector, UnitQuaternion, Vector3};
+    use skyloop_types::{Cubic, IiBsmcGains};
+
+    use crate::{AttitudeLaw, AttitudeOutput, Model, PositionLaw, PositionOutput, Reference, State};
+
+    pub const G: f64 = 9.81;
+    /// The constant disturbances of the rejection tests: within every law's reach, including
+    /// QISM's switching amplitude of 1.6 m/s² (rad/s² per unit inertia: 1.07, 0.8, 0.77).
+    pub const DELTA: Vector3<f64> = Vector3::new(0.8, -0.5, 1.5);
+    pub const TORQUE: Vector3<f64> = Vector3::new(0.008, -0.006, 0.01);
+    /// 1° as a fraction of a 90° initial error.
+    pub const ONE_DEGREE_OF_90: f64 = 1.0 / 90.0;
+
+    /// Table I's vehicle, as a correct model.
+    pub fn model() -> Model {
+        Model { mass: 0.65, inertia: Vector3::new(0.0075, 0.0075, 0.013), gravity: G }
+    }
+
+    pub fn tuning() -> (IiBsmcGains, [f64; 3]) {
+        skyloop_types::table_i()
+    }
+
+    /// Point mass `ë = u_p − g e3 + Δ` tracking a reference at rest at the origin; `each`
+    /// sees (t, p, v, output) after every step.
+    pub fn fly_position(law: &mut dyn PositionLaw, p0: Vector3<f64>, delta: Vector3<f64>, seconds: f64, dt: f64, mut each: impl FnMut(f64, &Vector3<f64>, &Vector3<f64>, &PositionOutput)) {
+        let r = Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+        let (mut p, mut v) = (p0, Vector3::zeros());
+        for k in 0..(seconds / dt).round() as usize {
+            let out = law.step(&State { p, v, q: UnitQuaternion::identity(), omega: Vector3::zeros() }, &r, &model(), dt);
+            v += (out.accel_cmd - Vector3::z() * G + delta) * dt;
+            p += v * dt;
+            each((k + 1) as f64 * dt, &p, &v, &out);
+        }
+    }
+
+    /// Rigid body `J ω̇ = −ω × Jω + Γ + d`, `q̇ = ½ q ⊗ ω` (exact exponential map per step),
+    /// holding q_d = identity; `each` sees (t, q, ω, output) after every step.
+    pub fn fly_attitude(law: &mut dyn AttitudeLaw, q0: UnitQuaternion<f64>, d: Vector3<f64>, seconds: f64, dt: f64, mut each: impl FnMut(f64, &UnitQuaternion<f64>, &Vector3<f64>, &AttitudeOutput)) {
+        let m = model();
+        let j = m.inertia;
+        let (mut q, mut w) = (q0, Vector3::zeros());
+        for k in 0..(seconds / dt).round() as usize {
+            let out = law.step(&State { p: Vector3::zeros(), v: Vector3::zeros(), q, omega: w }, &UnitQuaternion::identity(), &Vector3::zeros(), &m, dt);
+            let w_dot = (out.torque + d - w.cross(&j.component_mul(&w))).component_div(&j);
+            q *= UnitQuaternion::from_scaled_axis(w * dt);
+            w += w_dot * dt;
+            each((k + 1) as f64 * dt, &q, &w, &out);
+        }
+    }
+
+    /// Roots of the monic `s^n + c[0] s^{n−1} + … + c[n−1]`: eigenvalues of its companion matrix.
+    pub fn roots(c: &[f64]) -> Vec<Complex<f64>> {
+        let n = c.len();
+        let mut m = DMatrix::zeros(n, n);
+        for (i, ci) in c.iter().enumerate() {
+            m[(0, i)] = -ci;
+        }
+        for i in 1..n {
+            m[(i, i - 1)] = 1.0;
+        }
+        m.complex_eigenvalues().iter().copied().collect()
+    }
+
+    pub fn cubic_poles(t: &Cubic) -> Vec<Complex<f64>> {
+        roots(&[t.a2, t.a1, t.a0])
+    }
+
+    /// The poles of the n-th order linear system whose free response is `y` (sampled every
+    /// `period` s): a noise-free response obeys `y_{k+n} = −Σ a_i y_{k+i}` exactly, where
+    /// `z^n + a_{n−1} z^{n−1} + … + a_0` has the roots `e^{s T}`. Least squares over every
+    /// window, then `s = ln z / T`.
+    pub fn identified_poles(y: &[f64], n: usize, period: f64) -> Vec<Complex<f64>> {
+        let rows = y.len() - n;
+        let a = DMatrix::from_fn(rows, n, |r, c| y[r + c]);
+        let b = DVector::from_fn(rows, |r, _| -y[r + n]);
+        let coef = a.svd(true, true).solve(&b, 1e-300).expect("SVD solves");
+        // coef[i] multiplies z^i; `roots` wants the highest power first.
+        let c: Vec<f64> = (0..n).rev().map(|i| coef[i]).collect();
+        roots(&c).into_iter().map(|z| z.ln() / period).collect()
+    }
+
+    /// Each claimed pole has a found one within `tol(claimed)`.
+    pub fn assert_poles(found: &[Complex<f64>], claimed: &[Complex<f64>], tol: impl Fn(Complex<f64>) -> f64, what: &str) {
+        assert_eq!(found.len(), claimed.len());
+        let mut left = found.to_vec();
+        for c in claimed {
+            let (i, d) = left.iter().enumerate().map(|(i, f)| (i, (f - c).norm())).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+            assert!(d <= tol(*c), "{what}: claimed pole {c} is {d:.2e} from the nearest found; found {found:?}");
+            left.remove(i);
+        }
+    }
+
+    /// The simulated loop is discrete (explicit Euler at dt), so its poles are the continuous
+    /// ones plus O(|s| dt)·|s| (≈ 1e-3 relative here). Identifying at dt and dt/2 and
+    /// extrapolating (2 s(dt/2) − s(dt)) leaves O((|s| dt)²) ≤ 1e-5 relative; the second-order
+    /// terms of the 1e-6 excitation add ~1e-6. [`pole_tol`] allows 3e-5 |s|.
+    fn richardson(identify: impl Fn(f64) -> Vec<Complex<f64>>, dt: f64) -> Vec<Complex<f64>> {
+        let (coarse, fine) = (identify(dt), identify(dt / 2.0));
+        fine.iter()
+            .map(|f| {
+                let c = coarse.iter().min_by(|a, b| (*a - f).norm().total_cmp(&(*b - f).norm())).unwrap();
+                2.0 * f - c
+            })
+            .collect()
+    }
+
+    pub fn pole_tol(s: Complex<f64>) -> f64 {
+        3e-5 * s.norm()
+    }
+
+    /// Poles of a position law, identified on the x axis from a 1e-6 m initial error plus a
+    /// 1e-6 m/s² disturbance step (small: tanh and |z| are linear there; both excite every
+    /// mode, the integral one included).
+    pub fn position_poles(make: impl Fn() -> Box<dyn PositionLaw>, order: usize) -> Vec<Complex<f64>> {
+        let (period, seconds) = (0.05, 12.0);
+        richardson(
+            |dt| {
+                let every = (period / dt).round() as usize;
+                let (mut y, mut k) = (vec![1e-6], 0);
+                fly_position(make().as_mut(), Vector3::new(1e-6, 0.0, 0.0), Vector3::new(1e-6, 0.0, 0.0), seconds, dt, |_, p, _, _| {
+                    k += 1;
+                    if k % every == 0 {
+                        y.push(p.x);
+                    }
+                });
+                identified_poles(&y, order, period)
+            },
+            2e-4,
+        )
+    }
+
+    /// The same for an attitude law about the body x axis (θ = 2 q_x). The torque step,
+    /// 3e-6 N·m ≈ 1e-6 rad × J b0, excites the slow integral/estimator mode (−1) as much as
+    /// the 1e-6 rad initial error excites the fast pair.
+    pub fn attitude_poles(make: impl Fn() -> Box<dyn AttitudeLaw>, order: usize) -> Vec<Complex<f64>> {
+        let (period, seconds) = (0.004, 6.0);
+        richardson(
+            |dt| {
+                let every = (period / dt).round() as usize;
+                let q0 = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 1e-6);
+                let (mut y, mut k) = (vec![2.0 * q0.i], 0);
+                fly_attitude(make().as_mut(), q0, Vector3::new(3e-6, 0.0, 0.0), seconds, dt, |_, q, _, _| {
+                    k += 1;
+                    if k % every == 0 {
+                        y.push(2.0 * q.i);
+                    }
+                });
+                identified_poles(&y, order, period)
+            },
+            1e-4,
+        )
+    }
+
+    /// Settling bound of a linear loop with these poles whose response to a unit initial
+    /// error (at rest, integrators empty) is `E(s) = (s² + n1 s + n0)/P(s)`: with the residues
+    /// r_i = N(p_i)/P'(p_i), |e(t)| ≤ Σ|r_i| e^{−σ t} (σ the slowest decay), below `level`
+    /// after ln(Σ|r_i| / level)/σ.
+    pub fn settling_bound(poles: &[Complex<f64>], n1: f64, n0: f64, level: f64) -> f64 {
+        let amplitude: f64 = poles
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| {
+                let dp: Complex<f64> = poles.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &q)| p - q).product();
+                ((p * p + p * n1 + n0) / dp).norm()
+            })
+            .sum();
+        let sigma = poles.iter().map(|p| -p.re).fold(f64::INFINITY, f64::min);
+        (amplitude / level).ln() / sigma
+    }
+
+    /// Runs a position law from a 1 m error on every axis for `seconds`; returns the time after
+    /// which |e| stays below 1 cm, and the estimate and error after `seconds` under `delta`.
+    pub fn step_and_disturbance(mut make: impl FnMut() -> Box<dyn PositionLaw>, delta: Vector3<f64>, seconds: f64) -> (f64, Vector3<f64>, Vector3<f64>) {
+        let dt = 1e-3;
+        let mut last_out = 0.0;
+        fly_position(make().as_mut(), Vector3::new(1.0, -1.0, 1.0), Vector3::zeros(), seconds, dt, |t, p, _, _| {
+            if p.amax() >= 0.01 {
+                last_out = t;
+            }
+        });
+        let (mut est, mut err) = (Vector3::zeros(), Vector3::zeros());
+        fly_position(make().as_mut(), Vector3::zeros(), delta, seconds, dt, |_, p, _, out| {
+            est = out.delta_hat;
+            err = *p;
+        });
+        (last_out, est, err)
+    }
+
+    /// Runs an attitude law from 90° about a tilted axis for `seconds`; returns the time after
+    /// which the angle stays below 1°, and the estimate and angle after `reject_seconds` under a
+    /// torque `d`.
+    pub fn attitude_from_90_deg(mut make: impl FnMut() -> Box<dyn AttitudeLaw>, d: Vector3<f64>, seconds: f64, reject_seconds: f64) -> (f64, Vector3<f64>, f64) {
+        let dt = 1e-3;
+        let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, -1.0, 0.5));
+        let mut last_out = 0.0;
+        fly_attitude(make().as_mut(), UnitQuaternion::from_axis_angle(&axis, std::f64::consts::FRAC_PI_2), Vector3::zeros(), seconds, dt, |t, q, _, _| {
+            if q.angle() >= 1f64.to_radians() {
+                last_out = t;
+            }
+        });
+        let (mut est, mut angle) = (Vector3::zeros(), 0.0);
+        fly_attitude(make().as_mut(), UnitQuaternion::identity(), d, reject_seconds, dt, |_, q, _, out| {
+            est = out.delta_hat;
+            angle = q.angle();
+        });
+        (last_out, est, angle)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::rig::*;
+    use super::*;
+    use crate::iibsmc::IiBsmc;
+    use crate::{AttitudeLaw as _, PositionLaw as _};
+    use skyloop_types::{PositionLaw as Law, attitude_targets, position_targets, tuned_pid};
+
+    /// Inside the boundary layer I&I-BSMC is EquivalentPid. Both see the same prescribed
+    /// small-error trajectory; with x = s/w the only difference is tanh's tail,
+    /// `Q1 (x − tanh x) ≈ Q1 x³/3`, entering u_p directly and, through eq 25's Δ̂̇ = −λ(u_p + …),
+    /// integrated: u_ii − u_pid = Q1(x − tanh x) + λ ∫ Q1(x − tanh x) dt. So
+    /// |Δu| ≤ Q1 x_max³/3 (1 + λ t), and the cubic prediction itself matches Δu up to the
+    /// quintic term (2/15) Q1 x⁵ (1 + λt) and the O(dt) of Euler (Δ̂ integrates ė, the PID uses e).
+    #[test]
+    fn equivalent_pid_is_iibsmc_inside_the_boundary_layer() {
+        for law in [Law::Printed, Law::Corrected] {
+            let gains = IiPositionGains { law, ..Default::default() };
+            let (q1, w, lambda) = (gains.q1[0], gains.boundary_layer, gains.lambda[0]);
+            let (slope, k) = (gains.rho[0] + gains.gamma[0], q1 / w + gains.q2[0]);
+            let (mut ii, mut pid) = (IiBsmc::new(&gains), EquivalentPid::new(&gains));
+            let m = model();
+            let dt = 1e-3;
+            // e(t) = A (1 − cos ωt) per axis, so e(0) = ė(0) = 0; |s| ≤ A(ω + 2 slope) < w.
+            let amp = Vector3::new(0.05, -0.04, 0.03);
+            let omega = Vector3::new(1.0, 1.7, 0.6);
+            let x_max = amp.abs().component_mul(&(omega + Vector3::repeat(2.0 * slope))).max() / w;
+            assert!(x_max < 0.5);
+            let mut cubic_integral = Vector3::zeros();
+            let mut largest: f64 = 0.0;
+            for step in 0..20_000 {
+                let t = step as f64 * dt;
+                let e = amp.component_mul(&omega.map(|o| 1.0 - (o * t).cos()));
+                let e_dot = amp.component_mul(&omega.map(|o| o * (o * t).sin()));
+                // The reference moves (so a_d matters too); the vehicle is off it by e.
+                let r = Reference { p: Vector3::new(t, 0.5 * t, 2.0), v: Vector3::new(1.0, 0.5, 0.0), a: Vector3::new(0.0, 0.0, 0.3 * t.sin()), yaw: 0.2 };
+                let s = State { p: r.p + e, v: r.v + e_dot, q: UnitQuaternion::identity(), omega: Vector3::zeros() };
+                let (a, b) = (ii.step(&s, &r, &m, dt), pid.step(&s, &r, &m, dt));
+                let x = (e_dot + e * slope) / w;
+                let cubic = x.map(|x| q1 * x.powi(3) / 3.0);
+                let diff = a.accel_cmd - b.accel_cmd;
+                let bound = q1 * x_max.powi(3) / 3.0 * (1.0 + lambda * t);
+                let quintic = 2.0 / 15.0 * q1 * x_max.powi(5) * (1.0 + lambda * t);
+                // Euler: Δ̂ sums ė_k dt where the PID holds e, |Σ ė_k dt − e| ≤ t dt |ë|max / 2,
+                // weighted by λ(γ + K).
+                let euler = lambda * (gains.gamma[0] + k) * t * dt * amp.abs().component_mul(&omega.component_mul(&omega)).max() / 2.0;
+                assert!(diff.amax() <= bound + euler, "{law:?} t={t}: |Δu| = {:.3e} > {:.3e}", diff.amax(), bound + euler);
+                let predicted = cubic + cubic_integral * lambda;
+                assert!((diff - predicted).amax() <= quintic + euler, "{law:?} t={t}: Δu − cubic = {:.3e} > {:.3e}", (diff - predicted).amax(), quintic + euler);
+                // The PID also reports the Δ̂_e I&I-BSMC holds, to the same order.
+                assert!((a.delta_hat - b.delta_hat).amax() <= lambda * t * q1 * x_max.powi(3) / 3.0 + euler);
+                assert!((a.sliding_surface - b.sliding_surface).amax() < 1e-15);
+                cubic_integral += cubic * dt;
+                largest = largest.max(diff.amax());
+            }
+            // The tolerance is not vacuous: the cubic term is really there.
+            assert!(largest > 0.05 * q1 * x_max.powi(3) / 3.0, "{law:?}: largest Δu {largest:.3e}");
+        }
+    }
+
+    /// The identification itself, on I&I-BSMC (the target) and EquivalentPid: both have the
+    /// poles of s³ + kd s² + kp s + ki (−1.064, −2.318 ± 0.935j).
+    #[test]
+    fn iibsmc_and_its_pid_have_the_target_poles() {
+        let gains = IiPositionGains::default();
+        let claimed = cubic_poles(&position_targets(&gains)[0]);
+        assert_poles(&position_poles(|| Box::new(IiBsmc::new(&gains)), 3), &claimed, pole_tol, "iibsmc");
+        assert_poles(&position_poles(|| Box::new(EquivalentPid::new(&gains)), 3), &claimed, pole_tol, "equivalent pid");
+        let (ii, j) = tuning();
+        let claimed = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        assert_poles(&attitude_poles(|| Box::new(crate::ii_attitude::IiAttitude::new(&ii.attitude)), 3), &claimed, pole_tol, "ii attitude");
+    }
+
+    /// The cascade cannot realise I&I-BSMC's a1 (its zeros are real): the tuned loop is
+    /// s³ + kd s² + 2√(kd ki) s + ki, poles −0.787, −2.456 ± 1.552j. The attitude cascade
+    /// matches the target exactly.
+    #[test]
+    fn pid_poles_are_the_claimed_ones() {
+        let (ii, j) = tuning();
+        let g = tuned_pid(&ii, &j);
+        let claimed = pid_position_poles();
+        assert_poles(&position_poles(|| Box::new(PidPosition::new(&g)), 3), &claimed, pole_tol, "pid position");
+        assert!((claimed.iter().map(|p| -p.re).fold(f64::INFINITY, f64::min) - 0.7873).abs() < 1e-3);
+        let claimed = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        assert_poles(&attitude_poles(|| Box::new(PidAttitude::new(&g)), 3), &claimed, pole_tol, "pid attitude");
+    }
+
+    /// The tuned cascade's loop: I&I's with a1 raised to 2√(a2 a0).
+    fn pid_position_poles() -> Vec<nalgebra::Complex<f64>> {
+        let t = position_targets(&tuning().0.position)[0];
+        cubic_poles(&skyloop_types::Cubic { a1: 2.0 * (t.a2 * t.a0).sqrt(), ..t })
+    }
+
+    /// From e(0) = 1: ∫e_v = e − e(0) + k∫e gives E(s) = (s² + kvp s + kvi)/P(s).
+    #[test]
+    fn pid_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
+        let (ii, j) = tuning();
+        let g = tuned_pid(&ii, &j);
+        let bound = settling_bound(&pid_position_poles(), g.velocity_p[0], g.velocity_i[0], 0.01);
+        let delta = DELTA;
+        let (settled, est, err) = step_and_disturbance(|| Box::new(PidPosition::new(&g)), delta, 6.0 * bound);
+        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
+        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+    }
+
+    #[test]
+    fn pid_attitude_converges_from_90_degrees_and_rejects_a_torque() {
+        let (ii, j) = tuning();
+        let g = tuned_pid(&ii, &j);
+        let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        let bound = settling_bound(&poles, g.rate_p[0], g.rate_i[0], ONE_DEGREE_OF_90);
+        let d = TORQUE;
+        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(PidAttitude::new(&g)), d, 6.0 * bound, 6.0 * bound);
+        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
+        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+    }
+
+    #[test]
+    fn hover_gives_weight_thrust_and_no_torque() {
+        let g = PidGains::default();
+        let m = model();
+        let s = State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros() };
+        let r = Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+        let out = PidPosition::new(&g).step(&s, &r, &m, 1e-3);
+        assert!((out.thrust - m.mass * G).abs() < 1e-12 && out.q_d.angle() < 1e-12);
+        let out = PidAttitude::new(&g).step(&s, &UnitQuaternion::identity(), &Vector3::zeros(), &m, 1e-3);
+        assert_eq!(out.torque, Vector3::zeros());
+    }
+
+    /// Every controller of `build()` flies the whole loop (position law → q_d, thrust →
+    /// attitude law → torque) on a rigid body: a 2 m circle with feed-forward, a constant
+    /// wind-like disturbance, and from t = 5 s the wrong model (m̂ = 0.8 m, Ĵ = 1.2 J), which
+    /// is a −0.2 g/0.8 = −2.45 m/s² step on z. Through the position loops (poles ≈ −1, −2.3 ±
+    /// 0.9j) such a step peaks near 0.07 s² × 2.45 ≈ 0.17 m; 0.3 m leaves room for the attitude
+    /// lag and the circle. After 40 s every law is back within 2 cm, QISM the last: beyond its
+    /// switching amplitude its error decays at k, (2.45 − 1.6)/c0 e^{−0.063 × 35} ≈ 1.5 cm.
+    #[test]
+    fn every_controller_flies_the_full_loop_with_the_wrong_model() {
+        use skyloop_types::{ControllerKind, Controllers};
+        let truth = model();
+        let (m, j) = (truth.mass, truth.inertia);
+        let wrong = Model { mass: 0.8 * m, inertia: 1.2 * j, ..truth };
+        let delta = Vector3::new(0.77, 0.0, 0.0);
+        let d = Vector3::new(0.0, 0.01, 0.0);
+        for kind in ControllerKind::ALL {
+            let mut c = crate::build(kind, &Controllers::default());
+            let dt = 1e-3;
+            let (mut p, mut v, mut q, mut w) = (Vector3::new(2.0, 0.0, 0.0), Vector3::zeros(), UnitQuaternion::identity(), Vector3::zeros());
+            let (mut worst, mut worst_late) = (0.0f64, 0.0f64);
+            for k in 0..60_000 {
+                let t = k as f64 * dt;
+                let om = 2.0 * std::f64::consts::PI / 20.0;
+                let r = Reference {
+                    p: Vector3::new(2.0 * (om * t).cos(), 2.0 * (om * t).sin(), 0.0),
+                    v: Vector3::new(-2.0 * om * (om * t).sin(), 2.0 * om * (om * t).cos(), 0.0),
+                    a: Vector3::new(-2.0 * om * om * (om * t).cos(), -2.0 * om * om * (om * t).sin(), 0.0),
+                    yaw: 0.0,
+                };
+                let belief = if t < 5.0 { truth } else { wrong };
+                let s = State { p, v, q, omega: w };
+                let pos = c.position.step(&s, &r, &belief, dt);
+                let att = c.attitude.step(&s, &pos.q_d, &pos.omega_d, &belief, dt);
+                let acc = q * Vector3::z() * (pos.thrust / m) - Vector3::z() * G + delta;
+                let w_dot = (att.torque + d - w.cross(&j.component_mul(&w))).component_div(&j);
+                p += v * dt;
+                v += acc * dt;
+                q *= UnitQuaternion::from_scaled_axis(w * dt);
+                w += w_dot * dt;
+                let e = (p - r.p).norm();
+                assert!(e.is_finite(), "{kind}: diverged at {t}");
+                if t > 5.0 {
+                    worst = worst.max(e);
+                }
+                if t > 40.0 {
+                    worst_late = worst_late.max(e);
+                }
+            }
+            assert!(worst < 0.3 && worst_late < 0.02, "{kind}: worst {worst} m after 5 s, {worst_late} m after 40 s");
+        }
+    }
+}

@@ -1,7 +1,130 @@
-//! PLACEHOLDER: to be replaced by the real baseline.
-pub struct RabcPosition;
-impl RabcPosition { pub fn new(_g: &skyloop_types::RabcGains) -> Self { Self } }
-impl crate::PositionLaw for RabcPosition { fn step(&mut self, _s: &crate::State, _r: &crate::Reference, _m: &crate::Model, _dt: f64) -> crate::PositionOutput { unimplemented!() } }
-pub struct RabcAttitude;
-impl RabcAttitude { pub fn new(_g: &skyloop_types::RabcGains) -> Self { Self } }
-impl crate::AttitudeLaw for RabcAttitude { fn step(&mut self, _s: &crate::State, _q: &nalgebra::UnitQuaternion<f64>, _w: &nalgebra::Vector3<f64>, _m: &crate::Model, _dt: f64) -> crate::AttitudeOutput { unimplemented!() } }
+//! Robust adaptive backstepping (NOTES.md (q)). Per loop, step 1 takes the virtual rate
+//! `−c1 e`, step 2 the error `z2 = ė + c1 e`; with `V = ½e² + ½z2² + Δ̃²/2η + ρ̃²/2η_ρ` the law
+//! `u = … − c1 ė − e − c2 z2 − Δ̂ − ρ̂ tanh(z2/w)` with `Δ̂̇ = η z2` (adaptive estimate of the
+//! constant part of the disturbance) and `ρ̂̇ = η_ρ(|z2| − σρ̂)` (adaptive bound on the rest,
+//! σ-modification so that ρ̂ stays bounded) gives `V̇ ≤ −c1 e² − c2 z2² + O(w ρ̂) − σ ρ̃ ρ̂`.
+//! Δ̂ + ρ̂ tanh(z2/w) is reported as the disturbance estimate. Gains: `docs/tuning.md`.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use skyloop_types::RabcGains;
+
+use crate::quat::{error, t_matrix};
+use crate::reference_attitude::desired_attitude;
+use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+
+/// The adaptive states of one loop and their update.
+#[derive(Default)]
+struct Adaptation {
+    estimate: Vector3<f64>,
+    bound: Vector3<f64>,
+}
+
+impl Adaptation {
+    fn robust(&self, z2: &Vector3<f64>, w: [f64; 3]) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.bound[i] * (z2[i] / w[i]).tanh())
+    }
+
+    fn update(&mut self, z2: &Vector3<f64>, eta: [f64; 3], eta_bound: [f64; 3], sigma: [f64; 3], dt: f64) {
+        self.estimate += Vector3::from(eta).component_mul(z2) * dt;
+        self.bound += Vector3::from_fn(|i, _| eta_bound[i] * (z2[i].abs() - sigma[i] * self.bound[i])) * dt;
+    }
+}
+
+pub struct RabcPosition {
+    gains: RabcGains,
+    adapt: Adaptation,
+}
+
+impl RabcPosition {
+    pub fn new(gains: &RabcGains) -> Self {
+        Self { gains: gains.clone(), adapt: Adaptation::default() }
+    }
+}
+
+impl crate::PositionLaw for RabcPosition {
+    fn step(&mut self, state: &State, r: &Reference, model: &Model, dt: f64) -> PositionOutput {
+        let g = &self.gains;
+        let (c1, c2) = (Vector3::from(g.position_c1), Vector3::from(g.position_c2));
+        let e = state.p - r.p;
+        let e_dot = state.v - r.v;
+        let z2 = e_dot + c1.component_mul(&e);
+        let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
+        // ż2 = ë + c1 ė = u_p − g e3 − a_d + Δ + c1 ė; −e cancels step 1's cross term e·z2.
+        let u_p = Vector3::z() * model.gravity + r.a - c1.component_mul(&e_dot) - e - c2.component_mul(&z2) - compensation;
+        self.adapt.update(&z2, g.position_adaptation, g.position_bound_adaptation, g.leakage, dt);
+        let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
+        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: compensation, sliding_surface: z2 }
+    }
+}
+
+/// The attitude loop in `θ = 2 q̃_v` (exact kinematics `θ̇ = 2 T(q̃) ω_e`), per unit inertia,
+/// acting through Ĵ: `Γ = ω × Ĵω + Ĵ(−c1 θ̇ − θ − c2 z2 − Δ̂ − ρ̂ tanh(z2/w))`.
+pub struct RabcAttitude {
+    gains: RabcGains,
+    adapt: Adaptation,
+}
+
+impl RabcAttitude {
+    pub fn new(gains: &RabcGains) -> Self {
+        Self { gains: gains.clone(), adapt: Adaptation::default() }
+    }
+}
+
+impl crate::AttitudeLaw for RabcAttitude {
+    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+        let g = &self.gains;
+        let (c1, c2) = (Vector3::from(g.attitude_c1), Vector3::from(g.attitude_c2));
+        let j = model.inertia;
+        let w = state.omega;
+        let q_err = error(q_d, &state.q);
+        let theta = 2.0 * q_err.imag();
+        let w_e = w - q_err.inverse() * omega_d;
+        let theta_dot = 2.0 * t_matrix(q_err.quaternion()) * w_e;
+        let z2 = w_e + c1.component_mul(&theta);
+        let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
+        let accel = -c1.component_mul(&theta_dot) - theta - c2.component_mul(&z2) - compensation;
+        self.adapt.update(&z2, g.attitude_adaptation, g.attitude_bound_adaptation, g.leakage, dt);
+        AttitudeOutput { torque: w.cross(&j.component_mul(&w)) + j.component_mul(&accel), delta_hat: j.component_mul(&compensation), error: q_err.imag() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::pid::rig::*;
+    use super::*;
+    use skyloop_types::{attitude_targets, position_targets, tuned_rabc};
+
+    /// ρ̂ enters only at second order (ρ̂ ∝ |z2|, times tanh(z2/w)), so the identified loop is
+    /// the cubic of (c1, c2, η).
+    #[test]
+    fn rabc_poles_are_the_targets() {
+        let (ii, j) = tuning();
+        let g = tuned_rabc(&ii, &j);
+        assert_poles(&position_poles(|| Box::new(RabcPosition::new(&g)), 3), &cubic_poles(&position_targets(&ii.position)[0]), pole_tol, "rabc position");
+        assert_poles(&attitude_poles(|| Box::new(RabcAttitude::new(&g)), 3), &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]), pole_tol, "rabc attitude");
+    }
+
+    /// From e(0) = 1: Δ̂ = η(e − e(0)) + η c1 ∫e, so E(s) = (s² + (c1 + c2) s + η)/P(s).
+    #[test]
+    fn rabc_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
+        let (ii, j) = tuning();
+        let g = tuned_rabc(&ii, &j);
+        let bound = settling_bound(&cubic_poles(&position_targets(&ii.position)[0]), g.position_c1[0] + g.position_c2[0], g.position_adaptation[0], 0.01);
+        let delta = DELTA;
+        let (settled, est, err) = step_and_disturbance(|| Box::new(RabcPosition::new(&g)), delta, 6.0 * bound);
+        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
+        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+    }
+
+    #[test]
+    fn rabc_attitude_converges_from_90_degrees_and_rejects_a_torque() {
+        let (ii, j) = tuning();
+        let g = tuned_rabc(&ii, &j);
+        let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        let bound = settling_bound(&poles, g.attitude_c1[0] + g.attitude_c2[0], g.attitude_adaptation[0], ONE_DEGREE_OF_90);
+        let d = TORQUE;
+        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(RabcAttitude::new(&g)), d, 6.0 * bound, 6.0 * bound);
+        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
+        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+    }
+}

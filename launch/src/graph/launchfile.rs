@@ -1,0 +1,309 @@
+//! Launch files: which nodes run, in which mode, with which configuration and supervision.
+//! Errors name the file, the line and the field.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use skyloop_types::{Config, ControllerKind, Validate};
+use toml::Spanned;
+
+use super::topology::NodeKind;
+
+/// How time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The plant owns time and steps once it holds the command of the tick (simulation).
+    Lockstep,
+    /// The plant steps on the wall clock; consumers react to new samples (HIL).
+    Realtime,
+}
+
+/// What the launcher does when a node exits or dies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnExit {
+    /// Stop the whole run with an error (the default in lockstep, where a lost tick is fatal).
+    Stop,
+    /// Restart the node with exponential backoff, up to `max_restarts` (the default in real time).
+    Restart,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Supervision {
+    /// Default: `stop` in lockstep, `restart` in real time.
+    pub on_exit: Option<OnExit>,
+    /// Restarts allowed per node before the run stops.
+    pub max_restarts: u32,
+    /// First restart delay, doubled after each restart, ms.
+    pub backoff_ms: u64,
+    /// How long a node may take to start (create its ports, see its readers), ms.
+    pub startup_timeout_ms: u64,
+    /// How long a lockstep node waits for one tick's input before it gives up, ms.
+    pub tick_timeout_ms: u64,
+}
+
+impl Default for Supervision {
+    fn default() -> Self {
+        Self { on_exit: None, max_restarts: 3, backoff_ms: 200, startup_timeout_ms: 10_000, tick_timeout_ms: 5_000 }
+    }
+}
+
+/// One node of the graph.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NodeSpec {
+    pub kind: NodeKind,
+    /// Update rate for the controllers, Hz (overrides scenario.position_rate_hz / attitude_rate_hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f64>,
+    /// For `external`: the executable (a path, or a name on PATH).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exec: Option<String>,
+    /// Extra arguments (for `external`, the whole command line after the executable).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub args: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLaunch {
+    mode: Option<Mode>,
+    vehicle: Option<String>,
+    controller: Option<Spanned<String>>,
+    /// A configuration file (relative to the launch file) under the inline `[config]` tables.
+    config_file: Option<Spanned<String>>,
+    config: Option<toml::Table>,
+    #[serde(default)]
+    supervision: Supervision,
+    #[serde(default)]
+    nodes: Vec<Spanned<NodeSpec>>,
+}
+
+/// A resolved launch: everything a run needs, written to the run folder for the nodes to read.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Launch {
+    pub mode: Mode,
+    pub vehicle: String,
+    pub controller: ControllerKind,
+    /// iceoryx2 prefix of the run (unique per run).
+    pub prefix: String,
+    pub supervision: Supervision,
+    pub nodes: Vec<NodeSpec>,
+    pub config: Config,
+}
+
+/// Why a launch file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}:{line}: `{field}`: {message}")]
+    Field { file: String, line: usize, field: String, message: String },
+}
+
+/// The default launch file: the paper's scenario in lockstep with all six nodes.
+pub const DEFAULT_LAUNCH: &str = include_str!("../../sim.toml");
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Merges `over` into `base`, table by table.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+fn find_executable(exec: &str, base_dir: &Path) -> Option<PathBuf> {
+    let candidate = Path::new(exec);
+    if exec.contains('/') {
+        let p = if candidate.is_absolute() { candidate.to_path_buf() } else { base_dir.join(candidate) };
+        return p.is_file().then_some(p);
+    }
+    std::env::var_os("PATH").and_then(|paths| std::env::split_paths(&paths).map(|d| d.join(exec)).find(|p| p.is_file()))
+}
+
+impl Launch {
+    /// Parses and checks a launch file. `origin` names it in errors; `base_dir` resolves
+    /// relative paths in it.
+    pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError> {
+        let parse_err = |message: String| LaunchError::Parse { file: origin.to_string(), message };
+        let field_err = |offset: usize, field: String, message: String| LaunchError::Field { file: origin.to_string(), line: line_of(text, offset), field, message };
+        let raw: RawLaunch = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+
+        let mode = raw.mode.unwrap_or(Mode::Lockstep);
+        let controller = match &raw.controller {
+            None => ControllerKind::Iibsmc,
+            Some(c) => c.get_ref().parse().map_err(|e: skyloop_types::ConfigError| field_err(c.span().start, "controller".into(), e.to_string()))?,
+        };
+
+        let mut table = match &raw.config_file {
+            None => toml::Table::new(),
+            Some(f) => {
+                let path = base_dir.join(f.get_ref());
+                let text = std::fs::read_to_string(&path).map_err(|e| field_err(f.span().start, "config_file".into(), format!("cannot read {}: {e}", path.display())))?;
+                toml::from_str(&text).map_err(|e| field_err(f.span().start, "config_file".into(), format!("{}: {e}", path.display())))?
+            }
+        };
+        merge(&mut table, raw.config.unwrap_or_default());
+        let mut config: Config = table.try_into().map_err(|e: toml::de::Error| parse_err(format!("[config]: {e}")))?;
+
+        if raw.nodes.is_empty() {
+            return Err(parse_err("no [[nodes]]: a graph needs at least a plant".into()));
+        }
+        let mut nodes = Vec::new();
+        let mut plants = 0;
+        for (i, spanned) in raw.nodes.iter().enumerate() {
+            let at = spanned.span().start;
+            let node = spanned.get_ref().clone();
+            if let Some(rate) = node.rate_hz {
+                if !(rate.is_finite() && rate > 0.0) {
+                    return Err(field_err(at, format!("nodes[{i}].rate_hz"), format!("{rate} is out of range: it must be finite and > 0")));
+                }
+                match node.kind {
+                    NodeKind::Position => config.scenario.position_rate_hz = rate,
+                    NodeKind::Attitude => config.scenario.attitude_rate_hz = rate,
+                    k => return Err(field_err(at, format!("nodes[{i}].rate_hz"), format!("a {k} node runs at the physics rate; only position and attitude take a rate"))),
+                }
+            }
+            match node.kind {
+                NodeKind::Plant => {
+                    plants += 1;
+                    if plants > 1 {
+                        return Err(field_err(at, format!("nodes[{i}].kind"), format!("a second plant for vehicle {:?}: one vehicle has one plant", raw.vehicle.as_deref().unwrap_or("uav1"))));
+                    }
+                }
+                NodeKind::External => {
+                    let exec = node.exec.as_deref().ok_or_else(|| field_err(at, format!("nodes[{i}].exec"), "an external node needs `exec`".into()))?;
+                    if find_executable(exec, base_dir).is_none() {
+                        return Err(field_err(at, format!("nodes[{i}].exec"), format!("executable {exec:?} not found")));
+                    }
+                }
+                _ if node.exec.is_some() => {
+                    return Err(field_err(at, format!("nodes[{i}].exec"), format!("only external nodes take `exec`; a {} node is built in", node.kind)));
+                }
+                _ => {}
+            }
+            nodes.push(node);
+        }
+        config.validate("config").map_err(|e| parse_err(format!("[config] {e}")))?;
+        Ok(Launch {
+            mode,
+            vehicle: raw.vehicle.unwrap_or_else(|| "uav1".into()),
+            controller,
+            prefix: String::new(),
+            supervision: raw.supervision,
+            nodes,
+            config,
+        })
+    }
+
+    /// Reads a launch file, or the embedded default when `path` is None.
+    pub fn load(path: Option<&Path>) -> Result<Self, LaunchError> {
+        match path {
+            None => Self::parse(DEFAULT_LAUNCH, "launch/sim.toml (embedded)", Path::new(".")),
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(|e| LaunchError::Parse { file: p.display().to_string(), message: format!("cannot read: {e}") })?;
+                Self::parse(&text, &p.display().to_string(), p.parent().unwrap_or(Path::new(".")))
+            }
+        }
+    }
+
+    pub fn kinds(&self) -> Vec<NodeKind> {
+        self.nodes.iter().map(|n| n.kind).collect()
+    }
+
+    pub fn on_exit(&self) -> OnExit {
+        self.supervision.on_exit.unwrap_or(match self.mode {
+            Mode::Lockstep => OnExit::Stop,
+            Mode::Realtime => OnExit::Restart,
+        })
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a launch serializes")
+    }
+
+    pub fn from_resolved(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Result<Launch, LaunchError> {
+        Launch::parse(text, "t.toml", Path::new("."))
+    }
+
+    const NODES: &str = "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\n";
+
+    #[test]
+    fn default_launch_is_the_six_node_lockstep_graph() {
+        let l = Launch::load(None).unwrap();
+        assert_eq!(l.mode, Mode::Lockstep);
+        assert_eq!(l.kinds(), NodeKind::BUILT_IN.to_vec());
+        assert_eq!(l.config, Config::default());
+    }
+
+    fn field_error(text: &str) -> (usize, String, String) {
+        match parse(text).unwrap_err() {
+            LaunchError::Field { line, field, message, .. } => (line, field, message),
+            e => panic!("expected a field error, got {e}"),
+        }
+    }
+
+    #[test]
+    fn unknown_kind_names_file_and_line() {
+        let e = parse("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n").unwrap_err().to_string();
+        assert!(e.starts_with("t.toml:") && e.contains("line 4") && e.contains("rocket"), "{e}");
+    }
+
+    #[test]
+    fn two_plants_are_refused_at_the_second() {
+        let (line, field, msg) = field_error(&format!("{NODES}[[nodes]]\nkind = \"plant\"\n"));
+        assert_eq!((line, field.as_str()), (5, "nodes[2].kind"));
+        assert!(msg.contains("second plant"), "{msg}");
+    }
+
+    #[test]
+    fn missing_executable_is_refused() {
+        let (line, field, msg) = field_error(&format!("{NODES}[[nodes]]\nkind = \"external\"\nexec = \"/no/such/tool\"\n"));
+        assert_eq!((line, field.as_str()), (5, "nodes[2].exec"));
+        assert!(msg.contains("not found"), "{msg}");
+    }
+
+    #[test]
+    fn zero_rate_is_refused() {
+        let (line, field, msg) = field_error("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\nrate_hz = 0\n");
+        assert_eq!((line, field.as_str()), (3, "nodes[1].rate_hz"));
+        assert!(msg.contains("> 0"), "{msg}");
+    }
+
+    #[test]
+    fn inline_config_and_rates_apply() {
+        let l = parse("controller = \"pid\"\n[config.scenario]\nduration_s = 5.0\n[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"attitude\"\nrate_hz = 500\n").unwrap();
+        assert_eq!(l.controller, ControllerKind::Pid);
+        assert_eq!(l.config.scenario.duration_s, 5.0);
+        assert_eq!(l.config.scenario.attitude_rate_hz, 500.0);
+        let back: Launch = toml::from_str(&l.to_toml()).unwrap();
+        assert_eq!(back, l);
+    }
+
+    #[test]
+    fn bad_config_value_names_the_field() {
+        let e = parse(&format!("[config.vehicle]\nmass_kg = -1.0\n{NODES}")).unwrap_err().to_string();
+        assert!(e.contains("vehicle.mass_kg") && e.contains("> 0"), "{e}");
+    }
+}

@@ -1,0 +1,458 @@
+//! The process shells: read samples from shared memory, call the node's core, write samples.
+//! One function per node kind and mode; all IPC goes through `skyloop-runtime`.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use skyloop_logger::Metrics;
+use skyloop_runtime::{
+    HasHeader, HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError, Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable,
+    shutdown_requested,
+};
+use skyloop_types::topics::*;
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, Heartbeat, Reference, VehicleState, Wind, flags, source};
+
+use super::launchfile::{Launch, Mode};
+use super::topology::{NodeKind, readers};
+use crate::nodes::{self, MissionNode, PlantNode, WindNode, controller_nodes, tick_time};
+
+/// Heartbeat period of every node.
+const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// Queue depth for inputs that run ahead of the tick (wind, reference) and for the logger.
+const DEEP_QUEUE: usize = 64;
+/// In lockstep the plant stays at most this many ticks ahead of the logger, well inside its queues.
+const LOGGER_SLACK: u64 = 32;
+/// The logger reports its progress every this many ticks.
+const LOGGER_ACK_EVERY: u64 = 8;
+
+/// What every shell holds: its node, its heartbeat, and the run's settings.
+struct Shell {
+    rt: Runtime,
+    launch: Launch,
+    graph: Vec<NodeKind>,
+    heartbeat: HeartbeatPublisher,
+    tick_timeout: Duration,
+}
+
+impl Shell {
+    fn new(kind: NodeKind, launch: &Launch, source: u32) -> anyhow::Result<Self> {
+        let rt = Runtime::new(NodeOptions::new(&launch.vehicle, &launch.prefix, kind.name()))?;
+        let heartbeat = HeartbeatPublisher::new(&rt, source, HEARTBEAT_PERIOD)?;
+        Ok(Self { rt, launch: launch.clone(), graph: launch.kinds(), heartbeat, tick_timeout: Duration::from_millis(launch.supervision.tick_timeout_ms) })
+    }
+
+    fn publisher<T: Message>(&self, topic: &str) -> anyhow::Result<Publisher<T>> {
+        Ok(self.rt.publisher::<T>(topic)?)
+    }
+
+    fn subscriber<T: Message>(&self, topic: &str, depth: usize) -> anyhow::Result<Subscriber<T>> {
+        Ok(self.rt.subscriber_with::<T>(topic, SubscriberOptions { buffer_size: depth, history: 1 })?)
+    }
+
+    fn has(&self, kind: NodeKind) -> bool {
+        self.graph.contains(&kind)
+    }
+
+    /// Lockstep only: waits until every reader of `topic` in the graph has subscribed, so that
+    /// the first tick reaches all of them. A start-up poll, never on the tick path.
+    fn await_readers<T: Message>(&self, publisher: &Publisher<T>, topic: &str) -> anyhow::Result<()> {
+        let want = readers(&self.graph, topic);
+        let deadline = Instant::now() + Duration::from_millis(self.launch.supervision.startup_timeout_ms);
+        while publisher.subscriber_count() < want {
+            if shutdown_requested() {
+                bail!("shutdown requested while waiting for the readers of {topic}");
+            }
+            if Instant::now() > deadline {
+                bail!("{topic}: {} of {want} readers subscribed within {} ms", publisher.subscriber_count(), self.launch.supervision.startup_timeout_ms);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(())
+    }
+
+    fn beat(&mut self, ticks: u64) -> anyhow::Result<()> {
+        self.heartbeat.tick(NodeStatus::Running, ticks)?;
+        Ok(())
+    }
+}
+
+/// Runs node `kind` of `launch` until the run ends or shutdown is requested.
+pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
+    match (kind, launch.mode) {
+        (NodeKind::Plant, Mode::Lockstep) => plant_lockstep(launch),
+        (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch),
+        (NodeKind::Wind, _) => wind(launch),
+        (NodeKind::Mission, _) => mission(launch),
+        (NodeKind::Position, _) => position(launch),
+        (NodeKind::Attitude, _) => attitude(launch),
+        (NodeKind::Logger, _) => logger(launch, run_dir),
+        (NodeKind::External, _) => bail!("external nodes are executables of their own, not `skyloop node external`"),
+    }
+}
+
+/// Lockstep inputs wait on the exact tick; in real time a node takes what is newest.
+fn is_lockstep(launch: &Launch) -> bool {
+    launch.mode == Mode::Lockstep
+}
+
+fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Plant, launch, source::PLANT)?;
+    let mut plant = PlantNode::new(&launch.config)?;
+    let steps = launch.config.scenario.steps();
+    let state_pub = sh.publisher::<VehicleState>(STATE)?;
+    let actuator = sh.subscriber::<ActuatorCommand>(ACTUATOR, 4)?;
+    let wind = sh.subscriber::<Wind>(WIND, DEEP_QUEUE)?;
+    let progress = sh.subscriber::<Heartbeat>(LOGGER_PROGRESS, 4)?;
+    let (with_wind, with_logger) = (sh.has(NodeKind::Wind), sh.has(NodeKind::Logger));
+    sh.await_readers(&state_pub, STATE)?;
+    let mut waiter = Waiter::new()?;
+    let inputs = waiter.attach(&[&actuator, &wind, &progress])?;
+    let mut logged: Option<u64> = None;
+    for k in 0..steps {
+        while with_logger && logged.map_or(k > LOGGER_SLACK, |l| k > l + LOGGER_SLACK) {
+            match inputs.wait(sh.tick_timeout)? {
+                WaitOutcome::Ready(_) => {
+                    if let Some(p) = progress.latest()? {
+                        logged = Some(p.ticks);
+                    }
+                }
+                WaitOutcome::TimedOut => bail!("the logger stopped reporting progress at tick {logged:?}"),
+                WaitOutcome::Shutdown => return Ok(()),
+            }
+        }
+        state_pub.publish(plant.state())?;
+        let w = if with_wind { inputs.wait_for_seq(&wind, k, sh.tick_timeout)? } else { Wind::default() };
+        let cmd = inputs.wait_for_seq(&actuator, k, sh.tick_timeout)?;
+        plant.step(&cmd, &w);
+        sh.beat(k)?;
+    }
+    let mut last = plant.state();
+    last.header.flags |= flags::END;
+    state_pub.publish(last)?;
+    // The last sample must reach the logger before this publisher (and its samples) go away.
+    while with_logger && logged.is_none_or(|l| l < steps) {
+        match inputs.wait(sh.tick_timeout)? {
+            WaitOutcome::Ready(_) => {
+                if let Some(p) = progress.latest()? {
+                    logged = Some(p.ticks);
+                }
+                let _ = actuator.latest()?;
+                let _ = wind.latest()?;
+            }
+            WaitOutcome::TimedOut => bail!("the logger did not confirm the final tick {steps}"),
+            WaitOutcome::Shutdown => break,
+        }
+    }
+    Ok(())
+}
+
+fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Plant, launch, source::PLANT)?;
+    let mut plant = PlantNode::new(&launch.config)?;
+    let steps = launch.config.scenario.steps();
+    let dt = Duration::from_secs_f64(launch.config.scenario.dt_s);
+    let stale_after = Duration::from_secs_f64(launch.config.failsafe.command_timeout_s);
+    let state_pub = sh.publisher::<VehicleState>(STATE)?;
+    let actuator = sh.subscriber::<ActuatorCommand>(ACTUATOR, 4)?;
+    let wind = sh.subscriber::<Wind>(WIND, 4)?;
+    let _ = sh.await_readers(&state_pub, STATE);
+    let mut waiter = Waiter::new()?;
+    let inputs = waiter.attach(&[&actuator, &wind])?;
+    let (mut cmd, mut w) = (ActuatorCommand::default(), Wind::default());
+    let start = Instant::now();
+    let mut last_cmd_at = start;
+    let mut was_stale = false;
+    for k in 0..steps {
+        let mut s = plant.state();
+        let stale = last_cmd_at.elapsed() > stale_after;
+        if stale {
+            s.header.flags |= flags::STALE_INPUT;
+        }
+        if stale != was_stale {
+            tracing::warn!(tick = k, stale, "actuator command {}", if stale { "stale: holding the last one" } else { "fresh again" });
+            was_stale = stale;
+        }
+        state_pub.publish(s)?;
+        let deadline = start + dt * (k as u32 + 1);
+        loop {
+            if let Some(c) = actuator.latest()? {
+                cmd = c;
+                last_cmd_at = Instant::now();
+            }
+            if let Some(x) = wind.latest()? {
+                w = x;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            if let WaitOutcome::Shutdown = inputs.wait(left)? {
+                return Ok(());
+            }
+        }
+        plant.step(&cmd, &w);
+        sh.beat(k)?;
+    }
+    let mut last = plant.state();
+    last.header.flags |= flags::END;
+    state_pub.publish(last)?;
+    Ok(())
+}
+
+/// Loop of a node driven by the state: in lockstep every tick in order, in real time the newest.
+/// Returns after the plant's last sample (flagged END), which only the logger handles
+/// (`handle_end`). `on_state` gets the wait list with `extra` attached, to wait for the tick's
+/// other inputs without building a WaitSet per tick.
+fn each_state(
+    sh: &mut Shell,
+    state: &Subscriber<VehicleState>,
+    extra: &[&dyn Wakeable],
+    handle_end: bool,
+    mut on_state: impl FnMut(&WaitList, VehicleState) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let lockstep = is_lockstep(&sh.launch);
+    let mut waiter = Waiter::new()?;
+    let mut attached: Vec<&dyn Wakeable> = vec![state];
+    // Only lockstep waits on the other inputs; in real time they are read without waiting,
+    // and a level-triggered wait on them would spin while they hold unread samples.
+    if lockstep {
+        attached.extend_from_slice(extra);
+    }
+    let inputs = waiter.attach(&attached)?;
+    let mut k = 0;
+    loop {
+        let s = if lockstep {
+            match inputs.wait_for_seq(state, k, sh.tick_timeout) {
+                Ok(s) => s,
+                Err(RuntimeError::Shutdown { .. }) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            }
+        } else {
+            match inputs.wait(sh.tick_timeout)? {
+                WaitOutcome::Shutdown => return Ok(()),
+                WaitOutcome::TimedOut => {
+                    sh.beat(k)?;
+                    continue;
+                }
+                WaitOutcome::Ready(_) => match state.latest()? {
+                    Some(s) => s,
+                    None => continue,
+                },
+            }
+        };
+        k = s.header.seq;
+        let end = s.header.flags & flags::END != 0;
+        if end && !handle_end {
+            return Ok(());
+        }
+        on_state(&inputs, s)?;
+        sh.beat(k)?;
+        if end {
+            return Ok(());
+        }
+        k += 1;
+    }
+}
+
+fn wind(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Wind, launch, source::WIND)?;
+    let mut core = WindNode::new(&launch.config);
+    let out = sh.publisher::<Wind>(WIND)?;
+    let state = sh.subscriber::<VehicleState>(STATE, 4)?;
+    if is_lockstep(launch) {
+        // The wind depends on time alone: publish tick k+1 as soon as tick k starts, off the
+        // critical path of the control loop.
+        sh.await_readers(&out, WIND)?;
+        out.publish(core.step())?;
+        let steps = launch.config.scenario.steps();
+        each_state(&mut sh, &state, &[], false, |_, s| {
+            if s.header.seq + 1 < steps {
+                out.publish(core.step())?;
+            }
+            Ok(())
+        })
+    } else {
+        let mut next = core.step();
+        each_state(&mut sh, &state, &[], false, |_, s| {
+            while next.header.seq < s.header.seq {
+                next = core.step();
+            }
+            out.publish(next)?;
+            Ok(())
+        })
+    }
+}
+
+fn mission(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Mission, launch, source::MISSION)?;
+    let core = MissionNode::new(&launch.config);
+    let out = sh.publisher::<Reference>(REFERENCE)?;
+    let state = sh.subscriber::<VehicleState>(STATE, 4)?;
+    let lockstep = is_lockstep(launch);
+    if lockstep {
+        sh.await_readers(&out, REFERENCE)?;
+        out.publish(core.reference(0))?;
+    }
+    each_state(&mut sh, &state, &[], false, |_, s| {
+        // Lockstep: one tick ahead, like the wind. Real time: the reference of the state's tick.
+        out.publish(core.reference(s.header.seq + lockstep as u64))?;
+        Ok(())
+    })
+}
+
+fn position(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Position, launch, source::POSITION)?;
+    let (mut core, _) = controller_nodes(&launch.config, launch.controller);
+    let setpoint = sh.publisher::<AttitudeSetpoint>(ATTITUDE_SETPOINT)?;
+    let status = sh.publisher::<ControllerStatus>(CONTROLLER_STATUS)?;
+    let state = sh.subscriber::<VehicleState>(STATE, 4)?;
+    let reference = sh.subscriber::<Reference>(REFERENCE, DEEP_QUEUE)?;
+    let lockstep = is_lockstep(launch);
+    if lockstep {
+        sh.await_readers(&setpoint, ATTITUDE_SETPOINT)?;
+        sh.await_readers(&status, CONTROLLER_STATUS)?;
+    }
+    let timeout = sh.tick_timeout;
+    let mut latest_ref: Option<Reference> = None;
+    each_state(&mut sh, &state, &[&reference], false, |inputs, s| {
+        let r = if lockstep {
+            inputs.wait_for_seq(&reference, s.header.seq, timeout)?
+        } else {
+            if let Some(r) = reference.latest()? {
+                latest_ref = Some(r);
+            }
+            // Before any reference arrives, hold where the vehicle is.
+            latest_ref.unwrap_or(Reference { header: s.header, p: s.p, ..Default::default() })
+        };
+        let (sp, st) = core.step(&s, &r);
+        setpoint.publish(sp)?;
+        status.publish(st)?;
+        Ok(())
+    })
+}
+
+fn attitude(launch: &Launch) -> anyhow::Result<()> {
+    let mut sh = Shell::new(NodeKind::Attitude, launch, source::ATTITUDE)?;
+    let (_, mut core) = controller_nodes(&launch.config, launch.controller);
+    let actuator = sh.publisher::<ActuatorCommand>(ACTUATOR)?;
+    let status = sh.publisher::<ControllerStatus>(ATTITUDE_STATUS)?;
+    let state = sh.subscriber::<VehicleState>(STATE, 4)?;
+    let setpoint = sh.subscriber::<AttitudeSetpoint>(ATTITUDE_SETPOINT, 4)?;
+    let lockstep = is_lockstep(launch);
+    if lockstep {
+        sh.await_readers(&actuator, ACTUATOR)?;
+        sh.await_readers(&status, ATTITUDE_STATUS)?;
+    }
+    let cfg = launch.config.clone();
+    let timeout = sh.tick_timeout;
+    let stale_after = Duration::from_secs_f64(cfg.failsafe.setpoint_timeout_s);
+    let mut last: Option<(AttitudeSetpoint, Instant)> = None;
+    let mut in_failsafe = false;
+    each_state(&mut sh, &state, &[&setpoint], false, |inputs, s| {
+        let sp = if lockstep {
+            inputs.wait_for_seq(&setpoint, s.header.seq, timeout)?
+        } else {
+            if let Some(sp) = setpoint.latest()? {
+                last = Some((sp, Instant::now()));
+            }
+            let fresh = last.filter(|(_, at)| at.elapsed() <= stale_after).map(|(sp, _)| sp);
+            if fresh.is_none() != in_failsafe {
+                in_failsafe = fresh.is_none();
+                tracing::warn!(tick = s.header.seq, "{}", if in_failsafe { "setpoints stopped: failsafe, levelling and descending" } else { "setpoints back: failsafe cleared" });
+            }
+            fresh.unwrap_or_else(|| {
+                let model = nodes::believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(s.header.seq, cfg.scenario.dt_s));
+                nodes::failsafe_setpoint(&s, &model, &cfg.failsafe)
+            })
+        };
+        let mut st = ControllerStatus { header: s.header, ..Default::default() };
+        let mut cmd = core.step(&s, &sp, &mut st);
+        if sp.header.flags & flags::FAILSAFE != 0 {
+            cmd.header.flags |= flags::FAILSAFE;
+        }
+        actuator.publish(cmd)?;
+        st.header = cmd.header;
+        status.publish(st)?;
+        Ok(())
+    })
+}
+
+/// Every topic of one tick, as the logger gathers them.
+#[derive(Default)]
+struct Tick {
+    wind: Wind,
+    reference: Reference,
+    setpoint: AttitudeSetpoint,
+    status: ControllerStatus,
+    attitude_status: ControllerStatus,
+    actuator: ActuatorCommand,
+}
+
+fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let mut sh = Shell::new(NodeKind::Logger, launch, source::LOGGER)?;
+    let progress = sh.publisher::<Heartbeat>(LOGGER_PROGRESS)?;
+    let state = sh.subscriber::<VehicleState>(STATE, DEEP_QUEUE)?;
+    let wind = sh.subscriber::<Wind>(WIND, DEEP_QUEUE)?;
+    let reference = sh.subscriber::<Reference>(REFERENCE, DEEP_QUEUE)?;
+    let setpoint = sh.subscriber::<AttitudeSetpoint>(ATTITUDE_SETPOINT, DEEP_QUEUE)?;
+    let status = sh.subscriber::<ControllerStatus>(CONTROLLER_STATUS, DEEP_QUEUE)?;
+    let attitude_status = sh.subscriber::<ControllerStatus>(ATTITUDE_STATUS, DEEP_QUEUE)?;
+    let actuator = sh.subscriber::<ActuatorCommand>(ACTUATOR, DEEP_QUEUE)?;
+    let lockstep = is_lockstep(launch);
+    let cfg = launch.config.clone();
+    let steps = cfg.scenario.steps();
+    let timeout = sh.tick_timeout;
+    let has = |k: NodeKind| sh.has(k);
+    let (w_on, m_on, p_on, a_on) = (has(NodeKind::Wind), has(NodeKind::Mission), has(NodeKind::Position), has(NodeKind::Attitude));
+    let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
+    let mut tick = Tick::default();
+    let mut final_state = VehicleState::default();
+    let ack = |seq: u64| progress.publish(Heartbeat { header: skyloop_types::Header { seq, ..Default::default() }, pid: std::process::id(), state: 1, ticks: seq });
+    each_state(&mut sh, &state, &[&wind, &reference, &setpoint, &status, &attitude_status, &actuator], true, |inputs, s| {
+        let k = s.header.seq;
+        final_state = s;
+        if k < steps {
+            if lockstep {
+                if w_on {
+                    tick.wind = inputs.wait_for_seq(&wind, k, timeout)?;
+                }
+                if m_on {
+                    tick.reference = inputs.wait_for_seq(&reference, k, timeout)?;
+                }
+                if p_on {
+                    tick.setpoint = inputs.wait_for_seq(&setpoint, k, timeout)?;
+                    tick.status = inputs.wait_for_seq(&status, k, timeout)?;
+                }
+                if a_on {
+                    tick.actuator = inputs.wait_for_seq(&actuator, k, timeout)?;
+                    tick.attitude_status = inputs.wait_for_seq(&attitude_status, k, timeout)?;
+                }
+            } else {
+                latest_into(&wind, &mut tick.wind)?;
+                latest_into(&reference, &mut tick.reference)?;
+                latest_into(&setpoint, &mut tick.setpoint)?;
+                latest_into(&status, &mut tick.status)?;
+                latest_into(&actuator, &mut tick.actuator)?;
+                latest_into(&attitude_status, &mut tick.attitude_status)?;
+            }
+            metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
+        }
+        if k % LOGGER_ACK_EVERY == 0 || k >= steps || s.header.flags & flags::END != 0 {
+            ack(k)?;
+        }
+        Ok(())
+    })?;
+    let summary = metrics.summary(launch.controller.name(), cfg.seed, tick_time(final_state.header.seq, cfg.scenario.dt_s), started.elapsed().as_secs_f64(), &final_state, crate::sim::reading(&cfg));
+    let path = run_dir.join("summary.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+fn latest_into<T: Message + HasHeader>(sub: &Subscriber<T>, slot: &mut T) -> anyhow::Result<()> {
+    if let Some(x) = sub.latest()? {
+        *slot = x;
+    }
+    Ok(())
+}

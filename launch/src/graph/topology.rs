@@ -1,0 +1,71 @@
+//! Who publishes and who subscribes what. The launcher and every node derive the expected
+//! subscriber counts from this one table, so that no node publishes before its readers exist.
+
+use serde::{Deserialize, Serialize};
+use skyloop_types::topics::*;
+
+/// The built-in node kinds, and external executables.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NodeKind {
+    Plant,
+    Wind,
+    Mission,
+    Position,
+    Attitude,
+    Logger,
+    /// A user's own executable; its ports are its own business.
+    External,
+}
+
+impl NodeKind {
+    pub const BUILT_IN: [NodeKind; 6] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Wind => "wind",
+            Self::Mission => "mission",
+            Self::Position => "position",
+            Self::Attitude => "attitude",
+            Self::Logger => "logger",
+            Self::External => "external",
+        }
+    }
+
+    /// Topics the node reads (heartbeats aside).
+    pub fn subscribes(self) -> &'static [&'static str] {
+        match self {
+            Self::Plant => &[ACTUATOR, WIND, LOGGER_PROGRESS],
+            Self::Wind | Self::Mission => &[STATE],
+            Self::Position => &[STATE, REFERENCE],
+            Self::Attitude => &[STATE, ATTITUDE_SETPOINT],
+            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS],
+            Self::External => &[],
+        }
+    }
+
+    /// Topics the node writes (heartbeats aside).
+    pub fn publishes(self) -> &'static [&'static str] {
+        match self {
+            Self::Plant => &[STATE],
+            Self::Wind => &[WIND],
+            Self::Mission => &[REFERENCE],
+            Self::Position => &[ATTITUDE_SETPOINT, CONTROLLER_STATUS],
+            Self::Attitude => &[ACTUATOR, ATTITUDE_STATUS],
+            Self::Logger => &[LOGGER_PROGRESS],
+            Self::External => &[],
+        }
+    }
+}
+
+impl std::fmt::Display for NodeKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How many of `graph`'s nodes read `topic`.
+pub fn readers(graph: &[NodeKind], topic: &str) -> usize {
+    graph.iter().filter(|k| k.subscribes().contains(&topic)).count()
+}
