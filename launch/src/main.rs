@@ -194,6 +194,7 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
 
 fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     use skyloop::graph::launchfile::{Launch, Mode};
+    skyloop_runtime::init_tracing("launcher");
     let mut launch = Launch::load(a.file.as_deref())?;
     if let Some(c) = &a.controller {
         launch.controller = c.parse()?;

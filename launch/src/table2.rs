@@ -61,9 +61,11 @@ pub fn markdown(t: &Table) -> String {
         );
     }
     let by = |n: &str| t.controllers.iter().find(|c| c.controller == n).map(|c| c.rms.xyz).unwrap_or(f64::NAN);
-    let ours = PAPER_ORDER.map(|n| format!("{n} {:.3}", by(n))).join(" < ");
+    let mut measured: Vec<(&str, f64)> = t.controllers.iter().map(|c| (c.controller.as_str(), c.rms.xyz)).collect();
+    measured.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let measured = measured.iter().map(|(n, r)| format!("{n} {r:.4}")).collect::<Vec<_>>().join(" < ");
     s += &format!(
-        "\nPaper's ordering (3D RMS) iibsmc < pid < qism < rabc {} here: {ours}.\n",
+        "\nThe paper's ordering by 3D RMS, iibsmc < pid < qism < rabc, {} here. Measured: {measured}.\n",
         if t.paper_ordering_holds { "holds" } else { "does NOT hold" }
     );
     let ii = by("iibsmc");

@@ -202,13 +202,13 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
 
 /// Loop of a node driven by the state: in lockstep every tick in order, in real time the newest.
 /// Returns after the plant's last sample (flagged END), which only the logger handles
-/// (`handle_end`). `on_state` gets the wait list with `extra` attached, to wait for the tick's
+/// (`logger`: it also takes every state in real time, where the controllers take the newest). `on_state` gets the wait list with `extra` attached, to wait for the tick's
 /// other inputs without building a WaitSet per tick.
 fn each_state(
     sh: &mut Shell,
     state: &Subscriber<VehicleState>,
     extra: &[&dyn Wakeable],
-    handle_end: bool,
+    logger: bool,
     mut on_state: impl FnMut(&WaitList, VehicleState) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     let lockstep = is_lockstep(&sh.launch);
@@ -235,7 +235,7 @@ fn each_state(
                     sh.beat(k)?;
                     continue;
                 }
-                WaitOutcome::Ready(_) => match state.latest()? {
+                WaitOutcome::Ready(_) => match if logger { state.next()? } else { state.latest()? } {
                     Some(s) => s,
                     None => continue,
                 },
@@ -243,7 +243,7 @@ fn each_state(
         };
         k = s.header.seq;
         let end = s.header.flags & flags::END != 0;
-        if end && !handle_end {
+        if end && !logger {
             return Ok(());
         }
         on_state(&inputs, s)?;

@@ -8,7 +8,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::*;
-use proptest::prelude::*;
+use proptest::prelude::{ProptestConfig, any, prop_assert_eq, prop_assume, proptest};
 use serde_json::Value;
 use skyloop_logger::run_log::decode;
 use skyloop_logger::{LogError, McapWriter, WriterOptions, read_log, replay};
@@ -188,7 +188,10 @@ fn a_truncated_log_yields_every_complete_chunk() {
         assert_eq!(log.recovery.chunks, complete.len() as u64, "cut at {cut}: {:?}", log.recovery);
         assert_eq!(log.states.len(), states, "cut at {cut}");
         assert!(log.states.iter().zip(&ticks).all(|(s, k)| *s == k.state), "cut at {cut}: not a prefix");
-        assert!(!log.recovery.complete && log.recovery.problem.is_some());
+        // Cut inside the end magic alone, the footer is whole and nothing is missing.
+        let whole = cut >= (bytes.len() - mcap::MAGIC.len()) as u64;
+        assert_eq!(log.recovery.complete, whole, "cut at {cut} of {}: {:?}", bytes.len(), log.recovery);
+        assert_eq!(log.recovery.problem.is_none(), whole);
         assert_eq!(log.recovery.undecodable, 0);
         assert!(log.recovery.bytes_read <= cut);
         if cut >= first_chunk_end {

@@ -7,9 +7,11 @@
 //! gains so that its closed-loop characteristic polynomial equals I&I-BSMC's (Table I):
 //! [`position_targets`] and [`attitude_targets`]. Where the structure cannot realise that
 //! polynomial (only the PID position cascade), take the nearest one it can, by a stated
-//! sub-rule. Terms with no linear counterpart (switching amplitude, bound adaptation, leakage)
-//! take I&I-BSMC's own numbers. The `Default` of every struct is [`tuned_pid`] & co. applied
-//! to Table I, written out as numbers; a test keeps the two equal.
+//! sub-rule. Where the match leaves a discrete choice (RABC's c1, the cascade's zeros), take
+//! the zeros nearest I&I-BSMC's ([`position_numerators`]). Terms with no linear counterpart
+//! (switching amplitude, bound adaptation, leakage) take I&I-BSMC's own numbers. The `Default`
+//! of every struct is [`tuned_pid`] & co. applied to Table I, written out as numbers; a test
+//! keeps the two equal.
 
 use serde::{Deserialize, Serialize};
 
@@ -294,7 +296,7 @@ pub fn attitude_targets(g: &IiAttitudeGains, inertia: &[f64; 3]) -> [Cubic; 3] {
 /// integrators empty) with `E(s) = (s² + a2 s + n0)/P(s)`, and a step of the reference acts
 /// like one (the laws feed back errors), so n0 sets how much a reference change excites the slow
 /// integral/estimator mode. Where the match leaves a discrete choice, the sub-rule takes the n0
-/// nearest I&I-BSMC's, which barely excites it (its estimator error z obeys ż = −λz).
+/// nearest I&I-BSMC's (whose attitude loop hardly excites that mode: residue 7e-4 at −λ_R).
 /// I&I-BSMC's n0 comes from `Δ̂ = λ(γ + K)(e − e(0)) + …` (position) and
 /// `Δ̂ = λ(J K2 + α(J − A)/2)(θ − θ(0)) + …` (attitude).
 pub fn position_numerators(g: &IiPositionGains) -> [f64; 3] {
@@ -559,6 +561,7 @@ mod tests {
         assert!(close(p.kd[0], l + y - r + k) && close(p.kd[0], 5.7));
         assert!(close(p.kp[0], l * r + 1.0 + y * r + k * (r + y) + l * (y + k)) && close(p.kp[0], 11.18));
         assert!(close(p.ki[0], l * (1.0 + y * r + k * (r + y))) && close(p.ki[0], 6.648));
+        assert!(close(position_numerators(&g)[0], 5.52));
         // Corrected, eq 15 holds exactly, so the loop factors as (s + λ)(s² + c1 s + c0).
         let corrected = IiPositionGains { law: PositionLaw::Corrected, ..g };
         let t = position_targets(&corrected)[0];
@@ -576,6 +579,7 @@ mod tests {
             let b0 = t.a0 / ii.attitude.lambda[i];
             assert!((b0.sqrt() - wn).abs() < 0.01, "axis {i}: ωn = {}", b0.sqrt());
         }
+        assert_eq!(attitude_numerators(&ii.attitude, &j), [45.0, 45.0, 33.0]);
     }
 
     /// Each baseline's linearised loop, written from its gains, is the target (PID position:

@@ -87,7 +87,7 @@ mod tests {
         assert_poles(&attitude_poles(|| Box::new(QismAttitude::new(&g)), 3), &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]), pole_tol, "qism attitude");
     }
 
-    fn f(g: &QismGains, s: f64) -> f64 {
+    fn f_position(g: &QismGains, s: f64) -> f64 {
         g.position_switch[0] * (s / g.position_boundary_layer[0]).tanh() + g.position_linear[0] * s
     }
 
@@ -97,7 +97,7 @@ mod tests {
     /// With s(0) = c1 e(0) and the integral empty, E(s) = s(s + κ + c1)/P(s).
     fn step_bound(g: &QismGains) -> f64 {
         let (c1, c0) = (g.position_slope[0], g.position_integral[0]);
-        let kappa = f(g, c1) / c1;
+        let kappa = f_position(g, c1) / c1;
         let poles = cubic_poles(&skyloop_types::Cubic { a2: c1 + kappa, a1: c0 + kappa * c1, a0: kappa * c0 });
         settling_bound(&poles, kappa + c1, 0.0, 0.01)
     }
@@ -147,11 +147,12 @@ mod tests {
         let (ii, j) = tuning();
         let g = tuned_qism(&ii, &j);
         let (k, c0, q) = (g.position_linear[2], g.position_integral[2], g.position_switch[2]);
+        let k_reach = q / g.position_boundary_layer[2] + k;
         let delta = -0.2 * G / 0.8;
         let (t1, t2) = (1.0 / k, 2.0 / k);
         let (mut e1, mut e2, mut e_linear_settled) = (0.0, 0.0, 0.0);
         fly_position(&mut QismPosition::new(&g), Vector3::zeros(), Vector3::new(0.0, 0.0, delta), t2, 1e-3, |t, p, _, _| {
-            if (t - 5.0 / 1.0644).abs() < 5e-4 {
+            if (t - 5.0 / k_reach).abs() < 5e-4 {
                 e_linear_settled = p.z;
             }
             if (t - t1).abs() < 5e-4 {

@@ -1,0 +1,217 @@
+//! The process graph as a user runs it: every node its own process over iceoryx2.
+//! Each test uses its own vehicle name, hence its own iceoryx2 prefix (`sl-<vehicle>-…`),
+//! and checks that no process and no shared-memory file of it is left behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+fn skyloop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_skyloop"))
+}
+
+fn run_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("skyloop-graph-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn json(out: &Output, what: &str) -> Value {
+    assert!(out.status.success(), "{what} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+fn sim(args: &[&str]) -> Value {
+    json(&skyloop().arg("sim").args(args).arg("--json").output().unwrap(), "sim")
+}
+
+fn run(vehicle: &str, dir: &Path, args: &[&str]) -> Output {
+    skyloop().args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).output().unwrap()
+}
+
+/// Processes whose command line mentions `needle` (the run folder), other than this test.
+fn processes_with(needle: &str) -> Vec<u32> {
+    let me = std::process::id();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|&pid| pid != me)
+        .filter(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle)))
+        .collect()
+}
+
+fn node_pid(dir: &Path, kind: &str) -> Option<u32> {
+    processes_with(dir.to_str().unwrap()).into_iter().find(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
+    })
+}
+
+/// Shared-memory and iceoryx2 files of `vehicle`'s runs.
+fn leftovers(vehicle: &str) -> Vec<PathBuf> {
+    let tag = format!("sl-{vehicle}-");
+    let mut found = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.file_name().is_some_and(|n| n.to_string_lossy().contains(&tag)) {
+                found.push(p.clone());
+            }
+            if p.is_dir() {
+                dirs.push(p);
+            }
+        }
+    }
+    found
+}
+
+fn assert_clean(vehicle: &str, dir: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !processes_with(dir.to_str().unwrap()).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
+    assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
+}
+
+fn wait_for_node(dir: &Path, kind: &str) -> u32 {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Some(pid) = node_pid(dir, kind) {
+            return pid;
+        }
+        assert!(Instant::now() < deadline, "node {kind} never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
+    skyloop()
+        .args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn kill(pid: u32, sig: &str) {
+    assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
+}
+
+/// The wind is on from 15 s, so 20 s covers the model error and the turbulence.
+#[test]
+fn lockstep_graph_is_bit_identical_to_the_in_process_run() {
+    for controller in ["iibsmc", "pid", "qism", "rabc", "geometric", "iibsmc-pid"] {
+        let vehicle = format!("hash{}", controller.replace('-', ""));
+        let dir = run_dir(&vehicle);
+        let graph = json(&run(&vehicle, &dir, &["--controller", controller, "--duration", "20"]), "run");
+        let inproc = sim(&["--controller", controller, "--duration", "20"]);
+        assert_eq!(graph["final_state_hash"], inproc["final_state_hash"], "{controller}");
+        assert_eq!(graph["rms"], inproc["rms"], "{controller}");
+        assert_eq!(graph["steps"], inproc["steps"]);
+        assert_clean(&vehicle, &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// Two graphs on one host, one per vehicle, each equal to its own in-process run.
+#[test]
+fn two_vehicles_side_by_side() {
+    let (da, db) = (run_dir("pairA"), run_dir("pairB"));
+    let a = spawn_run("pairA", &da, &["--duration", "18", "--seed", "11"]);
+    let b = spawn_run("pairB", &db, &["--duration", "18", "--seed", "12", "--controller", "pid"]);
+    let (oa, ob) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let (ja, jb) = (json(&oa, "vehicle A"), json(&ob, "vehicle B"));
+    assert_eq!(ja["final_state_hash"], sim(&["--duration", "18", "--seed", "11"])["final_state_hash"]);
+    assert_eq!(jb["final_state_hash"], sim(&["--duration", "18", "--seed", "12", "--controller", "pid"])["final_state_hash"]);
+    assert_ne!(ja["final_state_hash"], jb["final_state_hash"]);
+    assert_clean("pairA", &da);
+    assert_clean("pairB", &db);
+}
+
+/// In real time the plant steps on the wall clock. A 4 m square leg in 5 s: the tracking error
+/// may exceed lockstep's by what a late tick costs, but stays of the same order.
+#[test]
+fn realtime_run_tracks_the_reference() {
+    let dir = run_dir("rt");
+    let args = ["--duration", "8", "--set", "mission.start_s=1", "--set", "mission.leg_s=5"];
+    let rt = json(&run("rt", &dir, &[&["--realtime"], &args[..]].concat()), "realtime run");
+    let ls = sim(&args);
+    let (e_rt, e_ls) = (rt["rms"]["xyz"].as_f64().unwrap(), ls["rms"]["xyz"].as_f64().unwrap());
+    // One 1 ms tick of delay at the leg's peak speed (≈ 1.5 m/s) costs ~1.5 mm; allow 20 ms.
+    assert!(e_rt < 2.0 * e_ls + 0.03, "realtime 3D RMS {e_rt} m vs lockstep {e_ls} m");
+    assert!(rt["steps"].as_u64().unwrap() > 7000, "{rt}");
+    assert_clean("rt", &dir);
+}
+
+#[test]
+fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
+    let dir = run_dir("killls");
+    let child = spawn_run("killls", &dir, &["--duration", "100"]);
+    let pid = wait_for_node(&dir, "position");
+    std::thread::sleep(Duration::from_millis(500));
+    kill(pid, "-KILL");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("node position") && err.contains("killed by signal 9") && err.contains("lockstep"), "{err}");
+    assert_clean("killls", &dir);
+}
+
+#[test]
+fn killing_a_node_in_realtime_restarts_it_and_the_failsafe_covers_the_gap() {
+    let dir = run_dir("killrt");
+    let child = spawn_run("killrt", &dir, &["--realtime", "--duration", "6"]);
+    let pid = wait_for_node(&dir, "position");
+    std::thread::sleep(Duration::from_millis(1500));
+    kill(pid, "-KILL");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    let summary = json(&out, "realtime run with a restart");
+    assert!(err.contains("restarted"), "{err}");
+    assert!(err.contains("failsafe"), "the attitude node must report its failsafe: {err}");
+    // Hover at 2 m: the failsafe descends at 0.5 m/s for the restart gap (≲ 1 s); the vehicle
+    // must stay well clear of the ground and come back.
+    assert!(summary["max_error_m"].as_f64().unwrap() < 1.0, "{summary}");
+    assert_clean("killrt", &dir);
+}
+
+#[test]
+fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
+    let dir = run_dir("sigint");
+    let child = spawn_run("sigint", &dir, &["--duration", "100"]);
+    wait_for_node(&dir, "logger");
+    std::thread::sleep(Duration::from_millis(500));
+    kill(child.id(), "-INT");
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert_clean("sigint", &dir);
+}
+
+#[test]
+fn bad_launch_files_name_file_line_and_field() {
+    let dir = run_dir("badlaunch");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("kind.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n", vec!["kind.toml", "line 4", "rocket"]),
+        ("plants.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"plant\"\n", vec!["plants.toml:3", "nodes[1].kind", "second plant"]),
+        ("exec.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"external\"\nexec = \"./nope\"\n", vec!["exec.toml:3", "nodes[1].exec", "not found"]),
+        ("rate.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"attitude\"\nrate_hz = 0\n", vec!["rate.toml:3", "nodes[1].rate_hz", "> 0"]),
+    ];
+    for (name, text, needles) in cases {
+        let f = dir.join(name);
+        std::fs::write(&f, text).unwrap();
+        let out = skyloop().args(["run", f.to_str().unwrap()]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "{name}: expected {n:?} in {err}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
