@@ -74,6 +74,8 @@ fn assert_clean(vehicle: &str, dir: &Path) {
     }
     assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
     assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
+    // The run folder holds a log of a few MB per simulated second: do not leave it in /tmp.
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 fn wait_for_node(dir: &Path, kind: &str) -> u32 {
@@ -113,7 +115,6 @@ fn lockstep_graph_is_bit_identical_to_the_in_process_run() {
         assert_eq!(graph["rms"], inproc["rms"], "{controller}");
         assert_eq!(graph["steps"], inproc["steps"]);
         assert_clean(&vehicle, &dir);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 
@@ -214,4 +215,21 @@ fn bad_launch_files_name_file_line_and_field() {
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `skyloop report` recomputes the summary from the MCAP log alone and agrees with the run.
+#[test]
+fn report_from_the_log_agrees_with_the_run_summary() {
+    let dir = run_dir("report");
+    let summary = json(&run("report", &dir, &["--duration", "16", "--controller", "geometric"]), "run");
+    let figs = dir.join("figures");
+    let report = json(
+        &skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json", "--out", figs.to_str().unwrap()]).output().unwrap(),
+        "report",
+    );
+    for key in ["controller", "rms", "rms_after_15s", "max_error_m", "effort", "steps", "seed", "final_state_hash", "reading"] {
+        assert_eq!(report[key], summary[key], "{key}");
+    }
+    assert!(figs.join("fig4_position.png").exists());
+    assert_clean("report", &dir);
 }

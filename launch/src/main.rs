@@ -26,6 +26,8 @@ enum Command {
     Sweep(SweepArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
+    /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
+    Report(ReportArgs),
     /// Run one node of a graph (the launcher starts these; see `skyloop run`).
     Node(NodeArgs),
     /// Print the default configuration (the paper's scenario) as TOML, to copy and edit.
@@ -58,6 +60,18 @@ struct RunArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Print the summary as one JSON object (same keys as `skyloop sim --json`).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// The run's MCAP log (run.mcap in its run folder).
+    log: PathBuf,
+    /// Also write the figures (Figs 3–8) and the time series here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
 }
@@ -156,6 +170,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => sweep::command(a.config.load(), &a.out, a.json),
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
+        Command::Report(a) => cmd_report(a),
         Command::Config => {
             print!("{}", Config::default().to_toml());
             Ok(())
@@ -251,4 +266,24 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
     skyloop_runtime::init_tracing(kind.name());
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
     skyloop::graph::shells::run(kind, &launch, &a.run_dir)
+}
+
+fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
+    let log = skyloop_logger::read_log(&a.log)?;
+    if !log.recovery.complete {
+        eprintln!("warning: {} is incomplete (the logger stopped early); reporting what its complete chunks hold", a.log.display());
+    }
+    let window = log.config().map_or(skyloop_types::Scenario::default().rms_window_start_s, |c| c.scenario.rms_window_start_s);
+    let (summary, trace) = skyloop_logger::replay(&log, window, &log.meta.controller, log.meta.seed);
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        std::fs::write(dir.join(format!("{}.csv", summary.controller)), trace.to_csv())?;
+        figures::paper_figures(&[&trace], dir)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", output::summary_text(&summary));
+    }
+    Ok(())
 }

@@ -5,12 +5,13 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use skyloop_logger::Metrics;
+use skyloop_logger::{McapWriter, Metrics, RunMetadata};
 use skyloop_runtime::{
-    HasHeader, HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError, Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable,
+    HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError, Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable,
     shutdown_requested,
 };
 use skyloop_types::topics::*;
+use skyloop_types::topics::service_name;
 use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, Heartbeat, Reference, VehicleState, Wind, flags, source};
 
 use super::launchfile::{Launch, Mode};
@@ -389,6 +390,9 @@ struct Tick {
     actuator: ActuatorCommand,
 }
 
+/// The MCAP file of a run, in its run folder.
+pub const LOG_FILE: &str = "run.mcap";
+
 fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let started = Instant::now();
     let mut sh = Shell::new(NodeKind::Logger, launch, source::LOGGER)?;
@@ -404,15 +408,28 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let cfg = launch.config.clone();
     let steps = cfg.scenario.steps();
     let timeout = sh.tick_timeout;
-    let has = |k: NodeKind| sh.has(k);
-    let (w_on, m_on, p_on, a_on) = (has(NodeKind::Wind), has(NodeKind::Mission), has(NodeKind::Position), has(NodeKind::Attitude));
+    let (w_on, m_on, p_on, a_on) = (sh.has(NodeKind::Wind), sh.has(NodeKind::Mission), sh.has(NodeKind::Position), sh.has(NodeKind::Attitude));
+    let meta = RunMetadata {
+        vehicle: launch.vehicle.clone(),
+        controller: launch.controller.name().into(),
+        seed: cfg.seed,
+        mode: if lockstep { "lockstep" } else { "realtime" }.into(),
+        scenario_toml: cfg.to_toml(),
+        launch_toml: launch.to_toml(),
+        reading: crate::sim::reading(&cfg),
+        extra: Default::default(),
+    };
+    let log_path = run_dir.join(LOG_FILE);
+    let mut log = McapWriter::create(&log_path, &meta).with_context(|| format!("creating {}", log_path.display()))?;
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
     let mut final_state = VehicleState::default();
+    let name = |topic: &str| service_name(&launch.vehicle, topic);
     let ack = |seq: u64| progress.publish(Heartbeat { header: skyloop_types::Header { seq, ..Default::default() }, pid: std::process::id(), state: 1, ticks: seq });
     each_state(&mut sh, &state, &[&wind, &reference, &setpoint, &status, &attitude_status, &actuator], true, |inputs, s| {
         let k = s.header.seq;
         final_state = s;
+        log.write(&name(STATE), &s.header, &s)?;
         if k < steps {
             if lockstep {
                 if w_on {
@@ -429,13 +446,19 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
                     tick.actuator = inputs.wait_for_seq(&actuator, k, timeout)?;
                     tick.attitude_status = inputs.wait_for_seq(&attitude_status, k, timeout)?;
                 }
+                log.write(&name(WIND), &tick.wind.header, &tick.wind)?;
+                log.write(&name(REFERENCE), &tick.reference.header, &tick.reference)?;
+                log.write(&name(ATTITUDE_SETPOINT), &tick.setpoint.header, &tick.setpoint)?;
+                log.write(&name(CONTROLLER_STATUS), &tick.status.header, &tick.status)?;
+                log.write(&name(ACTUATOR), &tick.actuator.header, &tick.actuator)?;
+                log.write(&name(ATTITUDE_STATUS), &tick.attitude_status.header, &tick.attitude_status)?;
             } else {
-                latest_into(&wind, &mut tick.wind)?;
-                latest_into(&reference, &mut tick.reference)?;
-                latest_into(&setpoint, &mut tick.setpoint)?;
-                latest_into(&status, &mut tick.status)?;
-                latest_into(&actuator, &mut tick.actuator)?;
-                latest_into(&attitude_status, &mut tick.attitude_status)?;
+                drain_into(&wind, &mut tick.wind, &mut log, &name(WIND))?;
+                drain_into(&reference, &mut tick.reference, &mut log, &name(REFERENCE))?;
+                drain_into(&setpoint, &mut tick.setpoint, &mut log, &name(ATTITUDE_SETPOINT))?;
+                drain_into(&status, &mut tick.status, &mut log, &name(CONTROLLER_STATUS))?;
+                drain_into(&actuator, &mut tick.actuator, &mut log, &name(ACTUATOR))?;
+                drain_into(&attitude_status, &mut tick.attitude_status, &mut log, &name(ATTITUDE_STATUS))?;
             }
             metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
         }
@@ -444,14 +467,17 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
+    log.finish().with_context(|| format!("finishing {}", log_path.display()))?;
     let summary = metrics.summary(launch.controller.name(), cfg.seed, tick_time(final_state.header.seq, cfg.scenario.dt_s), started.elapsed().as_secs_f64(), &final_state, crate::sim::reading(&cfg));
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
-fn latest_into<T: Message + HasHeader>(sub: &Subscriber<T>, slot: &mut T) -> anyhow::Result<()> {
-    if let Some(x) = sub.latest()? {
+/// Real time: every sample that arrived goes to the log; the newest is the tick's.
+fn drain_into<T: Message + serde::Serialize + Default>(sub: &Subscriber<T>, slot: &mut T, log: &mut McapWriter, topic: &str) -> anyhow::Result<()> {
+    while let Some(x) = sub.next()? {
+        log.write(topic, x.header(), &x)?;
         *slot = x;
     }
     Ok(())

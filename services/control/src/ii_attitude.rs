@@ -81,8 +81,9 @@ mod tests {
         for (axis, deg) in [(Vector3::x_axis(), 170.0), (Vector3::y_axis(), -170.0), (Vector3::z_axis(), 170.0), (Vector3::x_axis(), 90.0)] {
             let q0 = UnitQuaternion::from_axis_angle(&axis, f64::to_radians(deg));
             let (q, w, _, _) = fly(&g, q0, Vector3::zeros(), 30.0);
-            // The slowest linearised mode is ≈ α/2 = 0.25 rad/s for q̃_v (ω_r = −α q̃_v), so
-            // after 30 s the error has shrunk by e^{−7.5} ≈ 5e−4 of its start.
+            // Linearised, the closed loop has poles −1, −12.6 and −32.7 rad/s (docs/tuning.md);
+            // the large-angle transient is slower, so the bound is set at e^{−6} ≈ 3e−3 of the
+            // start after 30 s rather than the linear e^{−30}.
             assert!(q.angle() < 3e-3 * f64::to_radians(deg.abs()), "{deg}° about {axis:?}: left {}°", q.angle().to_degrees());
             assert!(w.norm() < 1e-2);
         }

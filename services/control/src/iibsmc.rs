@@ -109,8 +109,7 @@ mod tests {
     /// up to the O(dt) error of explicit Euler.
     #[test]
     fn estimate_converges_at_the_rate_of_eq15() {
-        let mut gains = IiPositionGains::default();
-        gains.law = PositionLaw::Corrected;
+        let gains = IiPositionGains { law: PositionLaw::Corrected, ..Default::default() };
         let lambda = gains.lambda[0];
         let mut law = IiBsmc::new(&gains);
         let model = Model { mass: 1.0, inertia: Vector3::repeat(0.01), gravity: G };

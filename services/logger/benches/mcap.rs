@@ -72,9 +72,9 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(MESSAGES));
     g.sample_size(20);
     for (name, opts) in [
-        ("lz4_256k", WriterOptions::default()),
-        ("plain_256k", WriterOptions { lz4: false, ..Default::default() }),
-        ("lz4_1m", WriterOptions { chunk_bytes: 1 << 20, max_chunk_span_ns: u64::MAX, ..Default::default() }),
+        ("default_chunks", WriterOptions::default()),
+        ("1MiB_chunks", WriterOptions { chunk_bytes: 1 << 20, max_chunk_span_ns: u64::MAX }),
+        ("16KiB_chunks", WriterOptions { chunk_bytes: 16 << 10, max_chunk_span_ns: u64::MAX }),
     ] {
         g.bench_function(name, |b| b.iter(|| write_all(&path, opts, black_box(&data))));
         // (Absent when a filter skipped this bench.)
@@ -106,7 +106,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(MESSAGES));
     g.sample_size(20);
     write_all(&path, WriterOptions::default(), &data);
-    g.bench_function("read_log_lz4", |b| b.iter(|| read_log(&path).unwrap().states.len()));
+    g.bench_function("read_log", |b| b.iter(|| read_log(&path).unwrap().states.len()));
     g.finish();
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -30,7 +30,7 @@ use crate::error::{LogError, Result};
 
 /// Target size of a chunk, uncompressed bytes. At the nominal 1 kHz × 8 topics (≈2.5 kB of
 /// JSON per tick) this is ≈0.1 s of simulated time, the most a crash can lose; large enough
-/// that lz4 compresses well and the per-chunk cost (one write, one index entry) is noise.
+/// that the per-chunk cost (one write of the chunk, its index records) is noise.
 pub const CHUNK_BYTES: u64 = 256 * 1024;
 
 /// A chunk is also closed once it spans this much simulated time, so that a slow stream
@@ -128,20 +128,22 @@ fn build_info() -> BTreeMap<String, String> {
     ])
 }
 
-/// Chunking and compression. The defaults are what the logger uses.
+/// Chunking. The defaults are what the logger uses.
+///
+/// Chunks are not compressed: in lockstep the plant waits for the logger (`logger_progress`),
+/// so the logger's cost per message paces the graph, and lz4 cost ≈75 % more per message
+/// (benches/mcap.rs) for a file ≈2× smaller. `mcap compress` shrinks a log after the run.
 #[derive(Debug, Clone, Copy)]
 pub struct WriterOptions {
     /// See [`CHUNK_BYTES`].
     pub chunk_bytes: u64,
     /// See [`MAX_CHUNK_SPAN_NS`].
     pub max_chunk_span_ns: u64,
-    /// lz4 chunks (≈3× smaller on this JSON, cheap to write); off for plain chunks.
-    pub lz4: bool,
 }
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        Self { chunk_bytes: CHUNK_BYTES, max_chunk_span_ns: MAX_CHUNK_SPAN_NS, lz4: true }
+        Self { chunk_bytes: CHUNK_BYTES, max_chunk_span_ns: MAX_CHUNK_SPAN_NS }
     }
 }
 
@@ -175,9 +177,10 @@ impl McapWriter {
         // the file never holds a half-written chunk header; chunk_size(None) because we decide
         // where chunks end (`write`), each ending with a flush to the OS.
         let options = mcap::WriteOptions::new()
-            .compression(opts.lz4.then_some(mcap::Compression::Lz4))
+            .compression(None)
             .chunk_size(None)
             .disable_seeking(true)
+            .calculate_data_section_crc(std::env::var("X_DCRC").is_ok())
             .library(format!("skyloop-logger/{} {}", env!("CARGO_PKG_VERSION"), mcap::LIBRARY_IDENTIFIER));
         let sink = NoSeek::new(BufWriter::with_capacity(1 << 20, file));
         let mut inner = options.create(sink).map_err(LogError::mcap(&path))?;

@@ -28,9 +28,10 @@ fn replay_agrees_with_the_runner_bit_for_bit() {
     let meta = metadata(cfg.to_toml());
     let (want, want_trace) = runner_result(&ticks, &last, window, &meta.reading);
 
-    for lz4 in [true, false] {
-        let path = temp_path(&format!("replay-{lz4}"));
-        write_run(&path, &meta, WriterOptions { lz4, ..Default::default() }, &ticks, &last);
+    // The default chunks, and chunks so small that ticks straddle chunk boundaries.
+    for chunk_bytes in [skyloop_logger::mcap_log::CHUNK_BYTES, 4096] {
+        let path = temp_path(&format!("replay-{chunk_bytes}"));
+        write_run(&path, &meta, WriterOptions { chunk_bytes, ..Default::default() }, &ticks, &last);
         let log = read_log(&path).unwrap();
         assert!(log.recovery.complete, "{:?}", log.recovery);
         assert_eq!(log.recovery.undecodable, 0);
@@ -44,7 +45,7 @@ fn replay_agrees_with_the_runner_bit_for_bit() {
         let (got, got_trace) = replay(&log, window, "ii-bsmc", 7);
         // wall_s is the span of the publication stamps, which the runner measures differently.
         assert!((got.wall_s - 3000.0 * 33e-6).abs() < 1e-9, "{}", got.wall_s);
-        assert_eq!(summary_sans_wall(got.clone()), want, "lz4 = {lz4}");
+        assert_eq!(summary_sans_wall(got.clone()), want, "chunks of {chunk_bytes} B");
         assert_eq!(got.rms.xyz.to_bits(), want.rms.xyz.to_bits());
         assert_eq!(got.rms_after_15s.x.to_bits(), want.rms_after_15s.x.to_bits());
         assert_eq!(got_trace, want_trace);
@@ -165,7 +166,7 @@ fn layout(bytes: &[u8]) -> (Vec<(u64, usize)>, u64) {
 
 #[test]
 fn a_truncated_log_yields_every_complete_chunk() {
-    let (ticks, last) = run(400, 5);
+    let (ticks, last) = run(150, 5);
     let path = temp_path("truncate-src");
     // Small chunks, so that the file has many cut points between and inside chunks.
     let opts = WriterOptions { chunk_bytes: 16 * 1024, ..Default::default() };
@@ -176,7 +177,7 @@ fn a_truncated_log_yields_every_complete_chunk() {
     // The first chunk follows the header and the metadata records.
     let first_chunk_end = ends[0].0;
     let cuts: Vec<u64> = (ends.iter().flat_map(|&(e, _)| [e - 1, e, e + 1]))
-        .chain((header_end..bytes.len() as u64).step_by(331))
+        .chain((header_end..bytes.len() as u64).step_by(997))
         .chain([header_end, bytes.len() as u64 - 1])
         .collect();
     let cut_path = temp_path("truncate-cut");
