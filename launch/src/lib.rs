@@ -1,6 +1,7 @@
 //! The `skyloop` command's library: node cores behind samples, the in-process runner,
 //! Table II, sweeps, figures and output. `main.rs` is only the command line.
 
+pub mod bench;
 pub mod figures;
 pub mod graph;
 pub mod nodes;

@@ -26,6 +26,8 @@ enum Command {
     Sweep(SweepArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
+    /// Benchmark the lockstep graph against the in-process run, side by side, with per-hop latencies.
+    Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
     /// Run one node of a graph (the launcher starts these; see `skyloop run`).
@@ -65,6 +67,21 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+struct BenchArgs {
+    /// Launch file of the graph to measure; default: the embedded launch/sim.toml (110 s mission).
+    file: Option<PathBuf>,
+    /// Length of the mission, s.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Write latency.md and latency.json here.
+    #[arg(long, value_name = "DIR", default_value = "out/bench")]
+    out: PathBuf,
+    /// Print the results as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct ReportArgs {
     /// The run's MCAP log (run.mcap in its run folder).
     log: PathBuf,
@@ -89,7 +106,7 @@ struct NodeArgs {
 }
 
 /// Where the configuration comes from; later sources override earlier ones.
-#[derive(Args, Clone, Default)]
+#[derive(Args, Clone)]
 struct ConfigArgs {
     /// TOML file with any subset of the configuration (see `skyloop config`); defaults fill the rest.
     #[arg(long, value_name = "FILE")]
@@ -105,7 +122,7 @@ struct ConfigArgs {
     overrides: Vec<String>,
 }
 
-#[derive(Args, Default)]
+#[derive(Args)]
 struct SimArgs {
     /// iibsmc, pid, qism, rabc, geometric or iibsmc-pid.
     #[arg(long, default_value = "iibsmc")]
@@ -164,13 +181,15 @@ impl ConfigArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command.unwrap_or(Command::Sim(SimArgs { controller: "iibsmc".into(), ..Default::default() })) {
+    // With no subcommand: the main job, the paper's scenario as a process graph.
+    let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Sim(a) => cmd_sim(a),
         Command::Table2(a) => table2::command(a.config.load(), a.out, a.json),
         Command::Sweep(a) => sweep::command(a.config.load(), &a.out, a.json),
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
         Command::Report(a) => cmd_report(a),
+        Command::Bench(a) => cmd_bench(a),
         Command::Config => {
             print!("{}", Config::default().to_toml());
             Ok(())
@@ -284,6 +303,28 @@ fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print!("{}", output::summary_text(&summary));
+    }
+    Ok(())
+}
+
+fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
+    skyloop_runtime::init_tracing("bench");
+    let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
+    if let Some(d) = a.duration {
+        launch.config.scenario.duration_s = d;
+        launch.config.validate("").map_err(|e| anyhow::anyhow!("{e} (from --duration)"))?;
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    eprintln!("measuring the in-process run, then the lockstep graph ({} s simulated each)...", launch.config.scenario.duration_s);
+    let b = skyloop::bench::run(launch, &a.out)?;
+    let md = skyloop::bench::markdown(&b);
+    std::fs::write(a.out.join("latency.md"), &md)?;
+    std::fs::write(a.out.join("latency.json"), serde_json::to_string_pretty(&b)?)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&b)?);
+    } else {
+        print!("{md}");
+        println!("wrote {}", a.out.display());
     }
     Ok(())
 }

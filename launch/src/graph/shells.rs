@@ -11,7 +11,6 @@ use skyloop_runtime::{
     shutdown_requested,
 };
 use skyloop_types::topics::*;
-use skyloop_types::topics::service_name;
 use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, Heartbeat, Reference, VehicleState, Wind, flags, source};
 
 use super::launchfile::{Launch, Mode};
@@ -424,41 +423,41 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
     let mut final_state = VehicleState::default();
-    let name = |topic: &str| service_name(&launch.vehicle, topic);
     let ack = |seq: u64| progress.publish(Heartbeat { header: skyloop_types::Header { seq, ..Default::default() }, pid: std::process::id(), state: 1, ticks: seq });
     each_state(&mut sh, &state, &[&wind, &reference, &setpoint, &status, &attitude_status, &actuator], true, |inputs, s| {
         let k = s.header.seq;
         final_state = s;
-        log.write(&name(STATE), &s.header, &s)?;
+        log.write(STATE, &s.header, &s)?;
         if k < steps {
             if lockstep {
+                // Only topics whose producer is in the graph; absent ones stay at their defaults.
                 if w_on {
                     tick.wind = inputs.wait_for_seq(&wind, k, timeout)?;
+                    log.write(WIND, &tick.wind.header, &tick.wind)?;
                 }
                 if m_on {
                     tick.reference = inputs.wait_for_seq(&reference, k, timeout)?;
+                    log.write(REFERENCE, &tick.reference.header, &tick.reference)?;
                 }
                 if p_on {
                     tick.setpoint = inputs.wait_for_seq(&setpoint, k, timeout)?;
                     tick.status = inputs.wait_for_seq(&status, k, timeout)?;
+                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint)?;
+                    log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status)?;
                 }
                 if a_on {
                     tick.actuator = inputs.wait_for_seq(&actuator, k, timeout)?;
                     tick.attitude_status = inputs.wait_for_seq(&attitude_status, k, timeout)?;
+                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator)?;
+                    log.write(ATTITUDE_STATUS, &tick.attitude_status.header, &tick.attitude_status)?;
                 }
-                log.write(&name(WIND), &tick.wind.header, &tick.wind)?;
-                log.write(&name(REFERENCE), &tick.reference.header, &tick.reference)?;
-                log.write(&name(ATTITUDE_SETPOINT), &tick.setpoint.header, &tick.setpoint)?;
-                log.write(&name(CONTROLLER_STATUS), &tick.status.header, &tick.status)?;
-                log.write(&name(ACTUATOR), &tick.actuator.header, &tick.actuator)?;
-                log.write(&name(ATTITUDE_STATUS), &tick.attitude_status.header, &tick.attitude_status)?;
             } else {
-                drain_into(&wind, &mut tick.wind, &mut log, &name(WIND))?;
-                drain_into(&reference, &mut tick.reference, &mut log, &name(REFERENCE))?;
-                drain_into(&setpoint, &mut tick.setpoint, &mut log, &name(ATTITUDE_SETPOINT))?;
-                drain_into(&status, &mut tick.status, &mut log, &name(CONTROLLER_STATUS))?;
-                drain_into(&actuator, &mut tick.actuator, &mut log, &name(ACTUATOR))?;
-                drain_into(&attitude_status, &mut tick.attitude_status, &mut log, &name(ATTITUDE_STATUS))?;
+                drain_into(&wind, &mut tick.wind, &mut log, WIND)?;
+                drain_into(&reference, &mut tick.reference, &mut log, REFERENCE)?;
+                drain_into(&setpoint, &mut tick.setpoint, &mut log, ATTITUDE_SETPOINT)?;
+                drain_into(&status, &mut tick.status, &mut log, CONTROLLER_STATUS)?;
+                drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
+                drain_into(&attitude_status, &mut tick.attitude_status, &mut log, ATTITUDE_STATUS)?;
             }
             metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
         }

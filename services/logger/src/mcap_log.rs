@@ -180,7 +180,6 @@ impl McapWriter {
             .compression(None)
             .chunk_size(None)
             .disable_seeking(true)
-            .calculate_data_section_crc(std::env::var("X_DCRC").is_ok())
             .library(format!("skyloop-logger/{} {}", env!("CARGO_PKG_VERSION"), mcap::LIBRARY_IDENTIFIER));
         let sink = NoSeek::new(BufWriter::with_capacity(1 << 20, file));
         let mut inner = options.create(sink).map_err(LogError::mcap(&path))?;
@@ -205,6 +204,13 @@ impl McapWriter {
     /// `skyloop/<vehicle>/state`; a name starting with `skyloop/` is taken as it is. The
     /// channel and its schema are made on the topic's first sample, from `T::default()`.
     pub fn write<T: Serialize + Default>(&mut self, topic: &str, header: &Header, sample: &T) -> Result<()> {
+        self.write_at(topic, header.t_sim_ns, header, sample)
+    }
+
+    /// [`write`](Self::write) with an explicit `log_time`, for samples that carry no simulated
+    /// time: heartbeats leave `t_sim_ns` 0, and would all sit at the start of the timeline
+    /// (and widen every chunk's time range) unless the shell stamps them with the last tick's.
+    pub fn write_at<T: Serialize + Default>(&mut self, topic: &str, log_time_ns: u64, header: &Header, sample: &T) -> Result<()> {
         let channel_id = match self.channels.get(topic) {
             Some(&id) => id,
             None => self.add_channel::<T>(topic)?,
@@ -212,14 +218,18 @@ impl McapWriter {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, sample).map_err(|source| LogError::Encode { topic: topic.to_string(), source })?;
 
-        let t = header.t_sim_ns;
+        // Close the open chunk before this message would overfill it or stretch it too long.
+        // A sample without simulated time (log time 0: unstamped heartbeats) does not count
+        // for the span, or every heartbeat would cut a chunk short.
+        let t = log_time_ns;
         let size = self.buf.len() as u64 + MESSAGE_RECORD_OVERHEAD;
-        if let Some(since) = self.open_since_ns
-            && (self.open_bytes + size > self.opts.chunk_bytes || t.saturating_sub(since) >= self.opts.max_chunk_span_ns)
-        {
+        let too_long = t != 0 && self.open_since_ns.is_some_and(|since| t.saturating_sub(since) >= self.opts.max_chunk_span_ns);
+        if self.open_bytes > 0 && (self.open_bytes + size > self.opts.chunk_bytes || too_long) {
             self.flush()?;
         }
-        self.open_since_ns.get_or_insert(t);
+        if t != 0 {
+            self.open_since_ns.get_or_insert(t);
+        }
         self.open_bytes += size;
 
         let mh = MessageHeader {

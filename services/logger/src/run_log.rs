@@ -46,7 +46,8 @@ pub struct RunLog {
 /// How much of the file made it into the [`RunLog`].
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Recovery {
-    /// The file ends with its footer: the writer finished and nothing is missing.
+    /// The file ends with its footer (the writer finished) and every chunk was good: nothing
+    /// is missing.
     pub complete: bool,
     /// Chunks decoded.
     pub chunks: u64,

@@ -245,6 +245,33 @@ fn an_abandoned_writer_loses_at_most_the_open_chunk() {
     std::fs::remove_file(&path).ok();
 }
 
+#[test]
+fn chunks_hold_at_most_a_tenth_of_a_second() {
+    let (ticks, last) = run(2000, 6);
+    let path = temp_path("chunk-span");
+    write_run(&path, &metadata(String::new()), WriterOptions::default(), &ticks, &last);
+    let bytes = std::fs::read(&path).unwrap();
+    let mut chunks = 0;
+    for rec in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let mcap::records::Record::Chunk { header, data } = rec.unwrap() {
+            chunks += 1;
+            assert!(header.uncompressed_size <= skyloop_logger::mcap_log::CHUNK_BYTES, "{}", header.uncompressed_size);
+            let times: Vec<u64> = mcap::read::ChunkReader::new(header, &data)
+                .unwrap()
+                .filter_map(|r| match r.unwrap() {
+                    mcap::records::Record::Message { header, .. } if header.log_time != 0 => Some(header.log_time),
+                    _ => None,
+                })
+                .collect();
+            let span = times.iter().max().unwrap() - times.iter().min().unwrap();
+            assert!(span < skyloop_logger::mcap_log::MAX_CHUNK_SPAN_NS, "a chunk spans {span} ns");
+        }
+    }
+    // 2 s at 1 kHz: about 20 chunks of 0.1 s, not a handful of large ones.
+    assert!((19..=25).contains(&chunks), "{chunks} chunks");
+    std::fs::remove_file(&path).ok();
+}
+
 /// Run by `a_sigkilled_logger_leaves_a_readable_log` in a child process: logs until killed.
 #[test]
 #[ignore = "a child of a_sigkilled_logger_leaves_a_readable_log"]
@@ -320,9 +347,7 @@ proptest! {
     fn every_finite_f64_survives_the_json_path(bits in any::<u64>(), small in -1e-300f64..1e-300, x in { use proptest::num::f64::*; POSITIVE | NEGATIVE | NORMAL | SUBNORMAL | ZERO }) {
         let y = f64::from_bits(bits);
         prop_assume!(y.is_finite());
-        let mut s = VehicleState::default();
-        s.p = [y, small, x];
-        s.omega = [-y, 1.0 / (1.0 + y.abs()), f64::from_bits(bits >> 12)];
+        let s = VehicleState { p: [y, small, x], omega: [-y, 1.0 / (1.0 + y.abs()), f64::from_bits(bits >> 12)], ..Default::default() };
         let back = through_json(&s);
         for (a, b) in s.p.iter().chain(&s.omega).zip(back.p.iter().chain(&back.omega)) {
             prop_assert_eq!(a.to_bits(), b.to_bits(), "{} came back as {}", a, b);

@@ -121,7 +121,9 @@ pub fn write_ticks(w: &mut McapWriter, ticks: &[Tick]) {
         w.write(ATTITUDE_STATUS, &k.attitude.header, &k.attitude).unwrap();
         w.write(ACTUATOR, &k.actuator.header, &k.actuator).unwrap();
         if k.state.header.seq % 100 == 0 {
-            let hb = Heartbeat { header: header(k.state.header.seq, source::LOGGER), pid: 42, state: 1, ticks: k.state.header.seq };
+            // As the runtime publishes them: no simulated time, no publication stamp.
+            let h = Header { seq: k.state.header.seq / 100, source: source::LOGGER, flags: flags::VALID, ..Header::default() };
+            let hb = Heartbeat { header: h, pid: 42, state: 1, ticks: k.state.header.seq };
             w.write(HEARTBEAT, &hb.header, &hb).unwrap();
         }
     }
@@ -143,7 +145,7 @@ pub fn runner_result(ticks: &[Tick], last: &VehicleState, window_start_s: f64, r
         let seq = seq as u64;
         let t = seq as f64 * DT;
         metrics.add(t, k.state.p, k.reference.p, k.actuator.thrust, k.actuator.torque);
-        if seq % trace_every == 0 {
+        if seq.is_multiple_of(trace_every) {
             trace.rows.push(TraceRow {
                 t,
                 p: k.state.p,
@@ -164,9 +166,7 @@ pub fn runner_result(ticks: &[Tick], last: &VehicleState, window_start_s: f64, r
     (summary, trace)
 }
 
-/// A fresh path under the system temp dir, unique per process and name.
+/// A path in the system temp dir, unique per process and name (each test removes its files).
 pub fn temp_path(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("skyloop-logger-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(format!("{name}.mcap"))
+    std::env::temp_dir().join(format!("skyloop-logger-test-{}-{name}.mcap", std::process::id()))
 }
