@@ -233,3 +233,25 @@ fn report_from_the_log_agrees_with_the_run_summary() {
     assert!(figs.join("fig4_position.png").exists());
     assert_clean("report", &dir);
 }
+
+/// A user's own executable joins the graph as a node; it is told the run's prefix and stopped
+/// with the run.
+#[test]
+fn external_node_is_started_and_stopped_with_the_run() {
+    let dir = run_dir("external");
+    std::fs::create_dir_all(&dir).unwrap();
+    let marker = format!("{}.{}", 600, std::process::id());
+    let launch = dir.join("with-external.toml");
+    let mut text = skyloop_default_launch();
+    text += &format!("\n[[nodes]]\nkind = \"external\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
+    std::fs::write(&launch, text).unwrap();
+    let out_dir = dir.join("run");
+    let out = skyloop().args(["run", launch.to_str().unwrap(), "--vehicle", "external", "--duration", "1", "--json", "--out", out_dir.to_str().unwrap()]).output().unwrap();
+    json(&out, "run with an external node");
+    assert!(processes_with(&marker).is_empty(), "the external node outlived the run");
+    assert_clean("external", &dir);
+}
+
+fn skyloop_default_launch() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sim.toml")).unwrap()
+}

@@ -38,6 +38,23 @@ pub fn t_matrix(q: &Quaternion<f64>) -> Matrix3<f64> {
     0.5 * (Matrix3::identity() * q.w + skew(&q.imag()))
 }
 
+/// The attitude error as the baselines linearise it: θ = 2 q̃_v (≈ the rotation vector), the
+/// body-rate error ω_e = ω − q̃⁻¹ ω_d (q̃ maps body to desired axes, so its inverse brings ω_d
+/// into the body frame), and the exact kinematics θ̇ = 2 T(q̃) ω_e.
+#[derive(Debug, Clone, Copy)]
+pub struct AngleError {
+    pub q: UnitQuaternion<f64>,
+    pub theta: Vector3<f64>,
+    pub rate: Vector3<f64>,
+    pub theta_dot: Vector3<f64>,
+}
+
+pub fn angle_error(q_d: &UnitQuaternion<f64>, q: &UnitQuaternion<f64>, omega: &Vector3<f64>, omega_d: &Vector3<f64>) -> AngleError {
+    let q_err = error(q_d, q);
+    let rate = omega - q_err.inverse() * omega_d;
+    AngleError { q: q_err, theta: 2.0 * q_err.imag(), rate, theta_dot: 2.0 * t_matrix(q_err.quaternion()) * rate }
+}
+
 /// Which branch of Shepperd's method converts a rotation matrix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ShepperdBranch {

@@ -6,7 +6,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::QismGains;
 
-use crate::quat::{error, t_matrix};
+use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
 use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
 
@@ -61,10 +61,7 @@ impl crate::AttitudeLaw for QismAttitude {
         let (c1, c0) = (Vector3::from(g.attitude_slope), Vector3::from(g.attitude_integral));
         let j = model.inertia;
         let w = state.omega;
-        let q_err = error(q_d, &state.q);
-        let theta = 2.0 * q_err.imag();
-        let w_e = w - q_err.inverse() * omega_d;
-        let theta_dot = 2.0 * t_matrix(q_err.quaternion()) * w_e;
+        let AngleError { q: q_err, theta, rate: w_e, theta_dot } = angle_error(q_d, &state.q, &w, omega_d);
         let s = w_e + c1.component_mul(&theta) + c0.component_mul(&self.integral);
         let reach = reaching(&s, g.attitude_switch, g.attitude_linear, g.attitude_boundary_layer);
         let accel = -c1.component_mul(&theta_dot) - c0.component_mul(&theta) - reach;

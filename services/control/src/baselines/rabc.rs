@@ -8,7 +8,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::RabcGains;
 
-use crate::quat::{error, t_matrix};
+use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
 use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
 
@@ -76,10 +76,7 @@ impl crate::AttitudeLaw for RabcAttitude {
         let (c1, c2) = (Vector3::from(g.attitude_c1), Vector3::from(g.attitude_c2));
         let j = model.inertia;
         let w = state.omega;
-        let q_err = error(q_d, &state.q);
-        let theta = 2.0 * q_err.imag();
-        let w_e = w - q_err.inverse() * omega_d;
-        let theta_dot = 2.0 * t_matrix(q_err.quaternion()) * w_e;
+        let AngleError { q: q_err, theta, rate: w_e, theta_dot } = angle_error(q_d, &state.q, &w, omega_d);
         let z2 = w_e + c1.component_mul(&theta);
         let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
         let accel = -c1.component_mul(&theta_dot) - theta - c2.component_mul(&z2) - compensation;
