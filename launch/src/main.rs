@@ -10,7 +10,12 @@ use clap::{Args, Parser, Subcommand};
 use skyloop_types::{Config, ControllerKind, Validate};
 
 #[derive(Parser)]
-#[command(name = "skyloop", version, about = "Zero-copy HIL stack for multirotor control: the quaternion I&I adaptive SMC of Alvarez-Munoz et al. and its baselines.", long_about = None)]
+#[command(
+    name = "skyloop",
+    version,
+    about = "Zero-copy HIL stack for multirotor control: the quaternion I&I adaptive SMC of Alvarez-Munoz et al. and its baselines.",
+    after_help = "With no command, skyloop runs `skyloop run`: the paper's scenario as a graph of six processes (launch/sim.toml)."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -67,14 +67,6 @@ impl PlantNode {
         self.plant.step(&skyloop_plant::Command { thrust: cmd.thrust, torque: vec3(cmd.torque) }, &vec3(wind.velocity));
         self.seq += 1;
     }
-
-    pub fn seq(&self) -> u64 {
-        self.seq
-    }
-
-    pub fn rotor_thrusts(&self) -> Option<[f64; 4]> {
-        self.plant.rotor_thrusts()
-    }
 }
 
 /// The wind node: a function of the tick alone, so it can run ahead of the control path.
@@ -165,7 +157,7 @@ impl PositionNode {
     /// The setpoint and the position part of the controller status for tick `state.header.seq`.
     pub fn step(&mut self, state: &VehicleState, reference: &Reference) -> (AttitudeSetpoint, ControllerStatus) {
         let seq = state.header.seq;
-        if seq % self.every == 0 {
+        if seq.is_multiple_of(self.every) {
             let t = tick_time(seq, self.dt);
             let model = believed_model(&self.vehicle, &self.model_error, t);
             let r = CtrlReference { p: vec3(reference.p), v: vec3(reference.v), a: vec3(reference.a), yaw: reference.yaw };
@@ -191,7 +183,7 @@ impl AttitudeNode {
     /// The actuator command for tick `state.header.seq`; also fills the attitude part of `status`.
     pub fn step(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint, status: &mut ControllerStatus) -> ActuatorCommand {
         let seq = state.header.seq;
-        if seq % self.every == 0 {
+        if seq.is_multiple_of(self.every) {
             let t = tick_time(seq, self.dt);
             let model = believed_model(&self.vehicle, &self.model_error, t);
             let out = self.law.step(&controller_state(state), &quat(setpoint.q_d), &vec3(setpoint.omega_d), &model, self.dt * self.every as f64);

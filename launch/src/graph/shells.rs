@@ -107,19 +107,26 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
     let (with_wind, with_logger) = (sh.has(NodeKind::Wind), sh.has(NodeKind::Logger));
     sh.await_readers(&state_pub, STATE)?;
     let mut waiter = Waiter::new()?;
-    let inputs = waiter.attach(&[&actuator, &wind, &progress])?;
+    let inputs = waiter.attach(&[&actuator, &wind])?;
+    // A wait list of its own: a level-triggered wait that also watched the wind (which runs a
+    // tick ahead) would spin while the plant waits for the logger.
+    let mut logger_waiter = Waiter::new()?;
+    let from_logger = logger_waiter.attach(&[&progress])?;
     let mut logged: Option<u64> = None;
-    for k in 0..steps {
-        while with_logger && logged.map_or(k > LOGGER_SLACK, |l| k > l + LOGGER_SLACK) {
-            match inputs.wait(sh.tick_timeout)? {
-                WaitOutcome::Ready(_) => {
-                    if let Some(p) = progress.latest()? {
-                        logged = Some(p.ticks);
-                    }
-                }
-                WaitOutcome::TimedOut => bail!("the logger stopped reporting progress at tick {logged:?}"),
-                WaitOutcome::Shutdown => return Ok(()),
+    let timeout = sh.tick_timeout;
+    let mut await_logger = |upto: u64| -> anyhow::Result<bool> {
+        while logged.is_none_or(|l| l < upto) {
+            match from_logger.wait(timeout)? {
+                WaitOutcome::Ready(_) => logged = progress.latest()?.map(|p| p.ticks).or(logged),
+                WaitOutcome::TimedOut => bail!("the logger stopped reporting progress at tick {logged:?}, wanted {upto}"),
+                WaitOutcome::Shutdown => return Ok(false),
             }
+        }
+        Ok(true)
+    };
+    for k in 0..steps {
+        if with_logger && k > LOGGER_SLACK && !await_logger(k - LOGGER_SLACK)? {
+            return Ok(());
         }
         state_pub.publish(plant.state())?;
         let w = if with_wind { inputs.wait_for_seq(&wind, k, sh.tick_timeout)? } else { Wind::default() };
@@ -131,18 +138,8 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
     last.header.flags |= flags::END;
     state_pub.publish(last)?;
     // The last sample must reach the logger before this publisher (and its samples) go away.
-    while with_logger && logged.is_none_or(|l| l < steps) {
-        match inputs.wait(sh.tick_timeout)? {
-            WaitOutcome::Ready(_) => {
-                if let Some(p) = progress.latest()? {
-                    logged = Some(p.ticks);
-                }
-                let _ = actuator.latest()?;
-                let _ = wind.latest()?;
-            }
-            WaitOutcome::TimedOut => bail!("the logger did not confirm the final tick {steps}"),
-            WaitOutcome::Shutdown => break,
-        }
+    if with_logger {
+        await_logger(steps)?;
     }
     Ok(())
 }

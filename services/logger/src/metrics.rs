@@ -24,8 +24,8 @@ struct SquareSums {
 impl SquareSums {
     fn add(&mut self, e: [f64; 3]) {
         self.n += 1;
-        for i in 0..3 {
-            self.e2[i] += e[i] * e[i];
+        for (sum, x) in self.e2.iter_mut().zip(e) {
+            *sum += x * x;
         }
         self.max_norm = self.max_norm.max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
     }
