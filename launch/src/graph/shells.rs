@@ -323,8 +323,10 @@ fn position(launch: &Launch) -> anyhow::Result<()> {
             latest_ref.unwrap_or(Reference { header: s.header, p: s.p, ..Default::default() })
         };
         let (sp, st) = core.step(&s, &r);
-        setpoint.publish(sp)?;
+        // Status first: every sample of tick k is out before the plant can publish state(k+1),
+        // which lets the logger read tick k without waiting for it.
         status.publish(st)?;
+        setpoint.publish(sp)?;
         Ok(())
     })
 }
@@ -368,9 +370,9 @@ fn attitude(launch: &Launch) -> anyhow::Result<()> {
         if sp.header.flags & flags::FAILSAFE != 0 {
             cmd.header.flags |= flags::FAILSAFE;
         }
-        actuator.publish(cmd)?;
         st.header = cmd.header;
         status.publish(st)?;
+        actuator.publish(cmd)?;
         Ok(())
     })
 }
@@ -420,46 +422,64 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
     let mut final_state = VehicleState::default();
+    let mut previous: Option<VehicleState> = None;
     let ack = |seq: u64| progress.publish(Heartbeat { header: skyloop_types::Header { seq, ..Default::default() }, pid: std::process::id(), state: 1, ticks: seq });
-    each_state(&mut sh, &state, &[&wind, &reference, &setpoint, &status, &attitude_status, &actuator], true, |inputs, s| {
+    let others: [&dyn Wakeable; 6] = [&wind, &reference, &setpoint, &status, &attitude_status, &actuator];
+    // Lockstep: state(k+1) is published only after every sample of tick k, so the logger waits
+    // on the state alone and reads tick k then, without waking for each of the other topics.
+    // `fallback` waits for a sample that is unexpectedly late.
+    let mut fallback_waiter = Waiter::new()?;
+    let fallback = fallback_waiter.attach(&others)?;
+    each_state(&mut sh, &state, if lockstep { &[] } else { &others }, true, |_, s| {
         let k = s.header.seq;
         final_state = s;
         log.write(STATE, &s.header, &s)?;
-        if k < steps {
-            if lockstep {
-                // Only topics whose producer is in the graph; absent ones stay at their defaults.
+        if lockstep {
+            for sub in others {
+                sub.drain_wakeups()?;
+            }
+            if let Some(prev) = previous.filter(|p| p.header.seq + 1 == k) {
+                let j = prev.header.seq;
                 if w_on {
-                    tick.wind = inputs.wait_for_seq(&wind, k, timeout)?;
+                    tick.wind = fallback.wait_for_seq(&wind, j, timeout)?;
                     log.write(WIND, &tick.wind.header, &tick.wind)?;
                 }
                 if m_on {
-                    tick.reference = inputs.wait_for_seq(&reference, k, timeout)?;
+                    tick.reference = fallback.wait_for_seq(&reference, j, timeout)?;
                     log.write(REFERENCE, &tick.reference.header, &tick.reference)?;
                 }
                 if p_on {
-                    tick.setpoint = inputs.wait_for_seq(&setpoint, k, timeout)?;
-                    tick.status = inputs.wait_for_seq(&status, k, timeout)?;
-                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint)?;
+                    tick.status = fallback.wait_for_seq(&status, j, timeout)?;
+                    tick.setpoint = fallback.wait_for_seq(&setpoint, j, timeout)?;
                     log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status)?;
+                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint)?;
                 }
                 if a_on {
-                    tick.actuator = inputs.wait_for_seq(&actuator, k, timeout)?;
-                    tick.attitude_status = inputs.wait_for_seq(&attitude_status, k, timeout)?;
-                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator)?;
+                    tick.attitude_status = fallback.wait_for_seq(&attitude_status, j, timeout)?;
+                    tick.actuator = fallback.wait_for_seq(&actuator, j, timeout)?;
                     log.write(ATTITUDE_STATUS, &tick.attitude_status.header, &tick.attitude_status)?;
+                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator)?;
                 }
-            } else {
+                metrics.add(tick_time(j, cfg.scenario.dt_s), prev.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
+            }
+            previous = Some(s);
+            let logged = k.saturating_sub(1);
+            if k % LOGGER_ACK_EVERY == 0 || k >= steps {
+                ack(if k >= steps { k } else { logged })?;
+            }
+        } else {
+            if k < steps {
                 drain_into(&wind, &mut tick.wind, &mut log, WIND)?;
                 drain_into(&reference, &mut tick.reference, &mut log, REFERENCE)?;
                 drain_into(&setpoint, &mut tick.setpoint, &mut log, ATTITUDE_SETPOINT)?;
                 drain_into(&status, &mut tick.status, &mut log, CONTROLLER_STATUS)?;
                 drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
                 drain_into(&attitude_status, &mut tick.attitude_status, &mut log, ATTITUDE_STATUS)?;
+                metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
             }
-            metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
-        }
-        if k % LOGGER_ACK_EVERY == 0 || k >= steps || s.header.flags & flags::END != 0 {
-            ack(k)?;
+            if k % LOGGER_ACK_EVERY == 0 || s.header.flags & flags::END != 0 {
+                ack(k)?;
+            }
         }
         Ok(())
     })?;

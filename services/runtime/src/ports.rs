@@ -275,8 +275,8 @@ impl<T: Message> Subscriber<T> {
         self.held.set(Some(sample));
     }
 
-    /// Consumes pending wake-ups. The samples they announced stay queued.
-    pub(crate) fn drain_wakeups(&self) -> Result<()> {
+    /// Consumes pending wake-ups without waiting: for a subscriber that is read but not waited on.
+    pub fn drain_wakeups(&self) -> Result<()> {
         self.listener.try_wait(|_| {}).map(|_| ()).map_err(|e| {
             RuntimeError::ipc(format!("draining wake-ups of {}", self.service_name), e)
         })
