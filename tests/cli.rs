@@ -86,7 +86,7 @@ fn config_file_overrides_defaults() {
 fn table2_iibsmc_meets_the_paper() {
     let v = json_of(&["table2", "--json"]);
     let rows = v["controllers"].as_array().unwrap();
-    let names: Vec<&str> = rows.iter().map(|r| r["controller"].as_str().unwrap()).collect();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
     for want in ["iibsmc", "pid", "qism", "rabc", "geometric"] {
         assert!(names.contains(&want), "{names:?}");
     }
@@ -94,7 +94,7 @@ fn table2_iibsmc_meets_the_paper() {
         assert!(r["rms"]["xyz"].as_f64().unwrap().is_finite(), "{r}");
         assert_eq!(r["steps"], 110_000);
     }
-    let ii = rows.iter().find(|r| r["controller"] == "iibsmc").unwrap();
+    let ii = rows.iter().find(|r| r["name"] == "iibsmc").unwrap();
     let rms = ii["rms"]["xyz"].as_f64().unwrap();
     assert!(rms <= 0.203, "I&I-BSMC 3D RMS {rms} m exceeds the paper's 0.203 m");
 }

@@ -20,9 +20,24 @@ pub const PAPER: [(&str, Rms); 4] = [
 /// The paper's claimed ordering by 3D RMS, best first.
 pub const PAPER_ORDER: [&str; 4] = ["iibsmc", "pid", "qism", "rabc"];
 
+/// One row: the run's summary, with `name` (the controller) first for consumers of the JSON.
+#[derive(Serialize)]
+pub struct Row {
+    pub name: String,
+    #[serde(flatten)]
+    pub summary: Summary,
+}
+
+impl std::ops::Deref for Row {
+    type Target = Summary;
+    fn deref(&self) -> &Summary {
+        &self.summary
+    }
+}
+
 #[derive(Serialize)]
 pub struct Table {
-    pub controllers: Vec<Summary>,
+    pub controllers: Vec<Row>,
     /// Whether the paper's ordering I&I-BSMC < PID < QISM < RABC holds for our 3D RMS (whole run).
     pub paper_ordering_holds: bool,
     pub reading: String,
@@ -35,7 +50,7 @@ pub fn paper_row(name: &str) -> Option<Rms> {
 pub fn build(cfg: &Config, quiet: bool) -> anyhow::Result<(Table, Vec<crate::sim::SimResult>)> {
     let jobs = ControllerKind::ALL.iter().map(|&kind| Job { label: kind.name().into(), cfg: cfg.clone(), kind }).collect();
     let results = run_batch(jobs, quiet)?;
-    let controllers: Vec<Summary> = results.iter().map(|r| r.summary.clone()).collect();
+    let controllers: Vec<Row> = results.iter().map(|r| Row { name: r.summary.controller.clone(), summary: r.summary.clone() }).collect();
     let rms_of = |n: &str| controllers.iter().find(|s| s.controller == n).map(|s| s.rms.xyz).unwrap_or(f64::NAN);
     let paper_ordering_holds = PAPER_ORDER.windows(2).all(|w| rms_of(w[0]) < rms_of(w[1]));
     Ok((Table { controllers, paper_ordering_holds, reading: crate::sim::reading(cfg) }, results))
