@@ -255,3 +255,24 @@ fn external_node_is_started_and_stopped_with_the_run() {
 fn skyloop_default_launch() -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sim.toml")).unwrap()
 }
+
+/// A crash of the logger loses at most its open chunk: the log stays readable and
+/// `skyloop report` reports what its complete chunks hold.
+#[test]
+fn a_killed_logger_leaves_a_readable_log() {
+    let dir = run_dir("killlog");
+    let child = spawn_run("killlog", &dir, &["--duration", "100"]);
+    let pid = wait_for_node(&dir, "logger");
+    std::thread::sleep(Duration::from_millis(1500));
+    kill(pid, "-KILL");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    let report = skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"]).output().unwrap();
+    let err = String::from_utf8_lossy(&report.stderr);
+    assert!(err.contains("incomplete"), "{err}");
+    let summary = json(&report, "report of a torn log");
+    let steps = summary["steps"].as_u64().unwrap();
+    assert!(steps > 100, "only {steps} ticks recovered");
+    assert!(summary["rms"]["xyz"].as_f64().unwrap().is_finite());
+    assert_clean("killlog", &dir);
+}
