@@ -276,3 +276,21 @@ fn a_killed_logger_leaves_a_readable_log() {
     assert!(summary["rms"]["xyz"].as_f64().unwrap().is_finite());
     assert_clean("killlog", &dir);
 }
+
+/// One launcher per vehicle: a second one is refused clearly and the first run is unharmed.
+#[test]
+fn a_second_launcher_for_the_same_vehicle_is_refused() {
+    let dir = run_dir("dup");
+    let first = spawn_run("dup", &dir, &["--duration", "100"]);
+    wait_for_node(&dir, "logger");
+    let second_dir = run_dir("dup2");
+    let out = run("dup", &second_dir, &["--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("already flown by another launcher") && err.contains(&first.id().to_string()), "{err}");
+    assert!(node_pid(&dir, "plant").is_some(), "the first run must go on");
+    kill(first.id(), "-INT");
+    let _ = first.wait_with_output().unwrap();
+    assert_clean("dup", &dir);
+    assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
+}

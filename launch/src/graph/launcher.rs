@@ -47,6 +47,38 @@ pub struct Supervisor {
     launch_path: PathBuf,
     run_dir: PathBuf,
     nodes: Vec<Node>,
+    _vehicle: VehicleLock,
+}
+
+/// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
+/// An advisory `flock` on a file named after the vehicle, released (and the file removed) when
+/// the run ends; the kernel releases it too if the launcher dies.
+struct VehicleLock {
+    path: PathBuf,
+    _file: std::fs::File,
+}
+
+impl VehicleLock {
+    fn acquire(vehicle: &str) -> anyhow::Result<Self> {
+        use std::io::Write;
+        use std::os::fd::AsRawFd;
+        let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
+        let mut file = std::fs::OpenOptions::new().create(true).truncate(false).read(true).write(true).open(&path).with_context(|| format!("opening {}", path.display()))?;
+        // SAFETY: flock on a file descriptor we own.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            bail!("vehicle {vehicle:?} is already flown by another launcher (pid {}; lock {}): one launcher per vehicle", holder.trim(), path.display());
+        }
+        file.set_len(0)?;
+        write!(file, "{}", std::process::id())?;
+        Ok(Self { path, _file: file })
+    }
+}
+
+impl Drop for VehicleLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -67,13 +99,14 @@ fn terminate(child: &mut Child, signal: i32) {
 impl Supervisor {
     /// Resolves the run: unique prefix, run folder with the resolved launch for the nodes.
     pub fn prepare(mut launch: Launch, run_dir: &Path) -> anyhow::Result<Self> {
+        let vehicle = VehicleLock::acquire(&launch.vehicle)?;
         launch.prefix = unique_prefix(&launch.vehicle);
         std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
         let launch_path = run_dir.join("launch.toml");
         std::fs::write(&launch_path, launch.to_toml()).with_context(|| format!("writing {}", launch_path.display()))?;
         std::fs::write(run_dir.join("config.toml"), launch.config.to_toml())?;
         let nodes = launch.nodes.iter().map(|spec| Node { spec: spec.clone(), child: None, restarts: 0, restart_at: None, finished: false }).collect();
-        Ok(Self { launch, launch_path, run_dir: run_dir.to_path_buf(), nodes })
+        Ok(Self { launch, launch_path, run_dir: run_dir.to_path_buf(), nodes, _vehicle: vehicle })
     }
 
     fn spawn(&self, spec: &NodeSpec) -> anyhow::Result<Child> {
