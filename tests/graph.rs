@@ -294,3 +294,22 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     assert_clean("dup", &dir);
     assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
 }
+
+/// In real time a killed logger is restarted; its successor starts a new file and the
+/// predecessor's log stays readable.
+#[test]
+fn a_restarted_logger_keeps_its_predecessors_log() {
+    let dir = run_dir("relog");
+    let child = spawn_run("relog", &dir, &["--realtime", "--duration", "5"]);
+    let pid = wait_for_node(&dir, "logger");
+    std::thread::sleep(Duration::from_millis(1500));
+    kill(pid, "-KILL");
+    let out = child.wait_with_output().unwrap();
+    json(&out, "realtime run with a logger restart");
+    for log in ["run.mcap", "run-1.mcap"] {
+        let r = skyloop().args(["report", dir.join(log).to_str().unwrap(), "--json"]).output().unwrap();
+        let steps = json(&r, log)["steps"].as_u64().unwrap();
+        assert!(steps > 100, "{log}: {steps} ticks");
+    }
+    assert_clean("relog", &dir);
+}

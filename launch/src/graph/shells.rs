@@ -417,7 +417,11 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         reading: crate::sim::reading(&cfg),
         extra: Default::default(),
     };
-    let log_path = run_dir.join(LOG_FILE);
+    // A restarted logger (real time) must not overwrite its predecessor's log: it starts run-1.mcap, run-2.mcap, ...
+    let log_path = std::iter::once(run_dir.join(LOG_FILE))
+        .chain((1..).map(|n| run_dir.join(format!("run-{n}.mcap"))))
+        .find(|p| !p.exists())
+        .expect("an unused log name");
     let mut log = McapWriter::create(&log_path, &meta).with_context(|| format!("creating {}", log_path.display()))?;
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
