@@ -48,21 +48,14 @@ struct RunArgs {
     /// Controller, overriding the launch file's.
     #[arg(long)]
     controller: Option<String>,
-    /// Seed of every random stream.
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Length of the run, s.
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
-    duration: Option<f64>,
+    #[command(flatten)]
+    overrides: Overrides,
     /// Run on the wall clock instead of in lockstep.
     #[arg(long)]
     realtime: bool,
     /// Vehicle name: prefixes every service (skyloop/<vehicle>/<topic>).
     #[arg(long)]
     vehicle: Option<String>,
-    /// Override any configuration field, e.g. --set wind.w20_kt=30 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    overrides: Vec<String>,
     /// Run folder (launch, config, MCAP log, summary); default runs/<vehicle>-<controller>-<time>.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -75,9 +68,8 @@ struct RunArgs {
 struct BenchArgs {
     /// Launch file of the graph to measure; default: the embedded launch/sim.toml (110 s mission).
     file: Option<PathBuf>,
-    /// Length of the mission, s.
-    #[arg(long, value_name = "S")]
-    duration: Option<f64>,
+    #[command(flatten)]
+    overrides: Overrides,
     /// Write latency.md and latency.json here.
     #[arg(long, value_name = "DIR", default_value = "out/bench")]
     out: PathBuf,
@@ -110,12 +102,9 @@ struct NodeArgs {
     run_dir: PathBuf,
 }
 
-/// Where the configuration comes from; later sources override earlier ones.
-#[derive(Args, Clone)]
-struct ConfigArgs {
-    /// TOML file with any subset of the configuration (see `skyloop config`); defaults fill the rest.
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
+/// Command-line changes to a configuration, applied after the file it comes from.
+#[derive(Args, Clone, Default)]
+struct Overrides {
     /// Seed of every random stream (wind turbulence).
     #[arg(long)]
     seed: Option<u64>,
@@ -124,7 +113,32 @@ struct ConfigArgs {
     duration: Option<f64>,
     /// Override any field, e.g. --set vehicle.mass_kg=0.7 --set wind.w20_kt=30 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
-    overrides: Vec<String>,
+    set: Vec<String>,
+}
+
+impl Overrides {
+    /// `base` with the `--set` fields, then `--seed` and `--duration`, re-validated.
+    fn apply(&self, base: &Config) -> anyhow::Result<Config> {
+        let mut cfg = base.with_overrides(&self.set)?;
+        if let Some(seed) = self.seed {
+            cfg.seed = seed;
+        }
+        if let Some(d) = self.duration {
+            cfg.scenario.duration_s = d;
+        }
+        cfg.validate("").map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
+        Ok(cfg)
+    }
+}
+
+/// Where the configuration comes from; later sources override earlier ones.
+#[derive(Args, Clone)]
+struct ConfigArgs {
+    /// TOML file with any subset of the configuration (see `skyloop config`); defaults fill the rest.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    #[command(flatten)]
+    overrides: Overrides,
 }
 
 #[derive(Args)]
@@ -172,15 +186,7 @@ impl ConfigArgs {
             Some(path) => Config::load(path)?,
             None => Config::default(),
         };
-        let mut cfg = base.with_overrides(&self.overrides)?;
-        if let Some(seed) = self.seed {
-            cfg.seed = seed;
-        }
-        if let Some(d) = self.duration {
-            cfg.scenario.duration_s = d;
-        }
-        cfg.validate("").map_err(|e| anyhow::anyhow!("{e} (from --duration)"))?;
-        Ok(cfg)
+        self.overrides.apply(&base)
     }
 }
 
@@ -245,15 +251,7 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     if a.realtime {
         launch.mode = Mode::Realtime;
     }
-    let mut cfg = launch.config.with_overrides(&a.overrides)?;
-    if let Some(seed) = a.seed {
-        cfg.seed = seed;
-    }
-    if let Some(d) = a.duration {
-        cfg.scenario.duration_s = d;
-    }
-    cfg.validate("").map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
-    launch.config = cfg;
+    launch.config = a.overrides.apply(&launch.config)?;
     let run_dir = a.out.unwrap_or_else(|| {
         let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
         PathBuf::from("runs").join(format!("{}-{}-{secs}", launch.vehicle, launch.controller))
@@ -315,10 +313,7 @@ fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
 fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     skyloop_runtime::init_tracing("bench");
     let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
-    if let Some(d) = a.duration {
-        launch.config.scenario.duration_s = d;
-        launch.config.validate("").map_err(|e| anyhow::anyhow!("{e} (from --duration)"))?;
-    }
+    launch.config = a.overrides.apply(&launch.config)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     eprintln!("measuring the in-process run, then the lockstep graph ({} s simulated each)...", launch.config.scenario.duration_s);
     let b = skyloop::bench::run(launch, &a.out)?;
