@@ -48,6 +48,15 @@ fn sweep(name: &str, x_label: &str, base: &Config, kinds: &[ControllerKind], xs:
     Ok(Sweep { name: name.into(), x_label: x_label.into(), points })
 }
 
+impl Sweep {
+    /// The controllers swept, in run order.
+    fn controllers(&self) -> Vec<&str> {
+        let mut names: Vec<&str> = self.points.iter().map(|p| p.controller.as_str()).collect();
+        names.dedup();
+        names
+    }
+}
+
 pub fn run_all(base: &Config, quiet: bool) -> anyhow::Result<Vec<Sweep>> {
     let all = &ControllerKind::ALL;
     Ok(vec![
@@ -61,11 +70,9 @@ pub fn markdown(sweeps: &[Sweep]) -> String {
     let mut s = String::new();
     for sw in sweeps {
         let mut xs: Vec<f64> = sw.points.iter().map(|p| p.x).collect();
-        xs.dedup();
         xs.sort_by(f64::total_cmp);
         xs.dedup();
-        let mut names: Vec<&str> = sw.points.iter().map(|p| p.controller.as_str()).collect();
-        names.dedup();
+        let names = sw.controllers();
         s += &format!("### {} (3D RMS, m, whole run)\n\n| controller | {} |\n|---|{}\n", sw.name, xs.iter().map(|x| format!("{}", x)).collect::<Vec<_>>().join(" | "), "---|".repeat(xs.len()));
         for n in &names {
             let cells: Vec<String> = xs.iter().map(|x| sw.points.iter().find(|p| p.controller == *n && p.x == *x).map_or("–".into(), |p| format!("{:.4}", p.rms_xyz))).collect();
@@ -83,8 +90,7 @@ pub fn command(cfg: anyhow::Result<Config>, out: &Path, json: bool) -> anyhow::R
     std::fs::write(out.join("sweep.md"), markdown(&sweeps))?;
     std::fs::write(out.join("sweep.json"), serde_json::to_string_pretty(&sweeps)?)?;
     for sw in &sweeps {
-        let mut names: Vec<&str> = sw.points.iter().map(|p| p.controller.as_str()).collect();
-        names.dedup();
+        let names = sw.controllers();
         let series: Vec<(&str, Vec<(f64, f64)>)> =
             names.iter().map(|n| (*n, sw.points.iter().filter(|p| p.controller == *n).map(|p| (p.x, p.rms_xyz)).collect())).collect();
         crate::figures::line_plot(&out.join(&sw.name), &sw.name.replace('_', " "), &sw.x_label, "3D RMS error (m)", &series)?;
