@@ -68,7 +68,7 @@ impl crate::AttitudeLaw for GeometricAttitude {
         let integral_term = Vector3::from(g.ki_r).component_mul(&self.integral);
         let accel = -Vector3::from(g.kr).component_mul(&e_r) - Vector3::from(g.kw).component_mul(&e_w) - integral_term - w.cross(&w_d);
         self.integral += e_r * dt;
-        AttitudeOutput { torque: w.cross(&j.component_mul(&w)) + j.component_mul(&accel), delta_hat: j.component_mul(&integral_term), error: q_err.imag() }
+        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&integral_term), error: q_err.imag() }
     }
 }
 

@@ -66,7 +66,7 @@ impl crate::AttitudeLaw for QismAttitude {
         let reach = reaching(&s, g.attitude_switch, g.attitude_linear, g.attitude_boundary_layer);
         let accel = -c1.component_mul(&theta_dot) - c0.component_mul(&theta) - reach;
         self.integral += theta * dt;
-        AttitudeOutput { torque: w.cross(&j.component_mul(&w)) + j.component_mul(&accel), delta_hat: j.component_mul(&reach), error: q_err.imag() }
+        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&reach), error: q_err.imag() }
     }
 }
 

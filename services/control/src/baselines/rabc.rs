@@ -81,7 +81,7 @@ impl crate::AttitudeLaw for RabcAttitude {
         let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
         let accel = -c1.component_mul(&theta_dot) - theta - c2.component_mul(&z2) - compensation;
         self.adapt.update(&z2, g.attitude_adaptation, g.attitude_bound_adaptation, g.leakage, dt);
-        AttitudeOutput { torque: w.cross(&j.component_mul(&w)) + j.component_mul(&accel), delta_hat: j.component_mul(&compensation), error: q_err.imag() }
+        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&compensation), error: q_err.imag() }
     }
 }
 
