@@ -281,10 +281,9 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
 
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
     use skyloop::graph::topology::NodeKind;
-    let kind = NodeKind::BUILT_IN
-        .into_iter()
-        .find(|k| k.name() == a.kind)
-        .ok_or_else(|| anyhow::anyhow!("unknown node kind {:?}: one of plant, wind, mission, position, attitude, logger", a.kind))?;
+    let kind = NodeKind::RUNNABLE.into_iter().find(|k| k.name() == a.kind).ok_or_else(|| {
+        anyhow::anyhow!("unknown node kind {:?}: one of {}", a.kind, NodeKind::RUNNABLE.map(NodeKind::name).join(", "))
+    })?;
     skyloop_runtime::init_tracing(kind.name());
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
     skyloop::graph::shells::run(kind, &launch, &a.run_dir)

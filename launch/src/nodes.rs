@@ -4,9 +4,10 @@
 
 use nalgebra::Vector3;
 use skyloop_control::{Controller, Model, Reference as CtrlReference, State};
+use skyloop_mission::guidance::{Guidance, GuidanceError};
 use skyloop_types::convert::{arr3, arr4, quat, quat_from_euler_zyx, vec3};
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, Config, ControllerKind, ControllerStatus, Header, ModelError, Reference, Vehicle, VehicleState,
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerKind, ControllerStatus, GuidanceCommand, Header, ModelError, Reference, Vehicle, VehicleState,
     Wind, flags, source,
 };
 
@@ -91,20 +92,29 @@ impl WindNode {
     }
 }
 
-/// The mission node: the reference of a tick.
+/// The mission node: the reference of a tick, under remote command (see `Guidance`).
 pub struct MissionNode {
-    mission: skyloop_mission::Mission,
+    guidance: Guidance,
     dt: f64,
 }
 
 impl MissionNode {
     pub fn new(cfg: &Config) -> Self {
-        Self { mission: skyloop_mission::Mission::new(&cfg.mission), dt: cfg.scenario.dt_s }
+        Self { guidance: Guidance::new(&cfg.mission, &cfg.commands), dt: cfg.scenario.dt_s }
     }
 
     pub fn reference(&self, seq: u64) -> Reference {
-        let r = self.mission.reference(tick_time(seq, self.dt));
-        Reference { header: header(seq, self.dt, source::MISSION), p: arr3(&r.p), v: arr3(&r.v), a: arr3(&r.a), yaw: r.yaw }
+        let r = self.guidance.reference(tick_time(seq, self.dt));
+        let mut h = header(seq, self.dt, source::MISSION);
+        if !self.guidance.armed() {
+            h.flags |= flags::DISARMED;
+        }
+        Reference { header: h, p: arr3(&r.p), v: arr3(&r.v), a: arr3(&r.a), yaw: r.yaw }
+    }
+
+    /// Flies a command the gateway accepted, from tick `seq` on.
+    pub fn apply(&mut self, cmd: &GuidanceCommand, seq: u64) -> Result<(), GuidanceError> {
+        self.guidance.apply(cmd, tick_time(seq, self.dt))
     }
 }
 
@@ -157,6 +167,13 @@ impl PositionNode {
     /// The setpoint and the position part of the controller status for tick `state.header.seq`.
     pub fn step(&mut self, state: &VehicleState, reference: &Reference) -> (AttitudeSetpoint, ControllerStatus) {
         let seq = state.header.seq;
+        if reference.header.flags & flags::DISARMED != 0 {
+            // Disarmed: no thrust, and the law stands still (no estimate winds up on the ground).
+            let mut h = header(seq, self.dt, source::POSITION);
+            h.flags |= flags::DISARMED;
+            let setpoint = AttitudeSetpoint { header: h, q_d: state.q, thrust: 0.0, omega_d: [0.0; 3] };
+            return (setpoint, ControllerStatus { header: h, ..self.last.1 });
+        }
         if seq.is_multiple_of(self.every) {
             let t = tick_time(seq, self.dt);
             let model = believed_model(&self.vehicle, &self.model_error, t);
@@ -183,6 +200,11 @@ impl AttitudeNode {
     /// The actuator command for tick `state.header.seq`; also fills the attitude part of `status`.
     pub fn step(&mut self, state: &VehicleState, setpoint: &AttitudeSetpoint, status: &mut ControllerStatus) -> ActuatorCommand {
         let seq = state.header.seq;
+        if setpoint.header.flags & flags::DISARMED != 0 {
+            let mut h = header(seq, self.dt, source::ATTITUDE);
+            h.flags |= flags::DISARMED;
+            return ActuatorCommand { header: h, ..Default::default() };
+        }
         if seq.is_multiple_of(self.every) {
             let t = tick_time(seq, self.dt);
             let model = believed_model(&self.vehicle, &self.model_error, t);

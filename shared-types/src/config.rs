@@ -31,6 +31,10 @@ pub struct Config {
     pub mission: MissionParams,
     pub controllers: Controllers,
     pub failsafe: Failsafe,
+    /// Remote commands: geofence, envelope, rate and expiry limits, how they are flown.
+    pub commands: CommandLimits,
+    /// The Zenoh gateway.
+    pub gateway: GatewayParams,
 }
 
 impl Default for Config {
@@ -43,6 +47,8 @@ impl Default for Config {
             mission: MissionParams::default(),
             controllers: Controllers::default(),
             failsafe: Failsafe::default(),
+            commands: CommandLimits::default(),
+            gateway: GatewayParams::default(),
         }
     }
 }
@@ -103,7 +109,9 @@ impl Validate for Config {
         self.wind.validate("wind")?;
         self.mission.validate("mission")?;
         self.controllers.validate("controllers")?;
-        self.failsafe.validate("failsafe")
+        self.failsafe.validate("failsafe")?;
+        self.commands.validate("commands")?;
+        self.gateway.validate("gateway")
     }
 }
 

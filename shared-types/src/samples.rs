@@ -49,6 +49,27 @@ pub mod flags {
     pub const HAS_ROTORS: u32 = 1 << 4;
     /// The last sample of a run: consumers finish when they see it.
     pub const END: u32 = 1 << 5;
+    /// The vehicle is disarmed: the mission flags its reference, the position controller its
+    /// setpoint, and the attitude controller then commands no thrust and no torque.
+    pub const DISARMED: u32 = 1 << 6;
+}
+
+/// Values of [`GuidanceCommand::kind`].
+pub mod command_kind {
+    /// Fly to `p` and face `yaw`, then hold there.
+    pub const GOTO: u32 = 1;
+    /// Switch the mission to trajectory number `trajectory` (see [`crate::Trajectory::code`]).
+    pub const TRAJECTORY: u32 = 2;
+    /// Stop and hold the current reference position.
+    pub const HOLD: u32 = 3;
+    /// Descend at the configured speed to the ground below the reference, then stay.
+    pub const LAND: u32 = 4;
+    /// Track the configured mission again, from where it was left.
+    pub const MISSION: u32 = 5;
+    /// Return to what was flown before the last hold.
+    pub const RESUME: u32 = 6;
+    /// Arm (`armed` = 1) or disarm (`armed` = 0).
+    pub const ARM: u32 = 7;
 }
 
 /// Rigid-body state of the vehicle (world frame z up, body frame z along thrust).
@@ -138,6 +159,28 @@ pub struct ControllerStatus {
     pub attitude_error: [f64; 3],
 }
 
+/// A ground-station command that passed every check of the gateway, for the mission node.
+/// Only the gateway publishes it; nothing unchecked ever reaches shared memory.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("skyloop::GuidanceCommand@v1")]
+pub struct GuidanceCommand {
+    pub header: Header,
+    /// What to do (see [`command_kind`]).
+    pub kind: u32,
+    /// [`command_kind::TRAJECTORY`]: the trajectory's code.
+    pub trajectory: u32,
+    /// [`command_kind::GOTO`]: target position, world frame, m.
+    pub p: [f64; 3],
+    /// [`command_kind::GOTO`]: target heading, rad.
+    pub yaw: f64,
+    /// [`command_kind::ARM`]: 1 arms, 0 disarms.
+    pub armed: u32,
+    pub _pad: u32,
+    /// The ground station's sequence number of the command.
+    pub station_seq: u64,
+}
+
 /// Liveness of a node.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
@@ -161,6 +204,7 @@ const _: () = {
     assert!(size_of::<ActuatorCommand>() == 32 + 8 * 8);
     assert!(size_of::<ControllerStatus>() == 32 + 15 * 8);
     assert!(size_of::<Heartbeat>() == 32 + 16);
+    assert!(size_of::<GuidanceCommand>() == 32 + 8 + 4 * 8 + 8 + 8);
 };
 
 #[cfg(test)]
@@ -179,6 +223,7 @@ mod tests {
                 ActuatorCommand::type_name(),
                 ControllerStatus::type_name(),
                 Heartbeat::type_name(),
+                GuidanceCommand::type_name(),
             ]
         };
         for n in names {

@@ -14,6 +14,15 @@ pub const ATTITUDE_STATUS: &str = "attitude_status";
 /// lockstep the plant waits for it so that the logger never falls a buffer behind.
 pub const LOGGER_PROGRESS: &str = "logger_progress";
 
+/// Checked ground-station commands, from the gateway to the mission node.
+pub const COMMAND: &str = "command";
+/// Zenoh only: the gateway's summary of node and link health.
+pub const HEALTH: &str = "health";
+/// Zenoh only: the prefix of the command queryables, `skyloop/<vehicle>/cmd/<command>`.
+pub const CMD: &str = "cmd";
+/// Zenoh only: where ground stations declare their liveliness tokens, `skyloop/<vehicle>/station/<name>`.
+pub const STATION: &str = "station";
+
 /// The service or key name of `topic` for `vehicle`.
 pub fn service_name(vehicle: &str, topic: &str) -> String {
     format!("skyloop/{vehicle}/{topic}")

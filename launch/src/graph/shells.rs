@@ -11,7 +11,7 @@ use skyloop_runtime::{
     shutdown_requested,
 };
 use skyloop_types::topics::*;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, Heartbeat, Reference, VehicleState, Wind, flags, source};
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, Reference, VehicleState, Wind, flags, source};
 
 use super::launchfile::{Launch, Mode};
 use super::topology::{NodeKind, readers};
@@ -87,6 +87,9 @@ pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path) -> anyhow::Result<()
         (NodeKind::Position, _) => position(launch),
         (NodeKind::Attitude, _) => attitude(launch),
         (NodeKind::Logger, _) => logger(launch, run_dir),
+        (NodeKind::Gateway, _) => {
+            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup { vehicle: launch.vehicle.clone(), prefix: launch.prefix.clone(), config: launch.config.clone() })
+        }
         (NodeKind::External, _) => bail!("external nodes are executables of their own, not `skyloop node external`"),
     }
 }
@@ -283,9 +286,10 @@ fn wind(launch: &Launch) -> anyhow::Result<()> {
 
 fn mission(launch: &Launch) -> anyhow::Result<()> {
     let mut sh = Shell::new(NodeKind::Mission, launch, source::MISSION)?;
-    let core = MissionNode::new(&launch.config);
+    let mut core = MissionNode::new(&launch.config);
     let out = sh.publisher::<Reference>(REFERENCE)?;
     let state = sh.subscriber::<VehicleState>(STATE, 4)?;
+    let commands = sh.subscriber::<GuidanceCommand>(COMMAND, DEEP_QUEUE)?;
     let lockstep = is_lockstep(launch);
     if lockstep {
         sh.await_readers(&out, REFERENCE)?;
@@ -293,7 +297,15 @@ fn mission(launch: &Launch) -> anyhow::Result<()> {
     }
     each_state(&mut sh, &state, &[], false, |_, s| {
         // Lockstep: one tick ahead, like the wind. Real time: the reference of the state's tick.
-        out.publish(core.reference(s.header.seq + lockstep as u64))?;
+        let seq = s.header.seq + lockstep as u64;
+        while let Some(c) = commands.next()? {
+            match core.apply(&c, seq) {
+                Ok(()) => tracing::info!(tick = seq, kind = c.kind, station_seq = c.station_seq, "command flown"),
+                Err(e) => tracing::warn!(tick = seq, "command not flown: {e}"),
+            }
+        }
+        commands.drain_wakeups()?;
+        out.publish(core.reference(seq))?;
         Ok(())
     })
 }
@@ -402,6 +414,8 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let status = sh.subscriber::<ControllerStatus>(CONTROLLER_STATUS, DEEP_QUEUE)?;
     let attitude_status = sh.subscriber::<ControllerStatus>(ATTITUDE_STATUS, DEEP_QUEUE)?;
     let actuator = sh.subscriber::<ActuatorCommand>(ACTUATOR, DEEP_QUEUE)?;
+    let commands = sh.subscriber::<GuidanceCommand>(COMMAND, DEEP_QUEUE)?;
+    let mut last_command = GuidanceCommand::default();
     let lockstep = is_lockstep(launch);
     let cfg = launch.config.clone();
     let steps = cfg.scenario.steps();
@@ -438,6 +452,9 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         let k = s.header.seq;
         final_state = s;
         log.write(STATE, &s.header, &s)?;
+        // Commands are rare and off the tick: whatever arrived goes to the log (the audit trail).
+        drain_into(&commands, &mut last_command, &mut log, COMMAND)?;
+        commands.drain_wakeups()?;
         if lockstep {
             for sub in others {
                 sub.drain_wakeups()?;

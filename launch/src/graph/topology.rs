@@ -14,12 +14,17 @@ pub enum NodeKind {
     Position,
     Attitude,
     Logger,
+    /// The Zenoh gateway (hil-bridge): telemetry out, checked commands in.
+    Gateway,
     /// A user's own executable; its ports are its own business.
     External,
 }
 
 impl NodeKind {
+    /// The simulation graph of `launch/sim.toml`.
     pub const BUILT_IN: [NodeKind; 6] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger];
+    /// Every kind `skyloop node` runs.
+    pub const RUNNABLE: [NodeKind; 7] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger, Self::Gateway];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -29,6 +34,7 @@ impl NodeKind {
             Self::Position => "position",
             Self::Attitude => "attitude",
             Self::Logger => "logger",
+            Self::Gateway => "gateway",
             Self::External => "external",
         }
     }
@@ -37,10 +43,12 @@ impl NodeKind {
     pub fn subscribes(self) -> &'static [&'static str] {
         match self {
             Self::Plant => &[ACTUATOR, WIND, LOGGER_PROGRESS],
-            Self::Wind | Self::Mission => &[STATE],
+            Self::Wind => &[STATE],
+            Self::Mission => &[STATE, COMMAND],
             Self::Position => &[STATE, REFERENCE],
             Self::Attitude => &[STATE, ATTITUDE_SETPOINT],
-            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS],
+            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS, COMMAND],
+            Self::Gateway => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS],
             Self::External => &[],
         }
     }
@@ -54,6 +62,7 @@ impl NodeKind {
             Self::Position => &[ATTITUDE_SETPOINT, CONTROLLER_STATUS],
             Self::Attitude => &[ACTUATOR, ATTITUDE_STATUS],
             Self::Logger => &[LOGGER_PROGRESS],
+            Self::Gateway => &[COMMAND],
             Self::External => &[],
         }
     }

@@ -16,7 +16,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::de::{self, DeserializeOwned, DeserializeSeed, IntoDeserializer, Visitor};
 use serde_json::Value;
 use skyloop_types::topics;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, Heartbeat, Reference, VehicleState, Wind};
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Heartbeat, Reference, VehicleState, Wind};
 
 use crate::error::{LogError, Result};
 use crate::mcap_log::RunMetadata;
@@ -38,6 +38,8 @@ pub struct RunLog {
     /// `attitude_status`: the attitude controller's half (Δ̂_R, q̃_v).
     pub attitude_status: Vec<ControllerStatus>,
     pub heartbeats: Vec<Heartbeat>,
+    /// `command`: the ground-station commands the gateway accepted (the audit trail).
+    pub commands: Vec<GuidanceCommand>,
     /// Messages on topics this reader has no type for, counted by channel topic.
     pub other_topics: BTreeMap<String, u64>,
     pub recovery: Recovery,
@@ -91,6 +93,7 @@ enum Kind {
     PositionStatus,
     AttitudeStatus,
     Heartbeat,
+    Command,
     Other(String),
 }
 
@@ -108,13 +111,14 @@ impl Kind {
             topics::CONTROLLER_STATUS => Self::PositionStatus,
             topics::ATTITUDE_STATUS => Self::AttitudeStatus,
             topics::HEARTBEAT => Self::Heartbeat,
+            topics::COMMAND => Self::Command,
             _ => Self::Other(topic.to_string()),
         }
     }
 }
 
 /// Lengths of the sample vectors, to drop what a bad chunk added.
-type Mark = [usize; 8];
+type Mark = [usize; 9];
 
 impl RunLog {
     fn mark(&self) -> Mark {
@@ -127,6 +131,7 @@ impl RunLog {
             self.position_status.len(),
             self.attitude_status.len(),
             self.heartbeats.len(),
+            self.commands.len(),
         ]
     }
 
@@ -139,6 +144,7 @@ impl RunLog {
         self.position_status.truncate(m[5]);
         self.attitude_status.truncate(m[6]);
         self.heartbeats.truncate(m[7]);
+        self.commands.truncate(m[8]);
     }
 }
 
@@ -173,6 +179,7 @@ impl Decoder {
             Some(Kind::PositionStatus) => push(&mut log.position_status, data),
             Some(Kind::AttitudeStatus) => push(&mut log.attitude_status, data),
             Some(Kind::Heartbeat) => push(&mut log.heartbeats, data),
+            Some(Kind::Command) => push(&mut log.commands, data),
             Some(Kind::Other(topic)) => {
                 *log.other_topics.entry(topic.clone()).or_default() += 1;
                 true

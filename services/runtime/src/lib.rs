@@ -66,7 +66,7 @@ pub use hygiene::{
     CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, remove_prefix_files,
 };
 pub use logging::init_tracing;
-pub use message::{HasHeader, Message};
+pub use message::{HasHeader, Message, type_name};
 pub use names::unique_prefix;
 pub use ports::{Publisher, Subscriber, SubscriberOptions};
 pub use runtime::{NodeOptions, Runtime, ServiceLimits};

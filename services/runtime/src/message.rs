@@ -6,8 +6,8 @@ use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, Header, Heartbeat, Reference,
-    VehicleState, Wind,
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
+    Reference, VehicleState, Wind,
 };
 
 /// Access to the leading [`Header`] of a sample.
@@ -21,6 +21,12 @@ pub trait HasHeader {
 pub trait Message: ZeroCopySend + Copy + Debug + HasHeader + 'static {}
 
 impl<T: ZeroCopySend + Copy + Debug + HasHeader + 'static> Message for T {}
+
+/// The explicit, versioned type name of a sample, e.g. `skyloop::VehicleState@v1`.
+pub fn type_name<T: Message>() -> &'static str {
+    // SAFETY: the derive's `type_name` returns the name given in `#[type_name(...)]`, nothing else.
+    unsafe { <T as ZeroCopySend>::type_name() }
+}
 
 macro_rules! header_first {
     ($($t:ty),* $(,)?) => {$(
@@ -43,6 +49,7 @@ header_first!(
     ActuatorCommand,
     ControllerStatus,
     Heartbeat,
+    GuidanceCommand,
 );
 
 #[cfg(test)]

@@ -17,6 +17,38 @@ pub enum Trajectory {
     FigureEight,
 }
 
+impl Trajectory {
+    pub const ALL: [Trajectory; 4] = [Trajectory::Hover, Trajectory::Square, Trajectory::Circle, Trajectory::FigureEight];
+
+    /// The name used in TOML and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Trajectory::Hover => "hover",
+            Trajectory::Square => "square",
+            Trajectory::Circle => "circle",
+            Trajectory::FigureEight => "figure-eight",
+        }
+    }
+
+    /// The number that stands for it in a [`crate::GuidanceCommand`].
+    pub fn code(self) -> u32 {
+        Self::ALL.iter().position(|t| *t == self).expect("listed") as u32
+    }
+
+    pub fn from_code(code: u32) -> Option<Self> {
+        Self::ALL.get(code as usize).copied()
+    }
+}
+
+impl std::str::FromStr for Trajectory {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL.into_iter().find(|t| t.name() == s).ok_or_else(|| {
+            format!("unknown trajectory `{s}`: expected one of {}", Self::ALL.map(Trajectory::name).join(", "))
+        })
+    }
+}
+
 /// The reference trajectory. Before `start_s` every trajectory hovers at `hover_position_m`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

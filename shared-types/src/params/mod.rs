@@ -4,7 +4,9 @@
 //! unknown fields rejected so that a typo never passes silently.
 
 mod baselines;
+mod commands;
 mod failsafe;
+mod gateway;
 mod gains;
 mod mission;
 mod scenario;
@@ -13,7 +15,9 @@ mod vehicle;
 mod wind;
 
 pub use baselines::*;
+pub use commands::*;
 pub use failsafe::*;
+pub use gateway::*;
 pub use gains::*;
 pub use mission::*;
 pub use scenario::*;

@@ -1,0 +1,381 @@
+//! The gateway node: shared memory to Zenoh and back.
+//!
+//! Out: the latest sample of each telemetry topic, rate-limited per topic, postcard with a
+//! version byte (and JSON on `<key>/json` where configured). Puts are express (unbatched) and
+//! dropped under congestion, and the shared-memory side is read with overwrite-oldest
+//! queues, so a slow or stuck remote subscriber can never hold back the graph.
+//!
+//! In: queries on `cmd/setpoint`, `cmd/mode`, `cmd/arm`, each checked by [`Checker`] and
+//! answered `accepted` or `rejected: <reason>`. Only accepted commands are published into
+//! shared memory (the `command` topic, read by the mission node). When the station that last
+//! commanded loses its liveliness token, the configured `commands.on_station_loss` applies.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Duration;
+
+use anyhow::Context as _;
+use serde::Serialize;
+use skyloop_runtime::{HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested, type_name};
+use skyloop_types::topics::*;
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Header, Heartbeat, Reference, StationLoss, VehicleState, Wind,
+    command_kind, flags, source,
+};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Publisher as ZPublisher;
+use zenoh::qos::CongestionControl;
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::{Sample, SampleKind};
+
+use crate::command::{COMMANDS, Checker, Command, Context, Rejection};
+use crate::health::{Health, LinkHealth, NodeHealth};
+use crate::rate::RateLimiter;
+use crate::unix_ns;
+use crate::{wire, zenoh_config};
+
+/// Longest the gateway sleeps without new states, so that queries and liveliness changes are
+/// served within this even when the graph is idle.
+const IDLE_WAIT: Duration = Duration::from_millis(2);
+/// Heartbeat period of the gateway, like every node.
+const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// The reply to an accepted command.
+pub const ACCEPTED: &str = "accepted";
+
+/// What the gateway needs to join a graph.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub vehicle: String,
+    /// The graph's iceoryx2 prefix.
+    pub prefix: String,
+    pub config: Config,
+}
+
+/// One telemetry topic's Zenoh side.
+struct Outlet {
+    limiter: RateLimiter,
+    binary: ZPublisher<'static>,
+    json: Option<ZPublisher<'static>>,
+}
+
+impl Outlet {
+    fn new(session: &zenoh::Session, setup: &Setup, topic: &str, rate_hz: f64, type_name: &str) -> anyhow::Result<Self> {
+        let declare = |key: String, encoding| {
+            session
+                .declare_publisher(key.clone())
+                .encoding(encoding)
+                .congestion_control(CongestionControl::Drop)
+                .express(true)
+                .wait()
+                .map_err(|e| anyhow::anyhow!("declaring the Zenoh publisher {key}: {e}"))
+        };
+        let binary = declare(wire::telemetry_key(&setup.vehicle, topic), wire::postcard_encoding(type_name))?;
+        let json = match setup.config.gateway.json.iter().any(|t| t == topic) {
+            true => Some(declare(wire::json_key(&setup.vehicle, topic), wire::json_encoding(type_name))?),
+            false => None,
+        };
+        Ok(Self { limiter: RateLimiter::new(rate_hz), binary, json })
+    }
+
+    /// Puts `value` if its rate allows; returns whether it did.
+    fn offer<T: Serialize>(&mut self, value: &T, now_s: f64) -> anyhow::Result<bool> {
+        if !self.limiter.ready(now_s) {
+            return Ok(false);
+        }
+        self.binary.put(wire::encode(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", self.binary.key_expr()))?;
+        if let Some(j) = &self.json {
+            j.put(wire::encode_json(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", j.key_expr()))?;
+        }
+        Ok(true)
+    }
+}
+
+/// The latest sample of a shared-memory topic and whether it is new since it was last offered.
+struct Latest<T: Message> {
+    sub: Subscriber<T>,
+    value: Option<T>,
+    fresh: bool,
+}
+
+impl<T: Message> Latest<T> {
+    fn new(rt: &Runtime, topic: &str) -> anyhow::Result<Self> {
+        let sub = rt.subscriber_with::<T>(topic, SubscriberOptions { buffer_size: 4, history: 1 })?;
+        Ok(Self { sub, value: None, fresh: false })
+    }
+
+    fn poll(&mut self) -> anyhow::Result<()> {
+        if let Some(v) = self.sub.latest()? {
+            self.value = Some(v);
+            self.fresh = true;
+        }
+        Ok(())
+    }
+
+    /// The new sample, once.
+    fn take_fresh(&mut self) -> Option<T> {
+        std::mem::take(&mut self.fresh).then_some(self.value).flatten()
+    }
+}
+
+/// Runs the gateway until shutdown or the end of the run.
+pub fn run(setup: &Setup) -> anyhow::Result<()> {
+    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "gateway"))?;
+    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, HEARTBEAT_PERIOD)?;
+    let zcfg = zenoh_config::gateway(&setup.config.gateway)?;
+    let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("opening the Zenoh session on {:?}: {e}", setup.config.gateway.listen))?;
+    tracing::info!(listen = ?setup.config.gateway.listen, zid = %session.zid(), "gateway up");
+    let mut gw = Gateway::new(&rt, &session, setup)?;
+    // The state wakes the loop; the gateway owns the rest.
+    let state = rt.subscriber_with::<VehicleState>(STATE, SubscriberOptions { buffer_size: 4, history: 1 })?;
+    let mut waiter = Waiter::new()?;
+    let wake = waiter.attach(&[&state])?;
+    loop {
+        if let WaitOutcome::Shutdown = wake.wait(IDLE_WAIT)? {
+            break;
+        }
+        if shutdown_requested() {
+            break;
+        }
+        let ended = gw.forward(state.latest()?)?;
+        gw.serve()?;
+        heartbeat.tick(NodeStatus::Running, gw.state.map_or(0, |s| s.header.seq))?;
+        if ended {
+            tracing::info!("the run ended");
+            break;
+        }
+    }
+    session.close().wait().map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
+    Ok(())
+}
+
+struct Gateway {
+    on_loss: StationLoss,
+    state: Option<VehicleState>,
+    reference: Latest<Reference>,
+    setpoint: Latest<AttitudeSetpoint>,
+    actuator: Latest<ActuatorCommand>,
+    wind: Latest<Wind>,
+    status: Latest<ControllerStatus>,
+    attitude_status: Latest<ControllerStatus>,
+    heartbeats: Subscriber<Heartbeat>,
+    nodes: BTreeMap<u32, Heartbeat>,
+    outlets: BTreeMap<&'static str, Outlet>,
+    commands: Publisher<GuidanceCommand>,
+    queryables: Vec<(&'static str, Queryable<FifoChannelHandler<Query>>)>,
+    liveliness: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
+    checker: Checker,
+    stations: BTreeSet<String>,
+    commanding: Option<String>,
+    link: LinkHealth,
+    states_seen: u64,
+    started_ns: u64,
+}
+
+impl Gateway {
+    fn new(rt: &Runtime, session: &zenoh::Session, setup: &Setup) -> anyhow::Result<Self> {
+        let v = &setup.vehicle;
+        let rates = &setup.config.gateway.rates_hz;
+        let mut outlets = BTreeMap::new();
+        let names = [
+            (STATE, rates.state, type_name::<VehicleState>()),
+            (REFERENCE, rates.reference, type_name::<Reference>()),
+            (ATTITUDE_SETPOINT, rates.attitude_setpoint, type_name::<AttitudeSetpoint>()),
+            (ACTUATOR, rates.actuator, type_name::<ActuatorCommand>()),
+            (WIND, rates.wind, type_name::<Wind>()),
+            (CONTROLLER_STATUS, rates.controller_status, type_name::<ControllerStatus>()),
+        ];
+        for (topic, rate, type_name) in names {
+            outlets.insert(topic, Outlet::new(session, setup, topic, rate, type_name)?);
+        }
+        outlets.insert(HEALTH, Outlet::new(session, setup, HEALTH, rates.health, "skyloop::Health@v1")?);
+        let mut queryables = Vec::new();
+        for name in COMMANDS {
+            let key = wire::command_key(v, name);
+            let q = session.declare_queryable(key.clone()).wait().map_err(|e| anyhow::anyhow!("declaring the queryable {key}: {e}"))?;
+            queryables.push((name, q));
+        }
+        let stations_key = wire::station_key(v, "*");
+        let liveliness = session
+            .liveliness()
+            .declare_subscriber(stations_key.clone())
+            .history(true)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to the liveliness of {stations_key}: {e}"))?;
+        Ok(Self {
+            on_loss: setup.config.commands.on_station_loss,
+            state: None,
+            reference: Latest::new(rt, REFERENCE)?,
+            setpoint: Latest::new(rt, ATTITUDE_SETPOINT)?,
+            actuator: Latest::new(rt, ACTUATOR)?,
+            wind: Latest::new(rt, WIND)?,
+            status: Latest::new(rt, CONTROLLER_STATUS)?,
+            attitude_status: Latest::new(rt, ATTITUDE_STATUS)?,
+            heartbeats: rt.subscriber_with::<Heartbeat>(HEARTBEAT, SubscriberOptions { buffer_size: 32, history: 1 })?,
+            nodes: BTreeMap::new(),
+            outlets,
+            commands: rt.publisher::<GuidanceCommand>(COMMAND)?,
+            queryables,
+            liveliness,
+            checker: Checker::new(&setup.config.commands, &setup.config.mission),
+            stations: BTreeSet::new(),
+            commanding: None,
+            link: LinkHealth::default(),
+            states_seen: 0,
+            started_ns: monotonic_ns(),
+        })
+    }
+
+    fn offer<T: Serialize>(&mut self, topic: &str, value: Option<T>, now_s: f64) -> anyhow::Result<()> {
+        let Some(v) = value else { return Ok(()) };
+        let outlet = self.outlets.get_mut(topic).expect("an outlet per telemetry topic");
+        if outlet.offer(&v, now_s).with_context(|| format!("publishing {topic}"))? {
+            self.link.published += 1;
+        } else if outlet.limiter.enabled() {
+            self.link.rate_limited += 1;
+        }
+        Ok(())
+    }
+
+    /// Shared memory to Zenoh. Returns true once the plant's last state (END) went out.
+    fn forward(&mut self, state: Option<VehicleState>) -> anyhow::Result<bool> {
+        let now_ns = monotonic_ns();
+        let now_s = now_ns as f64 * 1e-9;
+        // The state first: it is the hop whose latency matters.
+        let ended = state.is_some_and(|s| s.header.flags & flags::END != 0);
+        if state.is_some() {
+            self.states_seen += 1;
+            self.state = state;
+        }
+        self.offer(STATE, state, now_s)?;
+        for l in [&mut self.status, &mut self.attitude_status] {
+            l.poll()?;
+        }
+        // The controller status travels in two halves (position, attitude); the remote side gets both in one.
+        let status = self.status.take_fresh().map(|mut st| {
+            if let Some(att) = self.attitude_status.value {
+                st.delta_r_hat = att.delta_r_hat;
+                st.attitude_error = att.attitude_error;
+            }
+            st
+        });
+        self.offer(CONTROLLER_STATUS, status, now_s)?;
+        self.reference.poll()?;
+        let r = self.reference.take_fresh();
+        self.offer(REFERENCE, r, now_s)?;
+        self.setpoint.poll()?;
+        let sp = self.setpoint.take_fresh();
+        self.offer(ATTITUDE_SETPOINT, sp, now_s)?;
+        self.actuator.poll()?;
+        let a = self.actuator.take_fresh();
+        self.offer(ACTUATOR, a, now_s)?;
+        self.wind.poll()?;
+        let w = self.wind.take_fresh();
+        self.offer(WIND, w, now_s)?;
+        while let Some(hb) = self.heartbeats.next()? {
+            self.nodes.insert(hb.header.source, hb);
+        }
+        let health = self.health(now_ns);
+        self.offer(HEALTH, Some(health), now_s)?;
+        Ok(ended)
+    }
+
+    fn health(&mut self, now_ns: u64) -> Health {
+        let elapsed = (now_ns - self.started_ns) as f64 * 1e-9;
+        self.link.stations = self.stations.iter().cloned().collect();
+        self.link.commanding = self.commanding.clone();
+        self.link.state_rate_hz = if elapsed > 0.0 { self.states_seen as f64 / elapsed } else { 0.0 };
+        Health {
+            t_mono_ns: now_ns,
+            t_sim_s: self.state.map_or(0.0, |s| s.header.t_sim_ns as f64 * 1e-9),
+            nodes: self.nodes.values().map(|hb| NodeHealth::from_heartbeat(hb, now_ns)).collect(),
+            link: self.link.clone(),
+        }
+    }
+
+    /// Liveliness first, then queries: a station's token that arrived before its command is
+    /// then always known when the command is checked.
+    fn serve(&mut self) -> anyhow::Result<()> {
+        while let Ok(Some(sample)) = self.liveliness.try_recv() {
+            let name = sample.key_expr().as_str().rsplit('/').next().unwrap_or_default().to_string();
+            match sample.kind() {
+                SampleKind::Put => {
+                    tracing::info!(station = %name, "station alive");
+                    self.stations.insert(name);
+                }
+                SampleKind::Delete => {
+                    tracing::warn!(station = %name, "station gone");
+                    self.stations.remove(&name);
+                    if self.commanding.as_deref() == Some(name.as_str()) {
+                        self.commanding = None;
+                        self.station_lost(&name)?;
+                    }
+                }
+            }
+        }
+        for i in 0..self.queryables.len() {
+            while let Ok(Some(query)) = self.queryables[i].1.try_recv() {
+                let name = self.queryables[i].0;
+                let reply = match self.command(name, &query) {
+                    Ok(()) => ACCEPTED.to_string(),
+                    Err(why) => {
+                        tracing::warn!(command = name, "rejected: {why}");
+                        self.link.commands_rejected += 1;
+                        format!("rejected: {why}")
+                    }
+                };
+                if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
+                    tracing::warn!(command = name, "could not reply: {e}");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn command(&mut self, name: &str, query: &Query) -> Result<(), Rejection> {
+        let payload = query.payload().ok_or(Rejection::NoPayload)?.to_bytes();
+        let cmd = Command::decode(name, &payload)?;
+        let station = match &cmd {
+            Command::Setpoint(e) => e.station.clone(),
+            Command::Mode(e) => e.station.clone(),
+            Command::Arm(e) => e.station.clone(),
+        };
+        let alive = self.stations.contains(&station);
+        let ctx = Context {
+            state: self.state.as_ref(),
+            reference: self.reference.value.as_ref(),
+            now_unix_ns: unix_ns(),
+            now_mono_s: monotonic_ns() as f64 * 1e-9,
+            station_alive: alive,
+        };
+        let out = self.checker.check(&cmd, &ctx)?;
+        self.publish_command(out).map_err(|e| Rejection::Internal(e.to_string()))?;
+        tracing::info!(command = name, %station, seq = out.station_seq, kind = out.kind, "accepted");
+        self.link.commands_accepted += 1;
+        if alive {
+            self.commanding = Some(station);
+        }
+        Ok(())
+    }
+
+    fn publish_command(&self, cmd: GuidanceCommand) -> anyhow::Result<()> {
+        self.commands.publish(cmd)?;
+        Ok(())
+    }
+
+    /// The commanding station's token went away: hold, land or carry on, as configured.
+    fn station_lost(&mut self, station: &str) -> anyhow::Result<()> {
+        let kind = match self.on_loss {
+            StationLoss::Hold => command_kind::HOLD,
+            StationLoss::Land => command_kind::LAND,
+            StationLoss::Continue => {
+                tracing::warn!(%station, "commanding station lost: carrying on (commands.on_station_loss = continue)");
+                return Ok(());
+            }
+        };
+        tracing::warn!(%station, ?self.on_loss, "commanding station lost");
+        let t_sim_ns = self.state.map_or(0, |s| s.header.t_sim_ns);
+        let header = Header { seq: 0, t_sim_ns, t_pub_ns: 0, source: source::BRIDGE, flags: flags::VALID | flags::FAILSAFE };
+        self.publish_command(GuidanceCommand { header, kind, ..Default::default() })
+    }
+}
+

@@ -1,0 +1,124 @@
+//! The wire format of everything the gateway sends and receives over Zenoh (docs/zenoh.md is
+//! the reference for other languages).
+//!
+//! A binary payload is one format-version byte, [`WIRE_VERSION`], followed by the postcard
+//! encoding of the value (serde field order; integers as varints, `f64` as 8 little-endian
+//! bytes, strings and sequences length-prefixed). A JSON payload is the same value as a JSON
+//! object. Command payloads may be either; the first byte tells which.
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use zenoh::bytes::Encoding;
+
+/// The format version that leads every binary payload. Bumped with any change of a payload's
+/// fields; a receiver refuses versions it does not know.
+pub const WIRE_VERSION: u8 = 1;
+
+/// Why a payload could not be decoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WireError {
+    #[error("empty payload")]
+    Empty,
+    #[error("format version {found} is not supported (this gateway speaks version {WIRE_VERSION}, or JSON)")]
+    Version { found: u8 },
+    #[error("malformed postcard payload: {0}")]
+    Postcard(String),
+    #[error("malformed JSON payload: {0}")]
+    Json(String),
+}
+
+/// `[WIRE_VERSION] ++ postcard(value)`.
+pub fn encode<T: Serialize>(value: &T) -> Vec<u8> {
+    let mut out = vec![WIRE_VERSION];
+    // postcard only fails on types serde cannot describe, none of which are sent.
+    out.extend(postcard::to_stdvec(value).expect("wire types serialize"));
+    out
+}
+
+/// The JSON form of `value`.
+pub fn encode_json<T: Serialize>(value: &T) -> Vec<u8> {
+    serde_json::to_vec(value).expect("wire types serialize")
+}
+
+/// Decodes a binary (version byte + postcard) or JSON (`{...}`) payload. Trailing bytes
+/// after a postcard value are refused: a payload is exactly one value.
+pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
+    match bytes.first() {
+        None => Err(WireError::Empty),
+        Some(&WIRE_VERSION) => match postcard::take_from_bytes(&bytes[1..]) {
+            Ok((value, [])) => Ok(value),
+            Ok((_, rest)) => Err(WireError::Postcard(format!("{} trailing bytes", rest.len()))),
+            Err(e) => Err(WireError::Postcard(e.to_string())),
+        },
+        Some(b'{') => serde_json::from_slice(bytes).map_err(|e| WireError::Json(e.to_string())),
+        Some(&found) => Err(WireError::Version { found }),
+    }
+}
+
+/// The Zenoh encoding of a binary payload of type `type_name` (e.g. `skyloop::VehicleState@v1`).
+pub fn postcard_encoding(type_name: &str) -> Encoding {
+    Encoding::APPLICATION_OCTET_STREAM.with_schema(format!("skyloop-postcard/v{WIRE_VERSION};{type_name}"))
+}
+
+/// The Zenoh encoding of a JSON payload of type `type_name`.
+pub fn json_encoding(type_name: &str) -> Encoding {
+    Encoding::APPLICATION_JSON.with_schema(type_name.to_string())
+}
+
+/// Key of a telemetry topic: `skyloop/<vehicle>/<topic>`.
+pub fn telemetry_key(vehicle: &str, topic: &str) -> String {
+    skyloop_types::topics::service_name(vehicle, topic)
+}
+
+/// Key of a topic's JSON mirror: `skyloop/<vehicle>/<topic>/json`.
+pub fn json_key(vehicle: &str, topic: &str) -> String {
+    format!("{}/json", telemetry_key(vehicle, topic))
+}
+
+/// Key of a command queryable: `skyloop/<vehicle>/cmd/<command>`.
+pub fn command_key(vehicle: &str, command: &str) -> String {
+    format!("{}/{command}", telemetry_key(vehicle, skyloop_types::topics::CMD))
+}
+
+/// Key of a ground station's liveliness token: `skyloop/<vehicle>/station/<name>`.
+pub fn station_key(vehicle: &str, station: &str) -> String {
+    format!("{}/{station}", telemetry_key(vehicle, skyloop_types::topics::STATION))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skyloop_types::VehicleState;
+
+    #[test]
+    fn binary_and_json_round_trip_bit_exactly() {
+        let mut s = VehicleState::default();
+        s.header.seq = 42;
+        s.p = [1.0 / 3.0, -2.5e-300, f64::MAX];
+        s.q = [0.1, 0.2, 0.3, 0.4];
+        let b = encode(&s);
+        assert_eq!(b[0], WIRE_VERSION);
+        assert_eq!(decode::<VehicleState>(&b).unwrap(), s);
+        assert_eq!(decode::<VehicleState>(&encode_json(&s)).unwrap(), s);
+    }
+
+    #[test]
+    fn bad_payloads_are_reasoned() {
+        let s = encode(&VehicleState::default());
+        assert_eq!(decode::<VehicleState>(&[]), Err(WireError::Empty));
+        assert_eq!(decode::<VehicleState>(&[9, 1, 2]), Err(WireError::Version { found: 9 }));
+        assert!(matches!(decode::<VehicleState>(&s[..s.len() - 1]), Err(WireError::Postcard(_))));
+        let mut long = s.clone();
+        long.push(0);
+        assert_eq!(decode::<VehicleState>(&long), Err(WireError::Postcard("1 trailing bytes".into())));
+        assert!(matches!(decode::<VehicleState>(b"{\"p\":1}"), Err(WireError::Json(_))));
+    }
+
+    #[test]
+    fn keys_follow_the_design() {
+        assert_eq!(telemetry_key("uav1", "state"), "skyloop/uav1/state");
+        assert_eq!(json_key("uav1", "state"), "skyloop/uav1/state/json");
+        assert_eq!(command_key("uav1", "mode"), "skyloop/uav1/cmd/mode");
+        assert_eq!(station_key("uav1", "gcs"), "skyloop/uav1/station/gcs");
+    }
+}
