@@ -4,8 +4,10 @@
 pub mod bench;
 pub mod figures;
 pub mod graph;
+pub mod monitor;
 pub mod nodes;
 pub mod output;
+pub mod remote;
 pub mod sim;
 pub mod sweep;
 pub mod table2;

@@ -35,6 +35,10 @@ enum Command {
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
+    /// Live terminal dashboard of a vehicle, from its Zenoh gateway (position, attitude, tracking error, I&I estimates, rates, link health).
+    Monitor(skyloop::monitor::MonitorArgs),
+    /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 3 no answer.
+    Cmd(skyloop::remote::CmdArgs),
     /// Run one node of a graph (the launcher starts these; see `skyloop run`).
     Node(NodeArgs),
     /// Print the default configuration (the paper's scenario) as TOML, to copy and edit.
@@ -92,7 +96,7 @@ struct ReportArgs {
 
 #[derive(Args)]
 struct NodeArgs {
-    /// plant, wind, mission, position, attitude or logger.
+    /// plant, wind, mission, position, attitude, logger or gateway.
     kind: String,
     /// The resolved launch file of the run (the launcher writes it into the run folder).
     #[arg(long, value_name = "FILE")]
@@ -199,6 +203,11 @@ fn main() -> ExitCode {
         Command::Sweep(a) => sweep::command(a.config.load(), &a.out, a.json),
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
+        Command::Monitor(a) => skyloop::monitor::monitor(a),
+        Command::Cmd(a) => match skyloop::remote::cmd(a) {
+            Ok(code) => return code,
+            Err(e) => Err(e),
+        },
         Command::Report(a) => cmd_report(a),
         Command::Bench(a) => cmd_bench(a),
         Command::Config => {
