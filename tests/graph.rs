@@ -2,106 +2,11 @@
 //! Each test uses its own vehicle name, hence its own iceoryx2 prefix (`sl-<vehicle>-…`),
 //! and checks that no process and no shared-memory file of it is left behind.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
-use serde_json::Value;
-
-fn skyloop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_skyloop"))
-}
-
-fn run_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("skyloop-graph-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn json(out: &Output, what: &str) -> Value {
-    assert!(out.status.success(), "{what} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
-}
-
-fn sim(args: &[&str]) -> Value {
-    json(&skyloop().arg("sim").args(args).arg("--json").output().unwrap(), "sim")
-}
-
-fn run(vehicle: &str, dir: &Path, args: &[&str]) -> Output {
-    skyloop().args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).output().unwrap()
-}
-
-/// Processes whose command line mentions `needle` (the run folder), other than this test.
-fn processes_with(needle: &str) -> Vec<u32> {
-    let me = std::process::id();
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|&pid| pid != me)
-        .filter(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle)))
-        .collect()
-}
-
-fn node_pid(dir: &Path, kind: &str) -> Option<u32> {
-    processes_with(dir.to_str().unwrap()).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
-    })
-}
-
-/// Shared-memory and iceoryx2 files of `vehicle`'s runs.
-fn leftovers(vehicle: &str) -> Vec<PathBuf> {
-    let tag = format!("sl-{vehicle}-");
-    let mut found = Vec::new();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-            let p = e.path();
-            if p.file_name().is_some_and(|n| n.to_string_lossy().contains(&tag)) {
-                found.push(p.clone());
-            }
-            if p.is_dir() {
-                dirs.push(p);
-            }
-        }
-    }
-    found
-}
-
-fn assert_clean(vehicle: &str, dir: &Path) {
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while !processes_with(dir.to_str().unwrap()).is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
-    assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
-    // The run folder holds a log of a few MB per simulated second: do not leave it in /tmp.
-    let _ = std::fs::remove_dir_all(dir);
-}
-
-fn wait_for_node(dir: &Path, kind: &str) -> u32 {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        if let Some(pid) = node_pid(dir, kind) {
-            return pid;
-        }
-        assert!(Instant::now() < deadline, "node {kind} never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
-    skyloop()
-        .args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-fn kill(pid: u32, sig: &str) {
-    assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
-}
+mod common;
+use common::*;
 
 /// The wind is on from 15 s, so 20 s covers the model error and the turbulence.
 #[test]

@@ -41,7 +41,7 @@ enum Command {
     Config,
 }
 
-#[derive(Args, Default)]
+#[derive(Args, Clone, Default)]
 struct RunArgs {
     /// Launch file (TOML); default: the embedded launch/sim.toml.
     file: Option<PathBuf>,
@@ -100,6 +100,10 @@ struct NodeArgs {
     /// The run folder (the logger writes the log and the summary there).
     #[arg(long, value_name = "DIR")]
     run_dir: PathBuf,
+    /// Plant only: continue the flight from this state (JSON; the launcher's record of the last
+    /// state a crashed plant published) instead of starting it at the scenario's initial state.
+    #[arg(long, value_name = "FILE")]
+    resume: Option<PathBuf>,
 }
 
 /// Command-line changes to a configuration, applied after the file it comes from.
@@ -237,28 +241,38 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
+/// The launch of `skyloop run`: its file (or the embedded default), then the command line.
+fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Launch> {
     use skyloop::graph::launchfile::{Launch, Mode};
-    skyloop_runtime::init_tracing("launcher");
     let mut launch = Launch::load(a.file.as_deref())?;
     if let Some(c) = &a.controller {
         launch.controller = c.parse()?;
     }
-    if let Some(v) = a.vehicle {
-        skyloop_runtime::names::validate_vehicle(&v)?;
-        launch.vehicle = v;
+    if let Some(v) = &a.vehicle {
+        skyloop_runtime::names::validate_vehicle(v)?;
+        launch.vehicle = v.clone();
     }
     if a.realtime {
         launch.mode = Mode::Realtime;
     }
     launch.config = a.overrides.apply(&launch.config)?;
-    let run_dir = a.out.unwrap_or_else(|| {
+    Ok(launch)
+}
+
+fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
+    skyloop_runtime::init_tracing("launcher");
+    let launch = resolve_launch(&a)?;
+    let run_dir = a.out.clone().unwrap_or_else(|| {
         let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
         PathBuf::from("runs").join(format!("{}-{}-{secs}", launch.vehicle, launch.controller))
     });
     let steps = launch.config.scenario.steps();
     let dt = launch.config.scenario.dt_s;
     let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir)?;
+    if a.file.is_some() {
+        let args = a.clone();
+        sup.reload_with(move || resolve_launch(&args));
+    }
     let bar = output::progress_bar("run", a.json);
     let started = std::time::Instant::now();
     sup.run(|ticks| {
@@ -287,7 +301,15 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
         .ok_or_else(|| anyhow::anyhow!("unknown node kind {:?}: one of plant, wind, mission, position, attitude, logger", a.kind))?;
     skyloop_runtime::init_tracing(kind.name());
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
-    skyloop::graph::shells::run(kind, &launch, &a.run_dir)
+    let resume = match &a.resume {
+        None => None,
+        Some(p) if kind == NodeKind::Plant => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(serde_json::from_str(&text).with_context(|| format!("{}: not a state sample", p.display()))?)
+        }
+        Some(_) => anyhow::bail!("--resume is for the plant only"),
+    };
+    skyloop::graph::shells::run(kind, &launch, &a.run_dir, resume)
 }
 
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {

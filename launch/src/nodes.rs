@@ -48,8 +48,25 @@ impl PlantNode {
             omega: Vector3::zeros(),
             on_ground: false,
         };
-        let plant = skyloop_plant::Plant::new(&cfg.vehicle, &initial, s.dt_s)?;
-        Ok(Self { plant, dt: s.dt_s, seq: 0 })
+        Self::at(cfg, &initial, 0)
+    }
+
+    /// A plant that continues from `last`, a state its crashed predecessor published: the
+    /// flight goes on from there at the next tick. (The rigid body is all of the plant's state
+    /// but the optional rotor model's, which starts over.)
+    pub fn resume(cfg: &Config, last: &VehicleState) -> anyhow::Result<Self> {
+        let initial = skyloop_plant::PlantState { p: vec3(last.p), v: vec3(last.v), q: quat(last.q), omega: vec3(last.omega), on_ground: false };
+        Self::at(cfg, &initial, last.header.seq + 1)
+    }
+
+    fn at(cfg: &Config, initial: &skyloop_plant::PlantState, seq: u64) -> anyhow::Result<Self> {
+        let plant = skyloop_plant::Plant::new(&cfg.vehicle, initial, cfg.scenario.dt_s)?;
+        Ok(Self { plant, dt: cfg.scenario.dt_s, seq })
+    }
+
+    /// The current tick.
+    pub fn seq(&self) -> u64 {
+        self.seq
     }
 
     /// The state sample of the current tick.

@@ -4,12 +4,15 @@
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use skyloop_logger::Summary;
-use skyloop_runtime::{NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes, remove_prefix_files, shutdown_requested, unique_prefix};
-use skyloop_types::{Heartbeat, source, topics};
+use skyloop_runtime::{
+    NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes, reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
+};
+use skyloop_types::{Heartbeat, VehicleState, source, topics};
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit};
 use super::topology::NodeKind;
@@ -18,6 +21,9 @@ use super::topology::NodeKind;
 const POLL: Duration = Duration::from_millis(20);
 /// How long children get to stop after SIGTERM before SIGKILL.
 const GRACE: Duration = Duration::from_secs(3);
+
+/// Where the launcher leaves the state a restarted plant resumes from (`skyloop node plant --resume`).
+const RESUME_FILE: &str = "plant-resume.json";
 
 /// Environment an external node gets, so that it can join the run.
 pub const ENV_PREFIX: &str = "SKYLOOP_PREFIX";
@@ -30,6 +36,13 @@ struct Node {
     restarts: u32,
     restart_at: Option<Instant>,
     finished: bool,
+    /// When the running child started, and when its last heartbeat came (None: none yet).
+    started_at: Instant,
+    last_beat: Option<Instant>,
+    /// Reported stalled, and not heard from since.
+    silent: bool,
+    /// Stopped on purpose to take a reloaded launch: started again as soon as it exits.
+    reloading: bool,
 }
 
 impl Node {
@@ -41,13 +54,38 @@ impl Node {
     }
 }
 
+/// Re-reads the launch (file and command line) when the launcher gets SIGHUP.
+type Reload = Box<dyn Fn() -> anyhow::Result<Launch>>;
+
 /// A run in progress: its folder, its nodes, its prefix.
 pub struct Supervisor {
     launch: Launch,
     launch_path: PathBuf,
     run_dir: PathBuf,
     nodes: Vec<Node>,
+    reload: Option<Reload>,
+    /// Real time: the newest state the plant published, from which a restarted plant resumes.
+    last_state: Option<VehicleState>,
     _vehicle: VehicleLock,
+}
+
+/// SIGHUP asks the launcher to re-read its launch file (`Supervisor::reload_with`).
+static RELOAD_REQUESTED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_hangup(_: libc::c_int) {
+    RELOAD_REQUESTED.store(true, Ordering::SeqCst);
+}
+
+fn install_reload_handler() -> anyhow::Result<()> {
+    // SAFETY: a zeroed sigaction with our handler; the handler only stores an atomic. Children
+    // get the default action back on exec.
+    let mut action: libc::sigaction = unsafe { std::mem::zeroed() };
+    action.sa_sigaction = on_hangup as extern "C" fn(libc::c_int) as usize;
+    action.sa_flags = libc::SA_RESTART;
+    if unsafe { libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut()) } != 0 {
+        bail!("installing the SIGHUP handler: {}", std::io::Error::last_os_error());
+    }
+    Ok(())
 }
 
 /// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
@@ -81,6 +119,16 @@ impl Drop for VehicleLock {
     }
 }
 
+/// The value at a dotted `key` of a TOML table (`config.failsafe`).
+fn lookup<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let mut parts = key.split('.');
+    let mut value = table.get(parts.next()?)?;
+    for part in parts {
+        value = value.get(part)?;
+    }
+    Some(value)
+}
+
 fn describe(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
         (Some(c), _) => format!("exited with code {c}"),
@@ -100,13 +148,43 @@ impl Supervisor {
     /// Resolves the run: unique prefix, run folder with the resolved launch for the nodes.
     pub fn prepare(mut launch: Launch, run_dir: &Path) -> anyhow::Result<Self> {
         let vehicle = VehicleLock::acquire(&launch.vehicle)?;
+        // With the vehicle's lock held, any earlier run of it whose files are still there
+        // crashed before it could remove them; nothing else would.
+        let stale = reclaim_stale_runs(&launch.vehicle).context("removing the shared memory of crashed runs")?;
+        if !stale.is_empty() {
+            tracing::warn!(files = stale.len(), "removed the shared memory that crashed runs of vehicle {:?} left behind", launch.vehicle);
+        }
         launch.prefix = unique_prefix(&launch.vehicle);
         std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
         let launch_path = run_dir.join("launch.toml");
-        std::fs::write(&launch_path, launch.to_toml()).with_context(|| format!("writing {}", launch_path.display()))?;
-        std::fs::write(run_dir.join("config.toml"), launch.config.to_toml())?;
-        let nodes = launch.nodes.iter().map(|spec| Node { spec: spec.clone(), child: None, restarts: 0, restart_at: None, finished: false }).collect();
-        Ok(Self { launch, launch_path, run_dir: run_dir.to_path_buf(), nodes, _vehicle: vehicle })
+        let nodes = launch.nodes.iter().map(|spec| Node {
+            spec: spec.clone(),
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            finished: false,
+            started_at: Instant::now(),
+            last_beat: None,
+            silent: false,
+            reloading: false,
+        });
+        let sup = Self { nodes: nodes.collect(), launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, _vehicle: vehicle };
+        sup.write_launch()?;
+        Ok(sup)
+    }
+
+    /// The resolved launch and configuration in the run folder, which the nodes read.
+    fn write_launch(&self) -> anyhow::Result<()> {
+        std::fs::write(&self.launch_path, self.launch.to_toml()).with_context(|| format!("writing {}", self.launch_path.display()))?;
+        std::fs::write(self.run_dir.join("config.toml"), self.launch.config.to_toml())?;
+        Ok(())
+    }
+
+    /// On SIGHUP the launcher calls `reload` for the launch anew (the launch file re-read, the
+    /// command line applied again). Valid changes are applied by restarting the nodes that read
+    /// what changed; an invalid file is refused with its error, and the run goes on as it was.
+    pub fn reload_with(&mut self, reload: impl Fn() -> anyhow::Result<Launch> + 'static) {
+        self.reload = Some(Box::new(reload));
     }
 
     fn spawn(&self, spec: &NodeSpec) -> anyhow::Result<Child> {
@@ -115,6 +193,13 @@ impl Supervisor {
             None => {
                 let mut c = Command::new(std::env::current_exe().context("locating the skyloop binary")?);
                 c.arg("node").arg(spec.kind.name()).arg("--launch").arg(&self.launch_path).arg("--run-dir").arg(&self.run_dir);
+                // A restarted plant continues the flight from the last state its predecessor
+                // published, instead of starting it over at t = 0 from the initial state.
+                if let (NodeKind::Plant, Some(s)) = (spec.kind, &self.last_state) {
+                    let path = self.run_dir.join(RESUME_FILE);
+                    std::fs::write(&path, serde_json::to_string(s)?).with_context(|| format!("writing {}", path.display()))?;
+                    c.arg("--resume").arg(path);
+                }
                 c
             }
         };
@@ -148,12 +233,14 @@ impl Supervisor {
     }
 
     fn supervise(&mut self, progress: &mut impl FnMut(u64)) -> anyhow::Result<()> {
+        install_reload_handler()?;
         let rt = Runtime::new(NodeOptions::new(&self.launch.vehicle, &self.launch.prefix, "launcher"))?;
         let heartbeats = rt.subscriber_with::<Heartbeat>(topics::HEARTBEAT, SubscriberOptions { buffer_size: 32, history: 1 })?;
+        let realtime = self.launch.mode == Mode::Realtime;
+        // Only read, never waited on: the newest state stays in its one-slot queue.
+        let state = realtime.then(|| rt.subscriber_with::<VehicleState>(topics::STATE, SubscriberOptions { buffer_size: 1, history: 1 })).transpose()?;
         for i in 0..self.nodes.len() {
-            let child = self.spawn(&self.nodes[i].spec)?;
-            tracing::info!(node = %self.nodes[i].label(), pid = child.id(), "started");
-            self.nodes[i].child = Some(child);
+            self.start(i)?;
         }
         let mut waiter = Waiter::new()?;
         let list = waiter.attach(&[&heartbeats])?;
@@ -167,15 +254,110 @@ impl Supervisor {
                     plant_ticks = hb.ticks;
                     progress(plant_ticks);
                 }
+                self.heard(hb.pid);
+            }
+            // Before `check_children`: a dead plant's last state is still in the queue.
+            if let Some(s) = state.as_ref().map(|s| s.latest()).transpose()?.flatten() {
+                self.last_state = Some(s);
             }
             if shutdown_requested() {
                 bail!("interrupted: stopped every node");
             }
+            if RELOAD_REQUESTED.swap(false, Ordering::SeqCst) {
+                self.reload();
+            }
             self.check_children(plant_ticks)?;
+            if realtime {
+                self.watch();
+            }
             if self.run_is_over() {
                 return Ok(());
             }
         }
+    }
+
+    fn start(&mut self, i: usize) -> anyhow::Result<()> {
+        let child = self.spawn(&self.nodes[i].spec)?;
+        let node = &mut self.nodes[i];
+        tracing::info!(node = %node.label(), pid = child.id(), "started");
+        node.child = Some(child);
+        node.started_at = Instant::now();
+        node.last_beat = None;
+        node.silent = false;
+        Ok(())
+    }
+
+    /// A heartbeat from `pid`.
+    fn heard(&mut self, pid: u32) {
+        let Some(node) = self.nodes.iter_mut().find(|n| n.child.as_ref().is_some_and(|c| c.id() == pid)) else { return };
+        let now = Instant::now();
+        match node.last_beat {
+            None => tracing::info!(node = %node.label(), pid, "up: first heartbeat {:?} after its start", now - node.started_at),
+            Some(last) if node.silent => tracing::warn!(node = %node.label(), pid, "heartbeats back after {:?} of silence", now - last),
+            Some(_) => {}
+        }
+        node.last_beat = Some(now);
+        node.silent = false;
+    }
+
+    /// Real time: reports a built-in node that stopped beating (stopped, stuck, starved). It is
+    /// not restarted: a stalled process usually resumes (a SIGSTOP, a page-fault storm, a long
+    /// preemption), a restart would throw away its state, and a dead one is caught by
+    /// `check_children`. Meanwhile its peers' failsafes cover the gap: the attitude node levels
+    /// and descends when setpoints stop, the plant flags STALE_INPUT when commands stop.
+    /// Lockstep needs no watchdog: there every node waits for the stalled one, and the tick
+    /// timeout ends the run.
+    fn watch(&mut self) {
+        let (beat, startup) = (Duration::from_millis(self.launch.supervision.heartbeat_timeout_ms), Duration::from_millis(self.launch.supervision.startup_timeout_ms));
+        for node in self.nodes.iter_mut().filter(|n| n.spec.kind != NodeKind::External && !n.silent) {
+            let Some(pid) = node.child.as_ref().map(Child::id) else { continue };
+            let (since, limit, what) = match node.last_beat {
+                Some(t) => (t, beat, "no heartbeat"),
+                None => (node.started_at, startup, "no first heartbeat"),
+            };
+            if since.elapsed() > limit {
+                node.silent = true;
+                tracing::error!(node = %node.label(), pid, "stalled: {what} for {:?} (limit {limit:?}); not restarted, its peers' failsafes cover it", since.elapsed());
+            }
+        }
+    }
+
+    /// SIGHUP: the launch anew, applied or refused.
+    fn reload(&mut self) {
+        let Some(new) = self.reload.as_ref().map(|reload| reload()) else {
+            tracing::warn!("SIGHUP: nothing to reload, this run's launch is the embedded default");
+            return;
+        };
+        match new.and_then(|new| self.apply(new)) {
+            Ok(restarted) if restarted.is_empty() => tracing::info!("reloaded the launch: nothing that a node reads changed"),
+            Ok(restarted) => tracing::warn!("reloaded the launch: restarting {restarted:?}"),
+            Err(e) => tracing::error!("reload refused, the run goes on unchanged: {e:#}"),
+        }
+    }
+
+    /// Takes a valid reloaded launch: the supervision settings at once, and the nodes that
+    /// read a changed part restarted (a restarted plant resumes the flight). What shapes the
+    /// graph itself cannot change during a run.
+    fn apply(&mut self, mut new: Launch) -> anyhow::Result<Vec<NodeKind>> {
+        new.prefix = self.launch.prefix.clone();
+        let old = &self.launch;
+        for (what, same) in [("mode", old.mode == new.mode), ("vehicle", old.vehicle == new.vehicle), ("nodes", old.nodes == new.nodes)] {
+            if !same {
+                bail!("`{what}` cannot change during a run: start a new run for that");
+            }
+        }
+        let (before, after) = (old.to_value(), new.to_value());
+        let changed = |kind: NodeKind| kind.reads().iter().any(|key| lookup(&before, key) != lookup(&after, key));
+        let restart: Vec<NodeKind> = new.kinds().into_iter().filter(|&k| changed(k)).collect();
+        self.launch = new;
+        self.write_launch()?;
+        for node in self.nodes.iter_mut().filter(|n| restart.contains(&n.spec.kind)) {
+            if let Some(c) = node.child.as_mut() {
+                node.reloading = true;
+                terminate(c, libc::SIGTERM);
+            }
+        }
+        Ok(restart)
     }
 
     /// Built-in nodes end with the run; external nodes are stopped then.
@@ -191,9 +373,8 @@ impl Supervisor {
             if let Some(at) = self.nodes[i].restart_at
                 && Instant::now() >= at
             {
-                let child = self.spawn(&self.nodes[i].spec)?;
-                tracing::warn!(node = %self.nodes[i].label(), pid = child.id(), restart = self.nodes[i].restarts, "restarted");
-                self.nodes[i].child = Some(child);
+                self.start(i)?;
+                tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
             let node = &mut self.nodes[i];
@@ -201,6 +382,11 @@ impl Supervisor {
             let Some(status) = child.try_wait()? else { continue };
             let pid = child.id();
             node.child = None;
+            if std::mem::take(&mut node.reloading) {
+                tracing::info!(node = %node.label(), pid, "stopped for the reload ({}), starting it again", describe(status));
+                self.start(i)?;
+                continue;
+            }
             if status.success() {
                 node.finished = true;
                 continue;

@@ -42,11 +42,14 @@ pub struct Supervision {
     pub startup_timeout_ms: u64,
     /// How long a lockstep node waits for one tick's input before it gives up, ms.
     pub tick_timeout_ms: u64,
+    /// Real time: a node that sends no heartbeat for this long is reported stalled (nodes beat
+    /// every 100 ms), ms.
+    pub heartbeat_timeout_ms: u64,
 }
 
 impl Default for Supervision {
     fn default() -> Self {
-        Self { on_exit: None, max_restarts: 3, backoff_ms: 200, startup_timeout_ms: 10_000, tick_timeout_ms: 5_000 }
+        Self { on_exit: None, max_restarts: 3, backoff_ms: 200, startup_timeout_ms: 10_000, tick_timeout_ms: 5_000, heartbeat_timeout_ms: 500 }
     }
 }
 
@@ -231,6 +234,11 @@ impl Launch {
 
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a launch serializes")
+    }
+
+    /// The launch as a TOML table, to compare parts of two launches.
+    pub fn to_value(&self) -> toml::Table {
+        toml::Table::try_from(self).expect("a launch serializes")
     }
 
     pub fn from_resolved(path: &Path) -> anyhow::Result<Self> {

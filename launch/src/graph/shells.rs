@@ -1,7 +1,7 @@
 //! The process shells: read samples from shared memory, call the node's core, write samples.
 //! One function per node kind and mode; all IPC goes through `skyloop-runtime`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
@@ -77,11 +77,13 @@ impl Shell {
     }
 }
 
-/// Runs node `kind` of `launch` until the run ends or shutdown is requested.
-pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
+/// Runs node `kind` of `launch` until the run ends or shutdown is requested. `resume`: the
+/// state a restarted plant continues from (real time).
+pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<VehicleState>) -> anyhow::Result<()> {
     match (kind, launch.mode) {
+        (NodeKind::Plant, Mode::Lockstep) if resume.is_some() => bail!("a lockstep plant cannot resume: the run stops when a node dies"),
         (NodeKind::Plant, Mode::Lockstep) => plant_lockstep(launch),
-        (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch),
+        (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch, resume),
         (NodeKind::Wind, _) => wind(launch),
         (NodeKind::Mission, _) => mission(launch),
         (NodeKind::Position, _) => position(launch),
@@ -144,9 +146,15 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
+fn plant_realtime(launch: &Launch, resume: Option<VehicleState>) -> anyhow::Result<()> {
     let mut sh = Shell::new(NodeKind::Plant, launch, source::PLANT)?;
-    let mut plant = PlantNode::new(&launch.config)?;
+    let mut plant = match &resume {
+        Some(last) => {
+            tracing::warn!(tick = last.header.seq + 1, "resuming the flight from the last state published before the restart");
+            PlantNode::resume(&launch.config, last)?
+        }
+        None => PlantNode::new(&launch.config)?,
+    };
     let steps = launch.config.scenario.steps();
     let dt = Duration::from_secs_f64(launch.config.scenario.dt_s);
     let stale_after = Duration::from_secs_f64(launch.config.failsafe.command_timeout_s);
@@ -160,7 +168,8 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut last_cmd_at = start;
     let mut was_stale = false;
-    for k in 0..steps {
+    let first = plant.seq();
+    for k in first..steps {
         let mut s = plant.state();
         let stale = last_cmd_at.elapsed() > stale_after;
         if stale {
@@ -171,7 +180,7 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
             was_stale = stale;
         }
         state_pub.publish(s)?;
-        let deadline = start + dt * (k as u32 + 1);
+        let deadline = start + dt * ((k - first) as u32 + 1);
         loop {
             if let Some(c) = actuator.latest()? {
                 cmd = c;
@@ -226,7 +235,9 @@ fn each_state(
                 Err(e) => return Err(e.into()),
             }
         } else {
-            match inputs.wait(sh.tick_timeout)? {
+            // Bounded by the heartbeat period: a node whose input stops (the plant is down)
+            // must keep beating, or the launcher would report it stalled.
+            match inputs.wait(sh.tick_timeout.min(HEARTBEAT_PERIOD))? {
                 WaitOutcome::Shutdown => return Ok(()),
                 WaitOutcome::TimedOut => {
                     sh.beat(k)?;
@@ -345,17 +356,20 @@ fn attitude(launch: &Launch) -> anyhow::Result<()> {
     }
     let cfg = launch.config.clone();
     let timeout = sh.tick_timeout;
-    let stale_after = Duration::from_secs_f64(cfg.failsafe.setpoint_timeout_s);
-    let mut last: Option<(AttitudeSetpoint, Instant)> = None;
+    let stale_after_ns = (cfg.failsafe.setpoint_timeout_s * 1e9) as u64;
+    let mut last: Option<AttitudeSetpoint> = None;
     let mut in_failsafe = false;
     each_state(&mut sh, &state, &[&setpoint], false, |inputs, s| {
         let sp = if lockstep {
             inputs.wait_for_seq(&setpoint, s.header.seq, timeout)?
         } else {
             if let Some(sp) = setpoint.latest()? {
-                last = Some((sp, Instant::now()));
+                last = Some(sp);
             }
-            let fresh = last.filter(|(_, at)| at.elapsed() <= stale_after).map(|(sp, _)| sp);
+            // A setpoint's age is the plant's time since the state it was computed from, not
+            // the wall's: while the plant is down (restarting) no tick passes and no setpoint
+            // goes stale, so the first states after it do not trip the failsafe.
+            let fresh = last.filter(|sp| s.header.t_sim_ns.saturating_sub(sp.header.t_sim_ns) <= stale_after_ns);
             if fresh.is_none() != in_failsafe {
                 in_failsafe = fresh.is_none();
                 tracing::warn!(tick = s.header.seq, "{}", if in_failsafe { "setpoints stopped: failsafe, levelling and descending" } else { "setpoints back: failsafe cleared" });
@@ -391,8 +405,51 @@ struct Tick {
 /// The MCAP file of a run, in its run folder.
 pub const LOG_FILE: &str = "run.mcap";
 
+/// The logger's MCAP file. A write that fails (a full disk, a file-size limit) ends the
+/// recording, not the logger: the error is reported once, the file keeps every chunk completed
+/// before it (`read_log` recovers them, `skyloop report` reads them), and the logger goes on with
+/// its other work: the run's metrics and summary, and in lockstep the progress the plant waits
+/// for. The logger is not on the control path; a full disk must not end a flight.
+struct Recording {
+    path: PathBuf,
+    writer: Option<McapWriter>,
+}
+
+impl Recording {
+    fn write<T: serde::Serialize + Default>(&mut self, topic: &str, header: &skyloop_types::Header, sample: &T) {
+        if let Some(w) = self.writer.as_mut()
+            && let Err(e) = w.write(topic, header, sample)
+        {
+            self.stop(e, header.t_sim_ns);
+        }
+    }
+
+    fn stop(&mut self, e: skyloop_logger::LogError, t_sim_ns: u64) {
+        tracing::error!(
+            "logging stopped at t = {:.3} s: {:#}; {} keeps what it holds up to its last complete chunk, and the flight goes on",
+            t_sim_ns as f64 * 1e-9,
+            anyhow::Error::from(e),
+            self.path.display()
+        );
+        self.writer = None;
+    }
+
+    /// Writes the index and footer, if the recording is still going.
+    fn finish(mut self) {
+        if let Some(w) = self.writer.take()
+            && let Err(e) = w.finish()
+        {
+            self.stop(e, 0);
+        }
+    }
+}
+
 fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let started = Instant::now();
+    // A file-size limit (RLIMIT_FSIZE) must fail the write (EFBIG), which `Recording` handles,
+    // instead of killing the logger by SIGXFSZ's default action.
+    // SAFETY: sets a signal's disposition; no handler runs.
+    unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) };
     let mut sh = Shell::new(NodeKind::Logger, launch, source::LOGGER)?;
     let progress = sh.publisher::<Heartbeat>(LOGGER_PROGRESS)?;
     let state = sh.subscriber::<VehicleState>(STATE, DEEP_QUEUE)?;
@@ -422,7 +479,8 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         .chain((1..).map(|n| run_dir.join(format!("run-{n}.mcap"))))
         .find(|p| !p.exists())
         .expect("an unused log name");
-    let mut log = McapWriter::create(&log_path, &meta).with_context(|| format!("creating {}", log_path.display()))?;
+    let writer = McapWriter::create(&log_path, &meta).with_context(|| format!("creating {}", log_path.display()))?;
+    let mut log = Recording { path: log_path, writer: Some(writer) };
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
     let mut final_state = VehicleState::default();
@@ -437,7 +495,7 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     each_state(&mut sh, &state, if lockstep { &[] } else { &others }, true, |_, s| {
         let k = s.header.seq;
         final_state = s;
-        log.write(STATE, &s.header, &s)?;
+        log.write(STATE, &s.header, &s);
         if lockstep {
             for sub in others {
                 sub.drain_wakeups()?;
@@ -446,23 +504,23 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
                 let j = prev.header.seq;
                 if w_on {
                     tick.wind = fallback.wait_for_seq(&wind, j, timeout)?;
-                    log.write(WIND, &tick.wind.header, &tick.wind)?;
+                    log.write(WIND, &tick.wind.header, &tick.wind);
                 }
                 if m_on {
                     tick.reference = fallback.wait_for_seq(&reference, j, timeout)?;
-                    log.write(REFERENCE, &tick.reference.header, &tick.reference)?;
+                    log.write(REFERENCE, &tick.reference.header, &tick.reference);
                 }
                 if p_on {
                     tick.status = fallback.wait_for_seq(&status, j, timeout)?;
                     tick.setpoint = fallback.wait_for_seq(&setpoint, j, timeout)?;
-                    log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status)?;
-                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint)?;
+                    log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status);
+                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint);
                 }
                 if a_on {
                     tick.attitude_status = fallback.wait_for_seq(&attitude_status, j, timeout)?;
                     tick.actuator = fallback.wait_for_seq(&actuator, j, timeout)?;
-                    log.write(ATTITUDE_STATUS, &tick.attitude_status.header, &tick.attitude_status)?;
-                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator)?;
+                    log.write(ATTITUDE_STATUS, &tick.attitude_status.header, &tick.attitude_status);
+                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator);
                 }
                 metrics.add(tick_time(j, cfg.scenario.dt_s), prev.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
             }
@@ -487,7 +545,7 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         }
         Ok(())
     })?;
-    log.finish().with_context(|| format!("finishing {}", log_path.display()))?;
+    log.finish();
     let summary = metrics.summary(launch.controller.name(), cfg.seed, tick_time(final_state.header.seq, cfg.scenario.dt_s), started.elapsed().as_secs_f64(), &final_state, crate::sim::reading(&cfg));
     let path = run_dir.join("summary.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
@@ -495,9 +553,9 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
 }
 
 /// Real time: every sample that arrived goes to the log; the newest is the tick's.
-fn drain_into<T: Message + serde::Serialize + Default>(sub: &Subscriber<T>, slot: &mut T, log: &mut McapWriter, topic: &str) -> anyhow::Result<()> {
+fn drain_into<T: Message + serde::Serialize + Default>(sub: &Subscriber<T>, slot: &mut T, log: &mut Recording, topic: &str) -> anyhow::Result<()> {
     while let Some(x) = sub.next()? {
-        log.write(topic, x.header(), &x)?;
+        log.write(topic, x.header(), &x);
         *slot = x;
     }
     Ok(())

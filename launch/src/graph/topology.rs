@@ -59,6 +59,24 @@ impl NodeKind {
     }
 }
 
+impl NodeKind {
+    /// The parts of a launch (dotted TOML keys) the node's behaviour depends on: a reload that
+    /// changes one of them restarts the node. `supervision` is the launcher's; a node takes its
+    /// timeouts when it next starts.
+    pub fn reads(self) -> &'static [&'static str] {
+        match self {
+            Self::Plant => &["config.scenario", "config.vehicle", "config.failsafe"],
+            Self::Wind => &["config.seed", "config.scenario", "config.wind", "config.mission"],
+            Self::Mission => &["config.scenario", "config.mission"],
+            Self::Position => &["controller", "config.scenario", "config.vehicle", "config.controllers"],
+            Self::Attitude => &["controller", "config.scenario", "config.vehicle", "config.controllers", "config.failsafe"],
+            // The logger records the whole launch in its metadata: a new one starts a new file.
+            // An external node reads what it likes of the launch file.
+            Self::Logger | Self::External => &["controller", "config"],
+        }
+    }
+}
+
 impl std::fmt::Display for NodeKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

@@ -75,6 +75,35 @@ pub fn cleanup_dead_nodes(prefix: &str) -> Result<CleanupReport> {
     Ok(report)
 }
 
+/// Removes the files of every run of `tag` (the prefixes [`unique_prefix`](crate::unique_prefix)
+/// makes of it) that has no live node left: what a run whose launcher was killed before it could
+/// clean up (SIGKILL, OOM killer, power cut) leaves in /dev/shm and /tmp/iceoryx2, and nothing
+/// else would ever remove, since every run has a prefix of its own. A run that is still going
+/// has a live node (its launcher's) and is left alone. Returns what was removed.
+pub fn reclaim_stale_runs(tag: &str) -> Result<Vec<PathBuf>> {
+    let (root, services, nodes) = roots();
+    let mut names = Vec::new();
+    for dir in [Path::new(SHM_DIR), &root, &services, &nodes] {
+        names.extend(entries(dir)?.into_iter().map(|e| e.file_name()));
+    }
+    for node_dir in entries(&nodes)?.into_iter().filter(is_dir) {
+        names.extend(entries(&node_dir.path())?.into_iter().map(|e| e.file_name()));
+    }
+    // A prefix ends at its only '_'.
+    let prefixes: std::collections::BTreeSet<String> = names
+        .iter()
+        .filter_map(|n| n.to_str()?.split_once('_').map(|(head, _)| format!("{head}_")))
+        .filter(|p| crate::names::is_unique_prefix_of(p, tag))
+        .collect();
+    let mut removed = Vec::new();
+    for prefix in prefixes {
+        if cleanup_dead_nodes(&prefix)?.alive == 0 {
+            removed.extend(remove_prefix_files(&prefix)?);
+        }
+    }
+    Ok(removed)
+}
+
 /// The iceoryx2 directories of the default root, plus /dev/shm.
 fn roots() -> (PathBuf, PathBuf, PathBuf) {
     let global = &Config::default().global;

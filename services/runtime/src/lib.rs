@@ -11,7 +11,8 @@
 //! * [`HeartbeatPublisher`] — liveness from the caller's loop.
 //! * [`shutdown_requested`] — SIGINT/SIGTERM, which also wake every wait.
 //! * [`init_tracing`] — RUST_LOG, compact, stderr.
-//! * [`cleanup_dead_nodes`] / [`remove_prefix_files`] — resource hygiene for a prefix.
+//! * [`cleanup_dead_nodes`] / [`remove_prefix_files`] — resource hygiene for a prefix;
+//!   [`reclaim_stale_runs`] for what crashed runs of a vehicle left.
 //!
 //! A shell's loop, in lockstep:
 //!
@@ -63,7 +64,8 @@ pub use clock::monotonic_ns;
 pub use error::{Result, RuntimeError};
 pub use heartbeat::{HeartbeatPublisher, NodeStatus};
 pub use hygiene::{
-    CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, remove_prefix_files,
+    CleanupReport, SHM_DIR, cleanup_dead_nodes, list_prefix_files, reclaim_stale_runs,
+    remove_prefix_files,
 };
 pub use logging::init_tracing;
 pub use message::{HasHeader, Message};

@@ -106,6 +106,12 @@ pub fn validate_prefix(prefix: &str) -> Result<()> {
 pub fn unique_prefix(tag: &str) -> String {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let clock = (crate::clock::monotonic_ns() / 1_000) as u32;
+    format!("{}-{:x}-{n:x}-{clock:x}_", prefix_head(tag), std::process::id())
+}
+
+/// `sl-<sanitised tag>`: what every [`unique_prefix`] of `tag` starts with.
+fn prefix_head(tag: &str) -> String {
     let tag: String = tag
         .chars()
         .take(24)
@@ -117,8 +123,18 @@ pub fn unique_prefix(tag: &str) -> String {
             }
         })
         .collect();
-    let clock = (crate::clock::monotonic_ns() / 1_000) as u32;
-    format!("sl-{tag}-{:x}-{n:x}-{clock:x}_", std::process::id())
+    format!("sl-{tag}")
+}
+
+/// Whether `prefix` is one that [`unique_prefix`]`(tag)` makes: `sl-<tag>-<hex>-<hex>-<hex>_`.
+/// Exact, so that the runs of vehicle `a` are never taken for those of `a-b`.
+pub fn is_unique_prefix_of(prefix: &str, tag: &str) -> bool {
+    let Some(body) = prefix.strip_suffix('_') else {
+        return false;
+    };
+    let mut parts = body.rsplitn(4, '-');
+    let hex = |p: Option<&str>| p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_hexdigit()));
+    hex(parts.next()) && hex(parts.next()) && hex(parts.next()) && parts.next() == Some(prefix_head(tag).as_str())
 }
 
 #[cfg(test)]
@@ -135,6 +151,16 @@ mod tests {
         let p = unique_prefix("my_test::name");
         validate_prefix(&p).unwrap();
         assert_ne!(p, unique_prefix("my_test::name"));
+    }
+
+    #[test]
+    fn a_unique_prefix_is_recognised_by_its_tag_alone() {
+        assert!(is_unique_prefix_of(&unique_prefix("a"), "a"));
+        assert!(is_unique_prefix_of(&unique_prefix("my_test::name"), "my_test::name"));
+        assert!(!is_unique_prefix_of(&unique_prefix("a-b"), "a"));
+        assert!(!is_unique_prefix_of(&unique_prefix("a"), "a-b"));
+        assert!(!is_unique_prefix_of("sl-a-1-2_", "a"));
+        assert!(!is_unique_prefix_of("sl-a-1-2-xyz_", "a"));
     }
 
     #[test]

@@ -7,7 +7,9 @@ use crate::ConfigError;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Failsafe {
-    /// The attitude controller levels and descends when no new attitude setpoint came for this long, s.
+    /// The attitude controller levels and descends when its newest attitude setpoint was computed
+    /// from a state this much older than the state at hand (the plant's time: a paused plant
+    /// ages nothing), s.
     pub setpoint_timeout_s: f64,
     /// The plant flags its command stale (STALE_INPUT) when no new actuator command came for this long, s.
     pub command_timeout_s: f64,

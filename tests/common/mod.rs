@@ -1,0 +1,223 @@
+//! What the integration tests that run the real `skyloop` binary share: starting runs, finding
+//! their processes, and checking that a run leaves nothing behind. Each test uses its own
+//! vehicle name, hence its own iceoryx2 prefix (`sl-<vehicle>-…`).
+#![allow(dead_code)] // each test file uses its own subset
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+pub fn skyloop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_skyloop"))
+}
+
+pub fn run_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("skyloop-graph-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+pub fn json(out: &Output, what: &str) -> Value {
+    assert!(out.status.success(), "{what} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+pub fn sim(args: &[&str]) -> Value {
+    json(&skyloop().arg("sim").args(args).arg("--json").output().unwrap(), "sim")
+}
+
+pub fn run(vehicle: &str, dir: &Path, args: &[&str]) -> Output {
+    skyloop().args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).output().unwrap()
+}
+
+/// Processes whose command line mentions `needle` (the run folder), other than this test.
+pub fn processes_with(needle: &str) -> Vec<u32> {
+    let me = std::process::id();
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter(|&pid| pid != me)
+        .filter(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle)))
+        .collect()
+}
+
+pub fn node_pid(dir: &Path, kind: &str) -> Option<u32> {
+    processes_with(dir.to_str().unwrap()).into_iter().find(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
+    })
+}
+
+/// Shared-memory and iceoryx2 files of `vehicle`'s runs.
+pub fn leftovers(vehicle: &str) -> Vec<PathBuf> {
+    let tag = format!("sl-{vehicle}-");
+    let mut found = Vec::new();
+    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if p.file_name().is_some_and(|n| n.to_string_lossy().contains(&tag)) {
+                found.push(p.clone());
+            }
+            if p.is_dir() {
+                dirs.push(p);
+            }
+        }
+    }
+    found
+}
+
+pub fn assert_clean(vehicle: &str, dir: &Path) {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !processes_with(dir.to_str().unwrap()).is_empty() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
+    assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
+    // The run folder holds a log of a few MB per simulated second: do not leave it in /tmp.
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+pub fn wait_for_node(dir: &Path, kind: &str) -> u32 {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Some(pid) = node_pid(dir, kind) {
+            return pid;
+        }
+        assert!(Instant::now() < deadline, "node {kind} never started");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
+    skyloop()
+        .args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+pub fn kill(pid: u32, sig: &str) {
+    assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
+}
+
+/// CLOCK_MONOTONIC, ns: the clock of the samples' `t_pub_ns`, so that what a test does and what
+/// the log holds are on one time line.
+pub fn now_ns() -> u64 {
+    skyloop_runtime::monotonic_ns()
+}
+
+pub fn ms(ns: u64) -> f64 {
+    ns as f64 / 1e6
+}
+
+/// A run in progress whose stderr (the launcher's log and every node's) is read as it comes,
+/// each line stamped with [`now_ns`] on arrival, so that a test can time the graph's reactions
+/// against the faults it injects.
+pub struct Flight {
+    pub vehicle: String,
+    pub dir: PathBuf,
+    /// The launch file the run was started with, in its run folder (a test may rewrite it).
+    pub launch: Option<PathBuf>,
+    child: Child,
+    lines: Arc<Mutex<Vec<(u64, String)>>>,
+    reader: std::thread::JoinHandle<()>,
+}
+
+/// How a [`Flight`] ended.
+pub struct Landed {
+    pub status: ExitStatus,
+    pub stdout: Vec<u8>,
+    /// Every stderr line with its arrival time.
+    pub lines: Vec<(u64, String)>,
+}
+
+impl Landed {
+    pub fn log(&self) -> String {
+        self.lines.iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
+    }
+
+    /// The run's summary (stdout, `--json`); panics with the log if the run failed.
+    pub fn summary(&self) -> Value {
+        assert!(self.status.success(), "the run failed ({}):\n{}", self.status, self.log());
+        serde_json::from_slice(&self.stdout).unwrap_or_else(|e| panic!("summary: {e}\n{}", self.log()))
+    }
+
+    /// Lines that contain every needle.
+    pub fn count(&self, needles: &[&str]) -> usize {
+        self.lines.iter().filter(|(_, l)| needles.iter().all(|n| l.contains(n))).count()
+    }
+}
+
+impl Flight {
+    /// `skyloop run [launch] --vehicle <vehicle> --out <dir> --json <args>`, the launch file (if
+    /// any) written from `launch` into the run folder, with `setup` applied to the command first
+    /// (environment, resource limits).
+    pub fn start_with(vehicle: &str, launch: Option<&str>, args: &[&str], setup: impl FnOnce(&mut Command)) -> Self {
+        let dir = run_dir(vehicle);
+        std::fs::create_dir_all(&dir).unwrap();
+        let launch = launch.map(|text| {
+            let path = dir.join("launch-in.toml");
+            std::fs::write(&path, text).unwrap();
+            path
+        });
+        let mut cmd = skyloop();
+        cmd.arg("run");
+        if let Some(l) = &launch {
+            cmd.arg(l);
+        }
+        cmd.args(["--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+        setup(&mut cmd);
+        let mut child = cmd.spawn().unwrap();
+        let lines = Arc::new(Mutex::new(Vec::new()));
+        let stderr = BufReader::new(child.stderr.take().unwrap());
+        let sink = lines.clone();
+        let reader = std::thread::spawn(move || {
+            for line in stderr.lines().map_while(Result::ok) {
+                sink.lock().unwrap().push((now_ns(), line));
+            }
+        });
+        Self { vehicle: vehicle.to_string(), dir, launch, child, lines, reader }
+    }
+
+    pub fn start(vehicle: &str, launch: Option<&str>, args: &[&str]) -> Self {
+        Self::start_with(vehicle, launch, args, |_| {})
+    }
+
+    /// The launcher's pid.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Arrival time of the first line after `since` that contains every needle; panics with the
+    /// log if none comes within `timeout`.
+    pub fn wait_line(&self, since: u64, needles: &[&str], timeout: Duration) -> u64 {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some((t, _)) = self.lines.lock().unwrap().iter().find(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))) {
+                return *t;
+            }
+            if Instant::now() > deadline {
+                panic!("no line with {needles:?} within {timeout:?}; log so far:\n{}", self.log());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    pub fn log(&self) -> String {
+        self.lines.lock().unwrap().iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
+    }
+
+    /// Waits for the run to end.
+    pub fn land(self) -> Landed {
+        let out = self.child.wait_with_output().unwrap();
+        self.reader.join().unwrap();
+        let lines = Arc::try_unwrap(self.lines).unwrap().into_inner().unwrap();
+        Landed { status: out.status, stdout: out.stdout, lines }
+    }
+}
