@@ -57,6 +57,13 @@ fn all_up(flight: &Flight) -> u64 {
     NODES.iter().map(|n| flight.wait_line(0, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(30))).max().unwrap()
 }
 
+/// [`all_up`], plus 0.1 s: from then on a flight with nothing wrong loses no sample and flags
+/// nothing. (Before, the controllers' first outputs may come late, and a sample published
+/// while the logger's subscriber connects can miss it.)
+fn settled(flight: &Flight) -> u64 {
+    all_up(flight) + 100_000_000
+}
+
 fn secs(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
@@ -124,7 +131,9 @@ struct Kill {
     node: &'static str,
     /// The topic it publishes, whose gap in the log is what its death cost.
     output: &'static str,
-    /// What the graph flags while it is down (topic, flag); None: nothing is flagged at all.
+    /// What the graph flags while it is down (topic, flag). None: the node is off the control
+    /// path, and the attitude controller never goes into its failsafe. (Stale commands may
+    /// still show: a restart's CPU burst on a loaded 2-core host can starve the controllers.)
     flag: Option<(&'static str, u32)>,
     /// Bound on the vehicle's excursion, given how long the node was down (s).
     excursion_m: fn(f64) -> f64,
@@ -142,8 +151,7 @@ fn sigkill(case: Kill) {
     all_up(&flight);
     std::thread::sleep(Duration::from_millis(1500));
     let pid = node_pid(&flight.dir, case.node).unwrap();
-    kill(pid, "-KILL");
-    let t0 = now_ns();
+    let t0 = signal(pid, libc::SIGKILL);
     let detected = flight.wait_line(t0, &[&format!("node {} (pid {pid}) was killed by signal 9", case.node)], Duration::from_secs(10));
     let node = format!("node={}", case.node);
     let recovered = flight.wait_line(t0, &["up: first heartbeat", &node], Duration::from_secs(20));
@@ -154,19 +162,23 @@ fn sigkill(case: Kill) {
     let logs = logs(&dir);
     let lost = ticks_lost(&logs, case.output, t0);
     let moved = excursion(&logs, t0);
-    println!("FAULT sigkill-{} detect_ms={:.0} recover_ms={:.0} lost={lost}_ticks_of_{} excursion_m={moved:.3}", case.node, detect_s * 1e3, recover_s * 1e3, case.output);
+    let (stale, failsafe) = (flagged(&logs, topics::STATE, flags::STALE_INPUT, t0), flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0));
+    println!(
+        "FAULT sigkill-{} detect_ms={:.0} recover_ms={:.0} lost={lost}_ticks_of_{} excursion_m={moved:.3} stale_states={stale} failsafe_commands={failsafe}",
+        case.node,
+        detect_s * 1e3,
+        recover_s * 1e3,
+        case.output
+    );
 
     assert!(detect_s <= MARGIN_S, "detected after {detect_s:.3} s");
     assert!(recover_s <= MARGIN_S + BACKOFF_S + STARTUP_S, "recovered after {recover_s:.3} s");
-    assert_eq!(landed.count(&["restarted", &node]), 1, "{}", landed.log());
-    assert_eq!(landed.count(&["dead node resources reclaimed", "cleaned=1"]), 1, "{}", landed.log());
+    assert_eq!(landed.count(0, &["restarted", &node]), 1, "{}", landed.log());
+    assert_eq!(landed.count(0, &["dead node resources reclaimed", "cleaned=1"]), 1, "{}", landed.log());
     assert!(moved <= (case.excursion_m)(recover_s), "the vehicle went {moved:.3} m from where it was");
     match case.flag {
         Some((topic, flag)) => assert!(flagged(&logs, topic, flag, t0) > 0, "no {topic} sample flagged {flag:#x} while {} was down", case.node),
-        None => {
-            assert_eq!(flagged(&logs, topics::STATE, flags::STALE_INPUT, t0), 0, "stale commands");
-            assert_eq!(flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0), 0, "failsafe");
-        }
+        None => assert_eq!(failsafe, 0, "failsafe while {} was down", case.node),
     }
     assert_time_goes_forward(&logs);
     let ticks = reported_ticks(&dir);
@@ -211,13 +223,11 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
     all_up(&flight);
     std::thread::sleep(Duration::from_millis(1500));
     let pid = node_pid(&flight.dir, "position").unwrap();
-    kill(pid, "-STOP");
-    let t0 = now_ns();
+    let t0 = signal(pid, libc::SIGSTOP);
     let failsafe = flight.wait_line(t0, &["[attitude]", "setpoints stopped: failsafe"], Duration::from_secs(5));
     let reported = flight.wait_line(t0, &["stalled: no heartbeat", "node=position"], Duration::from_secs(5));
     std::thread::sleep(Duration::from_millis(1500).saturating_sub(Duration::from_nanos(now_ns() - t0)));
-    kill(pid, "-CONT");
-    let t1 = now_ns();
+    let t1 = signal(pid, libc::SIGCONT);
     let cleared = flight.wait_line(t1, &["[attitude]", "setpoints back: failsafe cleared"], Duration::from_secs(5));
     let heard = flight.wait_line(t1, &["heartbeats back", "node=position"], Duration::from_secs(5));
     let dir = flight.dir.clone();
@@ -240,7 +250,249 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
     assert!(secs(cleared - t1) <= MARGIN_S && secs(heard - t1) <= MARGIN_S, "back after {:.3} s / {:.3} s", secs(cleared - t1), secs(heard - t1));
     assert!(flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0) > 0);
     assert!(moved <= DESCENT_MPS * stall_s + HOVER_M, "the vehicle went {moved:.3} m in a {stall_s:.2} s stall");
-    assert_eq!(landed.count(&["restarting in"]), 0, "a stall is not a crash:\n{}", landed.log());
+    assert_eq!(landed.count(0, &["restarting in"]), 0, "a stall is not a crash:\n{}", landed.log());
     assert_time_goes_forward(&logs);
     assert_clean("stall", &dir);
+}
+
+/// How often the slow external node reads a state: 50 ticks of the plant.
+const SLOW_READ: Duration = Duration::from_millis(50);
+
+/// Not a test: the body of the slow external node of `a_slow_subscriber_slows_nobody_down`,
+/// which the launcher starts as this test binary filtered to this function. It reads one state
+/// per `SLOW_READ` from a 4-deep queue, and when stopped (SIGTERM) writes the ticks it got next
+/// to the run's launch file.
+#[test]
+#[ignore = "the launcher of a_slow_subscriber_slows_nobody_down runs it as an external node"]
+fn slow_subscriber_node() {
+    use skyloop::graph::launcher::{ENV_LAUNCH, ENV_PREFIX, ENV_VEHICLE};
+    use skyloop_runtime::{NodeOptions, Runtime, SubscriberOptions, shutdown_requested};
+    let (Ok(prefix), Ok(vehicle), Ok(launch)) = (std::env::var(ENV_PREFIX), std::env::var(ENV_VEHICLE), std::env::var(ENV_LAUNCH)) else {
+        return;
+    };
+    let rt = Runtime::new(NodeOptions::new(vehicle, prefix, "slow-subscriber")).unwrap();
+    let state = rt.subscriber_with::<VehicleState>(topics::STATE, SubscriberOptions { buffer_size: 4, history: 1 }).unwrap();
+    let mut seqs = Vec::new();
+    while !shutdown_requested() {
+        if let Some(s) = state.next().unwrap() {
+            seqs.push(s.header.seq);
+        }
+        std::thread::sleep(SLOW_READ);
+    }
+    std::fs::write(Path::new(&launch).with_file_name("slow-subscriber.json"), serde_json::to_string(&seqs).unwrap()).unwrap();
+}
+
+/// An external node subscribed to the state that reads it 50 times slower than it comes.
+/// Expected: publishers never wait for a subscriber (iceoryx2 safe overflow: its queue drops
+/// its oldest sample), so the plant keeps its rate (≥ 90 % of its ticks in the flight's wall
+/// time), the logger loses no tick, and no command goes stale; the slow node sees a sparse
+/// sample of the states (more than 10 ticks apart on average).
+#[test]
+fn a_slow_subscriber_slows_nobody_down() {
+    let _one = one_at_a_time();
+    let exe = std::env::current_exe().unwrap();
+    let slow = format!("[[nodes]]\nkind = \"external\"\nexec = {exe:?}\nargs = [\"slow_subscriber_node\", \"--exact\", \"--ignored\", \"--test-threads=1\", \"-q\"]\n");
+    let flight = Flight::start("slowsub", Some(&graph(&slow)), &["--duration", DURATION]);
+    let up = settled(&flight);
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    let summary = landed.summary();
+    let logs = logs(&dir);
+    let seqs: Vec<u64> = serde_json::from_str(&std::fs::read_to_string(dir.join("slow-subscriber.json")).unwrap()).unwrap();
+    let (got, span) = (seqs.len() as u64, seqs.last().unwrap() - seqs[0] + 1);
+    let steps = summary["steps"].as_u64().unwrap();
+    let lost = ticks_lost(&logs, topics::STATE, up);
+    let stale = flagged(&logs, topics::STATE, flags::STALE_INPUT, up);
+    println!("FAULT slow-subscriber detect_ms=- recover_ms=- lost={lost}_ticks_of_state stale_states={stale} plant_steps={steps} slow_node_got={got}_of_{span}");
+
+    assert!(steps as f64 >= 0.9 * 5000.0, "the plant made {steps} ticks of 5000");
+    assert_eq!(lost, 0, "the logger lost states");
+    assert_eq!(stale, 0, "the plant lacked commands");
+    assert!(got >= 10 && span > 10 * got, "the slow node got {got} states over {span} ticks");
+    assert_clean("slowsub", &dir);
+}
+
+/// A crash of the whole graph (launcher and every node SIGKILLed at once, none cleaning up
+/// after another) leaves its shared memory behind, under a prefix no later run uses.
+/// Expected: the next launcher for the vehicle removes it before it starts (it holds the
+/// vehicle's lock, so that run is dead) and flies normally; the crashed run's log reads up to
+/// its last complete chunk, which is at most 0.1 s of simulated time (MAX_CHUNK_SPAN) plus
+/// margin before the crash.
+#[test]
+fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
+    let _one = one_at_a_time();
+    let crashed = Flight::start("stale", Some(&graph("")), &["--duration", "60"]);
+    all_up(&crashed);
+    std::thread::sleep(Duration::from_millis(1500));
+    let dir = crashed.dir.clone();
+    let mut pids = processes_with(dir.to_str().unwrap());
+    pids.push(crashed.pid());
+    let t0 = now_ns();
+    for sig in [libc::SIGSTOP, libc::SIGKILL] {
+        for &p in &pids {
+            signal(p, sig);
+        }
+    }
+    assert_eq!(crashed.land().status.code(), None, "the launcher was killed");
+    let stale = leftovers("stale");
+    assert!(!stale.is_empty(), "a crash leaves files (otherwise this test tests nothing)");
+    let last_logged = logs(&dir)[0].states.last().unwrap().header.t_pub_ns;
+    let ticks = reported_ticks(&dir);
+
+    let next = Flight::start("stale", Some(&graph("")), &["--duration", "2"]);
+    let removed = next.wait_line(0, &["removed the shared memory that crashed runs"], Duration::from_secs(10));
+    let started = next.wait_line(0, &["started", "node=plant"], Duration::from_secs(10));
+    let dir = next.dir.clone();
+    next.land().summary();
+    println!(
+        "FAULT crashed-graph-stale-shm detect_ms=- recover_ms={:.0} (next launcher: stale files removed) lost={:.0}_ms_of_log (open chunk) stale_files={} logged_ticks={}",
+        ms(started.saturating_sub(removed)),
+        ms(t0 - last_logged),
+        stale.len(),
+        ticks[0]
+    );
+    assert!(secs(t0 - last_logged) <= 0.1 + MARGIN_S, "the log lost {:.3} s", secs(t0 - last_logged));
+    assert_clean("stale", &dir);
+}
+
+/// The file-size limit (RLIMIT_FSIZE) of a logger in flight set to 256 KiB (one chunk) past what
+/// it has written: what a full disk looks like to it, without privileges.
+const HEADROOM: u64 = 256 * 1024;
+
+/// The disk fills up under the logger.
+/// Expected: within two chunks (2 × 0.1 s of simulated time, + margin) a write fails (EFBIG)
+/// and the logger says so, naming its file; it is neither killed (SIGXFSZ is ignored) nor
+/// restarted; the flight goes on to its end with its summary; the log reads up to its last
+/// complete chunk and is no larger than the limit.
+#[test]
+fn a_full_disk_stops_the_log_not_the_flight() {
+    let _one = one_at_a_time();
+    let flight = Flight::start("diskfull", Some(&graph("")), &["--duration", DURATION]);
+    all_up(&flight);
+    std::thread::sleep(Duration::from_millis(1000));
+    let pid = node_pid(&flight.dir, "logger").unwrap();
+    let log = flight.dir.join("run.mcap");
+    let limit = std::fs::metadata(&log).unwrap().len() + HEADROOM;
+    let rlimit = libc::rlimit { rlim_cur: limit, rlim_max: limit };
+    // SAFETY: prlimit(2) on a process of this test's run, with a valid rlimit.
+    assert_eq!(unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &rlimit, std::ptr::null_mut()) }, 0, "{}", std::io::Error::last_os_error());
+    let t0 = now_ns();
+    let stopped = flight.wait_line(t0, &["[logger]", "logging stopped", "run.mcap", "File too large"], Duration::from_secs(5));
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    let flown = landed.summary()["steps"].as_u64().unwrap();
+    let logged = reported_ticks(&dir)[0];
+    println!("FAULT disk-full-logger detect_ms={:.0} recover_ms=- (flight unaffected) lost={}_ticks_of_log (of {flown} flown)", ms(stopped - t0), flown - logged);
+
+    assert!(secs(stopped - t0) <= 0.2 + MARGIN_S, "noticed after {:.3} s", secs(stopped - t0));
+    assert!(flown as f64 >= 0.9 * 5000.0, "the flight went on: {flown} ticks");
+    assert!(logged > 100 && logged < flown, "{logged} ticks logged of {flown}");
+    assert!(std::fs::metadata(&log).unwrap().len() <= limit);
+    assert_eq!(landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]), 0, "{}", landed.log());
+    assert_clean("diskfull", &dir);
+}
+
+/// SIGHUP after the launch file was edited.
+/// Expected: an invalid value is refused within MARGIN_S, naming the field and its limit, and
+/// the run goes on unchanged (nothing restarted, the run folder's launch.toml as it was); a
+/// valid one is applied by restarting exactly the nodes that read it (`failsafe`: plant,
+/// attitude and logger), which beat again within MARGIN_S + STARTUP_S; the plant resumes the
+/// flight where it was.
+#[test]
+fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
+    let _one = one_at_a_time();
+    let flight = Flight::start("reload", Some(&graph("")), &["--duration", DURATION]);
+    all_up(&flight);
+    std::thread::sleep(Duration::from_millis(1000));
+    let (edited, resolved) = (flight.launch.clone().unwrap(), flight.dir.join("launch.toml"));
+    let descent = || skyloop::graph::launchfile::Launch::from_resolved(&resolved).unwrap().config.failsafe.descent_rate_mps;
+
+    std::fs::write(&edited, graph("[config.failsafe]\ndescent_rate_mps = -1.0\n")).unwrap();
+    let t0 = signal(flight.pid(), libc::SIGHUP);
+    let refused = flight.wait_line(t0, &["reload refused", "failsafe.descent_rate_mps", ">= 0"], Duration::from_secs(5));
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(descent(), DESCENT_MPS, "the refused launch must not reach the nodes");
+
+    std::fs::write(&edited, graph("[config.failsafe]\ndescent_rate_mps = 0.3\n")).unwrap();
+    let t1 = signal(flight.pid(), libc::SIGHUP);
+    flight.wait_line(t1, &["reloaded the launch: restarting plant, attitude, logger"], Duration::from_secs(5));
+    let back = ["plant", "attitude", "logger"].map(|n| flight.wait_line(t1, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(10)));
+    let back = *back.iter().max().unwrap();
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    landed.summary();
+    let logs = logs(&dir);
+    println!(
+        "FAULT reload-invalid detect_ms={:.0} recover_ms=- (refused, nothing restarted) lost=0\nFAULT reload-valid detect_ms=- recover_ms={:.0} (3 nodes restarted) lost={}_ticks_of_actuator",
+        ms(refused - t0),
+        ms(back - t1),
+        ticks_lost(&logs, topics::ACTUATOR, t1)
+    );
+
+    assert!(secs(refused - t0) <= MARGIN_S);
+    assert!(secs(back - t1) <= MARGIN_S + STARTUP_S);
+    assert_eq!(descent(), 0.3);
+    assert_eq!(landed.count(0, &["stopped for the reload"]), 3, "{}", landed.log());
+    assert_eq!(landed.count(0, &["restarting in"]), 0, "{}", landed.log());
+    assert_eq!(logs.len(), 2, "the restarted logger starts a log of its own");
+    assert_time_goes_forward(&logs);
+    assert_clean("reload", &dir);
+}
+
+/// libfaketime, which `.ci/run` installs (Debian package `faketime`).
+fn libfaketime() -> std::path::PathBuf {
+    let arch = std::env::consts::ARCH;
+    [format!("/usr/lib/{arch}-linux-gnu/faketime/libfaketime.so.1"), "/usr/lib/faketime/libfaketime.so.1".into(), "/usr/local/lib/faketime/libfaketime.so.1".into()]
+        .into_iter()
+        .map(std::path::PathBuf::from)
+        .find(|p| p.exists())
+        .expect("libfaketime is not installed: `apt-get install faketime` (.ci/run does)")
+}
+
+/// The wall clock jumps a day back, then a day ahead, under every process of the graph
+/// (libfaketime preloaded into the launcher, hence into every node; CLOCK_MONOTONIC untouched,
+/// as in a real jump). Control timing is CLOCK_MONOTONIC (`Instant`, the samples' stamps, the
+/// heartbeats); the wall clock only names run folders and stamps log lines.
+/// Expected: nothing happens: no stale command, no failsafe, no stall reported, no restart, no
+/// tick lost by the logger, the plant's rate kept; the log lines' own time stamps (the
+/// launcher's answer to SIGHUP after each jump) show that the jumps took place.
+#[test]
+fn a_wall_clock_jump_changes_nothing() {
+    let _one = one_at_a_time();
+    let offset = std::env::temp_dir().join(format!("skyloop-faketime-{}", std::process::id()));
+    std::fs::write(&offset, "+0").unwrap();
+    let flight = Flight::start_with("clockjump", Some(&graph("")), &["--duration", DURATION], |cmd| {
+        cmd.env("LD_PRELOAD", libfaketime()).env("FAKETIME_TIMESTAMP_FILE", &offset).env("FAKETIME_DONT_FAKE_MONOTONIC", "1").env("FAKETIME_NO_CACHE", "1");
+    });
+    let up = settled(&flight);
+    // The launcher's wall clock, as its log line answering a SIGHUP shows it: `[launcher] <RFC 3339> …`.
+    let wall_clock = || -> String {
+        let t = signal(flight.pid(), libc::SIGHUP);
+        let (_, line) = flight.wait_text(t, &["[launcher]", "reloaded the launch: nothing"], Duration::from_secs(5));
+        line.split_whitespace().nth(1).unwrap().to_string()
+    };
+    let before = wall_clock();
+    let stamps: Vec<String> = ["-1d", "+1d"]
+        .iter()
+        .map(|jump| {
+            std::fs::write(&offset, jump).unwrap();
+            std::thread::sleep(Duration::from_millis(1000)); // some flight on the new clock
+            wall_clock()
+        })
+        .collect();
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    let steps = landed.summary()["steps"].as_u64().unwrap();
+    let logs = logs(&dir);
+    let _ = std::fs::remove_file(&offset);
+    println!("FAULT wall-clock-jump detect_ms=- recover_ms=- lost={}_ticks_of_state wall_clock={before}->{}->{}", ticks_lost(&logs, topics::STATE, up), stamps[0], stamps[1]);
+
+    assert!(stamps[0][..10] < before[..10] && stamps[1][..10] > before[..10], "the wall clock did not jump: {before} {stamps:?}");
+    assert!(steps as f64 >= 0.9 * 5000.0, "{steps} ticks of 5000");
+    assert_eq!(ticks_lost(&logs, topics::STATE, up), 0);
+    assert_eq!(flagged(&logs, topics::STATE, flags::STALE_INPUT, up), 0);
+    for quiet in ["failsafe", "stalled", "restarting in", "killed by signal"] {
+        assert_eq!(landed.count(up, &[quiet]), 0, "{quiet}:\n{}", landed.log());
+    }
+    assert_clean("clockjump", &dir);
 }

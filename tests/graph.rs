@@ -59,7 +59,7 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
     let child = spawn_run("killls", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "position");
     std::thread::sleep(Duration::from_millis(500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -73,7 +73,7 @@ fn killing_a_node_in_realtime_restarts_it_and_the_failsafe_covers_the_gap() {
     let child = spawn_run("killrt", &dir, &["--realtime", "--duration", "6"]);
     let pid = wait_for_node(&dir, "position");
     std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     let summary = json(&out, "realtime run with a restart");
@@ -91,7 +91,7 @@ fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
     let child = spawn_run("sigint", &dir, &["--duration", "100"]);
     wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(500));
-    kill(child.id(), "-INT");
+    signal(child.id(), libc::SIGINT);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -169,7 +169,7 @@ fn a_killed_logger_leaves_a_readable_log() {
     let child = spawn_run("killlog", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let report = skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"]).output().unwrap();
@@ -194,7 +194,7 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("already flown by another launcher") && err.contains(&first.id().to_string()), "{err}");
     assert!(node_pid(&dir, "plant").is_some(), "the first run must go on");
-    kill(first.id(), "-INT");
+    signal(first.id(), libc::SIGINT);
     let _ = first.wait_with_output().unwrap();
     assert_clean("dup", &dir);
     assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
@@ -208,7 +208,7 @@ fn a_restarted_logger_keeps_its_predecessors_log() {
     let child = spawn_run("relog", &dir, &["--realtime", "--duration", "5"]);
     let pid = wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     json(&out, "realtime run with a logger restart");
     for log in ["run.mcap", "run-1.mcap"] {

@@ -102,8 +102,13 @@ pub fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
         .unwrap()
 }
 
-pub fn kill(pid: u32, sig: &str) {
-    assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
+/// Sends `signal` to `pid` at once (kill(2), no helper process), and returns when: the start
+/// of a fault, for timing what follows.
+pub fn signal(pid: u32, signal: i32) -> u64 {
+    let t = now_ns();
+    // SAFETY: kill(2) with a pid of this test's run.
+    assert_eq!(unsafe { libc::kill(pid as i32, signal) }, 0, "kill({pid}, {signal}): {}", std::io::Error::last_os_error());
+    t
 }
 
 /// CLOCK_MONOTONIC, ns: the clock of the samples' `t_pub_ns`, so that what a test does and what
@@ -148,9 +153,9 @@ impl Landed {
         serde_json::from_slice(&self.stdout).unwrap_or_else(|e| panic!("summary: {e}\n{}", self.log()))
     }
 
-    /// Lines that contain every needle.
-    pub fn count(&self, needles: &[&str]) -> usize {
-        self.lines.iter().filter(|(_, l)| needles.iter().all(|n| l.contains(n))).count()
+    /// Lines that came after `since` and contain every needle.
+    pub fn count(&self, since: u64, needles: &[&str]) -> usize {
+        self.lines.iter().filter(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))).count()
     }
 }
 
@@ -197,10 +202,15 @@ impl Flight {
     /// Arrival time of the first line after `since` that contains every needle; panics with the
     /// log if none comes within `timeout`.
     pub fn wait_line(&self, since: u64, needles: &[&str], timeout: Duration) -> u64 {
+        self.wait_text(since, needles, timeout).0
+    }
+
+    /// [`wait_line`](Self::wait_line), with the line.
+    pub fn wait_text(&self, since: u64, needles: &[&str], timeout: Duration) -> (u64, String) {
         let deadline = Instant::now() + timeout;
         loop {
-            if let Some((t, _)) = self.lines.lock().unwrap().iter().find(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))) {
-                return *t;
+            if let Some(found) = self.lines.lock().unwrap().iter().find(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))) {
+                return found.clone();
             }
             if Instant::now() > deadline {
                 panic!("no line with {needles:?} within {timeout:?}; log so far:\n{}", self.log());

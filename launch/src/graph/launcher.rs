@@ -330,7 +330,7 @@ impl Supervisor {
         };
         match new.and_then(|new| self.apply(new)) {
             Ok(restarted) if restarted.is_empty() => tracing::info!("reloaded the launch: nothing that a node reads changed"),
-            Ok(restarted) => tracing::warn!("reloaded the launch: restarting {restarted:?}"),
+            Ok(restarted) => tracing::warn!("reloaded the launch: restarting {}", restarted.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")),
             Err(e) => tracing::error!("reload refused, the run goes on unchanged: {e:#}"),
         }
     }

@@ -97,8 +97,11 @@ pub fn reclaim_stale_runs(tag: &str) -> Result<Vec<PathBuf>> {
         .collect();
     let mut removed = Vec::new();
     for prefix in prefixes {
+        let files = list_prefix_files(&prefix)?;
+        // Most of them go with the dead nodes (iceoryx2's own cleanup), the rest after.
         if cleanup_dead_nodes(&prefix)?.alive == 0 {
-            removed.extend(remove_prefix_files(&prefix)?);
+            remove_prefix_files(&prefix)?;
+            removed.extend(files);
         }
     }
     Ok(removed)
