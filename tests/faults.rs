@@ -57,6 +57,15 @@ fn all_up(flight: &Flight) -> u64 {
     NODES.iter().map(|n| flight.wait_line(0, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(30))).max().unwrap()
 }
 
+/// The six-node graph in real time for `DURATION`, returned once every node is up and it has
+/// hovered for a second: when a fault is injected.
+fn hovering(vehicle: &str) -> Flight {
+    let flight = Flight::start(vehicle, Some(&graph("")), &["--duration", DURATION]);
+    all_up(&flight);
+    std::thread::sleep(Duration::from_secs(1));
+    flight
+}
+
 /// [`all_up`], plus 0.1 s: from then on a flight with nothing wrong loses no sample and flags
 /// nothing. (Before, the controllers' first outputs may come late, and a sample published
 /// while the logger's subscriber connects can miss it.)
@@ -147,9 +156,7 @@ struct Kill {
 fn sigkill(case: Kill) {
     let _one = one_at_a_time();
     let vehicle = format!("kill{}", case.node);
-    let flight = Flight::start(&vehicle, Some(&graph("")), &["--duration", DURATION]);
-    all_up(&flight);
-    std::thread::sleep(Duration::from_millis(1500));
+    let flight = hovering(&vehicle);
     let pid = node_pid(&flight.dir, case.node).unwrap();
     let t0 = signal(pid, libc::SIGKILL);
     let detected = flight.wait_line(t0, &[&format!("node {} (pid {pid}) was killed by signal 9", case.node)], Duration::from_secs(10));
@@ -219,9 +226,7 @@ sigkill_cases! {
 #[test]
 fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart() {
     let _one = one_at_a_time();
-    let flight = Flight::start("stall", Some(&graph("")), &["--duration", DURATION]);
-    all_up(&flight);
-    std::thread::sleep(Duration::from_millis(1500));
+    let flight = hovering("stall");
     let pid = node_pid(&flight.dir, "position").unwrap();
     let t0 = signal(pid, libc::SIGSTOP);
     let failsafe = flight.wait_line(t0, &["[attitude]", "setpoints stopped: failsafe"], Duration::from_secs(5));
@@ -367,9 +372,7 @@ const HEADROOM: u64 = 256 * 1024;
 #[test]
 fn a_full_disk_stops_the_log_not_the_flight() {
     let _one = one_at_a_time();
-    let flight = Flight::start("diskfull", Some(&graph("")), &["--duration", DURATION]);
-    all_up(&flight);
-    std::thread::sleep(Duration::from_millis(1000));
+    let flight = hovering("diskfull");
     let pid = node_pid(&flight.dir, "logger").unwrap();
     let log = flight.dir.join("run.mcap");
     let limit = std::fs::metadata(&log).unwrap().len() + HEADROOM;
@@ -401,9 +404,7 @@ fn a_full_disk_stops_the_log_not_the_flight() {
 #[test]
 fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
     let _one = one_at_a_time();
-    let flight = Flight::start("reload", Some(&graph("")), &["--duration", DURATION]);
-    all_up(&flight);
-    std::thread::sleep(Duration::from_millis(1000));
+    let flight = hovering("reload");
     let (edited, resolved) = (flight.launch.clone().unwrap(), flight.dir.join("launch.toml"));
     let descent = || skyloop::graph::launchfile::Launch::from_resolved(&resolved).unwrap().config.failsafe.descent_rate_mps;
 

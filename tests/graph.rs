@@ -68,24 +68,6 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
 }
 
 #[test]
-fn killing_a_node_in_realtime_restarts_it_and_the_failsafe_covers_the_gap() {
-    let dir = run_dir("killrt");
-    let child = spawn_run("killrt", &dir, &["--realtime", "--duration", "6"]);
-    let pid = wait_for_node(&dir, "position");
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(pid, libc::SIGKILL);
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    let summary = json(&out, "realtime run with a restart");
-    assert!(err.contains("restarted"), "{err}");
-    assert!(err.contains("failsafe"), "the attitude node must report its failsafe: {err}");
-    // Hover at 2 m: the failsafe descends at 0.5 m/s for the restart gap (≲ 1 s); the vehicle
-    // must stay well clear of the ground and come back.
-    assert!(summary["max_error_m"].as_f64().unwrap() < 1.0, "{summary}");
-    assert_clean("killrt", &dir);
-}
-
-#[test]
 fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
     let dir = run_dir("sigint");
     let child = spawn_run("sigint", &dir, &["--duration", "100"]);
@@ -189,7 +171,10 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     let first = spawn_run("dup", &dir, &["--duration", "100"]);
     wait_for_node(&dir, "logger");
     let second_dir = run_dir("dup2");
+    let t0 = now_ns();
     let out = run("dup", &second_dir, &["--duration", "1"]);
+    // One line of the fault campaign's table (tests/faults.rs).
+    println!("FAULT second-launcher detect_ms={:.0} (refused at start) recover_ms=- lost=0", ms(now_ns() - t0));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("already flown by another launcher") && err.contains(&first.id().to_string()), "{err}");
@@ -198,23 +183,4 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     let _ = first.wait_with_output().unwrap();
     assert_clean("dup", &dir);
     assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
-}
-
-/// In real time a killed logger is restarted; its successor starts a new file and the
-/// predecessor's log stays readable.
-#[test]
-fn a_restarted_logger_keeps_its_predecessors_log() {
-    let dir = run_dir("relog");
-    let child = spawn_run("relog", &dir, &["--realtime", "--duration", "5"]);
-    let pid = wait_for_node(&dir, "logger");
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(pid, libc::SIGKILL);
-    let out = child.wait_with_output().unwrap();
-    json(&out, "realtime run with a logger restart");
-    for log in ["run.mcap", "run-1.mcap"] {
-        let r = skyloop().args(["report", dir.join(log).to_str().unwrap(), "--json"]).output().unwrap();
-        let steps = json(&r, log)["steps"].as_u64().unwrap();
-        assert!(steps > 100, "{log}: {steps} ticks");
-    }
-    assert_clean("relog", &dir);
 }
