@@ -320,7 +320,8 @@ fn a_slow_subscriber_slows_nobody_down() {
 /// A crash of the whole graph (launcher and every node SIGKILLed at once, none cleaning up
 /// after another) leaves its shared memory behind, under a prefix no later run uses.
 /// Expected: the next launcher for the vehicle removes it before it starts (it holds the
-/// vehicle's lock, so that run is dead) and flies normally; the crashed run's log reads up to
+/// vehicle's lock, so that run is dead) and flies normally, every node up within its start-up
+/// timeout (+ margin); the crashed run's log reads up to
 /// its last complete chunk, which is at most 0.1 s of simulated time (MAX_CHUNK_SPAN) plus
 /// margin before the crash.
 #[test]
@@ -344,19 +345,22 @@ fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
     let last_logged = logs(&dir)[0].states.last().unwrap().header.t_pub_ns;
     let ticks = reported_ticks(&dir);
 
+    let t1 = now_ns();
     let next = Flight::start("stale", Some(&graph("")), &["--duration", "2"]);
     let removed = next.wait_line(0, &["removed the shared memory that crashed runs"], Duration::from_secs(10));
-    let started = next.wait_line(0, &["started", "node=plant"], Duration::from_secs(10));
+    let up = all_up(&next);
     let dir = next.dir.clone();
     next.land().summary();
     println!(
-        "FAULT crashed-graph-stale-shm detect_ms=- recover_ms={:.0} (next launcher: stale files removed) lost={:.0}_ms_of_log (open chunk) stale_files={} logged_ticks={}",
-        ms(started.saturating_sub(removed)),
+        "FAULT crashed-graph-stale-shm detect_ms={:.0} (next launcher removes the files) recover_ms={:.0} (next run up) lost={:.0}_ms_of_log (open chunk) stale_files={} logged_ticks={}",
+        ms(removed - t1),
+        ms(up - t1),
         ms(t0 - last_logged),
         stale.len(),
         ticks[0]
     );
     assert!(secs(t0 - last_logged) <= 0.1 + MARGIN_S, "the log lost {:.3} s", secs(t0 - last_logged));
+    assert!(secs(up - t1) <= STARTUP_S + MARGIN_S, "the next run was up after {:.3} s", secs(up - t1));
     assert_clean("stale", &dir);
 }
 

@@ -46,6 +46,10 @@ struct Node {
 }
 
 impl Node {
+    fn new(spec: &NodeSpec) -> Self {
+        Self { spec: spec.clone(), child: None, restarts: 0, restart_at: None, finished: false, started_at: Instant::now(), last_beat: None, silent: false, reloading: false }
+    }
+
     fn label(&self) -> String {
         match &self.spec.exec {
             Some(e) => format!("external {e}"),
@@ -157,18 +161,8 @@ impl Supervisor {
         launch.prefix = unique_prefix(&launch.vehicle);
         std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
         let launch_path = run_dir.join("launch.toml");
-        let nodes = launch.nodes.iter().map(|spec| Node {
-            spec: spec.clone(),
-            child: None,
-            restarts: 0,
-            restart_at: None,
-            finished: false,
-            started_at: Instant::now(),
-            last_beat: None,
-            silent: false,
-            reloading: false,
-        });
-        let sup = Self { nodes: nodes.collect(), launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, _vehicle: vehicle };
+        let nodes = launch.nodes.iter().map(Node::new).collect();
+        let sup = Self { nodes, launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, _vehicle: vehicle };
         sup.write_launch()?;
         Ok(sup)
     }
