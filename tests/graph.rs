@@ -2,106 +2,11 @@
 //! Each test uses its own vehicle name, hence its own iceoryx2 prefix (`sl-<vehicle>-…`),
 //! and checks that no process and no shared-memory file of it is left behind.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Duration;
 
-use serde_json::Value;
-
-fn skyloop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_skyloop"))
-}
-
-fn run_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("skyloop-graph-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn json(out: &Output, what: &str) -> Value {
-    assert!(out.status.success(), "{what} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
-}
-
-fn sim(args: &[&str]) -> Value {
-    json(&skyloop().arg("sim").args(args).arg("--json").output().unwrap(), "sim")
-}
-
-fn run(vehicle: &str, dir: &Path, args: &[&str]) -> Output {
-    skyloop().args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).output().unwrap()
-}
-
-/// Processes whose command line mentions `needle` (the run folder), other than this test.
-fn processes_with(needle: &str) -> Vec<u32> {
-    let me = std::process::id();
-    std::fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
-        .filter(|&pid| pid != me)
-        .filter(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle)))
-        .collect()
-}
-
-fn node_pid(dir: &Path, kind: &str) -> Option<u32> {
-    processes_with(dir.to_str().unwrap()).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
-    })
-}
-
-/// Shared-memory and iceoryx2 files of `vehicle`'s runs.
-fn leftovers(vehicle: &str) -> Vec<PathBuf> {
-    let tag = format!("sl-{vehicle}-");
-    let mut found = Vec::new();
-    let mut dirs = vec![PathBuf::from("/dev/shm"), PathBuf::from("/tmp/iceoryx2")];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
-            let p = e.path();
-            if p.file_name().is_some_and(|n| n.to_string_lossy().contains(&tag)) {
-                found.push(p.clone());
-            }
-            if p.is_dir() {
-                dirs.push(p);
-            }
-        }
-    }
-    found
-}
-
-fn assert_clean(vehicle: &str, dir: &Path) {
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while !processes_with(dir.to_str().unwrap()).is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
-    assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
-    // The run folder holds a log of a few MB per simulated second: do not leave it in /tmp.
-    let _ = std::fs::remove_dir_all(dir);
-}
-
-fn wait_for_node(dir: &Path, kind: &str) -> u32 {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        if let Some(pid) = node_pid(dir, kind) {
-            return pid;
-        }
-        assert!(Instant::now() < deadline, "node {kind} never started");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
-fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
-    skyloop()
-        .args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"])
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
-fn kill(pid: u32, sig: &str) {
-    assert!(Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
-}
+mod common;
+use common::*;
 
 /// The wind is on from 15 s, so 20 s covers the model error and the turbulence.
 #[test]
@@ -154,7 +59,7 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
     let child = spawn_run("killls", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "position");
     std::thread::sleep(Duration::from_millis(500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -163,30 +68,12 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
 }
 
 #[test]
-fn killing_a_node_in_realtime_restarts_it_and_the_failsafe_covers_the_gap() {
-    let dir = run_dir("killrt");
-    let child = spawn_run("killrt", &dir, &["--realtime", "--duration", "6"]);
-    let pid = wait_for_node(&dir, "position");
-    std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    let summary = json(&out, "realtime run with a restart");
-    assert!(err.contains("restarted"), "{err}");
-    assert!(err.contains("failsafe"), "the attitude node must report its failsafe: {err}");
-    // Hover at 2 m: the failsafe descends at 0.5 m/s for the restart gap (≲ 1 s); the vehicle
-    // must stay well clear of the ground and come back.
-    assert!(summary["max_error_m"].as_f64().unwrap() < 1.0, "{summary}");
-    assert_clean("killrt", &dir);
-}
-
-#[test]
 fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
     let dir = run_dir("sigint");
     let child = spawn_run("sigint", &dir, &["--duration", "100"]);
     wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(500));
-    kill(child.id(), "-INT");
+    signal(child.id(), libc::SIGINT);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -264,7 +151,7 @@ fn a_killed_logger_leaves_a_readable_log() {
     let child = spawn_run("killlog", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
+    signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let report = skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"]).output().unwrap();
@@ -284,32 +171,16 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     let first = spawn_run("dup", &dir, &["--duration", "100"]);
     wait_for_node(&dir, "logger");
     let second_dir = run_dir("dup2");
+    let t0 = now_ns();
     let out = run("dup", &second_dir, &["--duration", "1"]);
+    // One line of the fault campaign's table (tests/faults.rs).
+    println!("FAULT second-launcher detect_ms={:.0} (refused at start) recover_ms=- lost=0", ms(now_ns() - t0));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("already flown by another launcher") && err.contains(&first.id().to_string()), "{err}");
     assert!(node_pid(&dir, "plant").is_some(), "the first run must go on");
-    kill(first.id(), "-INT");
+    signal(first.id(), libc::SIGINT);
     let _ = first.wait_with_output().unwrap();
     assert_clean("dup", &dir);
     assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
-}
-
-/// In real time a killed logger is restarted; its successor starts a new file and the
-/// predecessor's log stays readable.
-#[test]
-fn a_restarted_logger_keeps_its_predecessors_log() {
-    let dir = run_dir("relog");
-    let child = spawn_run("relog", &dir, &["--realtime", "--duration", "5"]);
-    let pid = wait_for_node(&dir, "logger");
-    std::thread::sleep(Duration::from_millis(1500));
-    kill(pid, "-KILL");
-    let out = child.wait_with_output().unwrap();
-    json(&out, "realtime run with a logger restart");
-    for log in ["run.mcap", "run-1.mcap"] {
-        let r = skyloop().args(["report", dir.join(log).to_str().unwrap(), "--json"]).output().unwrap();
-        let steps = json(&r, log)["steps"].as_u64().unwrap();
-        assert!(steps > 100, "{log}: {steps} ticks");
-    }
-    assert_clean("relog", &dir);
 }
