@@ -36,10 +36,10 @@ fn base(mode: &str) -> anyhow::Result<Config> {
     Ok(c)
 }
 
-/// The gateway's session: a peer that listens on `params.listen`, connects to
+/// The gateway's session: a router (it routes between the stations connected to it) that listens on `params.listen`, connects to
 /// `params.connect`, then takes `params.zenoh` over.
 pub fn gateway(params: &GatewayParams) -> anyhow::Result<Config> {
-    let mut c = base("peer")?;
+    let mut c = base("router")?;
     set(&mut c, "listen/endpoints", &serde_json::to_value(&params.listen)?)?;
     set(&mut c, "connect/endpoints", &serde_json::to_value(&params.connect)?)?;
     merge(&mut c, &params.zenoh, "gateway.zenoh")?;

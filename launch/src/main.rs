@@ -35,6 +35,8 @@ enum Command {
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
+    /// Measure the Zenoh gateway hop (shared memory to a Zenoh subscriber on loopback) at 1 kHz: latency distribution and loss.
+    BenchGateway(BenchGatewayArgs),
     /// Live terminal dashboard of a vehicle, from its Zenoh gateway (position, attitude, tracking error, I&I estimates, rates, link health).
     Monitor(skyloop::monitor::MonitorArgs),
     /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 3 no answer.
@@ -78,6 +80,18 @@ struct BenchArgs {
     #[arg(long, value_name = "DIR", default_value = "out/bench")]
     out: PathBuf,
     /// Print the results as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct BenchGatewayArgs {
+    /// Seconds measured (after a 3 s warm-up).
+    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    duration: f64,
+    /// Work folder for the graph's run.
+    #[arg(long, value_name = "DIR", default_value = "out/bench-gateway")]
+    out: PathBuf,
     #[arg(long)]
     json: bool,
 }
@@ -208,6 +222,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
         Command::Monitor(a) => skyloop::monitor::monitor(a),
+        Command::BenchGateway(a) => cmd_bench_gateway(a),
         Command::Cmd(a) => match skyloop::remote::cmd(a) {
             Ok(code) => return code,
             Err(e) => Err(e),
@@ -226,6 +241,18 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn cmd_bench_gateway(a: BenchGatewayArgs) -> anyhow::Result<()> {
+    let r = skyloop::bench_gateway::run(a.duration, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        let d = &r.latency;
+        println!("gateway hop at 1 kHz over {} s: {} samples, {} dropped", r.seconds, r.received, r.dropped);
+        println!("  p50 {:.1} µs  p90 {:.1} µs  p99 {:.1} µs  p99.9 {:.1} µs  max {:.1} µs", d.p50_us, d.p90_us, d.p99_us, d.p999_us, d.max_us);
+    }
+    Ok(())
 }
 
 fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {

@@ -64,7 +64,7 @@ impl Default for CommandLimits {
             transfer_min_s: 2.0,
             land_speed_mps: 0.5,
             ground_z_m: 0.0,
-            require_liveliness: true,
+            require_liveliness: false,
             on_station_loss: StationLoss::Hold,
         }
     }

@@ -1,0 +1,296 @@
+//! The Zenoh gateway as a ground station meets it: a real graph in real time with a gateway
+//! node, and a Zenoh client on 127.0.0.1. What the client receives is compared with the run's
+//! MCAP log, which holds every shared-memory sample (and every command that reached shared memory).
+
+mod common;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::*;
+use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
+use skyloop_hil_bridge::health::Health;
+use skyloop_hil_bridge::station::{self, Reply, Station};
+use skyloop_hil_bridge::wire;
+use skyloop_types::{Reference, VehicleState, command_kind, flags};
+
+/// A port nobody listens on now (the kernel's pick), for one test's gateway.
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+/// Every node of the paper's graph plus the gateway, in real time, with `gateway` as the
+/// `[config.gateway]` table and `extra` appended.
+fn launch(gateway: &str, extra: &str) -> String {
+    let nodes: String = ["plant", "wind", "mission", "position", "attitude", "logger", "gateway"].iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n")).collect();
+    format!("mode = \"realtime\"\n\n[config.scenario]\nduration_s = 12.0\n\n[config.gateway]\n{gateway}\n{extra}\n{nodes}")
+}
+
+/// Connects once the gateway listens (its session comes up after the graph's start).
+fn connect(endpoint: &str, vehicle: &str, name: &str, extra: &toml::Table) -> Station {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        match Station::connect(endpoint, vehicle, name, extra) {
+            Ok(s) => return s,
+            Err(e) if Instant::now() > deadline => panic!("no gateway at {endpoint}: {e:#}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+}
+
+/// Samples of one subscription until `until`, with their arrival times.
+fn collect<T: serde::de::DeserializeOwned>(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>, until: Instant) -> Vec<(Instant, T)> {
+    let mut out = Vec::new();
+    while Instant::now() < until {
+        if let Ok(Some(s)) = sub.recv_timeout(Duration::from_millis(20)) {
+            out.push((Instant::now(), station::decode::<T>(&s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))));
+        }
+    }
+    out
+}
+
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Samples of several subscriptions until `until`, read side by side: a subscription left
+/// unread fills its channel, which then holds up the whole session.
+fn collect_all(subs: &[&Sub], until: Instant) -> Vec<Vec<zenoh::sample::Sample>> {
+    let mut out = vec![Vec::new(); subs.len()];
+    while Instant::now() < until {
+        for (i, sub) in subs.iter().enumerate() {
+            while let Ok(Some(s)) = sub.try_recv() {
+                out[i].push(s);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    out
+}
+
+fn decoded<T: serde::de::DeserializeOwned>(samples: &[zenoh::sample::Sample]) -> Vec<T> {
+    samples.iter().map(|s| station::decode::<T>(s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))).collect()
+}
+
+fn read_log(dir: &Path) -> skyloop_logger::RunLog {
+    skyloop_logger::read_log(dir.join("run.mcap")).unwrap()
+}
+
+/// Telemetry arrives at the configured rates (the graph runs at 1 kHz), decodes, and is the
+/// shared-memory sample bit for bit; the JSON mirror carries the same values.
+#[test]
+fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
+    let (vehicle, port) = ("gwtelemetry", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let text = launch(&format!("listen = [\"{endpoint}\"]\njson = [\"state\"]\n"), "[config.gateway.rates_hz]\nstate = 100.0\nreference = 20.0\nhealth = 2.0\n");
+    let flight = Flight::start(vehicle, Some(&text), &[]);
+    let dir = flight.dir.clone();
+    let st = connect(&endpoint, vehicle, "viewer", &toml::Table::new());
+    let (states, refs, json, health) = (st.subscribe("state").unwrap(), st.subscribe("reference").unwrap(), st.subscribe("state/json").unwrap(), st.subscribe("health").unwrap());
+    let subs = [&states, &refs, &json, &health];
+    // Let the subscriptions settle, then count over a fixed window.
+    collect_all(&subs, Instant::now() + Duration::from_millis(500));
+    let window = Duration::from_secs(4);
+    let t0 = now_ns();
+    let all = collect_all(&subs, Instant::now() + window);
+    let t1 = now_ns();
+    let got: Vec<VehicleState> = decoded(&all[0]);
+    let got_refs: Vec<Reference> = decoded(&all[1]);
+    let mirrored: Vec<VehicleState> = decoded(&all[2]);
+    let healths: Vec<Health> = decoded(&all[3]);
+    drop(st);
+    let landed = flight.land();
+    landed.summary();
+    let log = read_log(&dir);
+    // The limiter passes at most one sample per interval, so never more than rate × window (+1
+    // at each edge). How many fewer depends on the source: a real-time plant on a busy machine
+    // stalls and catches up in bursts, of which one sample passes. The same limiter run over the
+    // plant's own publication times in the window gives the count to expect; the slack is the
+    // hop's jitter moving a sample across a slot boundary.
+    let secs = window.as_secs_f64();
+    let mut limiter = skyloop_hil_bridge::rate::RateLimiter::new(100.0);
+    let published = log.states.iter().filter(|s| (t0..t1).contains(&s.header.t_pub_ns));
+    let expected = published.filter(|s| limiter.ready(s.header.t_pub_ns as f64 * 1e-9)).count() as f64;
+    let n = got.len() as f64;
+    assert!(n <= 100.0 * secs + 2.0, "state: {n} samples in {secs} s at 100 Hz");
+    assert!((n - expected).abs() <= 0.1 * expected + 3.0, "state: {n} samples, the limiter over the plant's publications gives {expected}");
+    let r = got_refs.len() as f64;
+    assert!(r <= 20.0 * secs + 2.0 && r >= 0.5 * 20.0 * secs, "reference: {r} samples in {secs} s at 20 Hz");
+    assert!(!healths.is_empty() && healths.len() <= 2 * 4 + 2, "health at 2 Hz: {}", healths.len());
+    let h = healths.last().unwrap();
+    for node in ["plant", "mission", "position", "attitude", "logger"] {
+        assert!(h.nodes.iter().any(|n| n.name == node && n.state == 1), "{node} missing or not running in {h:?}");
+    }
+    let by_seq: std::collections::HashMap<u64, VehicleState> = log.states.iter().map(|s| (s.header.seq, *s)).collect();
+    for s in got.iter().chain(&mirrored) {
+        assert_eq!(by_seq.get(&s.header.seq), Some(s), "the Zenoh sample differs from the logged one");
+    }
+    assert!(mirrored.len() >= got.len() / 2, "JSON mirror: {} of {}", mirrored.len(), got.len());
+    assert_clean(vehicle, &dir);
+}
+
+/// Every kind of invalid command is refused with its reason and leaves no trace in shared
+/// memory (the log's command channel holds exactly the accepted ones); valid ones are flown.
+#[test]
+fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
+    let (vehicle, port) = ("gwcommands", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let flight = Flight::start(vehicle, Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")), &[]);
+    let dir = flight.dir.clone();
+    let mut st = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
+    let refs = st.subscribe("reference").unwrap();
+    // Wait until the gateway has seen the vehicle.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while st.send("mode", Mode::Mission, 2000).unwrap() != Reply::Accepted {
+        assert!(Instant::now() < deadline, "the gateway never accepted a command");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let pause = || std::thread::sleep(Duration::from_millis(150));
+    let rejected = |r: Reply, want: &str| match r {
+        Reply::Rejected(why) => assert!(why.contains(want), "expected a rejection with {want:?}, got {why:?}"),
+        other => panic!("expected a rejection with {want:?}, got {other:?}"),
+    };
+    pause();
+    rejected(st.send("setpoint", Setpoint::Position { p: [f64::NAN, 0.0, 2.0], yaw: 0.0 }, 2000).unwrap(), "not a finite number");
+    rejected(st.send("setpoint", Setpoint::Position { p: [1.0, -1.0, 50.0], yaw: 0.0 }, 2000).unwrap(), "outside the geofence");
+    rejected(st.send("setpoint", Setpoint::Position { p: [1.0, -1.0, 0.1], yaw: 0.0 }, 2000).unwrap(), "below the envelope's minimum");
+    rejected(st.send("setpoint", Setpoint::Position { p: [10.0, 8.0, 7.0], yaw: 0.0 }, 2000).unwrap(), "exceeds the limit");
+    rejected(st.send("setpoint", Setpoint::Trajectory { name: "spiral".into() }, 2000).unwrap(), "unknown trajectory");
+    rejected(st.send("arm", Arm { armed: false }, 2000).unwrap(), "not on the ground");
+    rejected(st.send_raw("mode", vec![0xff, 1, 2, 3]).unwrap(), "format version 255");
+    rejected(st.send_raw("arm", b"{\"station\":\"gcs\"}".to_vec()).unwrap(), "malformed JSON");
+    let mut old = st.envelope(Mode::Hold, 1000);
+    old.issued_unix_ns -= 5_000_000_000;
+    rejected(st.send_raw("mode", wire::encode(&old)).unwrap(), "expired");
+    let replay = Envelope { seq: 1, ..st.envelope(Mode::Mission, 1000) };
+    rejected(st.send_raw("mode", wire::encode(&replay)).unwrap(), "is not above");
+    // Valid, then one too soon after it.
+    let target = [2.0, -1.0, 2.5];
+    assert_eq!(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), Reply::Accepted);
+    rejected(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), "rate limited");
+    // The transfer (1.5 m at 1 m/s, quintic: 2.8 s) ends on the target.
+    let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4)).into_iter().any(|(_, r)| r.p == target && r.v == [0.0; 3] && r.yaw == 0.3);
+    drop(st);
+    flight.land().summary();
+    let log = read_log(&dir);
+    assert!(arrived, "the reference never reached the target");
+    let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
+    assert_eq!(kinds, vec![command_kind::MISSION, command_kind::GOTO], "exactly the accepted commands reached shared memory");
+    assert_eq!(log.commands[1].p, target);
+    assert_clean(vehicle, &dir);
+}
+
+/// The station that commanded goes away mid-transfer: the vehicle holds where the reference
+/// was, well short of the target.
+#[test]
+fn losing_the_commanding_station_holds_position() {
+    let (vehicle, port) = ("gwliveliness", free_port());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let flight = Flight::start(vehicle, Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")), &[]);
+    let dir = flight.dir.clone();
+    let watcher = connect(&endpoint, vehicle, "watcher", &toml::Table::new());
+    let refs = watcher.subscribe("reference").unwrap();
+    let mut gcs = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
+    gcs.declare_alive().unwrap();
+    let target = [5.0, -1.0, 2.0];
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while gcs.send("setpoint", Setpoint::Position { p: target, yaw: 0.0 }, 2000).unwrap() != Reply::Accepted {
+        assert!(Instant::now() < deadline, "the gateway never accepted the go-to");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    // 4 m at 1 m/s takes 7.5 s; the station vanishes after 1 s.
+    std::thread::sleep(Duration::from_secs(1));
+    drop(gcs);
+    let seen: Vec<(Instant, Reference)> = collect(&refs, Instant::now() + Duration::from_secs(5));
+    drop(watcher);
+    flight.land().summary();
+    let log = read_log(&dir);
+    let hold = log.commands.iter().find(|c| c.kind == command_kind::HOLD).expect("a hold in the log");
+    assert!(hold.header.flags & flags::FAILSAFE != 0, "the hold is marked as a failsafe");
+    let (_, last) = seen.last().expect("reference telemetry");
+    assert!(last.v.iter().all(|v| v.abs() < 1e-9), "the reference stopped: {last:?}");
+    assert!(last.p[0] < 4.0, "it held short of the target: {:?}", last.p);
+    assert_clean(vehicle, &dir);
+}
+
+/// Certificates made for this test: a CA, and a server certificate for localhost signed by it.
+struct Pki {
+    dir: std::path::PathBuf,
+}
+
+impl Pki {
+    fn new(name: &str) -> Self {
+        use rcgen::{BasicConstraints, CertificateParams, CertifiedIssuer, DnType, IsCa, KeyPair};
+        let dir = std::env::temp_dir().join(format!("skyloop-pki-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut ca_params = CertificateParams::new(Vec::new()).unwrap();
+        ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
+        ca_params.distinguished_name.push(DnType::CommonName, "skyloop test CA");
+        let ca = CertifiedIssuer::self_signed(ca_params, KeyPair::generate().unwrap()).unwrap();
+        let mut params = CertificateParams::new(vec!["localhost".to_string(), "127.0.0.1".to_string()]).unwrap();
+        params.distinguished_name.push(DnType::CommonName, "localhost");
+        let key = KeyPair::generate().unwrap();
+        let cert = params.signed_by(&key, &ca).unwrap();
+        std::fs::write(dir.join("ca.pem"), ca.pem()).unwrap();
+        std::fs::write(dir.join("server.pem"), cert.pem()).unwrap();
+        std::fs::write(dir.join("server.key"), key.serialize_pem()).unwrap();
+        std::fs::write(dir.join("users.txt"), "viewer:viewer-secret\noperator:operator-secret\n").unwrap();
+        Self { dir }
+    }
+
+    fn path(&self, f: &str) -> String {
+        self.dir.join(f).display().to_string()
+    }
+
+    /// A station's Zenoh settings: trust the CA, log in as `user`.
+    fn station(&self, user: &str, password: &str) -> toml::Table {
+        toml::from_str(&format!(
+            "[transport.link.tls]\nroot_ca_certificate = {:?}\n[transport.auth.usrpwd]\nuser = {user:?}\npassword = {password:?}\n",
+            self.path("ca.pem")
+        ))
+        .unwrap()
+    }
+}
+
+impl Drop for Pki {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// launch/remote.toml's security set-up on loopback: TLS, user/password, and the access
+/// policy in which a viewer reads telemetry but cannot command.
+#[test]
+fn remote_access_needs_tls_a_password_and_the_operator_role() {
+    let (vehicle, port) = ("gwsecure", free_port());
+    let pki = Pki::new(vehicle);
+    let endpoint = format!("tls/localhost:{port}");
+    // The policy of launch/remote.toml, with this test's files and port.
+    let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml")).unwrap();
+    let remote = remote
+        .replace("tls/0.0.0.0:7448", &endpoint)
+        .replace("certs/ca.pem", &pki.path("ca.pem"))
+        .replace("certs/server.pem", &pki.path("server.pem"))
+        .replace("certs/server.key", &pki.path("server.key"))
+        .replace("certs/users.txt", &pki.path("users.txt"))
+        .replace("duration_s = 600.0", "duration_s = 12.0");
+    let flight = Flight::start(vehicle, Some(&remote), &[]);
+    let dir = flight.dir.clone();
+    let mut operator = connect(&endpoint, vehicle, "operator-gcs", &pki.station("operator", "operator-secret"));
+    let mut viewer = connect(&endpoint, vehicle, "viewer-gcs", &pki.station("viewer", "viewer-secret"));
+    let states = viewer.subscribe("state").unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while operator.send("mode", Mode::Hold, 2000).unwrap() != Reply::Accepted {
+        assert!(Instant::now() < deadline, "the operator's command was never accepted");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    assert!(!collect::<VehicleState>(&states, Instant::now() + Duration::from_secs(1)).is_empty(), "the viewer reads telemetry");
+    assert_eq!(viewer.send("mode", Mode::Land, 2000).unwrap(), Reply::NoReply, "access control drops a viewer's command");
+    let wrong = Station::connect(&endpoint, vehicle, "intruder", &pki.station("operator", "guess"));
+    assert!(wrong.is_err(), "a wrong password is refused");
+    let plain = Station::connect(&format!("tcp/localhost:{port}"), vehicle, "plain", &toml::Table::new());
+    assert!(plain.is_err(), "plain TCP to the TLS endpoint fails");
+    drop((operator, viewer));
+    flight.land().summary();
+    let log = read_log(&dir);
+    assert_eq!(log.commands.iter().map(|c| c.kind).collect::<Vec<_>>(), vec![command_kind::HOLD], "only the operator's command got through");
+    assert_clean(vehicle, &dir);
+}
