@@ -42,6 +42,12 @@ const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 /// The reply to an accepted command.
 pub const ACCEPTED: &str = "accepted";
 
+/// A sample's publication time, s: the rate limits run on the source's clock, so that samples
+/// taken from shared memory together (after a stall of the gateway) still pass when their rate allows.
+fn pub_time<T: Message>(sample: &T) -> f64 {
+    sample.header().t_pub_ns as f64 * 1e-9
+}
+
 /// What the gateway needs to join a graph.
 #[derive(Debug, Clone)]
 pub struct Setup {
@@ -125,8 +131,9 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("opening the Zenoh session on {:?}: {e}", setup.config.gateway.listen))?;
     tracing::info!(listen = ?setup.config.gateway.listen, zid = %session.zid(), "gateway up");
     let mut gw = Gateway::new(&rt, &session, setup)?;
-    // The state wakes the loop; the gateway owns the rest.
-    let state = rt.subscriber_with::<VehicleState>(STATE, SubscriberOptions { buffer_size: 4, history: 1 })?;
+    // The state wakes the loop; the gateway owns the rest. Its queue holds a few ticks of a
+    // stalled gateway; beyond that the oldest go (the graph never waits for the gateway).
+    let state = rt.subscriber_with::<VehicleState>(STATE, SubscriberOptions { buffer_size: 16, history: 1 })?;
     let mut waiter = Waiter::new()?;
     let wake = waiter.attach(&[&state])?;
     loop {
@@ -136,7 +143,12 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
         if shutdown_requested() {
             break;
         }
-        let ended = gw.forward(state.latest()?)?;
+        // Every state in order, so that at a rate limit above the graph's nothing is lost.
+        let mut ended = false;
+        while let Some(s) = state.next()? {
+            ended |= gw.forward_state(s)?;
+        }
+        gw.forward_rest()?;
         gw.serve()?;
         heartbeat.tick(NodeStatus::Running, gw.state.map_or(0, |s| s.header.seq))?;
         if ended {
@@ -236,17 +248,19 @@ impl Gateway {
         Ok(())
     }
 
-    /// Shared memory to Zenoh. Returns true once the plant's last state (END) went out.
-    fn forward(&mut self, state: Option<VehicleState>) -> anyhow::Result<bool> {
+    /// One state to Zenoh, first thing after it arrives: the hop whose latency matters.
+    /// Returns true for the plant's last state (END).
+    fn forward_state(&mut self, state: VehicleState) -> anyhow::Result<bool> {
+        self.states_seen += 1;
+        self.state = Some(state);
+        self.offer(STATE, Some(state), pub_time(&state))?;
+        Ok(state.header.flags & flags::END != 0)
+    }
+
+    /// The newest sample of every other topic to Zenoh, as their rates allow.
+    fn forward_rest(&mut self) -> anyhow::Result<()> {
         let now_ns = monotonic_ns();
         let now_s = now_ns as f64 * 1e-9;
-        // The state first: it is the hop whose latency matters.
-        let ended = state.is_some_and(|s| s.header.flags & flags::END != 0);
-        if state.is_some() {
-            self.states_seen += 1;
-            self.state = state;
-        }
-        self.offer(STATE, state, now_s)?;
         for l in [&mut self.status, &mut self.attitude_status] {
             l.poll()?;
         }
@@ -258,25 +272,24 @@ impl Gateway {
             }
             st
         });
-        self.offer(CONTROLLER_STATUS, status, now_s)?;
+        self.offer(CONTROLLER_STATUS, status, status.as_ref().map_or(now_s, pub_time))?;
         self.reference.poll()?;
         let r = self.reference.take_fresh();
-        self.offer(REFERENCE, r, now_s)?;
+        self.offer(REFERENCE, r, r.as_ref().map_or(now_s, pub_time))?;
         self.setpoint.poll()?;
         let sp = self.setpoint.take_fresh();
-        self.offer(ATTITUDE_SETPOINT, sp, now_s)?;
+        self.offer(ATTITUDE_SETPOINT, sp, sp.as_ref().map_or(now_s, pub_time))?;
         self.actuator.poll()?;
         let a = self.actuator.take_fresh();
-        self.offer(ACTUATOR, a, now_s)?;
+        self.offer(ACTUATOR, a, a.as_ref().map_or(now_s, pub_time))?;
         self.wind.poll()?;
         let w = self.wind.take_fresh();
-        self.offer(WIND, w, now_s)?;
+        self.offer(WIND, w, w.as_ref().map_or(now_s, pub_time))?;
         while let Some(hb) = self.heartbeats.next()? {
             self.nodes.insert(hb.header.source, hb);
         }
         let health = self.health(now_ns);
-        self.offer(HEALTH, Some(health), now_s)?;
-        Ok(ended)
+        self.offer(HEALTH, Some(health), now_s)
     }
 
     fn health(&mut self, now_ns: u64) -> Health {

@@ -1,8 +1,7 @@
 //! The gateway hop: from the plant's publication in shared memory to a Zenoh subscriber on
 //! loopback, at the graph's 1 kHz, as a latency distribution with the samples lost.
 //!
-//! A real-time graph (every node but the logger, plus the gateway with the state's rate limit
-//! above 1 kHz) runs as a child `skyloop run`; this process is the ground station. Both read
+//! A real-time graph (every node, plus the gateway with the state's rate limit above 1 kHz) runs as a child `skyloop run`; this process is the ground station. Both read
 //! `CLOCK_MONOTONIC`, so `now − header.t_pub_ns` at the subscriber's callback is the hop.
 
 use std::path::Path;
@@ -32,9 +31,9 @@ pub struct GatewayHop {
 }
 
 fn launch_text(endpoint: &str, seconds: f64) -> String {
-    let nodes: String = ["plant", "wind", "mission", "position", "attitude", "gateway"].iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n")).collect();
+    let nodes: String = ["plant", "wind", "mission", "position", "attitude", "logger", "gateway"].iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n")).collect();
     format!(
-        "mode = \"realtime\"\n[config.scenario]\nduration_s = {}\n[config.gateway]\nlisten = [\"{endpoint}\"]\n[config.gateway.rates_hz]\nstate = 10000.0\n\n{nodes}",
+        "mode = \"realtime\"\n[config.scenario]\nduration_s = {}\n[config.gateway]\nlisten = [\"{endpoint}\"]\n[config.gateway.rates_hz]\nstate = 1000000.0\n\n{nodes}",
         seconds + WARM_UP_S + 2.0
     )
 }
@@ -58,6 +57,8 @@ pub fn run(seconds: f64, dir: &Path) -> anyhow::Result<GatewayHop> {
     let status = child.wait()?;
     let hop = outcome?;
     anyhow::ensure!(status.success(), "the graph under the gateway failed ({status})");
+    // Its log is a few MB per second and of no use here.
+    let _ = std::fs::remove_dir_all(dir.join("graph-run"));
     Ok(hop)
 }
 

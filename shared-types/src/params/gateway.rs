@@ -91,7 +91,7 @@ impl Validate for GatewayParams {
             }
         }
         for (topic, rate) in self.rates_hz.all() {
-            check::in_range(&format!("{path}.rates_hz"), topic, rate, 0.0, 10_000.0)?;
+            check::in_range(&format!("{path}.rates_hz"), topic, rate, 0.0, 1e6)?;
         }
         let known = self.rates_hz.all().map(|(t, _)| t);
         for (i, t) in self.json.iter().enumerate() {
