@@ -14,7 +14,7 @@ use skyloop_runtime::{
 };
 use skyloop_types::{Heartbeat, VehicleState, source, topics};
 
-use super::launchfile::{Launch, Mode, NodeSpec, OnExit};
+use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
 use super::topology::NodeKind;
 
 /// How often the launcher looks at its children when nothing else wakes it.
@@ -121,16 +121,6 @@ impl Drop for VehicleLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
     }
-}
-
-/// The value at a dotted `key` of a TOML table (`config.failsafe`).
-fn lookup<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
-    let mut parts = key.split('.');
-    let mut value = table.get(parts.next()?)?;
-    for part in parts {
-        value = value.get(part)?;
-    }
-    Some(value)
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -341,7 +331,7 @@ impl Supervisor {
             }
         }
         let (before, after) = (old.to_value(), new.to_value());
-        let changed = |kind: NodeKind| kind.reads().iter().any(|key| lookup(&before, key) != lookup(&after, key));
+        let changed = |kind: NodeKind| kind.reads().iter().any(|key| value_at(&before, key) != value_at(&after, key));
         let restart: Vec<NodeKind> = new.kinds().into_iter().filter(|&k| changed(k)).collect();
         self.launch = new;
         self.write_launch()?;

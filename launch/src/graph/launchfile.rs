@@ -126,6 +126,16 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
     }
 }
 
+/// The value at a dotted `key` of a TOML table (`config.failsafe`).
+pub fn value_at<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
+    let mut parts = key.split('.');
+    let mut value = table.get(parts.next()?)?;
+    for part in parts {
+        value = value.get(part)?;
+    }
+    Some(value)
+}
+
 fn find_executable(exec: &str, base_dir: &Path) -> Option<PathBuf> {
     let candidate = Path::new(exec);
     if exec.contains('/') {
@@ -307,6 +317,17 @@ mod tests {
         assert_eq!(l.config.scenario.attitude_rate_hz, 500.0);
         let back: Launch = toml::from_str(&l.to_toml()).unwrap();
         assert_eq!(back, l);
+    }
+
+    /// A reload restarts a node when a part it reads changed: a misspelt part would never change.
+    #[test]
+    fn every_part_a_node_reads_is_in_a_launch() {
+        let launch = Launch::load(None).unwrap().to_value();
+        for kind in NodeKind::BUILT_IN.into_iter().chain([NodeKind::External]) {
+            for key in kind.reads() {
+                assert!(value_at(&launch, key).is_some(), "{kind} reads {key}, which a launch does not have");
+            }
+        }
     }
 
     #[test]

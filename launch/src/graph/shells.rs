@@ -420,17 +420,13 @@ impl Recording {
         if let Some(w) = self.writer.as_mut()
             && let Err(e) = w.write(topic, header, sample)
         {
-            self.stop(e, header.t_sim_ns);
+            self.failed(&format!("logging stopped at t = {:.3} s", header.t_sim_ns as f64 * 1e-9), e);
         }
     }
 
-    fn stop(&mut self, e: skyloop_logger::LogError, t_sim_ns: u64) {
-        tracing::error!(
-            "logging stopped at t = {:.3} s: {:#}; {} keeps what it holds up to its last complete chunk, and the flight goes on",
-            t_sim_ns as f64 * 1e-9,
-            anyhow::Error::from(e),
-            self.path.display()
-        );
+    fn failed(&mut self, what: &str, e: skyloop_logger::LogError) {
+        let (path, e) = (self.path.display(), anyhow::Error::from(e));
+        tracing::error!("{what}: {e:#}; {path} keeps what it holds up to its last complete chunk, and the flight goes on");
         self.writer = None;
     }
 
@@ -439,7 +435,7 @@ impl Recording {
         if let Some(w) = self.writer.take()
             && let Err(e) = w.finish()
         {
-            self.stop(e, 0);
+            self.failed("finishing the log", e);
         }
     }
 }
