@@ -364,9 +364,19 @@ fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
     assert_clean("stale", &dir);
 }
 
-/// The file-size limit (RLIMIT_FSIZE) of a logger in flight set to 256 KiB (one chunk) past what
-/// it has written: what a full disk looks like to it, without privileges.
+/// How much the disk-full test lets the logger write past what it has: one chunk (256 KiB).
 const HEADROOM: u64 = 256 * 1024;
+
+/// A full disk as the logger of `flight` sees it, without privileges: its file-size limit
+/// (RLIMIT_FSIZE) set to `bytes`. Returns when.
+fn fill_the_disk(flight: &Flight, bytes: u64) -> u64 {
+    let pid = node_pid(&flight.dir, "logger").unwrap();
+    let rlimit = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
+    let t = now_ns();
+    // SAFETY: prlimit(2) on a process of this test's run, with a valid rlimit.
+    assert_eq!(unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &rlimit, std::ptr::null_mut()) }, 0, "{}", std::io::Error::last_os_error());
+    t
+}
 
 /// The disk fills up under the logger.
 /// Expected: within two chunks (2 × 0.1 s of simulated time, + margin) a write fails (EFBIG)
@@ -377,13 +387,9 @@ const HEADROOM: u64 = 256 * 1024;
 fn a_full_disk_stops_the_log_not_the_flight() {
     let _one = one_at_a_time();
     let flight = hovering("diskfull");
-    let pid = node_pid(&flight.dir, "logger").unwrap();
     let log = flight.dir.join("run.mcap");
     let limit = std::fs::metadata(&log).unwrap().len() + HEADROOM;
-    let rlimit = libc::rlimit { rlim_cur: limit, rlim_max: limit };
-    // SAFETY: prlimit(2) on a process of this test's run, with a valid rlimit.
-    assert_eq!(unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &rlimit, std::ptr::null_mut()) }, 0, "{}", std::io::Error::last_os_error());
-    let t0 = now_ns();
+    let t0 = fill_the_disk(&flight, limit);
     let stopped = flight.wait_line(t0, &["[logger]", "logging stopped", "run.mcap", "File too large"], Duration::from_secs(5));
     let dir = flight.dir.clone();
     let landed = flight.land();
@@ -397,6 +403,27 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     assert!(std::fs::metadata(&log).unwrap().len() <= limit);
     assert_eq!(landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]), 0, "{}", landed.log());
     assert_clean("diskfull", &dir);
+}
+
+/// The disk is already full when the flight ends, so the logger cannot write the run's summary
+/// either (its file-size limit, 256 bytes, is below the summary's size).
+/// Expected: the flight flies to its end; then the run ends at once with an error that names the
+/// logger and the file, instead of restarting a logger into a finished flight, where it would
+/// wait for states forever.
+#[test]
+fn a_full_disk_at_the_end_of_the_flight_ends_the_run_with_a_clear_error() {
+    let _one = one_at_a_time();
+    let flight = Flight::start("diskend", Some(&graph("")), &["--duration", "2"]);
+    all_up(&flight);
+    fill_the_disk(&flight, 256);
+    let failed = flight.wait_line(0, &["summary.json", "File too large"], Duration::from_secs(20));
+    let (ended, line) = flight.wait_text(0, &["node logger", "after the end of the flight: not restarted"], Duration::from_secs(5));
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    println!("FAULT disk-full-at-the-end detect_ms={:.0} (the run ends with an error) recover_ms=- lost=the_summary", ms(ended.saturating_sub(failed)));
+    assert_eq!(landed.status.code(), Some(2), "{line}");
+    assert_eq!(landed.count(0, &["restarting in"]), 0, "{}", landed.log());
+    assert_clean("diskend", &dir);
 }
 
 /// SIGHUP after the launch file was edited.

@@ -361,6 +361,7 @@ impl Supervisor {
                 tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
+            let flight_over = self.nodes.iter().any(|n| n.spec.kind == NodeKind::Plant && n.finished);
             let node = &mut self.nodes[i];
             let Some(child) = node.child.as_mut() else { continue };
             let Some(status) = child.try_wait()? else { continue };
@@ -384,6 +385,10 @@ impl Supervisor {
             }
             match policy {
                 OnExit::Stop => bail!("{what}; {} mode stops the run", if self.launch.mode == Mode::Lockstep { "lockstep" } else { "this" }),
+                // A node restarted after the plant's last state would wait for states that never
+                // come (a logger that cannot write its summary on a full disk, say): the run
+                // would never end.
+                OnExit::Restart if flight_over => bail!("{what}, after the end of the flight: not restarted"),
                 OnExit::Restart if node.restarts < max_restarts => {
                     let delay = Duration::from_millis(backoff << node.restarts);
                     node.restarts += 1;
