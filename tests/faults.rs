@@ -37,8 +37,16 @@ const DESCENT_MPS: f64 = 0.5;
 const MARGIN_S: f64 = 0.5;
 /// What the vehicle moves in a real-time hover with nothing wrong (late ticks on a busy host).
 const HOVER_M: f64 = 0.05;
-/// Simulated seconds of each flight.
+/// Simulated seconds of each flight, and its ticks at 1 kHz.
 const DURATION: &str = "5";
+const TICKS: u64 = 5000;
+
+/// The plant kept its rate: at least 90 % of its ticks made it into the flight's wall time (the
+/// summary counts the ticks the logger saw).
+fn assert_full_rate(summary: &serde_json::Value) {
+    let steps = summary["steps"].as_u64().unwrap();
+    assert!(steps as f64 >= 0.9 * TICKS as f64, "the plant made {steps} ticks of {TICKS}");
+}
 
 /// Real-time graphs share two cores: one at a time, so that one's load is not another's fault.
 fn one_at_a_time() -> MutexGuard<'static, ()> {
@@ -310,7 +318,7 @@ fn a_slow_subscriber_slows_nobody_down() {
     let stale = flagged(&logs, topics::STATE, flags::STALE_INPUT, up);
     println!("FAULT slow-subscriber detect_ms=- recover_ms=- lost={lost}_ticks_of_state stale_states={stale} plant_steps={steps} slow_node_got={got}_of_{span}");
 
-    assert!(steps as f64 >= 0.9 * 5000.0, "the plant made {steps} ticks of 5000");
+    assert_full_rate(&summary);
     assert_eq!(lost, 0, "the logger lost states");
     assert_eq!(stale, 0, "the plant lacked commands");
     assert!(got >= 10 && span > 10 * got, "the slow node got {got} states over {span} ticks");
@@ -321,9 +329,8 @@ fn a_slow_subscriber_slows_nobody_down() {
 /// after another) leaves its shared memory behind, under a prefix no later run uses.
 /// Expected: the next launcher for the vehicle removes it before it starts (it holds the
 /// vehicle's lock, so that run is dead) and flies normally, every node up within its start-up
-/// timeout (+ margin); the crashed run's log reads up to
-/// its last complete chunk, which is at most 0.1 s of simulated time (MAX_CHUNK_SPAN) plus
-/// margin before the crash.
+/// timeout (+ margin); the crashed run's log reads up to its last complete chunk, which is at
+/// most 0.1 s of simulated time (MAX_CHUNK_SPAN) plus margin before the crash.
 #[test]
 fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
     let _one = one_at_a_time();
@@ -393,12 +400,13 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     let stopped = flight.wait_line(t0, &["[logger]", "logging stopped", "run.mcap", "File too large"], Duration::from_secs(5));
     let dir = flight.dir.clone();
     let landed = flight.land();
-    let flown = landed.summary()["steps"].as_u64().unwrap();
+    let summary = landed.summary();
+    let flown = summary["steps"].as_u64().unwrap();
     let logged = reported_ticks(&dir)[0];
     println!("FAULT disk-full-logger detect_ms={:.0} recover_ms=- (flight unaffected) lost={}_ticks_of_log (of {flown} flown)", ms(stopped - t0), flown - logged);
 
     assert!(secs(stopped - t0) <= 0.2 + MARGIN_S, "noticed after {:.3} s", secs(stopped - t0));
-    assert!(flown as f64 >= 0.9 * 5000.0, "the flight went on: {flown} ticks");
+    assert_full_rate(&summary);
     assert!(logged > 100 && logged < flown, "{logged} ticks logged of {flown}");
     assert!(std::fs::metadata(&log).unwrap().len() <= limit);
     assert_eq!(landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]), 0, "{}", landed.log());
@@ -514,13 +522,13 @@ fn a_wall_clock_jump_changes_nothing() {
         .collect();
     let dir = flight.dir.clone();
     let landed = flight.land();
-    let steps = landed.summary()["steps"].as_u64().unwrap();
+    let summary = landed.summary();
     let logs = logs(&dir);
     let _ = std::fs::remove_file(&offset);
     println!("FAULT wall-clock-jump detect_ms=- recover_ms=- lost={}_ticks_of_state wall_clock={before}->{}->{}", ticks_lost(&logs, topics::STATE, up), stamps[0], stamps[1]);
 
     assert!(stamps[0][..10] < before[..10] && stamps[1][..10] > before[..10], "the wall clock did not jump: {before} {stamps:?}");
-    assert!(steps as f64 >= 0.9 * 5000.0, "{steps} ticks of 5000");
+    assert_full_rate(&summary);
     assert_eq!(ticks_lost(&logs, topics::STATE, up), 0);
     assert_eq!(flagged(&logs, topics::STATE, flags::STALE_INPUT, up), 0);
     for quiet in ["failsafe", "stalled", "restarting in", "killed by signal"] {
