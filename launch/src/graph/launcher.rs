@@ -14,7 +14,7 @@ use skyloop_runtime::{
 };
 use skyloop_types::{Heartbeat, VehicleState, source, topics};
 
-use super::launchfile::{Launch, Mode, NodeSpec, OnExit};
+use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
 use super::topology::NodeKind;
 
 /// How often the launcher looks at its children when nothing else wakes it.
@@ -121,16 +121,6 @@ impl Drop for VehicleLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
     }
-}
-
-/// The value at a dotted `key` of a TOML table (`config.failsafe`).
-fn lookup<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
-    let mut parts = key.split('.');
-    let mut value = table.get(parts.next()?)?;
-    for part in parts {
-        value = value.get(part)?;
-    }
-    Some(value)
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -341,7 +331,7 @@ impl Supervisor {
             }
         }
         let (before, after) = (old.to_value(), new.to_value());
-        let changed = |kind: NodeKind| kind.reads().iter().any(|key| lookup(&before, key) != lookup(&after, key));
+        let changed = |kind: NodeKind| kind.reads().iter().any(|key| value_at(&before, key) != value_at(&after, key));
         let restart: Vec<NodeKind> = new.kinds().into_iter().filter(|&k| changed(k)).collect();
         self.launch = new;
         self.write_launch()?;
@@ -371,6 +361,7 @@ impl Supervisor {
                 tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
+            let flight_over = self.nodes.iter().any(|n| n.spec.kind == NodeKind::Plant && n.finished);
             let node = &mut self.nodes[i];
             let Some(child) = node.child.as_mut() else { continue };
             let Some(status) = child.try_wait()? else { continue };
@@ -394,6 +385,10 @@ impl Supervisor {
             }
             match policy {
                 OnExit::Stop => bail!("{what}; {} mode stops the run", if self.launch.mode == Mode::Lockstep { "lockstep" } else { "this" }),
+                // A node restarted after the plant's last state would wait for states that never
+                // come (a logger that cannot write its summary on a full disk, say): the run
+                // would never end.
+                OnExit::Restart if flight_over => bail!("{what}, after the end of the flight: not restarted"),
                 OnExit::Restart if node.restarts < max_restarts => {
                     let delay = Duration::from_millis(backoff << node.restarts);
                     node.restarts += 1;
