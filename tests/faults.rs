@@ -68,10 +68,24 @@ fn all_up(flight: &Flight) -> u64 {
 /// The six-node graph in real time for `DURATION`, returned once every node is up and it has
 /// hovered for a second: when a fault is injected.
 fn hovering(vehicle: &str) -> Flight {
-    let flight = Flight::start(vehicle, Some(&graph("")), &["--duration", DURATION]);
+    hovering_in(vehicle, &graph(""), &[])
+}
+
+/// [`hovering`] for the graph of `launch`, also waiting for the `more` nodes beyond [`NODES`].
+fn hovering_in(vehicle: &str, launch: &str, more: &[&str]) -> Flight {
+    let flight = Flight::start(vehicle, Some(launch), &["--duration", DURATION]);
     all_up(&flight);
+    for n in more {
+        flight.wait_line(0, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(30));
+    }
     std::thread::sleep(Duration::from_secs(1));
     flight
+}
+
+/// [`graph`] plus the Zenoh gateway, listening on a loopback port of its own.
+fn graph_with_gateway() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    graph(&format!("[[nodes]]\nkind = \"gateway\"\n[config.gateway]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n"))
 }
 
 /// [`all_up`], plus 0.1 s: from then on a flight with nothing wrong loses no sample and flags
@@ -164,7 +178,10 @@ struct Kill {
 fn sigkill(case: Kill) {
     let _one = one_at_a_time();
     let vehicle = format!("kill{}", case.node);
-    let flight = hovering(&vehicle);
+    let flight = match case.node {
+        "gateway" => hovering_in(&vehicle, &graph_with_gateway(), &["gateway"]),
+        _ => hovering(&vehicle),
+    };
     let pid = node_pid(&flight.dir, case.node).unwrap();
     let t0 = signal(pid, libc::SIGKILL);
     let detected = flight.wait_line(t0, &[&format!("node {} (pid {pid}) was killed by signal 9", case.node)], Duration::from_secs(10));
@@ -224,6 +241,9 @@ sigkill_cases! {
     // Not on the control path. Its log keeps every complete chunk, its successor starts run-1.mcap,
     // and the samples of the gap are lost to the log.
     sigkill_logger: Kill { node: "logger", output: topics::STATE, flag: None, excursion_m: |_| HOVER_M },
+    // Not on the control path either: while it is down the ground stations hear nothing, and
+    // a restarted gateway serves them again on the same endpoint.
+    sigkill_gateway: Kill { node: "gateway", output: topics::STATE, flag: None, excursion_m: |_| HOVER_M },
 }
 
 /// SIGSTOP of the position controller for 1.5 s, then SIGCONT.
