@@ -70,6 +70,15 @@ fn decoded<T: serde::de::DeserializeOwned>(samples: &[zenoh::sample::Sample]) ->
     samples.iter().map(|s| station::decode::<T>(s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))).collect()
 }
 
+/// Sends `body` until the gateway accepts it (it refuses commands until it has seen the vehicle).
+fn until_accepted<B: serde::Serialize + Clone>(st: &mut Station, command: &str, body: B) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while st.send(command, body.clone(), 2000).unwrap() != Reply::Accepted {
+        assert!(Instant::now() < deadline, "the gateway never accepted {command}");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
 fn read_log(dir: &Path) -> skyloop_logger::RunLog {
     skyloop_logger::read_log(dir.join("run.mcap")).unwrap()
 }
@@ -137,12 +146,7 @@ fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
     let dir = flight.dir.clone();
     let mut st = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
     let refs = st.subscribe("reference").unwrap();
-    // Wait until the gateway has seen the vehicle.
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while st.send("mode", Mode::Mission, 2000).unwrap() != Reply::Accepted {
-        assert!(Instant::now() < deadline, "the gateway never accepted a command");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    until_accepted(&mut st, "mode", Mode::Mission);
     let pause = || std::thread::sleep(Duration::from_millis(150));
     let rejected = |r: Reply, want: &str| match r {
         Reply::Rejected(why) => assert!(why.contains(want), "expected a rejection with {want:?}, got {why:?}"),
@@ -191,11 +195,7 @@ fn losing_the_commanding_station_holds_position() {
     let mut gcs = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
     gcs.declare_alive().unwrap();
     let target = [5.0, -1.0, 2.0];
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while gcs.send("setpoint", Setpoint::Position { p: target, yaw: 0.0 }, 2000).unwrap() != Reply::Accepted {
-        assert!(Instant::now() < deadline, "the gateway never accepted the go-to");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    until_accepted(&mut gcs, "setpoint", Setpoint::Position { p: target, yaw: 0.0 });
     // 4 m at 1 m/s takes 7.5 s; the station vanishes after 1 s.
     std::thread::sleep(Duration::from_secs(1));
     drop(gcs);
@@ -277,11 +277,7 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
     let mut operator = connect(&endpoint, vehicle, "operator-gcs", &pki.station("operator", "operator-secret"));
     let mut viewer = connect(&endpoint, vehicle, "viewer-gcs", &pki.station("viewer", "viewer-secret"));
     let states = viewer.subscribe("state").unwrap();
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while operator.send("mode", Mode::Hold, 2000).unwrap() != Reply::Accepted {
-        assert!(Instant::now() < deadline, "the operator's command was never accepted");
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    until_accepted(&mut operator, "mode", Mode::Hold);
     assert!(!collect::<VehicleState>(&states, Instant::now() + Duration::from_secs(1)).is_empty(), "the viewer reads telemetry");
     assert_eq!(viewer.send("mode", Mode::Land, 2000).unwrap(), Reply::NoReply, "access control drops a viewer's command");
     let wrong = Station::connect(&endpoint, vehicle, "intruder", &pki.station("operator", "guess"));

@@ -117,9 +117,10 @@ impl<T: Message> Latest<T> {
         Ok(())
     }
 
-    /// The new sample, once.
-    fn take_fresh(&mut self) -> Option<T> {
-        std::mem::take(&mut self.fresh).then_some(self.value).flatten()
+    /// The newest sample if it is new since the last call.
+    fn fresh(&mut self) -> anyhow::Result<Option<T>> {
+        self.poll()?;
+        Ok(std::mem::take(&mut self.fresh).then_some(self.value).flatten())
     }
 }
 
@@ -237,10 +238,17 @@ impl Gateway {
         })
     }
 
-    fn offer<T: Serialize>(&mut self, topic: &str, value: Option<T>, now_s: f64) -> anyhow::Result<()> {
-        let Some(v) = value else { return Ok(()) };
+    /// Offers a shared-memory sample at its publication time.
+    fn offer<T: Message + Serialize>(&mut self, topic: &str, value: Option<T>) -> anyhow::Result<()> {
+        match value {
+            Some(v) => self.put(topic, &v, pub_time(&v)),
+            None => Ok(()),
+        }
+    }
+
+    fn put<T: Serialize>(&mut self, topic: &str, value: &T, at_s: f64) -> anyhow::Result<()> {
         let outlet = self.outlets.get_mut(topic).expect("an outlet per telemetry topic");
-        if outlet.offer(&v, now_s).with_context(|| format!("publishing {topic}"))? {
+        if outlet.offer(value, at_s).with_context(|| format!("publishing {topic}"))? {
             self.link.published += 1;
         } else if outlet.limiter.enabled() {
             self.link.rate_limited += 1;
@@ -253,43 +261,36 @@ impl Gateway {
     fn forward_state(&mut self, state: VehicleState) -> anyhow::Result<bool> {
         self.states_seen += 1;
         self.state = Some(state);
-        self.offer(STATE, Some(state), pub_time(&state))?;
+        self.offer(STATE, Some(state))?;
         Ok(state.header.flags & flags::END != 0)
     }
 
     /// The newest sample of every other topic to Zenoh, as their rates allow.
     fn forward_rest(&mut self) -> anyhow::Result<()> {
-        let now_ns = monotonic_ns();
-        let now_s = now_ns as f64 * 1e-9;
-        for l in [&mut self.status, &mut self.attitude_status] {
-            l.poll()?;
-        }
+        self.attitude_status.poll()?;
         // The controller status travels in two halves (position, attitude); the remote side gets both in one.
-        let status = self.status.take_fresh().map(|mut st| {
+        let status = self.status.fresh()?.map(|mut st| {
             if let Some(att) = self.attitude_status.value {
                 st.delta_r_hat = att.delta_r_hat;
                 st.attitude_error = att.attitude_error;
             }
             st
         });
-        self.offer(CONTROLLER_STATUS, status, status.as_ref().map_or(now_s, pub_time))?;
-        self.reference.poll()?;
-        let r = self.reference.take_fresh();
-        self.offer(REFERENCE, r, r.as_ref().map_or(now_s, pub_time))?;
-        self.setpoint.poll()?;
-        let sp = self.setpoint.take_fresh();
-        self.offer(ATTITUDE_SETPOINT, sp, sp.as_ref().map_or(now_s, pub_time))?;
-        self.actuator.poll()?;
-        let a = self.actuator.take_fresh();
-        self.offer(ACTUATOR, a, a.as_ref().map_or(now_s, pub_time))?;
-        self.wind.poll()?;
-        let w = self.wind.take_fresh();
-        self.offer(WIND, w, w.as_ref().map_or(now_s, pub_time))?;
+        self.offer(CONTROLLER_STATUS, status)?;
+        let r = self.reference.fresh()?;
+        self.offer(REFERENCE, r)?;
+        let sp = self.setpoint.fresh()?;
+        self.offer(ATTITUDE_SETPOINT, sp)?;
+        let a = self.actuator.fresh()?;
+        self.offer(ACTUATOR, a)?;
+        let w = self.wind.fresh()?;
+        self.offer(WIND, w)?;
         while let Some(hb) = self.heartbeats.next()? {
             self.nodes.insert(hb.header.source, hb);
         }
+        let now_ns = monotonic_ns();
         let health = self.health(now_ns);
-        self.offer(HEALTH, Some(health), now_s)
+        self.put(HEALTH, &health, now_ns as f64 * 1e-9)
     }
 
     fn health(&mut self, now_ns: u64) -> Health {
