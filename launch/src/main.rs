@@ -31,7 +31,7 @@ enum Command {
     Sweep(SweepArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
-    /// Benchmark the lockstep graph against the in-process run, side by side, with per-hop latencies.
+    /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog.
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
@@ -39,6 +39,12 @@ enum Command {
     Node(NodeArgs),
     /// Print the default configuration (the paper's scenario) as TOML, to copy and edit.
     Config,
+    /// One measuring process of `skyloop bench` (the bench starts these).
+    #[command(hide = true)]
+    BenchPeer {
+        /// The peer's role, as JSON.
+        spec: String,
+    },
 }
 
 #[derive(Args, Default)]
@@ -65,15 +71,49 @@ struct RunArgs {
 }
 
 #[derive(Args)]
+#[command(after_help = "Cases: (1) the floor, a raw iceoryx2 hop between two processes, busy-poll and WaitSet, 64 B to 64 KiB; \
+(2) the control loop, the graph in real time at 1 kHz, hop by hop and sensor to actuator; \
+(3) the same three-process chain over iceoryx2, Zenoh TCP and UDP on 127.0.0.1, with the ratios; \
+(4) the Zenoh gateway and HIL serial hops (not measured until they land); \
+(5) the lockstep graph against the in-process run, and a Monte Carlo sweep on all cores; \
+(6) every latency case again with a CPU hog on the last CPU. \
+Writes latency.md, latency.json and percentile figures (SVG, PNG) to --out.")]
 struct BenchArgs {
-    /// Launch file of the graph to measure; default: the embedded launch/sim.toml (110 s mission).
+    /// Launch file of the graph cases; default: the embedded launch/sim.toml (the paper's scenario).
     file: Option<PathBuf>,
     #[command(flatten)]
     overrides: Overrides,
-    /// Write latency.md and latency.json here.
+    /// Fewer sizes, samples, ticks and runs: done in under a minute.
+    #[arg(long)]
+    quick: bool,
+    /// Instead of the suite, the zero-drop soak: the real-time graph at 1 kHz for S seconds.
+    #[arg(long, value_name = "S", num_args = 0..=1, default_missing_value = "600")]
+    soak: Option<f64>,
+    /// SCHED_FIFO, mlockall and CPU pinning for the measuring processes; what is refused is reported and the run carries on.
+    #[arg(long)]
+    rt: bool,
+    /// Only these parts (comma-separated).
+    #[arg(long, value_delimiter = ',', value_name = "PART")]
+    only: Vec<skyloop::bench::Section>,
+    /// Skip the repetition of each latency case under a CPU hog.
+    #[arg(long)]
+    no_load: bool,
+    /// Samples measured per floor case (default 10000; --quick 500).
+    #[arg(long, value_name = "N")]
+    samples: Option<u64>,
+    /// Ticks measured per transport chain (default 10000; --quick 1000).
+    #[arg(long, value_name = "N")]
+    ticks: Option<u64>,
+    /// Seconds of the real-time graph (default 30; --quick 3).
+    #[arg(long, value_name = "S")]
+    seconds: Option<f64>,
+    /// Seeds of the Monte Carlo sweep (default 32; --quick 4).
+    #[arg(long, value_name = "N")]
+    runs: Option<usize>,
+    /// Write latency.md, latency.json and the figures here.
     #[arg(long, value_name = "DIR", default_value = "out/bench")]
     out: PathBuf,
-    /// Print the results as JSON.
+    /// Print the report as JSON.
     #[arg(long)]
     json: bool,
 }
@@ -201,6 +241,7 @@ fn main() -> ExitCode {
         Command::Node(a) => cmd_node(a),
         Command::Report(a) => cmd_report(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::BenchPeer { spec } => skyloop::bench::peer::run(&spec),
         Command::Config => {
             print!("{}", Config::default().to_toml());
             Ok(())
@@ -311,20 +352,40 @@ fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
+    use skyloop::bench::{BenchOptions, Plan, run};
+    // The graphs' start-up lines would bury the table; warnings and errors still show.
+    if std::env::var_os("RUST_LOG").is_none() {
+        // SAFETY: no other thread exists yet; the bench's peers and nodes inherit the variable.
+        unsafe { std::env::set_var("RUST_LOG", "warn") };
+    }
     skyloop_runtime::init_tracing("bench");
     let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
     launch.config = a.overrides.apply(&launch.config)?;
+    let scenario_s = launch.config.scenario.duration_s;
+    let mut opts = if a.quick { BenchOptions::quick(scenario_s) } else { BenchOptions::full(scenario_s) };
+    if a.overrides.duration.is_some() {
+        opts.lockstep_s = scenario_s;
+    }
+    opts.rt = a.rt;
+    opts.soak_s = a.soak;
+    opts.under_load &= !a.no_load;
+    if !a.only.is_empty() {
+        opts.sections = a.only;
+    }
+    opts.floor_samples = a.samples.unwrap_or(opts.floor_samples);
+    opts.chain_ticks = a.ticks.unwrap_or(opts.chain_ticks);
+    opts.realtime_s = a.seconds.unwrap_or(opts.realtime_s);
+    opts.monte_carlo_runs = a.runs.unwrap_or(opts.monte_carlo_runs);
+    opts.validate()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    eprintln!("measuring the in-process run, then the lockstep graph ({} s simulated each)...", launch.config.scenario.duration_s);
-    let b = skyloop::bench::run(launch, &a.out)?;
-    let md = skyloop::bench::markdown(&b);
-    std::fs::write(a.out.join("latency.md"), &md)?;
-    std::fs::write(a.out.join("latency.json"), serde_json::to_string_pretty(&b)?)?;
+    let plan = Plan::new(opts, launch, a.out.clone());
+    let report = run(&plan, a.json)?;
+    report.write(&a.out)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&b)?);
+        println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{md}");
-        println!("wrote {}", a.out.display());
+        print!("{}", report.markdown());
+        println!("\nwrote {}", a.out.display());
     }
     Ok(())
 }

@@ -152,7 +152,30 @@ pub struct Heartbeat {
     pub ticks: u64,
 }
 
+/// A sample of `size_of::<Probe<N>>() = 32 + N` bytes for measuring the transport alone
+/// (`skyloop bench`): a header and `N` bytes of payload. Its iceoryx2 type name is Rust's
+/// (`skyloop_types::samples::Probe<N>`), which carries `N`, so each size is a type of its own.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+pub struct Probe<const N: usize> {
+    pub header: Header,
+    pub payload: [u8; N],
+}
+
+impl<const N: usize> Probe<N> {
+    /// A probe stamped `seq` whose last payload byte is `seq as u8`, so a reader can check
+    /// that the payload arrived without copying it.
+    pub fn new(seq: u64) -> Self {
+        let mut payload = [0u8; N];
+        if let Some(last) = payload.last_mut() {
+            *last = seq as u8;
+        }
+        Self { header: Header { seq, flags: flags::VALID, ..Header::default() }, payload }
+    }
+}
+
 const _: () = {
+    assert!(size_of::<Probe<32>>() == 64);
     assert!(size_of::<Header>() == 32);
     assert!(size_of::<VehicleState>() == 32 + 13 * 8);
     assert!(size_of::<Wind>() == 32 + 6 * 8);

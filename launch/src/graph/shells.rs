@@ -8,13 +8,14 @@ use anyhow::{Context, bail};
 use skyloop_logger::{McapWriter, Metrics, RunMetadata};
 use skyloop_runtime::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError, Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable,
-    shutdown_requested,
+    monotonic_ns, shutdown_requested,
 };
 use skyloop_types::topics::*;
 use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, Heartbeat, Reference, VehicleState, Wind, flags, source};
 
 use super::launchfile::{Launch, Mode};
 use super::topology::{NodeKind, readers};
+use crate::bench::stats::LoopReturns;
 use crate::nodes::{self, MissionNode, PlantNode, WindNode, controller_nodes, tick_time};
 
 /// Heartbeat period of every node.
@@ -81,7 +82,7 @@ impl Shell {
 pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     match (kind, launch.mode) {
         (NodeKind::Plant, Mode::Lockstep) => plant_lockstep(launch),
-        (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch),
+        (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch, run_dir),
         (NodeKind::Wind, _) => wind(launch),
         (NodeKind::Mission, _) => mission(launch),
         (NodeKind::Position, _) => position(launch),
@@ -144,7 +145,13 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
+/// The real-time plant's view of the loop ([`LoopReturns`] as JSON), written to the run folder
+/// when the run ends: how long each command took to reach the plant, and which never did.
+pub const LOOP_FILE: &str = "plant-loop.json";
+/// Ticks of a real-time run before [`LOOP_FILE`] counts: the nodes are still connecting.
+pub const STARTUP_TICKS: u64 = 100;
+
+fn plant_realtime(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let mut sh = Shell::new(NodeKind::Plant, launch, source::PLANT)?;
     let mut plant = PlantNode::new(&launch.config)?;
     let steps = launch.config.scenario.steps();
@@ -160,6 +167,7 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
     let start = Instant::now();
     let mut last_cmd_at = start;
     let mut was_stale = false;
+    let mut returns = LoopReturns::expecting(STARTUP_TICKS..=steps.saturating_sub(1));
     for k in 0..steps {
         let mut s = plant.state();
         let stale = last_cmd_at.elapsed() > stale_after;
@@ -170,10 +178,11 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
             tracing::warn!(tick = k, stale, "actuator command {}", if stale { "stale: holding the last one" } else { "fresh again" });
             was_stale = stale;
         }
-        state_pub.publish(s)?;
+        returns.sent(k, state_pub.publish_stamped(s)?);
         let deadline = start + dt * (k as u32 + 1);
         loop {
             if let Some(c) = actuator.latest()? {
+                returns.received(&c.header, monotonic_ns());
                 cmd = c;
                 last_cmd_at = Instant::now();
             }
@@ -194,6 +203,8 @@ fn plant_realtime(launch: &Launch) -> anyhow::Result<()> {
     let mut last = plant.state();
     last.header.flags |= flags::END;
     state_pub.publish(last)?;
+    let path = run_dir.join(LOOP_FILE);
+    std::fs::write(&path, serde_json::to_string(&returns)?).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

@@ -6,7 +6,7 @@ use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, Header, Heartbeat, Reference,
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, Header, Heartbeat, Probe, Reference,
     VehicleState, Wind,
 };
 
@@ -44,6 +44,15 @@ header_first!(
     ControllerStatus,
     Heartbeat,
 );
+
+impl<const N: usize> HasHeader for Probe<N> {
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+}
 
 #[cfg(test)]
 mod tests {

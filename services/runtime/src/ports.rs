@@ -3,7 +3,8 @@
 //! that wakes subscribers, so that waiting is a blocking call and never a polling loop.
 //!
 //! Transport is zero-copy; receiving copies the sample (< 200 B) out of shared memory, so a
-//! shell never holds a slot of the publisher's segment and cannot exhaust its loans.
+//! shell never holds a slot of the publisher's segment and cannot exhaust its loans
+//! ([`Subscriber::next_with`] reads a large sample in place instead).
 
 use std::cell::Cell;
 
@@ -109,6 +110,16 @@ impl<T: Message> Publisher<T> {
     /// send), publishes, then notifies. `seq`, `t_sim_ns`, `source` and `flags` are the
     /// caller's. Returns how many subscribers received the sample.
     pub fn publish(&self, sample: T) -> Result<usize> {
+        self.send(sample).map(|(delivered, _)| delivered)
+    }
+
+    /// [`publish`](Self::publish), returning the `t_pub_ns` stamped into the sample instead of
+    /// the subscriber count: for a publisher that measures the latency of a reply to it.
+    pub fn publish_stamped(&self, sample: T) -> Result<u64> {
+        self.send(sample).map(|(_, t_pub_ns)| t_pub_ns)
+    }
+
+    fn send(&self, sample: T) -> Result<(usize, u64)> {
         let mut slot = self
             .publisher
             .loan_uninit()
@@ -116,13 +127,14 @@ impl<T: Message> Publisher<T> {
                 RuntimeError::ipc(format!("loaning a sample on {}", self.service_name), e)
             })?
             .write_payload(sample);
-        slot.payload_mut().header_mut().t_pub_ns = monotonic_ns();
+        let t_pub_ns = monotonic_ns();
+        slot.payload_mut().header_mut().t_pub_ns = t_pub_ns;
         let delivered = slot
             .send()
             .map_err(|e| RuntimeError::ipc(format!("publishing on {}", self.service_name), e))?;
         // Notify after the send: a subscriber woken by this event is sure to find the sample.
         self.notify()?;
-        Ok(delivered)
+        Ok((delivered, t_pub_ns))
     }
 
     /// Connects subscribers that joined since the last publish, hands them the history, and
@@ -232,12 +244,17 @@ impl<T: Message> Subscriber<T> {
 
     /// The oldest unread sample, if any. Never blocks.
     pub fn next(&self) -> Result<Option<T>> {
+        self.next_with(|sample| *sample)
+    }
+
+    /// The oldest unread sample, read in place in shared memory by `read` (zero-copy: for
+    /// large samples, of which `read` looks at a few fields). Never blocks.
+    pub fn next_with<R>(&self, read: impl FnOnce(&T) -> R) -> Result<Option<R>> {
         if let Some(sample) = self.held.take() {
-            return Ok(Some(sample));
+            return Ok(Some(read(&sample)));
         }
         match self.subscriber.receive() {
-            Ok(Some(sample)) => Ok(Some(*sample.payload())),
-            Ok(None) => Ok(None),
+            Ok(sample) => Ok(sample.map(|s| read(s.payload()))),
             Err(e) => Err(RuntimeError::ipc(
                 format!("receiving on {}", self.service_name),
                 e,

@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use skyloop_runtime::*;
 use skyloop_types::{
-    ActuatorCommand, Header, Heartbeat, VehicleState, Wind, flags, source, topics,
+    ActuatorCommand, Header, Heartbeat, Probe, VehicleState, Wind, flags, source, topics,
 };
 
 const VEHICLE: &str = "uav1";
@@ -100,6 +100,27 @@ fn assert_same_sample(got: &VehicleState, sent: &VehicleState) {
     let mut expected = *sent;
     expected.header.t_pub_ns = got.header.t_pub_ns;
     assert_eq!(*got, expected);
+}
+
+/// A large sample is read in place, and the publisher learns the stamp it sent.
+#[test]
+fn large_probe_read_in_place_with_its_stamp() {
+    let iso = Isolated::new("probe-in-place");
+    {
+        // One subscriber with a short queue: a data segment of a few samples, not 16 × 66.
+        let limits = ServiceLimits { subscriber_max_buffer_size: 2, max_subscribers: 1, max_publishers: 1, ..ServiceLimits::default() };
+        let rt = Runtime::new(NodeOptions { limits, ..NodeOptions::new(VEHICLE, &iso.prefix, "both") }).unwrap();
+        let sub = rt.subscriber_with::<Probe<65504>>("probe", SubscriberOptions { buffer_size: 2, history: 0 }).unwrap();
+        let publisher = rt.publisher::<Probe<65504>>("probe").unwrap();
+        let stamp = publisher.publish_stamped(Probe::new(300)).unwrap();
+        let mut waiter = Waiter::new().unwrap();
+        let list = waiter.attach(&[&sub]).unwrap();
+        assert!(matches!(list.wait(LONG).unwrap(), WaitOutcome::Ready(_)));
+        let got = sub.next_with(|p| (p.header.seq, p.header.t_pub_ns, p.payload[65503])).unwrap();
+        assert_eq!(got, Some((300, stamp, 300u64 as u8)));
+        assert_eq!(sub.next_with(|p| p.header.seq).unwrap(), None);
+    }
+    iso.finish();
 }
 
 #[test]

@@ -1,0 +1,162 @@
+//! The process graph itself, launched as `skyloop run` launches it: case 2 (the control loop
+//! in real time at 1 kHz, and the soak) and the lockstep half of case 5 (the graph's
+//! real-time factor against the in-process run). Hop latencies come from the `t_pub_ns`
+//! stamps of the run's MCAP log and, in real time, from the plant's own account of the
+//! commands it received (`plant-loop.json`).
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+use skyloop_logger::{RunLog, read_log};
+use skyloop_types::Header;
+
+use super::rt::FifoGuard;
+use super::stats::{Latency, LoopReturns};
+use super::{Case, Group, Plan};
+use crate::graph::launcher::Supervisor;
+use crate::graph::launchfile::{Launch, Mode};
+use crate::graph::shells::{LOG_FILE, LOOP_FILE, STARTUP_TICKS};
+
+/// Publication stamps by tick of one topic.
+fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {
+    headers.map(|h| (h.seq, h.t_pub_ns)).collect()
+}
+
+/// From each tick's `from` sample to the `to` sample of tick + `shift`, into `latency`.
+fn hop(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, u64>, shift: u64) -> Latency {
+    for (k, t0) in from {
+        if let Some(t1) = to.get(&(k + shift)) {
+            latency.record_stamps(*k, *t0, *t1);
+        }
+    }
+    latency
+}
+
+/// From each `from` sample to the first `to` sample published after it: how long a sample
+/// waits for a consumer that takes the newest one whenever something else wakes it.
+fn next_after(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, u64>) -> Latency {
+    let mut later: Vec<u64> = to.values().copied().collect();
+    later.sort_unstable();
+    for (k, t0) in from {
+        if let Some(t1) = later.get(later.partition_point(|t| t <= t0)) {
+            latency.record_stamps(*k, *t0, *t1);
+        }
+    }
+    latency
+}
+
+/// Runs the graph of `launch` in `dir` (removed afterwards); with `--rt` the launcher and
+/// the nodes it starts run SCHED_FIFO. Returns the wall time and the run's log.
+fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Result<(f64, RunLog, Option<LoopReturns>)> {
+    let guard = plan.opts.rt.then(|| FifoGuard::new(&format!("{what} (the launcher, whose nodes inherit SCHED_FIFO)")));
+    let mut sup = Supervisor::prepare(launch, dir)?;
+    let started = Instant::now();
+    let outcome = sup.run(|_| {});
+    let wall_s = started.elapsed().as_secs_f64();
+    if let Some(g) = guard {
+        plan.note(g.status.clone());
+    }
+    outcome.with_context(|| format!("the {what}"))?;
+    let log = read_log(dir.join(LOG_FILE)).with_context(|| format!("reading the log of the {what}"))?;
+    let returns = match std::fs::read_to_string(dir.join(LOOP_FILE)) {
+        Ok(text) => Some(serde_json::from_str(&text).context("reading the plant's loop statistics")?),
+        Err(_) => None,
+    };
+    std::fs::remove_dir_all(dir).ok();
+    Ok((wall_s, log, returns))
+}
+
+/// Case 2: the graph of `launch` in real time for `seconds` (and, as `Group::Soak`, the soak).
+pub fn realtime(plan: &Plan, seconds: f64, group: Group, under_load: bool) -> anyhow::Result<Vec<Case>> {
+    let mut launch = plan.launch.clone();
+    launch.mode = Mode::Realtime;
+    launch.config.scenario.duration_s = seconds;
+    let steps = launch.config.scenario.steps();
+    let (_, log, returns) = run_graph(plan, launch, &plan.out.join("realtime-run"), "real-time graph")?;
+    let returns = returns.context("the real-time plant wrote no loop statistics")?;
+    let counted = || Latency::expecting(STARTUP_TICKS..=steps.saturating_sub(1));
+    let state = stamps(log.states.iter().map(|s| s.header));
+    let setpoint = stamps(log.setpoints.iter().map(|s| s.header));
+    let actuator = stamps(log.actuators.iter().map(|s| s.header));
+    let case = |name: &str, latency| Case { group, name: name.into(), under_load, latency };
+    Ok(vec![
+        case("state → position (setpoint published)", hop(counted(), &state, &setpoint, 0)),
+        case("setpoint → attitude (next actuator published)", next_after(counted(), &setpoint, &actuator)),
+        case(SENSOR_TO_ACTUATOR, returns.sensor_to_actuator),
+        case("actuator → plant (received)", returns.command),
+        case(CLOSED_LOOP, returns.closed_loop),
+    ])
+}
+
+/// The graph's sensor-to-actuator series (the aim's).
+pub const SENSOR_TO_ACTUATOR: &str = "sensor-to-actuator (state → actuator published)";
+/// The real-time graph's series whose drops are the loop's: ticks whose command never reached the plant.
+pub const CLOSED_LOOP: &str = "loop (state published → actuator at the plant)";
+
+/// The lockstep graph against the in-process run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Lockstep {
+    pub sim_s: f64,
+    pub in_process_wall_s: f64,
+    pub graph_wall_s: f64,
+    pub in_process_rtf: f64,
+    pub graph_rtf: f64,
+}
+
+/// Case 5, first half: the same scenario in one process and as the lockstep graph, with the
+/// graph's per-hop latencies.
+pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)> {
+    let mut launch = plan.launch.clone();
+    launch.mode = Mode::Lockstep;
+    launch.config.scenario.duration_s = sim_s;
+    let inproc = crate::sim::run(&launch.config, launch.controller, |_| {})?;
+    let (graph_wall_s, log, _) = run_graph(plan, launch, &plan.out.join("lockstep-run"), "lockstep graph")?;
+    let state = stamps(log.states.iter().map(|s| s.header));
+    let setpoint = stamps(log.setpoints.iter().map(|s| s.header));
+    let actuator = stamps(log.actuators.iter().map(|s| s.header));
+    let case = |name: &str, latency| Case { group: Group::Lockstep, name: name.into(), under_load: false, latency };
+    let cases = vec![
+        case("state → position (setpoint published)", hop(Latency::new(), &state, &setpoint, 0)),
+        case("setpoint → attitude (actuator published)", hop(Latency::new(), &setpoint, &actuator, 0)),
+        case("actuator → plant (next state published)", hop(Latency::new(), &actuator, &state, 1)),
+        case(SENSOR_TO_ACTUATOR, hop(Latency::new(), &state, &actuator, 0)),
+        case("tick (state → next state published)", hop(Latency::new(), &state, &state, 1)),
+    ];
+    let sim_s = inproc.summary.sim_s;
+    let throughput = Lockstep {
+        sim_s,
+        in_process_wall_s: inproc.summary.wall_s,
+        graph_wall_s,
+        in_process_rtf: sim_s / inproc.summary.wall_s,
+        graph_rtf: sim_s / graph_wall_s,
+    };
+    Ok((throughput, cases))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hops_join_by_tick_with_a_shift() {
+        let a: HashMap<u64, u64> = [(0, 100), (1, 200), (2, 300)].into();
+        let b: HashMap<u64, u64> = [(1, 150), (2, 260), (3, 390)].into();
+        let l = hop(Latency::new(), &a, &b, 1);
+        assert_eq!((l.count(), l.quantile_ns(0.5), l.quantile_ns(1.0)), (3, Some(60), Some(90)));
+        // Tick 0 has no partner without the shift: a drop when expected.
+        let l = hop(Latency::expecting(0..=2), &a, &b, 0);
+        assert_eq!((l.count(), l.dropped()), (2, 1));
+    }
+
+    #[test]
+    fn next_after_takes_the_first_later_sample() {
+        let sp: HashMap<u64, u64> = [(0, 100), (1, 1_100), (2, 2_100)].into();
+        let act: HashMap<u64, u64> = [(0, 90), (1, 1_050), (2, 1_090), (3, 3_000)].into();
+        let l = next_after(Latency::new(), &sp, &act);
+        // 100 → 1 050, 1 100 → 3 000, 2 100 → 3 000.
+        assert_eq!((l.count(), l.quantile_ns(0.0), l.quantile_ns(1.0)), (3, Some(900), Some(1_900)));
+    }
+}
