@@ -25,6 +25,27 @@ pub struct Conditions {
     /// `/proc/loadavg`: 1, 5 and 15 min load averages, runnable/total tasks.
     pub load_average: String,
     pub unix_time_s: u64,
+    /// The `cpu` line of `/proc/stat` (jiffies: user, nice, system, idle, iowait, irq,
+    /// softirq, steal), for the share of the run that others took.
+    #[serde(skip)]
+    cpu_jiffies: Vec<u64>,
+}
+
+/// What the machine did between two [`Conditions`], % of all CPU time.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Contention {
+    /// Time the CPUs were busy (anyone: the bench, other users, the kernel).
+    pub busy_percent: f64,
+    /// Time the hypervisor ran something else on our virtual CPUs (`steal`).
+    pub steal_percent: f64,
+}
+
+impl Contention {
+    fn between(a: &Conditions, b: &Conditions) -> Option<Self> {
+        let d: Vec<f64> = a.cpu_jiffies.iter().zip(&b.cpu_jiffies).map(|(x, y)| y.saturating_sub(*x) as f64).collect();
+        let total: f64 = d.iter().sum();
+        (d.len() >= 8 && total > 0.0).then(|| Self { busy_percent: 100.0 * (total - d[3] - d[4] - d[7]) / total, steal_percent: 100.0 * d[7] / total })
+    }
 }
 
 fn read_trimmed(path: &str) -> String {
@@ -42,6 +63,12 @@ impl Conditions {
             clocksource: read_trimmed("/sys/devices/system/clocksource/clocksource0/current_clocksource"),
             load_average: read_trimmed("/proc/loadavg"),
             unix_time_s: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+            cpu_jiffies: std::fs::read_to_string("/proc/stat")
+                .unwrap_or_default()
+                .lines()
+                .next()
+                .map(|l| l.split_whitespace().skip(1).filter_map(|x| x.parse().ok()).collect())
+                .unwrap_or_default(),
         }
     }
 }
@@ -88,6 +115,7 @@ pub struct Report {
     pub options: BenchOptions,
     pub before: Conditions,
     pub after: Conditions,
+    pub contention: Option<Contention>,
     pub rt: Vec<RtStatus>,
     pub cases: Vec<Row>,
     pub ratios: Vec<Ratio>,
@@ -183,10 +211,12 @@ impl Report {
         let cases: Vec<Row> = results.cases.iter().map(|c| Row { group: c.group.title(), under_load: c.under_load, latency: c.latency.summary(&c.name) }).collect();
         let ratios = ratios(&cases);
         let aims = aims(&cases, &ratios, plan.opts.soak_s);
+        let after = Conditions::now(plan);
         Self {
             options: plan.opts.clone(),
+            contention: Contention::between(&before, &after),
             before,
-            after: Conditions::now(plan),
+            after,
             rt: plan.rt.borrow().clone(),
             cases,
             ratios,
@@ -233,8 +263,9 @@ impl Report {
 
     pub fn markdown(&self) -> String {
         let c = &self.before;
+        let contention = self.contention.map_or(String::new(), |x| format!("; CPUs busy {:.0} % of the run (the bench included), {:.1} % stolen by the hypervisor", x.busy_percent, x.steal_percent));
         let mut s = format!(
-            "## Conditions\n\n{} CPUs ({}), Linux {}, clocksource {}; load average {} at the start, {} at the end; {}.\n\n",
+            "## Conditions\n\n{} CPUs ({}), Linux {}, clocksource {}; load average {} at the start, {} at the end{contention}; {}.\n\n",
             c.cpus,
             c.cpu_model,
             c.kernel,

@@ -267,7 +267,7 @@ mod tests {
         }
         samples.sort_unstable();
         assert_within_precision(&l, &samples);
-        for q in [0.5, 0.9, 0.99, 0.999] {
+        for q in [0.5f64, 0.9, 0.99, 0.999] {
             let analytic = -mean_ns * (1.0 - q).ln();
             let got = l.quantile_ns(q).unwrap() as f64;
             assert!((got - analytic).abs() <= 2e-3 * analytic, "q {q}: {got} ns, analytic {analytic} ns");

@@ -4,8 +4,8 @@
 //! * [`Runtime`] — the process's node, configured by [`NodeOptions`] (vehicle, run prefix,
 //!   name); services are named `skyloop/<vehicle>/<topic>`.
 //! * [`Publisher`] / [`Subscriber`] — typed ports for the shared-types samples; publishing
-//!   stamps `header.t_pub_ns` ([`monotonic_ns`]) and wakes subscribers through a paired event
-//!   service.
+//!   stamps `header.t_pub_ns` ([`monotonic_ns`]; `publish_stamped` returns it) and wakes
+//!   subscribers through a paired event service; `next_with` reads a large sample in place.
 //! * [`Waiter`] / [`WaitList`] — blocking waits with timeouts on an iceoryx2 WaitSet, and the
 //!   lockstep barrier [`WaitList::wait_for_seq`] ([`wait_for_seq`] one-shot).
 //! * [`HeartbeatPublisher`] — liveness from the caller's loop.

@@ -24,6 +24,7 @@
 //! # Ok(()) }
 //! ```
 
+use std::cell::Cell;
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
@@ -104,10 +105,62 @@ pub enum WaitOutcome {
     Shutdown,
 }
 
-/// Owns one iceoryx2 WaitSet. Make one per waiting loop (per thread), then [`attach`](Self::attach).
+/// Waits shorter than this also arm a [`Timer`] at the exact deadline: the WaitSet's own
+/// timeout is whole milliseconds, rounded up, which would make a real-time loop that waits
+/// out the rest of its period oversleep it by up to 1 ms. Longer waits (the lockstep and
+/// heartbeat bounds, seconds) skip the extra system call: 1 ms is noise to them.
+pub const PRECISE_BELOW: Duration = Duration::from_millis(100);
+
+/// A CLOCK_MONOTONIC timerfd attached to the WaitSet, armed once per wait that needs it.
+/// Arming (or disarming) it also clears an expiry not yet read, so a fired timer cannot keep
+/// the level-triggered epoll awake.
+#[derive(Debug)]
+struct Timer {
+    fd: FileDescriptor,
+    armed: Cell<bool>,
+}
+
+impl FileDescriptorBased for Timer {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for Timer {}
+
+impl Timer {
+    fn new() -> Result<Self> {
+        // SAFETY: timerfd_create has no memory-safety preconditions.
+        let raw = unsafe { libc::timerfd_create(libc::CLOCK_MONOTONIC, libc::TFD_NONBLOCK | libc::TFD_CLOEXEC) };
+        let fd = FileDescriptor::new(raw).ok_or_else(|| RuntimeError::io("creating a timerfd", std::io::Error::last_os_error()))?;
+        Ok(Self { fd, armed: Cell::new(false) })
+    }
+
+    /// Fires `after` from now; `None` disarms (if armed).
+    fn set(&self, after: Option<Duration>) -> Result<()> {
+        if after.is_none() && !self.armed.get() {
+            return Ok(());
+        }
+        let after = after.unwrap_or(Duration::ZERO);
+        let value = libc::itimerspec {
+            it_interval: libc::timespec { tv_sec: 0, tv_nsec: 0 },
+            it_value: libc::timespec { tv_sec: after.as_secs() as libc::time_t, tv_nsec: after.subsec_nanos() as libc::c_long },
+        };
+        // SAFETY: a valid timerfd and itimerspec; the old value is not wanted.
+        if unsafe { libc::timerfd_settime(self.fd.native_handle(), 0, &value, std::ptr::null_mut()) } != 0 {
+            return Err(RuntimeError::io("arming a timerfd", std::io::Error::last_os_error()));
+        }
+        self.armed.set(!after.is_zero());
+        Ok(())
+    }
+}
+
+/// Owns one iceoryx2 WaitSet (and its precise timer). Make one per waiting loop (per
+/// thread), then [`attach`](Self::attach).
 #[derive(Debug)]
 pub struct Waiter {
     waitset: WaitSet<ipc::Service>,
+    timer: Timer,
 }
 
 impl Waiter {
@@ -119,7 +172,7 @@ impl Waiter {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| RuntimeError::ipc("creating a WaitSet", e))?;
-        Ok(Self { waitset })
+        Ok(Self { waitset, timer: Timer::new()? })
     }
 
     /// Attaches `subscribers` (and the shutdown pipe). `&mut self` because one WaitSet serves
@@ -135,6 +188,10 @@ impl Waiter {
         let shutdown_guard = waitset
             .attach_notification(shutdown::wake_pipe()?)
             .map_err(|e| RuntimeError::ipc("attaching the shutdown pipe to a WaitSet", e))?;
+        let timer: &'w Timer = &self.timer;
+        let timer_guard = waitset
+            .attach_notification(timer)
+            .map_err(|e| RuntimeError::ipc("attaching a timer to a WaitSet", e))?;
         let mut guards = Vec::with_capacity(subscribers.len());
         for sub in subscribers {
             guards.push(waitset.attach_notification(sub.listener()).map_err(|e| {
@@ -143,9 +200,11 @@ impl Waiter {
         }
         Ok(WaitList {
             waitset,
+            timer,
             subscribers: subscribers.to_vec(),
             _guards: guards,
             _shutdown_guard: shutdown_guard,
+            _timer_guard: timer_guard,
         })
     }
 }
@@ -153,9 +212,11 @@ impl Waiter {
 /// Subscribers attached to a [`Waiter`]; wait on any of them, or for one tick of one.
 pub struct WaitList<'w> {
     waitset: &'w WaitSet<ipc::Service>,
+    timer: &'w Timer,
     subscribers: Vec<&'w dyn Wakeable>,
     _guards: Vec<WaitSetGuard<'w, 'w, ipc::Service>>,
     _shutdown_guard: WaitSetGuard<'w, 'static, ipc::Service>,
+    _timer_guard: WaitSetGuard<'w, 'w, ipc::Service>,
 }
 
 impl std::fmt::Debug for WaitList<'_> {
@@ -258,8 +319,9 @@ impl WaitList<'_> {
             if left.is_zero() {
                 return Ok(WaitOutcome::TimedOut);
             }
-            // Whatever woke us (a notification, the shutdown pipe, EINTR, the timeout), the
-            // next round re-checks everything; the callback need not sort it out.
+            self.timer.set((left < PRECISE_BELOW).then_some(left))?;
+            // Whatever woke us (a notification, the shutdown pipe, the timer, EINTR, the
+            // timeout), the next round re-checks everything; the callback need not sort it out.
             self.waitset
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
                 .map_err(|e| RuntimeError::ipc("waiting on a WaitSet", e))?;

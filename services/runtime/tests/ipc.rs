@@ -102,6 +102,29 @@ fn assert_same_sample(got: &VehicleState, sent: &VehicleState) {
     assert_eq!(*got, expected);
 }
 
+/// Waits shorter than a millisecond (the WaitSet's own granularity) end on their precise
+/// timer: never early, and a fired timer leaves no wake-up behind for the next wait.
+#[test]
+fn sub_millisecond_waits_time_out_and_leave_nothing_pending() {
+    let iso = Isolated::new("sub-ms-wait");
+    {
+        let rt = iso.runtime("waiter");
+        let sub = rt.subscriber::<Wind>(topics::WIND).unwrap();
+        let mut waiter = Waiter::new().unwrap();
+        let list = waiter.attach(&[&sub]).unwrap();
+        for micros in [1, 300, 999] {
+            let t = std::time::Instant::now();
+            assert_eq!(list.wait(Duration::from_micros(micros)).unwrap(), WaitOutcome::TimedOut);
+            assert!(t.elapsed() >= Duration::from_micros(micros));
+        }
+        // A long wait after the timer fired still sleeps to its end (no stale expiry).
+        let t = std::time::Instant::now();
+        assert_eq!(list.wait(SHORT).unwrap(), WaitOutcome::TimedOut);
+        assert!(t.elapsed() >= SHORT);
+    }
+    iso.finish();
+}
+
 /// A large sample is read in place, and the publisher learns the stamp it sent.
 #[test]
 fn large_probe_read_in_place_with_its_stamp() {
