@@ -13,10 +13,15 @@ use skyloop_types::{ActuatorCommand, Config, ControllerKind, ControllerStatus};
 fn nodes(c: &mut Criterion) {
     let cfg = Config::default();
     let mut g = c.benchmark_group("node_tick");
-    let mut plant = PlantNode::new(&cfg).expect("the default plant");
+    // The plant hovering level at hover thrust, so that it stays in the air however long
+    // criterion runs it (the scenario's tilted start would tip it over and onto the ground,
+    // where the contact solver costs three times more; the plant crate's bench has both).
+    let mut airborne = cfg.clone();
+    airborne.scenario.initial_euler_deg = [0.0; 3];
+    let mut plant = PlantNode::new(&airborne).expect("the default plant");
     let mut wind = WindNode::new(&cfg);
     let mission = MissionNode::new(&cfg);
-    // One second into the run: in flight, mission under way.
+    // One second of hover first.
     let hover = ActuatorCommand { thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2, ..Default::default() };
     let calm = wind.step();
     for _ in 0..1000 {
