@@ -189,7 +189,7 @@ impl<T: Message + Default + Serialize + DeserializeOwned> Sample for T {}
 fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: &str) -> anyhow::Result<Series> {
     match spec.transport {
         Transport::Iceoryx2 => {
-            let rt = Runtime::new(NodeOptions::new(VEHICLE, &spec.prefix, &format!("chain-{:?}", spec.stage).to_lowercase()))?;
+            let rt = Runtime::new(NodeOptions::new(VEHICLE, &spec.prefix, format!("chain-{:?}", spec.stage).to_lowercase()))?;
             let publisher = rt.publisher::<Out>(output)?;
             let sub = rt.subscriber_with::<In>(input, SubscriberOptions { buffer_size: 16, history: 0 })?;
             let mut waiter = Waiter::new()?;

@@ -25,6 +25,23 @@ fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {
     headers.map(|h| (h.seq, h.t_pub_ns)).collect()
 }
 
+/// The stamps of the control path in a run's log.
+struct PathStamps {
+    state: HashMap<u64, u64>,
+    setpoint: HashMap<u64, u64>,
+    actuator: HashMap<u64, u64>,
+}
+
+impl PathStamps {
+    fn of(log: &RunLog) -> Self {
+        Self {
+            state: stamps(log.states.iter().map(|s| s.header)),
+            setpoint: stamps(log.setpoints.iter().map(|s| s.header)),
+            actuator: stamps(log.actuators.iter().map(|s| s.header)),
+        }
+    }
+}
+
 /// From each tick's `from` sample to the `to` sample of tick + `shift`, into `latency`.
 fn hop(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, u64>, shift: u64) -> Latency {
     for (k, t0) in from {
@@ -78,13 +95,11 @@ pub fn realtime(plan: &Plan, seconds: f64, group: Group, under_load: bool) -> an
     let (_, log, returns) = run_graph(plan, launch, &plan.out.join("realtime-run"), "real-time graph")?;
     let returns = returns.context("the real-time plant wrote no loop statistics")?;
     let counted = || Latency::expecting(STARTUP_TICKS..=steps.saturating_sub(1));
-    let state = stamps(log.states.iter().map(|s| s.header));
-    let setpoint = stamps(log.setpoints.iter().map(|s| s.header));
-    let actuator = stamps(log.actuators.iter().map(|s| s.header));
+    let p = PathStamps::of(&log);
     let case = |name: &str, latency| Case { group, name: name.into(), under_load, latency };
     Ok(vec![
-        case("state → position (setpoint published)", hop(counted(), &state, &setpoint, 0)),
-        case("setpoint → attitude (next actuator published)", next_after(counted(), &setpoint, &actuator)),
+        case("state → position (setpoint published)", hop(counted(), &p.state, &p.setpoint, 0)),
+        case("setpoint → attitude (next actuator published)", next_after(counted(), &p.setpoint, &p.actuator)),
         case(SENSOR_TO_ACTUATOR, returns.sensor_to_actuator),
         case("actuator → plant (received)", returns.command),
         case(CLOSED_LOOP, returns.closed_loop),
@@ -114,16 +129,14 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
     launch.config.scenario.duration_s = sim_s;
     let inproc = crate::sim::run(&launch.config, launch.controller, |_| {})?;
     let (graph_wall_s, log, _) = run_graph(plan, launch, &plan.out.join("lockstep-run"), "lockstep graph")?;
-    let state = stamps(log.states.iter().map(|s| s.header));
-    let setpoint = stamps(log.setpoints.iter().map(|s| s.header));
-    let actuator = stamps(log.actuators.iter().map(|s| s.header));
+    let p = PathStamps::of(&log);
     let case = |name: &str, latency| Case { group: Group::Lockstep, name: name.into(), under_load: false, latency };
     let cases = vec![
-        case("state → position (setpoint published)", hop(Latency::new(), &state, &setpoint, 0)),
-        case("setpoint → attitude (actuator published)", hop(Latency::new(), &setpoint, &actuator, 0)),
-        case("actuator → plant (next state published)", hop(Latency::new(), &actuator, &state, 1)),
-        case(SENSOR_TO_ACTUATOR, hop(Latency::new(), &state, &actuator, 0)),
-        case("tick (state → next state published)", hop(Latency::new(), &state, &state, 1)),
+        case("state → position (setpoint published)", hop(Latency::new(), &p.state, &p.setpoint, 0)),
+        case("setpoint → attitude (actuator published)", hop(Latency::new(), &p.setpoint, &p.actuator, 0)),
+        case("actuator → plant (next state published)", hop(Latency::new(), &p.actuator, &p.state, 1)),
+        case(SENSOR_TO_ACTUATOR, hop(Latency::new(), &p.state, &p.actuator, 0)),
+        case("tick (state → next state published)", hop(Latency::new(), &p.state, &p.state, 1)),
     ];
     let sim_s = inproc.summary.sim_s;
     let throughput = Lockstep {

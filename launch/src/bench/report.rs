@@ -155,7 +155,7 @@ fn at_most(aim: &str, measured: Option<(f64, String)>, limit: f64) -> Aim {
             aim: aim.into(),
             measured: format!("{} µs{how}", us(Some(v))),
             met: Some(v <= limit),
-            verdict: if v <= limit { "met".into() } else { format!("missed by {} µs ({:.1}× the aim)", us(Some(v - limit)), v / limit) },
+            verdict: if v <= limit { "met".into() } else { format!("missed by {} µs ({:.2}× the aim)", us(Some(v - limit)), v / limit) },
         },
     }
 }

@@ -350,7 +350,9 @@ mod tests {
         assert_eq!(r.closed_loop.quantile_ns(1.0), Some(500));
         assert_eq!(r.sensor_to_actuator.quantile_ns(0.0), Some(100));
         assert_eq!(r.command.quantile_ns(1.0), Some(300));
-        assert_eq!(Latency::expecting(100..=49).dropped(), 0);
+        // A run shorter than its warm-up expects nothing (the range is empty).
+        let (first, last) = (100, 49);
+        assert_eq!(Latency::expecting(first..=last).dropped(), 0);
     }
 
     #[test]

@@ -131,9 +131,19 @@ impl SynchronousMultiplexing for Timer {}
 impl Timer {
     fn new() -> Result<Self> {
         // SAFETY: timerfd_create has no memory-safety preconditions.
-        let raw = unsafe { libc::timerfd_create(libc::CLOCK_MONOTONIC, libc::TFD_NONBLOCK | libc::TFD_CLOEXEC) };
-        let fd = FileDescriptor::new(raw).ok_or_else(|| RuntimeError::io("creating a timerfd", std::io::Error::last_os_error()))?;
-        Ok(Self { fd, armed: Cell::new(false) })
+        let raw = unsafe {
+            libc::timerfd_create(
+                libc::CLOCK_MONOTONIC,
+                libc::TFD_NONBLOCK | libc::TFD_CLOEXEC,
+            )
+        };
+        let fd = FileDescriptor::new(raw).ok_or_else(|| {
+            RuntimeError::io("creating a timerfd", std::io::Error::last_os_error())
+        })?;
+        Ok(Self {
+            fd,
+            armed: Cell::new(false),
+        })
     }
 
     /// Fires `after` from now; `None` disarms (if armed).
@@ -143,12 +153,24 @@ impl Timer {
         }
         let after = after.unwrap_or(Duration::ZERO);
         let value = libc::itimerspec {
-            it_interval: libc::timespec { tv_sec: 0, tv_nsec: 0 },
-            it_value: libc::timespec { tv_sec: after.as_secs() as libc::time_t, tv_nsec: after.subsec_nanos() as libc::c_long },
+            it_interval: libc::timespec {
+                tv_sec: 0,
+                tv_nsec: 0,
+            },
+            it_value: libc::timespec {
+                tv_sec: after.as_secs() as libc::time_t,
+                tv_nsec: after.subsec_nanos() as libc::c_long,
+            },
         };
         // SAFETY: a valid timerfd and itimerspec; the old value is not wanted.
-        if unsafe { libc::timerfd_settime(self.fd.native_handle(), 0, &value, std::ptr::null_mut()) } != 0 {
-            return Err(RuntimeError::io("arming a timerfd", std::io::Error::last_os_error()));
+        if unsafe {
+            libc::timerfd_settime(self.fd.native_handle(), 0, &value, std::ptr::null_mut())
+        } != 0
+        {
+            return Err(RuntimeError::io(
+                "arming a timerfd",
+                std::io::Error::last_os_error(),
+            ));
         }
         self.armed.set(!after.is_zero());
         Ok(())
@@ -172,7 +194,10 @@ impl Waiter {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| RuntimeError::ipc("creating a WaitSet", e))?;
-        Ok(Self { waitset, timer: Timer::new()? })
+        Ok(Self {
+            waitset,
+            timer: Timer::new()?,
+        })
     }
 
     /// Attaches `subscribers` (and the shutdown pipe). `&mut self` because one WaitSet serves

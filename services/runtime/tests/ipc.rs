@@ -114,7 +114,10 @@ fn sub_millisecond_waits_time_out_and_leave_nothing_pending() {
         let list = waiter.attach(&[&sub]).unwrap();
         for micros in [1, 300, 999] {
             let t = std::time::Instant::now();
-            assert_eq!(list.wait(Duration::from_micros(micros)).unwrap(), WaitOutcome::TimedOut);
+            assert_eq!(
+                list.wait(Duration::from_micros(micros)).unwrap(),
+                WaitOutcome::TimedOut
+            );
             assert!(t.elapsed() >= Duration::from_micros(micros));
         }
         // A long wait after the timer fired still sleeps to its end (no stale expiry).
@@ -131,15 +134,34 @@ fn large_probe_read_in_place_with_its_stamp() {
     let iso = Isolated::new("probe-in-place");
     {
         // One subscriber with a short queue: a data segment of a few samples, not 16 × 66.
-        let limits = ServiceLimits { subscriber_max_buffer_size: 2, max_subscribers: 1, max_publishers: 1, ..ServiceLimits::default() };
-        let rt = Runtime::new(NodeOptions { limits, ..NodeOptions::new(VEHICLE, &iso.prefix, "both") }).unwrap();
-        let sub = rt.subscriber_with::<Probe<65504>>("probe", SubscriberOptions { buffer_size: 2, history: 0 }).unwrap();
+        let limits = ServiceLimits {
+            subscriber_max_buffer_size: 2,
+            max_subscribers: 1,
+            max_publishers: 1,
+            ..ServiceLimits::default()
+        };
+        let rt = Runtime::new(NodeOptions {
+            limits,
+            ..NodeOptions::new(VEHICLE, &iso.prefix, "both")
+        })
+        .unwrap();
+        let sub = rt
+            .subscriber_with::<Probe<65504>>(
+                "probe",
+                SubscriberOptions {
+                    buffer_size: 2,
+                    history: 0,
+                },
+            )
+            .unwrap();
         let publisher = rt.publisher::<Probe<65504>>("probe").unwrap();
         let stamp = publisher.publish_stamped(Probe::new(300)).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let list = waiter.attach(&[&sub]).unwrap();
         assert!(matches!(list.wait(LONG).unwrap(), WaitOutcome::Ready(_)));
-        let got = sub.next_with(|p| (p.header.seq, p.header.t_pub_ns, p.payload[65503])).unwrap();
+        let got = sub
+            .next_with(|p| (p.header.seq, p.header.t_pub_ns, p.payload[65503]))
+            .unwrap();
         assert_eq!(got, Some((300, stamp, 300u64 as u8)));
         assert_eq!(sub.next_with(|p| p.header.seq).unwrap(), None);
     }
