@@ -7,7 +7,7 @@ use std::fmt::Debug;
 use iceoryx2::prelude::ZeroCopySend;
 use skyloop_types::{
     ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
-    Reference, VehicleState, Wind,
+    Probe, Reference, VehicleState, Wind,
 };
 
 /// Access to the leading [`Header`] of a sample.
@@ -51,6 +51,15 @@ header_first!(
     Heartbeat,
     GuidanceCommand,
 );
+
+impl<const N: usize> HasHeader for Probe<N> {
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut Header {
+        &mut self.header
+    }
+}
 
 #[cfg(test)]
 mod tests {

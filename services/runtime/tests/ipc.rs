@@ -14,7 +14,7 @@ use std::time::Duration;
 
 use skyloop_runtime::*;
 use skyloop_types::{
-    ActuatorCommand, Header, Heartbeat, VehicleState, Wind, flags, source, topics,
+    ActuatorCommand, Header, Heartbeat, Probe, VehicleState, Wind, flags, source, topics,
 };
 
 const VEHICLE: &str = "uav1";
@@ -100,6 +100,72 @@ fn assert_same_sample(got: &VehicleState, sent: &VehicleState) {
     let mut expected = *sent;
     expected.header.t_pub_ns = got.header.t_pub_ns;
     assert_eq!(*got, expected);
+}
+
+/// Waits shorter than a millisecond (the WaitSet's own granularity) end on their precise
+/// timer: never early, and a fired timer leaves no wake-up behind for the next wait.
+#[test]
+fn sub_millisecond_waits_time_out_and_leave_nothing_pending() {
+    let iso = Isolated::new("sub-ms-wait");
+    {
+        let rt = iso.runtime("waiter");
+        let sub = rt.subscriber::<Wind>(topics::WIND).unwrap();
+        let mut waiter = Waiter::new().unwrap();
+        let list = waiter.attach(&[&sub]).unwrap();
+        for micros in [1, 300, 999] {
+            let t = std::time::Instant::now();
+            assert_eq!(
+                list.wait(Duration::from_micros(micros)).unwrap(),
+                WaitOutcome::TimedOut
+            );
+            assert!(t.elapsed() >= Duration::from_micros(micros));
+        }
+        // A long wait after the timer fired still sleeps to its end (no stale expiry).
+        let t = std::time::Instant::now();
+        assert_eq!(list.wait(SHORT).unwrap(), WaitOutcome::TimedOut);
+        assert!(t.elapsed() >= SHORT);
+    }
+    iso.finish();
+}
+
+/// A large sample is read in place, and the publisher learns the stamp it sent.
+#[test]
+fn large_probe_read_in_place_with_its_stamp() {
+    let iso = Isolated::new("probe-in-place");
+    {
+        // One subscriber with a short queue: a data segment of a few samples, not 16 × 66.
+        let limits = ServiceLimits {
+            subscriber_max_buffer_size: 2,
+            max_subscribers: 1,
+            max_publishers: 1,
+            ..ServiceLimits::default()
+        };
+        let rt = Runtime::new(NodeOptions {
+            limits,
+            ..NodeOptions::new(VEHICLE, &iso.prefix, "both")
+        })
+        .unwrap();
+        let sub = rt
+            .subscriber_with::<Probe<65504>>(
+                "probe",
+                SubscriberOptions {
+                    buffer_size: 2,
+                    history: 0,
+                },
+            )
+            .unwrap();
+        let publisher = rt.publisher::<Probe<65504>>("probe").unwrap();
+        let stamp = publisher.publish_stamped(Probe::new(300)).unwrap();
+        let mut waiter = Waiter::new().unwrap();
+        let list = waiter.attach(&[&sub]).unwrap();
+        assert!(matches!(list.wait(LONG).unwrap(), WaitOutcome::Ready(_)));
+        let got = sub
+            .next_with(|p| (p.header.seq, p.header.t_pub_ns, p.payload[65503]))
+            .unwrap();
+        assert_eq!(got, Some((300, stamp, 300u64 as u8)));
+        assert_eq!(sub.next_with(|p| p.header.seq).unwrap(), None);
+    }
+    iso.finish();
 }
 
 #[test]
