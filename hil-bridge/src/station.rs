@@ -64,14 +64,6 @@ impl Station {
         Ok(())
     }
 
-    /// Withdraws the liveliness token, as a crashed station would lose it.
-    pub fn withdraw_alive(&mut self) -> anyhow::Result<()> {
-        if let Some(t) = self.token.take() {
-            t.undeclare().wait().map_err(|e| anyhow::anyhow!("undeclaring the liveliness token: {e}"))?;
-        }
-        Ok(())
-    }
-
     /// The envelope of this station's next command.
     pub fn envelope<B>(&mut self, body: B, ttl_ms: u32) -> Envelope<B> {
         self.seq += 1;
@@ -109,10 +101,6 @@ impl Station {
 
     pub fn session(&self) -> &zenoh::Session {
         &self.session
-    }
-
-    pub fn vehicle(&self) -> &str {
-        &self.vehicle
     }
 }
 

@@ -92,6 +92,8 @@ enum Goal {
 
 /// What guidance flies now.
 #[derive(Debug, Clone, Copy, PartialEq)]
+// One plan per mission node, replaced a few times a flight: boxing the transfer buys nothing.
+#[allow(clippy::large_enum_variant)]
 enum Plan {
     Transfer { transfer: Transfer, then: Goal },
     Steady(Goal),
