@@ -2,7 +2,6 @@
 //! Table II, sweeps, figures and output. `main.rs` is only the command line.
 
 pub mod bench;
-pub mod bench_gateway;
 pub mod figures;
 pub mod graph;
 pub mod monitor;

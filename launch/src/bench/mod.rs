@@ -16,6 +16,7 @@
 
 pub mod chain;
 pub mod floor;
+pub mod gateway;
 pub mod graph;
 pub mod monte_carlo;
 pub mod other_hops;
@@ -317,7 +318,7 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
             }
             Step::MonteCarlo => results.monte_carlo = Some(monte_carlo::run(&plan.launch.config, plan.launch.controller, plan.opts.monte_carlo_runs)?),
             Step::Soak(s) => results.cases.extend(graph::realtime(plan, s, Group::Soak, false)?),
-            Step::Gateway => results.cases.push(crate::bench_gateway::case(plan, under_load)?),
+            Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
         }
         bar.inc(1);
     }

@@ -1,4 +1,4 @@
-//! Case 4, the hops that leave the host: the Zenoh gateway is `crate::bench_gateway`; the HIL
+//! Case 4, the hops that leave the host: the Zenoh gateway is `gateway.rs`; the HIL
 //! serial hop is measured once that link exists, and until then the report says why not.
 
 use serde::Serialize;

@@ -15,8 +15,8 @@ use skyloop_hil_bridge::wire;
 use skyloop_types::VehicleState;
 use zenoh::Wait;
 
-use crate::bench::stats::Latency;
-use crate::bench::{Case, Group, Plan, VEHICLE};
+use super::stats::Latency;
+use super::{Case, Group, Plan, VEHICLE};
 
 /// Seconds the graph runs before the measurement starts (start-up, session, subscriptions).
 const WARM_UP_S: f64 = 2.0;
