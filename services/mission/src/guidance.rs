@@ -185,24 +185,23 @@ impl Guidance {
         }
     }
 
-    /// A transfer from the reference at `t` to `target`, then `then`.
-    fn transfer_to(&mut self, t: f64, target: &ReferencePoint, speed: f64, then: impl FnOnce(&Transfer) -> Goal) {
-        let from = self.reference(t);
+    /// A transfer from `from` (the reference at `t` before the change) to `target`, then `then`.
+    fn transfer_to(&mut self, t: f64, from: &ReferencePoint, target: &ReferencePoint, speed: f64, then: impl FnOnce(&Transfer) -> Goal) {
         let distance = (target.p - from.p).norm();
         let duration = (PEAK_OVER_MEAN * distance / speed).max(self.limits.transfer_min_s);
-        let transfer = Transfer::new(t, duration, &from, target);
+        let transfer = Transfer::new(t, duration, from, target);
         self.plan = Plan::Transfer { transfer, then: then(&transfer) };
     }
 
-    fn go_to(&mut self, t: f64, p: Vector3<f64>, yaw: f64, landed: bool, speed: f64) {
+    fn go_to(&mut self, t: f64, from: &ReferencePoint, p: Vector3<f64>, yaw: f64, landed: bool, speed: f64) {
         let goal = Goal::Point { p, yaw, landed };
-        self.transfer_to(t, &self.goal_at(&goal, t), speed, |_| goal);
+        self.transfer_to(t, from, &self.goal_at(&goal, t), speed, |_| goal);
     }
 
     /// Joins the mission at mission time `tau`: the transfer ends where the mission is then.
-    fn join_mission(&mut self, t: f64, tau: f64) {
+    fn join_mission(&mut self, t: f64, from: &ReferencePoint, tau: f64) {
         let target = self.mission.reference(tau);
-        self.transfer_to(t, &target, self.limits.transfer_speed_mps, |tr| Goal::Mission { offset: tr.end() - tau });
+        self.transfer_to(t, from, &target, self.limits.transfer_speed_mps, |tr| Goal::Mission { offset: tr.end() - tau });
     }
 
     /// Flies an accepted command from time `t` on.
@@ -214,18 +213,18 @@ impl Guidance {
         match cmd.kind {
             command_kind::GOTO => {
                 self.leave(t);
-                self.go_to(t, Vector3::from(cmd.p), cmd.yaw, false, speed);
+                self.go_to(t, &here, Vector3::from(cmd.p), cmd.yaw, false, speed);
             }
             command_kind::TRAJECTORY => {
                 let trajectory = Trajectory::from_code(cmd.trajectory).ok_or(GuidanceError::UnknownTrajectory(cmd.trajectory))?;
                 self.mission = Mission::new(&switched_params(&self.params, trajectory, &here));
                 self.before_hold = None;
-                self.join_mission(t, 0.0);
+                self.join_mission(t, &here, 0.0);
             }
             command_kind::HOLD => {
                 self.before_hold = Some(self.goal());
                 self.leave(t);
-                self.go_to(t, here.p, here.yaw, false, speed);
+                self.go_to(t, &here, here.p, here.yaw, false, speed);
             }
             command_kind::LAND => {
                 if !self.landed() {
@@ -233,20 +232,20 @@ impl Guidance {
                 }
                 self.leave(t);
                 let ground = Vector3::new(here.p.x, here.p.y, self.limits.ground_z_m);
-                self.go_to(t, ground, here.yaw, true, self.limits.land_speed_mps);
+                self.go_to(t, &here, ground, here.yaw, true, self.limits.land_speed_mps);
             }
             // Already on the mission: nothing to change.
             command_kind::MISSION if on_mission => {}
             command_kind::MISSION => {
                 self.before_hold = None;
-                self.join_mission(t, self.mission_tau);
+                self.join_mission(t, &here, self.mission_tau);
             }
             command_kind::RESUME => match self.before_hold.take().ok_or(GuidanceError::NothingToResume)? {
                 Goal::Mission { .. } if on_mission => {}
-                Goal::Mission { .. } => self.join_mission(t, self.mission_tau),
+                Goal::Mission { .. } => self.join_mission(t, &here, self.mission_tau),
                 Goal::Point { p, yaw, landed } => {
                     self.leave(t);
-                    self.go_to(t, p, yaw, landed, if landed { self.limits.land_speed_mps } else { speed });
+                    self.go_to(t, &here, p, yaw, landed, if landed { self.limits.land_speed_mps } else { speed });
                 }
             },
             command_kind::ARM => self.armed = cmd.armed != 0,
