@@ -38,17 +38,6 @@ fn connect(endpoint: &str, vehicle: &str, name: &str, extra: &toml::Table) -> St
     }
 }
 
-/// Samples of one subscription until `until`, with their arrival times.
-fn collect<T: serde::de::DeserializeOwned>(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>, until: Instant) -> Vec<(Instant, T)> {
-    let mut out = Vec::new();
-    while Instant::now() < until {
-        if let Ok(Some(s)) = sub.recv_timeout(Duration::from_millis(20)) {
-            out.push((Instant::now(), station::decode::<T>(&s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))));
-        }
-    }
-    out
-}
-
 type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
 /// Samples of several subscriptions until `until`, read side by side: a subscription left
@@ -68,6 +57,11 @@ fn collect_all(subs: &[&Sub], until: Instant) -> Vec<Vec<zenoh::sample::Sample>>
 
 fn decoded<T: serde::de::DeserializeOwned>(samples: &[zenoh::sample::Sample]) -> Vec<T> {
     samples.iter().map(|s| station::decode::<T>(s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))).collect()
+}
+
+/// The decoded samples of one subscription until `until`.
+fn collect<T: serde::de::DeserializeOwned>(sub: &Sub, until: Instant) -> Vec<T> {
+    decoded(&collect_all(&[sub], until)[0])
 }
 
 /// Sends `body` until the gateway accepts it (it refuses commands until it has seen the vehicle).
@@ -171,7 +165,7 @@ fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
     assert_eq!(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), Reply::Accepted);
     rejected(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), "rate limited");
     // The transfer (1.5 m at 1 m/s, quintic: 2.8 s) ends on the target.
-    let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4)).into_iter().any(|(_, r)| r.p == target && r.v == [0.0; 3] && r.yaw == 0.3);
+    let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4)).into_iter().any(|r| r.p == target && r.v == [0.0; 3] && r.yaw == 0.3);
     drop(st);
     flight.land().summary();
     let log = read_log(&dir);
@@ -199,13 +193,13 @@ fn losing_the_commanding_station_holds_position() {
     // 4 m at 1 m/s takes 7.5 s; the station vanishes after 1 s.
     std::thread::sleep(Duration::from_secs(1));
     drop(gcs);
-    let seen: Vec<(Instant, Reference)> = collect(&refs, Instant::now() + Duration::from_secs(5));
+    let seen: Vec<Reference> = collect(&refs, Instant::now() + Duration::from_secs(5));
     drop(watcher);
     flight.land().summary();
     let log = read_log(&dir);
     let hold = log.commands.iter().find(|c| c.kind == command_kind::HOLD).expect("a hold in the log");
     assert!(hold.header.flags & flags::FAILSAFE != 0, "the hold is marked as a failsafe");
-    let (_, last) = seen.last().expect("reference telemetry");
+    let last = seen.last().expect("reference telemetry");
     assert!(last.v.iter().all(|v| v.abs() < 1e-9), "the reference stopped: {last:?}");
     assert!(last.p[0] < 4.0, "it held short of the target: {:?}", last.p);
     assert_clean(vehicle, &dir);

@@ -92,6 +92,11 @@ impl Command {
         }
     }
 
+    /// The sending station's name.
+    pub fn station(&self) -> &str {
+        self.meta().0
+    }
+
     /// Safety commands skip the rate limit: they must never wait behind one.
     fn is_safety(&self) -> bool {
         matches!(self, Command::Mode(Envelope { body: Mode::Hold | Mode::Land, .. }))

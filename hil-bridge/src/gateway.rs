@@ -83,16 +83,13 @@ impl Outlet {
         Ok(Self { limiter: RateLimiter::new(rate_hz), binary, json })
     }
 
-    /// Puts `value` if its rate allows; returns whether it did.
-    fn offer<T: Serialize>(&mut self, value: &T, now_s: f64) -> anyhow::Result<bool> {
-        if !self.limiter.ready(now_s) {
-            return Ok(false);
-        }
+    /// Puts `value` (and its JSON mirror); the caller has taken a slot of the limiter.
+    fn publish<T: Serialize>(&self, value: &T) -> anyhow::Result<()> {
         self.binary.put(wire::encode(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", self.binary.key_expr()))?;
         if let Some(j) = &self.json {
             j.put(wire::encode_json(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", j.key_expr()))?;
         }
-        Ok(true)
+        Ok(())
     }
 }
 
@@ -241,18 +238,24 @@ impl Gateway {
     /// Offers a shared-memory sample at its publication time.
     fn offer<T: Message + Serialize>(&mut self, topic: &str, value: Option<T>) -> anyhow::Result<()> {
         match value {
-            Some(v) => self.put(topic, &v, pub_time(&v)),
+            Some(v) => self.put(topic, pub_time(&v), |_| v),
             None => Ok(()),
         }
     }
 
-    fn put<T: Serialize>(&mut self, topic: &str, value: &T, at_s: f64) -> anyhow::Result<()> {
-        let outlet = self.outlets.get_mut(topic).expect("an outlet per telemetry topic");
-        if outlet.offer(value, at_s).with_context(|| format!("publishing {topic}"))? {
-            self.link.published += 1;
-        } else if outlet.limiter.enabled() {
-            self.link.rate_limited += 1;
+    /// Puts what `make` builds on `topic` if the topic's rate allows at `at_s`; `make` runs
+    /// only then, so a value that is costly to build (the health) is built at its own rate.
+    fn put<T: Serialize>(&mut self, topic: &str, at_s: f64, make: impl FnOnce(&mut Self) -> T) -> anyhow::Result<()> {
+        let limiter = &mut self.outlets.get_mut(topic).expect("an outlet per telemetry topic").limiter;
+        if !limiter.ready(at_s) {
+            if limiter.enabled() {
+                self.link.rate_limited += 1;
+            }
+            return Ok(());
         }
+        let value = make(self);
+        self.outlets[topic].publish(&value).with_context(|| format!("publishing {topic}"))?;
+        self.link.published += 1;
         Ok(())
     }
 
@@ -289,8 +292,7 @@ impl Gateway {
             self.nodes.insert(hb.header.source, hb);
         }
         let now_ns = monotonic_ns();
-        let health = self.health(now_ns);
-        self.put(HEALTH, &health, now_ns as f64 * 1e-9)
+        self.put(HEALTH, now_ns as f64 * 1e-9, |gw| gw.health(now_ns))
     }
 
     fn health(&mut self, now_ns: u64) -> Health {
@@ -348,11 +350,7 @@ impl Gateway {
     fn command(&mut self, name: &str, query: &Query) -> Result<(), Rejection> {
         let payload = query.payload().ok_or(Rejection::NoPayload)?.to_bytes();
         let cmd = Command::decode(name, &payload)?;
-        let station = match &cmd {
-            Command::Setpoint(e) => e.station.clone(),
-            Command::Mode(e) => e.station.clone(),
-            Command::Arm(e) => e.station.clone(),
-        };
+        let station = cmd.station().to_string();
         let alive = self.stations.contains(&station);
         let ctx = Context {
             state: self.state.as_ref(),
