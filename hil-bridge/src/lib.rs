@@ -1,12 +1,15 @@
-//! skyloop's bridge to the outside: the Zenoh gateway (telemetry out, checked commands in) and,
-//! later, the vehicle link that stands in for the plant. docs/zenoh.md documents the wire
-//! contract for ground stations written in other languages.
+//! skyloop's bridge to the outside: the Zenoh gateway (telemetry out, checked commands in) and
+//! the vehicle link that stands in for the plant (`vehicle`, `link`, `line`). docs/zenoh.md
+//! documents the wire contract for ground stations, docs/hil.md the one for vehicles.
 
 pub mod command;
 pub mod gateway;
 pub mod health;
+pub mod line;
+pub mod link;
 pub mod rate;
 pub mod station;
+pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;
 

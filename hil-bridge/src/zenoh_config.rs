@@ -7,7 +7,7 @@ use skyloop_types::GatewayParams;
 use zenoh::Config;
 
 /// Sets `key` (a `/`-separated path of Zenoh's configuration) to the JSON `value`.
-fn set(config: &mut Config, key: &str, value: &serde_json::Value) -> anyhow::Result<()> {
+pub(crate) fn set(config: &mut Config, key: &str, value: &serde_json::Value) -> anyhow::Result<()> {
     config.insert_json5(key, &value.to_string()).map_err(|e| anyhow::anyhow!("zenoh configuration `{key}` = {value}: {e}"))
 }
 
@@ -28,7 +28,7 @@ pub fn merge(config: &mut Config, table: &toml::Table, origin: &str) -> anyhow::
 }
 
 /// The shared base: given mode, no scouting of any kind.
-fn base(mode: &str) -> anyhow::Result<Config> {
+pub(crate) fn base(mode: &str) -> anyhow::Result<Config> {
     let mut c = Config::default();
     set(&mut c, "mode", &mode.into())?;
     set(&mut c, "scouting/multicast/enabled", &false.into())?;

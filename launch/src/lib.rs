@@ -2,6 +2,7 @@
 //! Table II, sweeps, figures and output. `main.rs` is only the command line.
 
 pub mod bench;
+pub mod emulator;
 pub mod figures;
 pub mod graph;
 pub mod monitor;

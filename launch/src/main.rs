@@ -136,7 +136,7 @@ struct ReportArgs {
 
 #[derive(Args)]
 struct NodeArgs {
-    /// plant, wind, mission, position, attitude, logger or gateway.
+    /// plant, wind, mission, position, attitude, logger, gateway, hil-bridge or vehicle-emulator.
     kind: String,
     /// The resolved launch file of the run (the launcher writes it into the run folder).
     #[arg(long, value_name = "FILE")]
@@ -144,10 +144,14 @@ struct NodeArgs {
     /// The run folder (the logger writes the log and the summary there).
     #[arg(long, value_name = "DIR")]
     run_dir: PathBuf,
-    /// Plant only: continue the flight from this state (JSON; the launcher's record of the last
-    /// state a crashed plant published) instead of starting it at the scenario's initial state.
+    /// Plant or vehicle emulator: continue the flight from this state (JSON; the launcher's
+    /// record of the last state published before the crash) instead of starting it at the
+    /// scenario's initial state.
     #[arg(long, value_name = "FILE")]
     resume: Option<PathBuf>,
+    /// Vehicle emulator: keep every state sent, in the run folder (vehicle-sent-<boot>.postcard).
+    #[arg(long)]
+    record: bool,
 }
 
 /// Command-line changes to a configuration, applied after the file it comes from.
@@ -352,13 +356,13 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
     let resume = match &a.resume {
         None => None,
-        Some(p) if kind == NodeKind::Plant => {
+        Some(p) if matches!(kind, NodeKind::Plant | NodeKind::VehicleEmulator) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             Some(serde_json::from_str(&text).with_context(|| format!("{}: not a state sample", p.display()))?)
         }
-        Some(_) => anyhow::bail!("--resume is for the plant only"),
+        Some(_) => anyhow::bail!("--resume is for the plant and the vehicle emulator only"),
     };
-    skyloop::graph::shells::run(kind, &launch, &a.run_dir, resume)
+    skyloop::graph::shells::run(kind, &launch, &a.run_dir, resume, a.record)
 }
 
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {

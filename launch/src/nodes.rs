@@ -80,6 +80,11 @@ impl PlantNode {
         VehicleState { header: h, p: arr3(&st.p), v: arr3(&st.v), q: arr4(&st.q), omega: arr3(&st.omega) }
     }
 
+    /// A tick in which the vehicle is held still (on its stand, before its first command).
+    pub fn hold(&mut self) {
+        self.seq += 1;
+    }
+
     /// Applies the command and wind of the current tick and advances to the next.
     pub fn step(&mut self, cmd: &ActuatorCommand, wind: &Wind) {
         self.plant.step(&skyloop_plant::Command { thrust: cmd.thrust, torque: vec3(cmd.torque) }, &vec3(wind.velocity));

@@ -35,6 +35,8 @@ pub struct Config {
     pub commands: CommandLimits,
     /// The Zenoh gateway.
     pub gateway: GatewayParams,
+    /// The vehicle link of a HIL run.
+    pub hil: HilParams,
 }
 
 impl Default for Config {
@@ -49,6 +51,7 @@ impl Default for Config {
             failsafe: Failsafe::default(),
             commands: CommandLimits::default(),
             gateway: GatewayParams::default(),
+            hil: HilParams::default(),
         }
     }
 }
@@ -111,7 +114,8 @@ impl Validate for Config {
         self.controllers.validate("controllers")?;
         self.failsafe.validate("failsafe")?;
         self.commands.validate("commands")?;
-        self.gateway.validate("gateway")
+        self.gateway.validate("gateway")?;
+        self.hil.validate("hil")
     }
 }
 

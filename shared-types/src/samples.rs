@@ -33,6 +33,8 @@ pub mod source {
     pub const LOGGER: u32 = 6;
     pub const BRIDGE: u32 = 7;
     pub const LAUNCHER: u32 = 8;
+    /// The HIL bridge: samples that came over the vehicle link.
+    pub const VEHICLE_LINK: u32 = 9;
 }
 
 /// Bits of [`Header::flags`].
@@ -181,6 +183,46 @@ pub struct GuidanceCommand {
     pub station_seq: u64,
 }
 
+/// Values of [`LinkStatus::state`].
+pub mod link_state {
+    /// No state from the vehicle yet.
+    pub const CONNECTING: u32 = 0;
+    /// States arrive.
+    pub const UP: u32 = 1;
+    /// States stopped: the bridge sends the last command again, for `hil.hold_s`.
+    pub const HOLDING: u32 = 2;
+    /// States stopped for longer than `hil.hold_s`: nothing is sent, the vehicle's failsafe flies.
+    pub const FAILSAFE: u32 = 3;
+}
+
+/// The HIL bridge's view of the vehicle link, once a second and at every change of `state`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
+#[type_name("skyloop::LinkStatus@v1")]
+pub struct LinkStatus {
+    pub header: Header,
+    /// See [`link_state`].
+    pub state: u32,
+    /// The vehicle's current boot id; a change is a restart.
+    pub boot: u32,
+    /// Vehicle restarts seen.
+    pub restarts: u64,
+    /// States received, lost (missing numbers), duplicated, late (out of order), corrupt (refused).
+    pub received: u64,
+    pub lost: u64,
+    pub duplicated: u64,
+    pub late: u64,
+    pub corrupt: u64,
+    /// Commands sent to the vehicle (held ones included).
+    pub sent: u64,
+    /// One-way latency (half the round trip) p50 and p99 since the start, µs.
+    pub latency_p50_us: f64,
+    pub latency_p99_us: f64,
+    /// Arrival jitter p50 and p99 since the start, µs.
+    pub jitter_p50_us: f64,
+    pub jitter_p99_us: f64,
+}
+
 /// Liveness of a node.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
@@ -227,6 +269,7 @@ const _: () = {
     assert!(size_of::<ActuatorCommand>() == 32 + 8 * 8);
     assert!(size_of::<ControllerStatus>() == 32 + 15 * 8);
     assert!(size_of::<Heartbeat>() == 32 + 16);
+    assert!(size_of::<LinkStatus>() == 32 + 8 + 7 * 8 + 4 * 8);
     assert!(size_of::<GuidanceCommand>() == 32 + 8 + 4 * 8 + 8 + 8);
 };
 
@@ -247,6 +290,7 @@ mod tests {
                 ControllerStatus::type_name(),
                 Heartbeat::type_name(),
                 GuidanceCommand::type_name(),
+                LinkStatus::type_name(),
             ]
         };
         for n in names {

@@ -23,6 +23,11 @@ pub const CMD: &str = "cmd";
 /// Zenoh only: where ground stations declare their liveliness tokens, `skyloop/<vehicle>/station/<name>`.
 pub const STATION: &str = "station";
 
+/// Zenoh only: the vehicle link's samples, `skyloop/<vehicle>/link/<sample>` (docs/hil.md).
+pub const LINK: &str = "link";
+/// The HIL bridge's link status (state, counts, timing), for the logger and the gateway.
+pub const LINK_STATUS: &str = "link_status";
+
 /// The service or key name of `topic` for `vehicle`.
 pub fn service_name(vehicle: &str, topic: &str) -> String {
     format!("skyloop/{vehicle}/{topic}")

@@ -12,7 +12,8 @@ use skyloop_logger::Summary;
 use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes, reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_types::{Heartbeat, VehicleState, source, topics};
+use skyloop_hil_bridge::line::{Relay, RelayStats, serial_endpoint};
+use skyloop_types::{Heartbeat, PTY_ENDPOINT, VehicleState, source, topics};
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
 use super::topology::NodeKind;
@@ -24,6 +25,25 @@ const GRACE: Duration = Duration::from_secs(3);
 
 /// Where the launcher leaves the state a restarted plant resumes from (`skyloop node plant --resume`).
 const RESUME_FILE: &str = "plant-resume.json";
+/// The emulated serial line's account of the run (`LineReport`), in the run folder.
+pub const LINE_FILE: &str = "line.json";
+
+/// What the emulated serial line carried and did to it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct LineReport {
+    /// CLOCK_MONOTONIC when the line opened, s: its fault windows count from there.
+    pub opened_s: f64,
+    pub baud: u32,
+    pub bridge_end: String,
+    pub vehicle_end: String,
+    pub stats: RelayStats,
+}
+
+/// The emulated serial line of a HIL run and when it opened.
+struct Line {
+    relay: Relay,
+    opened_s: f64,
+}
 
 /// Environment an external node gets, so that it can join the run.
 pub const ENV_PREFIX: &str = "SKYLOOP_PREFIX";
@@ -70,6 +90,8 @@ pub struct Supervisor {
     reload: Option<Reload>,
     /// Real time: the newest state the plant published, from which a restarted plant resumes.
     last_state: Option<VehicleState>,
+    /// HIL over the emulated serial line (`hil.listen = "pty"`): the line, alive as long as the run.
+    line: Option<Line>,
     _vehicle: VehicleLock,
 }
 
@@ -152,9 +174,34 @@ impl Supervisor {
         std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
         let launch_path = run_dir.join("launch.toml");
         let nodes = launch.nodes.iter().map(Node::new).collect();
-        let sup = Self { nodes, launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, _vehicle: vehicle };
+        let line = Self::open_line(&mut launch)?;
+        let sup = Self { nodes, launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, line, _vehicle: vehicle };
         sup.write_launch()?;
         Ok(sup)
+    }
+
+    /// A HIL run over `"pty"` gets its serial line here: two pseudo-terminals and a relay between
+    /// them, paced to `hil.baud` and injecting `hil.faults` from the run's seed; the bridge and
+    /// the emulator are given its two ends.
+    fn open_line(launch: &mut Launch) -> anyhow::Result<Option<Line>> {
+        let hil = &mut launch.config.hil;
+        let uses_link = launch.nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator));
+        if !uses_link || hil.listen != PTY_ENDPOINT {
+            return Ok(None);
+        }
+        let relay = Relay::open(hil.baud, &hil.faults, launch.config.seed).context("opening the emulated serial line (two pseudo-terminals)")?;
+        hil.listen = serial_endpoint(relay.bridge_path(), hil.baud);
+        hil.connect = serial_endpoint(relay.vehicle_path(), hil.baud);
+        tracing::info!(bridge = %hil.listen, vehicle = %hil.connect, "emulated serial line open");
+        Ok(Some(Line { relay, opened_s: skyloop_runtime::monotonic_ns() as f64 * 1e-9 }))
+    }
+
+    fn write_line_report(&self) -> anyhow::Result<()> {
+        let Some(line) = &self.line else { return Ok(()) };
+        let hil = &self.launch.config.hil;
+        let report = LineReport { opened_s: line.opened_s, baud: hil.baud, bridge_end: hil.listen.clone(), vehicle_end: hil.connect.clone(), stats: line.relay.stats() };
+        let path = self.run_dir.join(LINE_FILE);
+        std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))
     }
 
     /// The resolved launch and configuration in the run folder, which the nodes read.
@@ -179,7 +226,8 @@ impl Supervisor {
                 c.arg("node").arg(spec.kind.name()).arg("--launch").arg(&self.launch_path).arg("--run-dir").arg(&self.run_dir);
                 // A restarted plant continues the flight from the last state its predecessor
                 // published, instead of starting it over at t = 0 from the initial state.
-                if let (NodeKind::Plant, Some(s)) = (spec.kind, &self.last_state) {
+                // A restarted emulator likewise: the vehicle's physics went on while its software restarted.
+                if let (NodeKind::Plant | NodeKind::VehicleEmulator, Some(s)) = (spec.kind, &self.last_state) {
                     let path = self.run_dir.join(RESUME_FILE);
                     std::fs::write(&path, serde_json::to_string(s)?).with_context(|| format!("writing {}", path.display()))?;
                     c.arg("--resume").arg(path);
@@ -208,6 +256,9 @@ impl Supervisor {
     pub fn run(&mut self, mut progress: impl FnMut(u64)) -> anyhow::Result<()> {
         let outcome = self.supervise(&mut progress);
         self.stop_all();
+        if let Err(e) = self.write_line_report() {
+            tracing::warn!("{e:#}");
+        }
         let prefix = self.launch.prefix.clone();
         if let Err(e) = cleanup_dead_nodes(&prefix) {
             tracing::warn!("cleaning dead nodes of {prefix}: {e}");
@@ -234,7 +285,7 @@ impl Supervisor {
                 bail!("interrupted: stopped every node");
             }
             while let Some(hb) = heartbeats.next()? {
-                if hb.header.source == source::PLANT {
+                if hb.header.source == source::PLANT || hb.header.source == source::VEHICLE_LINK {
                     plant_ticks = hb.ticks;
                     progress(plant_ticks);
                 }
@@ -293,7 +344,7 @@ impl Supervisor {
     /// timeout ends the run.
     fn watch(&mut self) {
         let (beat, startup) = (Duration::from_millis(self.launch.supervision.heartbeat_timeout_ms), Duration::from_millis(self.launch.supervision.startup_timeout_ms));
-        for node in self.nodes.iter_mut().filter(|n| n.spec.kind != NodeKind::External && !n.silent) {
+        for node in self.nodes.iter_mut().filter(|n| n.spec.kind.in_shared_memory() && !n.silent) {
             let Some(pid) = node.child.as_ref().map(Child::id) else { continue };
             let (since, limit, what) = match node.last_beat {
                 Some(t) => (t, beat, "no heartbeat"),
@@ -324,6 +375,10 @@ impl Supervisor {
     /// graph itself cannot change during a run.
     fn apply(&mut self, mut new: Launch) -> anyhow::Result<Vec<NodeKind>> {
         new.prefix = self.launch.prefix.clone();
+        // The emulated line stays: its ends are this run's.
+        if self.line.is_some() && new.config.hil.listen == PTY_ENDPOINT {
+            (new.config.hil.listen, new.config.hil.connect) = (self.launch.config.hil.listen.clone(), self.launch.config.hil.connect.clone());
+        }
         let old = &self.launch;
         for (what, same) in [("mode", old.mode == new.mode), ("vehicle", old.vehicle == new.vehicle), ("nodes", old.nodes == new.nodes)] {
             if !same {
@@ -361,7 +416,7 @@ impl Supervisor {
                 tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
-            let flight_over = self.nodes.iter().any(|n| n.spec.kind == NodeKind::Plant && n.finished);
+            let flight_over = self.nodes.iter().any(|n| n.spec.kind.owns_time() && n.finished);
             let node = &mut self.nodes[i];
             let Some(child) = node.child.as_mut() else { continue };
             let Some(status) = child.try_wait()? else { continue };

@@ -171,7 +171,7 @@ impl Launch {
         let mut config: Config = table.try_into().map_err(|e: toml::de::Error| parse_err(format!("[config]: {e}")))?;
 
         if raw.nodes.is_empty() {
-            return Err(parse_err("no [[nodes]]: a graph needs at least a plant".into()));
+            return Err(parse_err("no [[nodes]]: a graph needs at least a plant (or a hil-bridge in its place)".into()));
         }
         let mut nodes = Vec::new();
         let mut plants = 0;
@@ -188,11 +188,18 @@ impl Launch {
                     k => return Err(field_err(at, format!("nodes[{i}].rate_hz"), format!("a {k} node runs at the physics rate; only position and attitude take a rate"))),
                 }
             }
+            if matches!(node.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator) && mode != Mode::Realtime {
+                return Err(field_err(at, format!("nodes[{i}].kind"), format!("a {} node runs on the wall clock: set mode = \"realtime\"", node.kind)));
+            }
             match node.kind {
-                NodeKind::Plant => {
+                k if k.owns_time() => {
                     plants += 1;
                     if plants > 1 {
-                        return Err(field_err(at, format!("nodes[{i}].kind"), format!("a second plant for vehicle {:?}: one vehicle has one plant", raw.vehicle.as_deref().unwrap_or("uav1"))));
+                        return Err(field_err(
+                            at,
+                            format!("nodes[{i}].kind"),
+                            format!("a second plant or hil-bridge for vehicle {:?}: one vehicle has one source of state", raw.vehicle.as_deref().unwrap_or("uav1")),
+                        ));
                     }
                 }
                 NodeKind::External => {
@@ -209,6 +216,9 @@ impl Launch {
             nodes.push(node);
         }
         config.validate("config").map_err(|e| parse_err(format!("[config] {e}")))?;
+        if nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)) {
+            skyloop_hil_bridge::link::check(&config.hil, &config.scenario).map_err(|e| parse_err(format!("[config] {e}")))?;
+        }
         Ok(Launch {
             mode,
             vehicle: raw.vehicle.unwrap_or_else(|| "uav1".into()),

@@ -11,7 +11,7 @@ use skyloop_runtime::{
     monotonic_ns, shutdown_requested,
 };
 use skyloop_types::topics::*;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, Reference, VehicleState, Wind, flags, source};
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus, Reference, VehicleState, Wind, flags, source};
 
 use super::launchfile::{Launch, Mode};
 use super::topology::{NodeKind, readers};
@@ -80,7 +80,8 @@ impl Shell {
 
 /// Runs node `kind` of `launch` until the run ends or shutdown is requested. `resume`: the
 /// state a restarted plant continues from (real time).
-pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<VehicleState>) -> anyhow::Result<()> {
+/// `record`: the emulator keeps every state it sends (`emulator::sent_file`).
+pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
     match (kind, launch.mode) {
         (NodeKind::Plant, Mode::Lockstep) if resume.is_some() => bail!("a lockstep plant cannot resume: the run stops when a node dies"),
         (NodeKind::Plant, Mode::Lockstep) => plant_lockstep(launch),
@@ -93,6 +94,13 @@ pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<Vehic
         (NodeKind::Gateway, _) => {
             skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup { vehicle: launch.vehicle.clone(), prefix: launch.prefix.clone(), config: launch.config.clone() })
         }
+        (NodeKind::HilBridge, _) => skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
+            vehicle: launch.vehicle.clone(),
+            prefix: launch.prefix.clone(),
+            config: launch.config.clone(),
+            out_dir: Some(run_dir.to_path_buf()),
+        }),
+        (NodeKind::VehicleEmulator, _) => crate::emulator::run(launch, run_dir, resume, record),
         (NodeKind::External, _) => bail!("external nodes are executables of their own, not `skyloop node external`"),
     }
 }
@@ -417,6 +425,7 @@ fn attitude(launch: &Launch) -> anyhow::Result<()> {
 /// Every topic of one tick, as the logger gathers them.
 #[derive(Default)]
 struct Tick {
+    link: LinkStatus,
     wind: Wind,
     reference: Reference,
     setpoint: AttitudeSetpoint,
@@ -479,6 +488,7 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let attitude_status = sh.subscriber::<ControllerStatus>(ATTITUDE_STATUS, DEEP_QUEUE)?;
     let actuator = sh.subscriber::<ActuatorCommand>(ACTUATOR, DEEP_QUEUE)?;
     let commands = sh.subscriber::<GuidanceCommand>(COMMAND, DEEP_QUEUE)?;
+    let link_status = sh.subscriber::<LinkStatus>(LINK_STATUS, DEEP_QUEUE)?;
     let mut last_command = GuidanceCommand::default();
     let lockstep = is_lockstep(launch);
     let cfg = launch.config.clone();
@@ -561,6 +571,7 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
                 drain_into(&status, &mut tick.status, &mut log, CONTROLLER_STATUS)?;
                 drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
                 drain_into(&attitude_status, &mut tick.attitude_status, &mut log, ATTITUDE_STATUS)?;
+                drain_into(&link_status, &mut tick.link, &mut log, LINK_STATUS)?;
                 metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
             }
             if k % LOGGER_ACK_EVERY == 0 || s.header.flags & flags::END != 0 {

@@ -16,6 +16,11 @@ pub enum NodeKind {
     Logger,
     /// The Zenoh gateway (hil-bridge): telemetry out, checked commands in.
     Gateway,
+    /// The HIL bridge in vehicle mode: the plant's stand-in, talking to a vehicle over `hil.listen`.
+    HilBridge,
+    /// The vehicle on the far end of the link, emulated (plant and wind cores, on-board
+    /// attitude control and failsafe). Not a node of the graph's shared memory: only the link.
+    VehicleEmulator,
     /// A user's own executable; its ports are its own business.
     External,
 }
@@ -24,7 +29,8 @@ impl NodeKind {
     /// The simulation graph of `launch/sim.toml`.
     pub const BUILT_IN: [NodeKind; 6] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger];
     /// Every kind `skyloop node` runs.
-    pub const RUNNABLE: [NodeKind; 7] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger, Self::Gateway];
+    pub const RUNNABLE: [NodeKind; 9] =
+        [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger, Self::Gateway, Self::HilBridge, Self::VehicleEmulator];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -35,8 +41,20 @@ impl NodeKind {
             Self::Attitude => "attitude",
             Self::Logger => "logger",
             Self::Gateway => "gateway",
+            Self::HilBridge => "hil-bridge",
+            Self::VehicleEmulator => "vehicle-emulator",
             Self::External => "external",
         }
+    }
+
+    /// The node whose ticks are the flight's: the plant, or the bridge that stands in for it.
+    pub fn owns_time(self) -> bool {
+        matches!(self, Self::Plant | Self::HilBridge)
+    }
+
+    /// True for the nodes that join the graph's shared memory (and so send heartbeats).
+    pub fn in_shared_memory(self) -> bool {
+        !matches!(self, Self::External | Self::VehicleEmulator)
     }
 
     /// Topics the node reads (heartbeats aside).
@@ -47,9 +65,10 @@ impl NodeKind {
             Self::Mission => &[STATE, COMMAND],
             Self::Position => &[STATE, REFERENCE],
             Self::Attitude => &[STATE, ATTITUDE_SETPOINT],
-            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS, COMMAND],
+            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS, COMMAND, LINK_STATUS],
             Self::Gateway => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS],
-            Self::External => &[],
+            Self::HilBridge => &[ATTITUDE_SETPOINT, ACTUATOR],
+            Self::External | Self::VehicleEmulator => &[],
         }
     }
 
@@ -63,7 +82,8 @@ impl NodeKind {
             Self::Attitude => &[ACTUATOR, ATTITUDE_STATUS],
             Self::Logger => &[LOGGER_PROGRESS],
             Self::Gateway => &[COMMAND],
-            Self::External => &[],
+            Self::HilBridge => &[STATE, LINK_STATUS],
+            Self::External | Self::VehicleEmulator => &[],
         }
     }
 }
@@ -80,9 +100,11 @@ impl NodeKind {
             Self::Position => &["controller", "config.scenario", "config.vehicle", "config.controllers"],
             Self::Attitude => &["controller", "config.scenario", "config.vehicle", "config.controllers", "config.failsafe"],
             Self::Gateway => &["config.gateway", "config.commands", "config.mission"],
+            Self::HilBridge => &["config.scenario", "config.hil"],
             // The logger records the whole launch in its metadata: a new one starts a new file.
             // An external node reads what it likes of the launch file.
-            Self::Logger | Self::External => &["controller", "config"],
+            // The emulator is a whole vehicle: plant, wind and attitude control.
+            Self::Logger | Self::External | Self::VehicleEmulator => &["controller", "config"],
         }
     }
 }

@@ -6,7 +6,7 @@ use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat, LinkStatus,
     Probe, Reference, VehicleState, Wind,
 };
 
@@ -50,6 +50,7 @@ header_first!(
     ControllerStatus,
     Heartbeat,
     GuidanceCommand,
+    LinkStatus,
 );
 
 impl<const N: usize> HasHeader for Probe<N> {

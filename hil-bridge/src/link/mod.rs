@@ -1,0 +1,188 @@
+//! The vehicle link: the samples, keys and Zenoh sessions of both ends, the link budget, and
+//! the bookkeeping of what arrives (sequence, timing). docs/hil.md is the contract a vehicle's
+//! firmware implements.
+
+pub mod samples;
+pub mod sequence;
+pub mod stats;
+pub mod watch;
+
+use skyloop_types::{ConfigError, Cut, HilParams, LINK_OVERHEAD_BYTES, Scenario, check};
+use zenoh::Config;
+
+pub use samples::{Corrupt, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
+
+use crate::zenoh_config::{base, merge, set};
+
+/// Key of a link sample: `skyloop/<vehicle>/link/<sample>`.
+pub fn key(vehicle: &str, sample: &str) -> String {
+    format!("{}/{sample}", skyloop_types::topics::service_name(vehicle, skyloop_types::topics::LINK))
+}
+
+/// Physics ticks between two states the vehicle sends.
+pub fn state_stride(hil: &HilParams, scenario: &Scenario) -> u64 {
+    scenario.ticks_per_update(hil.state_rate_hz)
+}
+
+/// Bytes per second the link needs in each direction, against what the line carries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    /// Vehicle to ground, bytes/s.
+    pub down: f64,
+    /// Ground to vehicle, bytes/s.
+    pub up: f64,
+    /// The line's capacity in each direction, bytes/s.
+    pub capacity: f64,
+}
+
+impl Budget {
+    /// The busier direction's share of the line.
+    pub fn load(&self) -> f64 {
+        self.down.max(self.up) / self.capacity
+    }
+}
+
+/// The link's needs at `hil`'s rates with the widest encodings of its samples.
+pub fn budget(hil: &HilParams) -> Budget {
+    let state = LinkState { boot: u32::MAX, seq: u32::MAX, flags: samples::LINK_FLAGS, echo_us: u32::MAX, held_us: u32::MAX, ..Default::default() };
+    let command = match hil.cut {
+        Cut::AttitudeSetpoint => samples::max_encoded_len(LinkSetpoint { seq: u32::MAX, sent_us: u32::MAX, flags: samples::LINK_FLAGS, ..Default::default() }),
+        Cut::Actuator => samples::max_encoded_len(LinkActuator { seq: u32::MAX, sent_us: u32::MAX, flags: samples::LINK_FLAGS, ..Default::default() }),
+    };
+    let per_s = |bytes: usize| (bytes as f64 + LINK_OVERHEAD_BYTES) * hil.state_rate_hz;
+    Budget { down: per_s(samples::max_encoded_len(state)), up: per_s(command), capacity: hil.line_bytes_per_s() }
+}
+
+/// Checks `hil` against the scenario and, on a serial line, against its capacity; the error
+/// names the field and the limit.
+pub fn check(hil: &HilParams, scenario: &Scenario) -> Result<(), ConfigError> {
+    check::rate_dividing("hil", "state_rate_hz", hil.state_rate_hz, scenario.dt_s)?;
+    // The ground's controllers run on each state: their rate must divide the state rate, or
+    // they would be stepped with a period the states do not have.
+    let ground = match hil.cut {
+        Cut::AttitudeSetpoint => vec![("position_rate_hz", scenario.position_rate_hz)],
+        Cut::Actuator => vec![("position_rate_hz", scenario.position_rate_hz), ("attitude_rate_hz", scenario.attitude_rate_hz)],
+    };
+    for (field, rate) in ground {
+        let ratio = hil.state_rate_hz / rate;
+        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err(ConfigError::OutOfRange {
+                field: format!("scenario.{field}"),
+                value: format!("{rate}"),
+                limit: format!("a divisor of hil.state_rate_hz = {} Hz: the ground controllers step on the states the vehicle sends", hil.state_rate_hz),
+            });
+        }
+    }
+    if hil.is_serial() {
+        let b = budget(hil);
+        if b.load() > hil.max_line_load {
+            return Err(ConfigError::OutOfRange {
+                field: "hil.state_rate_hz".into(),
+                value: format!("{}", hil.state_rate_hz),
+                limit: format!(
+                    "at most {:.0} Hz: the link needs {:.0} B/s down and {:.0} B/s up, and hil.baud = {} carries {:.0} B/s, of which hil.max_line_load = {} may be used",
+                    hil.state_rate_hz * hil.max_line_load / b.load(),
+                    b.down,
+                    b.up,
+                    hil.baud,
+                    b.capacity,
+                    hil.max_line_load
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A publisher of link samples on `key`: express (never held back for batching), dropped
+/// rather than queued when the line is full (a late sample is worth less than the next one),
+/// at real-time priority. No encoding is attached: the key names the sample, and an encoding
+/// string would cost its length on every sample, on a line where every byte counts.
+pub fn publisher(session: &zenoh::Session, key: String) -> anyhow::Result<zenoh::pubsub::Publisher<'static>> {
+    use zenoh::Wait;
+    use zenoh::qos::{CongestionControl, Priority};
+    // A declared key expression travels once; each sample then names it by a small number
+    // instead of its 20–40 characters.
+    let declared = session.declare_keyexpr(key.clone()).wait().map_err(|e| anyhow::anyhow!("declaring the key {key}: {e}"))?;
+    session
+        .declare_publisher(declared)
+        .congestion_control(CongestionControl::Drop)
+        .priority(Priority::RealTime)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the link publisher {key}: {e}"))
+}
+
+/// Lease, keep-alive and open timeouts of either end: Zenoh's defaults (10 s) would take that
+/// long to notice a dead link and to set up a new one.
+fn timeouts(c: &mut Config, hil: &HilParams) -> anyhow::Result<()> {
+    set(c, "transport/link/tx/lease", &hil.lease_ms.into())?;
+    set(c, "transport/unicast/open_timeout", &hil.open_timeout_ms.into())?;
+    set(c, "transport/unicast/accept_timeout", &hil.open_timeout_ms.into())?;
+    Ok(())
+}
+
+/// The bridge's end: listens on `hil.listen` (exactly one end listens).
+pub fn bridge_config(hil: &HilParams) -> anyhow::Result<Config> {
+    let mut c = base("router")?;
+    set(&mut c, "listen/endpoints", &serde_json::json!([hil.listen]))?;
+    // A router stamps every sample with its clock and id (26 bytes), more than half a setpoint;
+    // the link's samples carry the times they need.
+    set(&mut c, "timestamping/enabled", &false.into())?;
+    timeouts(&mut c, hil)?;
+    merge(&mut c, &hil.zenoh, "hil.zenoh")?;
+    Ok(c)
+}
+
+/// The vehicle's end: connects to `hil.connect` and keeps retrying, so that it comes back by
+/// itself when the line returns or the bridge restarts.
+pub fn vehicle_config(hil: &HilParams) -> anyhow::Result<Config> {
+    let mut c = base("peer")?;
+    // A peer listens on every interface by default: the vehicle end listens nowhere.
+    set(&mut c, "listen/endpoints", &serde_json::json!([]))?;
+    set(&mut c, "connect/endpoints", &serde_json::json!([hil.connect]))?;
+    set(&mut c, "connect/timeout_ms", &serde_json::json!(-1))?;
+    set(&mut c, "connect/exit_on_failure", &false.into())?;
+    set(&mut c, "connect/retry", &serde_json::json!({ "period_init_ms": hil.retry_ms, "period_max_ms": hil.retry_ms, "period_increase_factor": 1 }))?;
+    timeouts(&mut c, hil)?;
+    merge(&mut c, &hil.zenoh, "hil.zenoh")?;
+    Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_cut_fits_921600_baud_with_margin_and_the_actuator_cut_does_not() {
+        let hil = HilParams::default();
+        let b = budget(&hil);
+        assert!(b.load() <= hil.max_line_load, "{b:?}");
+        check(&hil, &Scenario { position_rate_hz: 250.0, ..Scenario::default() }).unwrap();
+        // The actuator cut needs the state at the attitude rate (1 kHz): more than the line carries.
+        let actuator = HilParams { cut: Cut::Actuator, state_rate_hz: 1000.0, ..HilParams::default() };
+        assert!(budget(&actuator).load() > 1.0);
+        let e = check(&actuator, &Scenario::default()).unwrap_err().to_string();
+        assert!(e.contains("hil.state_rate_hz") && e.contains("921600"), "{e}");
+        // ... and fits 3 Mbaud, or TCP, which has no budget to check.
+        check(&HilParams { baud: 3_000_000, ..actuator.clone() }, &Scenario::default()).unwrap();
+        check(&HilParams { listen: "tcp/127.0.0.1:7450".into(), connect: "tcp/127.0.0.1:7450".into(), ..actuator }, &Scenario::default()).unwrap();
+    }
+
+    #[test]
+    fn ground_rates_must_divide_the_state_rate() {
+        let e = check(&HilParams::default(), &Scenario::default()).unwrap_err().to_string();
+        assert!(e.contains("scenario.position_rate_hz") && e.contains("250"), "{e}");
+    }
+
+    #[test]
+    fn both_ends_time_out_fast_and_only_the_bridge_listens() {
+        let hil = HilParams { listen: "tcp/127.0.0.1:7450".into(), connect: "tcp/127.0.0.1:7450".into(), ..HilParams::default() };
+        let b = bridge_config(&hil).unwrap();
+        assert_eq!(b.get_json("transport/link/tx/lease").unwrap(), "1000");
+        assert_eq!(b.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:7450"]"#);
+        let v = vehicle_config(&hil).unwrap();
+        assert_eq!(v.get_json("listen/endpoints").unwrap(), "[]");
+        assert_eq!(v.get_json("connect/endpoints").unwrap(), r#"["tcp/127.0.0.1:7450"]"#);
+    }
+}

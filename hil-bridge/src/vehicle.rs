@@ -1,0 +1,298 @@
+//! The bridge in vehicle mode: it takes the plant's place in the graph. States from the vehicle
+//! go into shared memory as `state`, with the plant's sample and name; the controllers' output
+//! at the cut (`attitude_setpoint` or `actuator`) goes to the vehicle.
+//!
+//! Two threads, because each waits on a different thing and neither may wait for the other:
+//! the downlink blocks on Zenoh for the vehicle's states and publishes each the moment it
+//! arrives; the uplink blocks on shared memory for the controllers' commands and sends each the
+//! moment it is published. The uplink also runs the link watch: when states stop it sends the
+//! last command again for `hil.hold_s`, then stops and flags FAILSAFE, and the vehicle's
+//! on-board failsafe flies.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+use skyloop_runtime::{HeartbeatPublisher, NodeOptions, NodeStatus, Runtime, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested};
+use skyloop_types::topics::{LINK_STATUS, STATE};
+use skyloop_types::{Config, Cut, Header, LinkStatus, VehicleState, flags, link_state, source};
+use zenoh::Wait;
+
+use crate::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use crate::link::stats::{LinkTiming, TimingSummary, link_clock_us};
+use crate::link::watch::{LinkWatch, Transition, state_name};
+use crate::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
+
+/// Heartbeat period, like every node.
+const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// The link status goes into shared memory this often (and at every change of state).
+const STATUS_PERIOD_S: f64 = 1.0;
+/// Longest the downlink blocks on Zenoh before it looks for a shutdown.
+const DOWNLINK_POLL: Duration = Duration::from_millis(50);
+/// The bridge's report at the end of the run, in its output folder.
+pub const REPORT_FILE: &str = "link.json";
+
+/// What the bridge needs to join a graph.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub vehicle: String,
+    pub prefix: String,
+    pub config: Config,
+    /// Where [`REPORT_FILE`] goes (none: not written).
+    pub out_dir: Option<PathBuf>,
+}
+
+/// A restart of the vehicle's software, seen as a new boot id.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Restart {
+    /// CLOCK_MONOTONIC, s.
+    pub at_s: f64,
+    pub from_boot: u32,
+    pub to_boot: u32,
+    /// The first tick of the new boot.
+    pub seq: u64,
+}
+
+/// The whole run's account of the link ([`REPORT_FILE`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LinkReport {
+    pub endpoint: String,
+    pub cut: String,
+    pub states: SequenceCounts,
+    /// States refused by their checks, by reason.
+    pub corrupt: BTreeMap<String, u64>,
+    pub restarts: Vec<Restart>,
+    pub transitions: Vec<Transition>,
+    pub timing: TimingSummary,
+    /// Commands sent, and of those sent again while holding.
+    pub commands_sent: u64,
+    pub commands_held: u64,
+}
+
+impl LinkReport {
+    pub fn corrupt_total(&self) -> u64 {
+        self.corrupt.values().sum()
+    }
+}
+
+/// What the downlink learns, for the uplink and the report.
+#[derive(Default)]
+struct Downlink {
+    last_at_s: Option<f64>,
+    boot: Option<u32>,
+    newest: Option<LinkState>,
+    report: LinkReport,
+    timing: LinkTiming,
+    ended: bool,
+}
+
+/// Runs the bridge until the vehicle's last state (END) or shutdown.
+pub fn run(setup: &Setup) -> anyhow::Result<()> {
+    link::check(&setup.config.hil, &setup.config.scenario)?;
+    match setup.config.hil.cut {
+        Cut::AttitudeSetpoint => run_cut::<LinkSetpoint>(setup),
+        Cut::Actuator => run_cut::<LinkActuator>(setup),
+    }
+}
+
+fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
+    let hil = &setup.config.hil;
+    let zcfg = link::bridge_config(hil)?;
+    let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("opening the vehicle link on {}: {e}", hil.listen))?;
+    tracing::info!(listen = %hil.listen, cut = ?hil.cut, zid = %session.zid(), "vehicle link listening");
+    let states = session
+        .declare_subscriber(link::key(&setup.vehicle, LinkState::KEY))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to the vehicle's states: {e}"))?;
+    let commands = link::publisher(&session, link::key(&setup.vehicle, C::KEY))?;
+    let shared = Arc::new(Mutex::new(Downlink { report: LinkReport { endpoint: hil.listen.clone(), cut: format!("{:?}", hil.cut), ..Default::default() }, ..Default::default() }));
+    let stop = AtomicBool::new(false);
+    let dt = setup.config.scenario.dt_s;
+    let outcome = std::thread::scope(|scope| {
+        let down = scope.spawn(|| {
+            let r = downlink(setup, &states, &shared, &stop, dt);
+            stop.store(true, Ordering::SeqCst);
+            r
+        });
+        let up = uplink::<C>(setup, &commands, &shared, &stop);
+        stop.store(true, Ordering::SeqCst);
+        let down = down.join().map_err(|_| anyhow::anyhow!("the downlink thread panicked"))?;
+        up.and(down)
+    });
+    let report = {
+        let mut d = shared.lock().expect("downlink lock");
+        d.report.timing = d.timing.summary();
+        d.report.clone()
+    };
+    tracing::info!(
+        received = report.states.received,
+        lost = report.states.lost,
+        corrupt = report.corrupt_total(),
+        restarts = report.restarts.len(),
+        latency_p50_us = report.timing.one_way.p50_us,
+        latency_p99_us = report.timing.one_way.p99_us,
+        "vehicle link closed"
+    );
+    if let Some(dir) = &setup.out_dir {
+        let path = dir.join(REPORT_FILE);
+        std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    session.close().wait().map_err(|e| anyhow::anyhow!("closing the vehicle link: {e}"))?;
+    outcome
+}
+
+fn now_s() -> f64 {
+    monotonic_ns() as f64 * 1e-9
+}
+
+/// Vehicle → shared memory, one state at a time as it arrives.
+fn downlink(
+    setup: &Setup,
+    states: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    shared: &Mutex<Downlink>,
+    stop: &AtomicBool,
+    dt: f64,
+) -> anyhow::Result<()> {
+    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge-downlink"))?;
+    let publisher = rt.publisher::<VehicleState>(STATE)?;
+    let mut tracker = SequenceTracker::new(link::state_stride(&setup.config.hil, &setup.config.scenario));
+    while !stop.load(Ordering::SeqCst) && !shutdown_requested() {
+        let Some(sample) = states.recv_timeout(DOWNLINK_POLL).map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))? else { continue };
+        let arrived_ns = monotonic_ns();
+        let bytes = sample.payload().to_bytes();
+        let mut d = shared.lock().expect("downlink lock");
+        let s = match LinkState::decode(&bytes) {
+            Ok(s) => s,
+            Err(why) => {
+                let n = d.report.corrupt.entry(why.to_string()).or_default();
+                *n += 1;
+                if *n == 1 {
+                    tracing::warn!("refused a state from the vehicle: {why}");
+                }
+                continue;
+            }
+        };
+        if let Some(old) = d.boot
+            && old != s.boot
+        {
+            tracing::warn!(from_boot = old, to_boot = s.boot, tick = s.seq, "the vehicle restarted");
+            d.report.restarts.push(Restart { at_s: arrived_ns as f64 * 1e-9, from_boot: old, to_boot: s.boot, seq: s.seq.into() });
+            tracker.reset();
+            d.timing.reset();
+        }
+        d.boot = Some(s.boot);
+        let arrival = tracker.observe(s.seq.into());
+        d.report.states = tracker.counts;
+        if let Arrival::Next { lost } = arrival
+            && lost > 0
+        {
+            tracing::debug!(lost, tick = s.seq, "states lost on the link");
+        }
+        if !arrival.is_new() {
+            continue;
+        }
+        publisher.publish(s.to_state(dt))?;
+        d.timing.arrived(s.seq.into(), link_clock_us(arrived_ns), s.echo_us, s.held_us, dt);
+        d.last_at_s = Some(arrived_ns as f64 * 1e-9);
+        d.newest = Some(s);
+        if s.flags & flags::END != 0 {
+            d.ended = true;
+            tracing::info!(tick = s.seq, "the vehicle's last state: the run ended");
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+/// Shared memory → vehicle, and the link watch.
+fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>, shared: &Mutex<Downlink>, stop: &AtomicBool) -> anyhow::Result<()> {
+    let hil = &setup.config.hil;
+    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge"))?;
+    let mut heartbeat = HeartbeatPublisher::new(&rt, source::VEHICLE_LINK, HEARTBEAT_PERIOD)?;
+    let input = rt.subscriber_with::<C::Sample>(C::TOPIC, SubscriberOptions { buffer_size: 4, history: 1 })?;
+    let status_pub = rt.publisher::<LinkStatus>(LINK_STATUS)?;
+    let mut waiter = Waiter::new()?;
+    let wake = waiter.attach(&[&input])?;
+    let period_s = 1.0 / hil.state_rate_hz;
+    let period = Duration::from_secs_f64(period_s);
+    let mut watch = LinkWatch::new(period_s, hil.hold_s);
+    let mut last: Option<C> = None;
+    let mut last_sent_s = f64::NEG_INFINITY;
+    let mut next_status_s = 0.0;
+    let send = |c: &C| commands.put(c.encode()).wait().map_err(|e| anyhow::anyhow!("sending a command to the vehicle: {e}"));
+    while !stop.load(Ordering::SeqCst) {
+        if let WaitOutcome::Shutdown = wake.wait(period)? {
+            break;
+        }
+        let mut sent = 0;
+        if let Some(sample) = input.latest()? {
+            let c = C::from_sample(&sample, link_clock_us(monotonic_ns()));
+            send(&c)?;
+            (last, last_sent_s, sent) = (Some(c), now_s(), 1);
+        }
+        let now = now_s();
+        let (last_at, ticks) = {
+            let d = shared.lock().expect("downlink lock");
+            (d.last_at_s, d.newest.map_or(0, |s| u64::from(s.seq)))
+        };
+        let change = watch.update(now, last_at);
+        let mut held = 0;
+        if watch.state() == link_state::HOLDING
+            && now - last_sent_s >= period_s
+            && let Some(c) = last.as_mut()
+        {
+            // Sent again unchanged but flagged, so that the vehicle knows the ground is alive
+            // and flying blind.
+            c.set_flags(c.flags() | flags::STALE_INPUT);
+            send(c)?;
+            (last_sent_s, held) = (now, 1);
+        }
+        let mut d = shared.lock().expect("downlink lock");
+        d.report.commands_sent += sent + held;
+        d.report.commands_held += held;
+        if let Some(t) = change {
+            let log = format!("vehicle link: {} -> {} after {:.0} ms of silence", state_name(t.from), state_name(t.to), t.silence_s * 1e3);
+            match t.to {
+                link_state::UP => tracing::info!("{log}"),
+                _ => tracing::warn!("{log}"),
+            }
+            d.report.transitions.push(t);
+        }
+        if change.is_some() || now >= next_status_s {
+            next_status_s = now + STATUS_PERIOD_S;
+            status_pub.publish(status(&d, watch.state(), setup.config.scenario.dt_s))?;
+        }
+        let node = if watch.state() == link_state::FAILSAFE { NodeStatus::Failsafe } else { NodeStatus::Running };
+        heartbeat.tick(node, ticks)?;
+        if d.ended {
+            break;
+        }
+    }
+    Ok(())
+}
+
+fn status(d: &Downlink, state: u32, dt_s: f64) -> LinkStatus {
+    let t = d.timing.summary();
+    let c = d.report.states;
+    let fs = if state == link_state::FAILSAFE { flags::FAILSAFE } else { 0 };
+    LinkStatus {
+        header: Header { seq: d.newest.map_or(0, |s| s.seq.into()), t_sim_ns: d.newest.map_or(0, |s| s.to_state(dt_s).header.t_sim_ns), t_pub_ns: 0, source: source::VEHICLE_LINK, flags: flags::VALID | fs },
+        state,
+        boot: d.boot.unwrap_or_default(),
+        restarts: d.report.restarts.len() as u64,
+        received: c.received,
+        lost: c.lost,
+        duplicated: c.duplicated,
+        late: c.late,
+        corrupt: d.report.corrupt_total(),
+        sent: d.report.commands_sent,
+        latency_p50_us: t.one_way.p50_us,
+        latency_p99_us: t.one_way.p99_us,
+        jitter_p50_us: t.jitter.p50_us,
+        jitter_p99_us: t.jitter.p99_us,
+    }
+}

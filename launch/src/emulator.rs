@@ -1,0 +1,223 @@
+//! `skyloop node vehicle-emulator`: the vehicle on the far end of the HIL link, standing in for
+//! firmware. It is the plant and wind cores (and, when the loop is cut at the attitude setpoint,
+//! the attitude controller's core) on the wall clock behind a Zenoh session, speaking only the
+//! link's samples (docs/hil.md). It shares nothing with the ground graph but the link.
+//!
+//! On board, as a flight controller would:
+//! - until the first command the vehicle is held still (on its stand) while time runs;
+//! - a command older than `hil.onboard_timeout_s` is not flown: the vehicle levels and descends
+//!   (the attitude node's failsafe law, on the on-board attitude controller) until commands return;
+//! - every change is logged and flagged FAILSAFE in the states it sends.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use serde::{Deserialize, Serialize};
+use skyloop_hil_bridge::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use skyloop_hil_bridge::link::{self, LinkActuator, LinkSample, LinkSetpoint, LinkState};
+use skyloop_runtime::{monotonic_ns, shutdown_requested};
+use skyloop_types::{ActuatorCommand, ControllerStatus, Cut, VehicleState, flags};
+use zenoh::Wait;
+
+use crate::graph::launchfile::Launch;
+use crate::nodes::{self, PlantNode, WindNode, controller_nodes, tick_time};
+
+/// The emulator's account of a run of boot `boot` ([`VehicleReport`]), in the run folder.
+pub fn report_file(boot: u32) -> String {
+    format!("vehicle-{boot}.json")
+}
+
+/// With `--record`: every state boot `boot` sent, in order (postcard `Vec<LinkState>`), to check
+/// that the ground accepted nothing else.
+pub fn sent_file(boot: u32) -> String {
+    format!("vehicle-sent-{boot}.postcard")
+}
+/// The last state goes out this many times, one state period apart: it ends the run on the
+/// ground, and a single copy may be lost on the line.
+const END_REPEATS: u32 = 3;
+
+/// A change of the on-board failsafe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FailsafeChange {
+    /// CLOCK_MONOTONIC, s.
+    pub at_s: f64,
+    pub tick: u64,
+    pub engaged: bool,
+    /// Age of the newest command then, s.
+    pub command_age_s: f64,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct VehicleReport {
+    pub boot: u32,
+    pub first_tick: u64,
+    pub states_sent: u64,
+    pub commands: SequenceCounts,
+    /// Commands refused by their checks, by reason.
+    pub corrupt: BTreeMap<String, u64>,
+    /// CLOCK_MONOTONIC of the first command, s.
+    pub first_command_s: Option<f64>,
+    pub failsafe: Vec<FailsafeChange>,
+}
+
+/// The newest command on board, whichever the cut.
+#[derive(Clone, Copy)]
+enum Held {
+    Setpoint(LinkSetpoint),
+    Actuator(LinkActuator),
+}
+
+/// A boot id that differs between starts: the process id and the wall clock's microseconds.
+fn boot_id() -> u32 {
+    let id = (skyloop_hil_bridge::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
+    id.max(1)
+}
+
+/// Runs the emulated vehicle until the end of the scenario or shutdown. `resume`: the state a
+/// restarted emulator continues from (the physics went on while the software restarted).
+pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
+    let cfg = &launch.config;
+    let hil = &cfg.hil;
+    link::check(hil, &cfg.scenario)?;
+    let session = zenoh::open(link::vehicle_config(hil)?).wait().map_err(|e| anyhow::anyhow!("opening the vehicle's end of the link ({}): {e}", hil.connect))?;
+    let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
+    let command_key = match hil.cut {
+        Cut::AttitudeSetpoint => LinkSetpoint::KEY,
+        Cut::Actuator => LinkActuator::KEY,
+    };
+    let commands = session.declare_subscriber(link::key(&launch.vehicle, command_key)).wait().map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
+
+    let mut plant = match &resume {
+        Some(last) => PlantNode::resume(cfg, last)?,
+        None => PlantNode::new(cfg)?,
+    };
+    let first = plant.seq();
+    let mut wind = WindNode::new(cfg);
+    let mut w = wind.step();
+    while w.header.seq < first {
+        w = wind.step();
+    }
+    let (_, mut attitude) = controller_nodes(cfg, launch.controller);
+    let dt = cfg.scenario.dt_s;
+    let steps = cfg.scenario.steps();
+    let stride = link::state_stride(hil, &cfg.scenario);
+    let timeout = Duration::from_secs_f64(hil.onboard_timeout_s);
+    let boot = boot_id();
+    tracing::info!(boot, tick = first, connect = %hil.connect, cut = ?hil.cut, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
+    let mut report = VehicleReport { boot, first_tick: first, ..Default::default() };
+    let mut tracker = SequenceTracker::new(stride);
+    let mut held: Option<(Held, Instant)> = None;
+    let mut in_failsafe = false;
+    let mut sent: Vec<LinkState> = Vec::new();
+    let start = Instant::now();
+    for k in first..=steps {
+        if shutdown_requested() {
+            break;
+        }
+        while let Ok(Some(sample)) = commands.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            let decoded = match hil.cut {
+                Cut::AttitudeSetpoint => LinkSetpoint::decode(&bytes).map(|c| (c.seq, Held::Setpoint(c))),
+                Cut::Actuator => LinkActuator::decode(&bytes).map(|c| (c.seq, Held::Actuator(c))),
+            };
+            match decoded {
+                Ok((seq, c)) => match tracker.observe(seq.into()) {
+                    // A repeat is the ground holding its last command: it is alive, the command stays fresh.
+                    a if a.is_new() || a == Arrival::Duplicate => {
+                        report.first_command_s.get_or_insert(monotonic_ns() as f64 * 1e-9);
+                        held = Some((c, Instant::now()));
+                    }
+                    _ => {}
+                },
+                Err(why) => {
+                    let n = report.corrupt.entry(why.to_string()).or_default();
+                    *n += 1;
+                    if *n == 1 {
+                        tracing::warn!("refused a command: {why}");
+                    }
+                }
+            }
+        }
+        report.commands = tracker.counts;
+        let age = held.map(|(_, at)| at.elapsed());
+        let fresh = held.filter(|_| age.is_some_and(|a| a <= timeout)).map(|(c, _)| c);
+        // The failsafe is for a link lost in flight; before the first command the vehicle is on its stand.
+        let failsafe = held.is_some() && fresh.is_none();
+        if failsafe != in_failsafe {
+            in_failsafe = failsafe;
+            let age_s = age.map_or(0.0, |a| a.as_secs_f64());
+            report.failsafe.push(FailsafeChange { at_s: monotonic_ns() as f64 * 1e-9, tick: k, engaged: failsafe, command_age_s: age_s });
+            if failsafe {
+                tracing::warn!(tick = k, "no command for {:.0} ms: on-board failsafe, levelling and descending", age_s * 1e3);
+            } else {
+                tracing::info!(tick = k, "commands back: failsafe cleared");
+            }
+        }
+        let mut s = plant.state();
+        if in_failsafe {
+            s.header.flags |= flags::FAILSAFE;
+        }
+        let end = k == steps;
+        // Ticks that are multiples of the stride, whatever the first: the ground's controllers
+        // step on those.
+        if k.is_multiple_of(stride) || end {
+            let (echo_us, held_us) = match held {
+                Some((Held::Setpoint(c), at)) => (c.sent_us, at.elapsed().as_micros() as u32),
+                Some((Held::Actuator(c), at)) => (c.sent_us, at.elapsed().as_micros() as u32),
+                None => (0, 0),
+            };
+            if end {
+                s.header.flags |= flags::END;
+            }
+            let out = LinkState::from_state(&s, boot, echo_us, held_us);
+            for i in 0..if end { END_REPEATS } else { 1 } {
+                if i > 0 {
+                    std::thread::sleep(Duration::from_secs_f64(stride as f64 * dt));
+                }
+                states.put(out.encode()).wait().map_err(|e| anyhow::anyhow!("sending a state: {e}"))?;
+            }
+            report.states_sent += 1;
+            if record {
+                sent.push(out);
+            }
+        }
+        if end {
+            break;
+        }
+        let cmd = match (held.is_some(), fresh) {
+            (false, _) => None,
+            (true, Some(Held::Actuator(c))) => Some(c.to_actuator(dt)),
+            (true, Some(Held::Setpoint(c))) => Some(fly(&mut attitude, &s, &c.to_setpoint(dt))),
+            (true, None) => {
+                let model = nodes::believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(k, dt));
+                Some(fly(&mut attitude, &s, &nodes::failsafe_setpoint(&s, &model, &cfg.failsafe)))
+            }
+        };
+        match cmd {
+            Some(c) => plant.step(&c, &w),
+            None => plant.hold(),
+        }
+        w = wind.step();
+        let deadline = start + Duration::from_secs_f64((k + 1 - first) as f64 * dt);
+        if let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            std::thread::sleep(left);
+        }
+    }
+    let write = |name: &str, bytes: Vec<u8>| {
+        let path = run_dir.join(name);
+        std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
+    };
+    write(&report_file(boot), serde_json::to_vec_pretty(&report)?)?;
+    if record {
+        write(&sent_file(boot), postcard::to_stdvec(&sent)?)?;
+    }
+    session.close().wait().map_err(|e| anyhow::anyhow!("closing the link: {e}"))?;
+    Ok(())
+}
+
+/// The on-board attitude controller's command for `setpoint`.
+fn fly(attitude: &mut nodes::AttitudeNode, s: &VehicleState, setpoint: &skyloop_types::AttitudeSetpoint) -> ActuatorCommand {
+    attitude.step(s, setpoint, &mut ControllerStatus::default())
+}
