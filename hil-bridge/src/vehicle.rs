@@ -88,6 +88,9 @@ struct Downlink {
     report: LinkReport,
     timing: LinkTiming,
     ended: bool,
+    /// When the flight ends if states keep coming (CLOCK_MONOTONIC, s), plus the time the link
+    /// gets to come back: without its last state (END lost on a dead line) the bridge ends then.
+    end_by_s: Option<f64>,
 }
 
 /// Runs the bridge until the vehicle's last state (END) or shutdown.
@@ -160,8 +163,26 @@ fn downlink(
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge-downlink"))?;
     let publisher = rt.publisher::<VehicleState>(STATE)?;
     let mut tracker = SequenceTracker::new(link::state_stride(&setup.config.hil, &setup.config.scenario));
+    let steps = setup.config.scenario.steps();
+    let hil = &setup.config.hil;
+    let end_grace_s = (hil.lease_ms + hil.open_timeout_ms + hil.retry_ms) as f64 * 1e-3;
     while !stop.load(Ordering::SeqCst) && !shutdown_requested() {
-        let Some(sample) = states.recv_timeout(DOWNLINK_POLL).map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))? else { continue };
+        let received = states.recv_timeout(DOWNLINK_POLL).map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
+        let Some(sample) = received else {
+            let mut d = shared.lock().expect("downlink lock");
+            if let (Some(end_by), Some(last)) = (d.end_by_s, d.newest)
+                && now_s() > end_by
+            {
+                // The graph's nodes finish on an END state: they get the last one known, flagged so.
+                tracing::warn!(tick = last.seq, "the vehicle's last state never came (the link was down when the flight ended): the run ends");
+                let mut end = last.to_state(dt);
+                end.header.flags |= flags::END | flags::STALE_INPUT;
+                publisher.publish(end)?;
+                d.ended = true;
+                return Ok(());
+            }
+            continue;
+        };
         let arrived_ns = monotonic_ns();
         let bytes = sample.payload().to_bytes();
         let mut d = shared.lock().expect("downlink lock");
@@ -198,6 +219,7 @@ fn downlink(
         publisher.publish(s.to_state(dt))?;
         d.timing.arrived(s.seq.into(), link_clock_us(arrived_ns), s.echo_us, s.held_us, dt);
         d.last_at_s = Some(arrived_ns as f64 * 1e-9);
+        d.end_by_s = Some(arrived_ns as f64 * 1e-9 + steps.saturating_sub(s.seq.into()) as f64 * dt + end_grace_s);
         d.newest = Some(s);
         if s.flags & flags::END != 0 {
             d.ended = true;

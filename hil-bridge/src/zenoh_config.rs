@@ -72,8 +72,7 @@ mod tests {
 
     #[test]
     fn tables_merge_leaf_by_leaf_and_errors_name_the_key() {
-        let mut p = GatewayParams::default();
-        p.zenoh = toml::from_str("[transport.unicast]\nopen_timeout = 1500\n").unwrap();
+        let mut p = GatewayParams { zenoh: toml::from_str("[transport.unicast]\nopen_timeout = 1500\n").unwrap(), ..Default::default() };
         let c = gateway(&p).unwrap();
         assert_eq!(c.get_json("transport/unicast/open_timeout").unwrap(), "1500");
         assert_eq!(c.get_json("transport/unicast/accept_timeout").unwrap(), "10000", "neighbours keep their defaults");

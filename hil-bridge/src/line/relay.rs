@@ -464,19 +464,4 @@ mod tests {
         line.consume(2);
         assert_eq!((line.due(later), line.queued), (None, 0));
     }
-
-    #[test]
-    fn zz_measure_pacing() {
-        for baud in [115_200u32, 921_600] {
-            let relay = Relay::open(baud, &LineFaults::default(), SEED).unwrap();
-            let (a, b) = (peer::open(relay.bridge_path()).unwrap(), peer::open(relay.vehicle_path()).unwrap());
-            let n = 20_000usize;
-            let t0 = Instant::now();
-            let w = std::thread::spawn(move || { peer::write_all(a.as_fd(), &vec![0x55u8; n]).unwrap(); (a, Instant::now()) });
-            let got = peer::read_up_to(b.as_fd(), n).unwrap();
-            let el = t0.elapsed().as_secs_f64();
-            let (_a, wdone) = w.join().unwrap();
-            eprintln!("baud {baud}: {} bytes in {el:.4} s, ideal {:.4} s, writer returned after {:.4} s", got.len(), n as f64 * 10.0 / baud as f64, (wdone - t0).as_secs_f64());
-        }
-    }
 }

@@ -179,7 +179,7 @@ mod tests {
     fn both_ends_time_out_fast_and_only_the_bridge_listens() {
         let hil = HilParams { listen: "tcp/127.0.0.1:7450".into(), connect: "tcp/127.0.0.1:7450".into(), ..HilParams::default() };
         let b = bridge_config(&hil).unwrap();
-        assert_eq!(b.get_json("transport/link/tx/lease").unwrap(), "1000");
+        assert_eq!(b.get_json("transport/link/tx/lease").unwrap(), "500");
         assert_eq!(b.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:7450"]"#);
         let v = vehicle_config(&hil).unwrap();
         assert_eq!(v.get_json("listen/endpoints").unwrap(), "[]");

@@ -71,9 +71,9 @@ mod tests {
         let mut w = LinkWatch::new(0.004, 0.1);
         assert_eq!(w.update(0.0, None), None, "connecting at first");
         assert_eq!(w.update(1.0, Some(1.0)).map(|t| t.to), Some(UP));
-        assert_eq!(w.update(1.012, Some(1.0)), None, "three periods late is still up");
+        assert_eq!(w.update(1.0119, Some(1.0)), None, "up to three periods late is still up");
         assert_eq!(w.update(1.013, Some(1.0)).map(|t| (t.from, t.to)), Some((UP, HOLDING)));
-        assert_eq!(w.update(1.1, Some(1.0)), None);
+        assert_eq!(w.update(1.0999, Some(1.0)), None);
         let t = w.update(1.101, Some(1.0)).unwrap();
         assert_eq!((t.from, t.to), (HOLDING, FAILSAFE));
         assert!((t.silence_s - 0.101).abs() < 1e-9);

@@ -341,6 +341,19 @@ mod tests {
     }
 
     #[test]
+    fn the_hil_launch_file_parses_and_the_bridge_needs_real_time() {
+        let hil = Launch::parse(include_str!("../../hil.toml"), "hil.toml", Path::new(".")).unwrap();
+        assert_eq!(hil.mode, Mode::Realtime);
+        assert!(hil.kinds().contains(&NodeKind::HilBridge) && !hil.kinds().contains(&NodeKind::Plant));
+        let (line, field, msg) = field_error("[[nodes]]\nkind = \"hil-bridge\"\n");
+        assert_eq!((line, field.as_str()), (1, "nodes[0].kind"));
+        assert!(msg.contains("realtime"), "{msg}");
+        let (_, field, msg) = field_error("mode = \"realtime\"\n[[nodes]]\nkind = \"hil-bridge\"\n[[nodes]]\nkind = \"plant\"\n");
+        assert_eq!(field, "nodes[1].kind");
+        assert!(msg.contains("one source of state"), "{msg}");
+    }
+
+    #[test]
     fn bad_config_value_names_the_field() {
         let e = parse(&format!("[config.vehicle]\nmass_kg = -1.0\n{NODES}")).unwrap_err().to_string();
         assert!(e.contains("vehicle.mass_kg") && e.contains("> 0"), "{e}");

@@ -123,8 +123,7 @@ mod tests {
 
     #[test]
     fn remote_listening_needs_tls() {
-        let mut g = GatewayParams::default();
-        g.listen = vec!["tcp/0.0.0.0:7447".into()];
+        let mut g = GatewayParams { listen: vec!["tcp/0.0.0.0:7447".into()], ..Default::default() };
         let e = g.validate("gateway").unwrap_err().to_string();
         assert!(e.contains("gateway.listen[0]") && e.contains("tls/"), "{e}");
         g.listen = vec!["tls/0.0.0.0:7447".into()];

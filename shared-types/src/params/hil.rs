@@ -45,8 +45,12 @@ pub struct HilParams {
     /// The vehicle flies its on-board failsafe (level, descend) when no command came for this long, s.
     pub onboard_timeout_s: f64,
     /// Zenoh lease of the link, ms: how long a silent link lives (Zenoh's default is 10 s).
+    /// Keep-alives go out four times a lease. A corrupted frame drops Zenoh's serial link; the
+    /// bridge's side notices when the vehicle opens a new one or the lease runs out, so with
+    /// the open timeout this bounds the outage (measured 0.35–0.5 s; 1.1 s at 1 s each).
     pub lease_ms: u64,
-    /// How long opening or accepting the link may take, ms (Zenoh's default is 10 s).
+    /// How long opening or accepting the link may take, ms (Zenoh's default is 10 s; the
+    /// handshake takes a few ms even at 115200 baud).
     pub open_timeout_ms: u64,
     /// The vehicle side retries connecting this often, ms.
     pub retry_ms: u64,
@@ -67,8 +71,8 @@ impl Default for HilParams {
             max_line_load: 0.5,
             hold_s: 0.1,
             onboard_timeout_s: 0.1,
-            lease_ms: 1000,
-            open_timeout_ms: 1000,
+            lease_ms: 500,
+            open_timeout_ms: 250,
             retry_ms: 100,
             faults: LineFaults::default(),
             zenoh: toml::Table::new(),
