@@ -52,7 +52,7 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
             g if g.starts_with("floor") => 100,
             g if g.starts_with("chain") => 200,
             g if g.starts_with("control loop") => 900,
-            // The gateway hop counts what it saw between its first and last sample.
+            // The gateway and HIL hops count what they saw (and what they know was lost).
             g if g.starts_with("other hops") => {
                 assert!(row["count"].as_u64().unwrap() > 0, "{row}");
                 *groups.entry(g.to_string()).or_insert(0) += 1;
@@ -65,20 +65,19 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
         *groups.entry(group.to_string()).or_insert(0) += 1;
     }
     let counts: Vec<usize> = groups.values().copied().collect();
-    // Three sizes per floor mode, five series per chain and for the control loop, one gateway hop.
-    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1], "{groups:?}");
+    // Three sizes per floor mode, five series per chain and for the control loop, one HIL and one gateway hop.
+    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1], "{groups:?}");
     assert_eq!(v["ratios"].as_array().unwrap().len(), 10, "two transports × five series");
     let aims = v["aims"].as_array().unwrap();
     assert_eq!(aims.len(), 6);
     assert_eq!(aims[5]["measured"], "not run", "the soak runs only with --soak");
-    assert_eq!(v["not_measured"].as_array().unwrap().len(), 1, "the HIL serial hop");
-    for stem in ["floor-busy-poll", "floor-waitset", "control-loop", "chain-iceoryx2", "chain-zenoh-tcp", "chain-udp", "gateway-hop"] {
+    for stem in ["floor-busy-poll", "floor-waitset", "control-loop", "chain-iceoryx2", "chain-zenoh-tcp", "chain-udp", "gateway-hop", "hil-serial-hop"] {
         for ext in ["svg", "png"] {
             assert!(dir.join(format!("{stem}.{ext}")).exists(), "{stem}.{ext}");
         }
     }
     let md = std::fs::read_to_string(dir.join("latency.md")).unwrap();
-    assert!(md.contains("| aim | measured | verdict |") && md.contains("Zenoh gateway"), "{md}");
+    assert!(md.contains("| aim | measured | verdict |") && md.contains("Zenoh gateway") && md.contains("HIL link"), "{md}");
     assert!(dir.join("latency.json").exists());
 
     // Every prefix of the run starts with sl-bench and carries the bench's pid.

@@ -68,6 +68,8 @@ pub struct LinkReport {
     pub restarts: Vec<Restart>,
     pub transitions: Vec<Transition>,
     pub timing: TimingSummary,
+    /// The one-way latency's histogram, `(µs, count)` buckets (`skyloop bench` reads it).
+    pub one_way_us: Vec<(u64, u64)>,
     /// Commands sent, and of those sent again while holding.
     pub commands_sent: u64,
     pub commands_held: u64,
@@ -129,6 +131,7 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
     let report = {
         let mut d = shared.lock().expect("downlink lock");
         d.report.timing = d.timing.summary();
+        d.report.one_way_us = d.timing.one_way.buckets();
         d.report.clone()
     };
     tracing::info!(

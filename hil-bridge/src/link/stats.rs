@@ -47,8 +47,9 @@ impl Durations {
         Quantiles { count: h.len(), p50_us: q(0.5), p90_us: q(0.9), p99_us: q(0.99), p999_us: q(0.999), max_us: if h.is_empty() { 0.0 } else { h.max() as f64 } }
     }
 
-    pub fn clear(&mut self) {
-        self.0.reset();
+    /// The histogram as `(value µs, count)` buckets, for a reader that merges or plots it.
+    pub fn buckets(&self) -> Vec<(u64, u64)> {
+        self.0.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect()
     }
 }
 
@@ -62,6 +63,8 @@ pub fn link_clock_us(monotonic_ns: u64) -> u32 {
 #[derive(Debug, Clone, Default)]
 pub struct LinkTiming {
     pub round_trip: Durations,
+    /// Half of each round trip.
+    pub one_way: Durations,
     pub jitter: Durations,
     /// (vehicle tick, arrival µs) of the previous new state.
     previous: Option<(u64, u64)>,
@@ -86,6 +89,7 @@ impl LinkTiming {
             // A wrapped difference beyond half the range is an echo from before a restart.
             if rtt < u32::MAX / 2 {
                 self.round_trip.record(rtt.into());
+                self.one_way.record(u64::from(rtt).div_ceil(2));
             }
         }
         let now = u64::from(now_us);
@@ -105,13 +109,7 @@ impl LinkTiming {
     }
 
     pub fn summary(&self) -> TimingSummary {
-        let rt = self.round_trip.quantiles();
-        let half = |x: f64| x / 2.0;
-        TimingSummary {
-            round_trip: rt,
-            one_way: Quantiles { count: rt.count, p50_us: half(rt.p50_us), p90_us: half(rt.p90_us), p99_us: half(rt.p99_us), p999_us: half(rt.p999_us), max_us: half(rt.max_us) },
-            jitter: self.jitter.quantiles(),
-        }
+        TimingSummary { round_trip: self.round_trip.quantiles(), one_way: self.one_way.quantiles(), jitter: self.jitter.quantiles() }
     }
 }
 

@@ -5,7 +5,7 @@
 //!    WaitSet, 64 B … 64 KiB ([`floor`]);
 //! 2. the control loop in real time at 1 kHz, hop by hop and end to end ([`graph`]);
 //! 3. the same chain over iceoryx2, Zenoh TCP and UDP on loopback, with the ratios ([`chain`]);
-//! 4. the hops that leave the host, once they exist ([`other_hops`]);
+//! 4. the hops that leave the host: the Zenoh gateway ([`gateway`]) and the HIL link ([`hil`]);
 //! 5. throughput: the lockstep graph against the in-process run ([`graph`]), and a Monte
 //!    Carlo sweep on all cores ([`monte_carlo`]);
 //! 6. every latency case again under a CPU hog on the last CPU ([`rt::Hog`]).
@@ -19,7 +19,7 @@ pub mod floor;
 pub mod gateway;
 pub mod graph;
 pub mod monte_carlo;
-pub mod other_hops;
+pub mod hil;
 pub mod peer;
 pub mod report;
 pub mod rt;
@@ -157,6 +157,7 @@ pub enum Group {
     Lockstep,
     Soak,
     Gateway,
+    HilSerial,
 }
 
 impl Group {
@@ -169,6 +170,7 @@ impl Group {
             Self::Lockstep => "lockstep graph (throughput run)".into(),
             Self::Soak => "soak: real-time graph at 1 kHz".into(),
             Self::Gateway => "other hops: Zenoh gateway at 1 kHz".into(),
+            Self::HilSerial => "other hops: HIL link over the emulated 921600-baud line, 250 Hz".into(),
         }
     }
 
@@ -184,6 +186,7 @@ impl Group {
             Self::Lockstep => "lockstep-graph",
             Self::Soak => "soak",
             Self::Gateway => "gateway-hop",
+            Self::HilSerial => "hil-serial-hop",
         }
     }
 }
@@ -252,6 +255,7 @@ enum Step {
     MonteCarlo,
     Soak(f64),
     Gateway,
+    HilSerial,
 }
 
 impl Step {
@@ -264,11 +268,12 @@ impl Step {
             Self::MonteCarlo => "Monte Carlo".into(),
             Self::Soak(s) => format!("soak {s} s"),
             Self::Gateway => "Zenoh gateway hop".into(),
+            Self::HilSerial => "HIL serial hop".into(),
         }
     }
 
     fn is_latency(self) -> bool {
-        matches!(self, Self::Floor(..) | Self::Realtime | Self::Chain(_) | Self::Gateway)
+        matches!(self, Self::Floor(..) | Self::Realtime | Self::Chain(_) | Self::Gateway | Self::HilSerial)
     }
 }
 
@@ -287,7 +292,7 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
     }
     if o.runs(Section::Transports) {
         steps.extend(Transport::ALL.map(Step::Chain));
-        steps.push(Step::Gateway);
+        steps.extend([Step::Gateway, Step::HilSerial]);
     }
     // Idle and under load side by side, so that both meet the same background.
     let mut out: Vec<(Step, bool)> = steps.into_iter().flat_map(|s| std::iter::once((s, false)).chain((o.under_load && s.is_latency()).then_some((s, true)))).collect();
@@ -319,6 +324,7 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
             Step::MonteCarlo => results.monte_carlo = Some(monte_carlo::run(&plan.launch.config, plan.launch.controller, plan.opts.monte_carlo_runs)?),
             Step::Soak(s) => results.cases.extend(graph::realtime(plan, s, Group::Soak, false)?),
             Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
+            Step::HilSerial => results.cases.push(hil::case(plan, under_load)?),
         }
         bar.inc(1);
     }

@@ -10,7 +10,6 @@ use serde::Serialize;
 use super::chain::{LOOP_SERIES, Transport};
 use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR};
 use super::monte_carlo::MonteCarlo;
-use super::other_hops::{NotMeasured, not_measured};
 use super::rt::RtStatus;
 use super::stats::Distribution;
 use super::{BenchOptions, Case, Group, Plan};
@@ -121,7 +120,6 @@ pub struct Report {
     pub ratios: Vec<Ratio>,
     pub lockstep: Option<Lockstep>,
     pub monte_carlo: Option<MonteCarlo>,
-    pub not_measured: Vec<NotMeasured>,
     pub aims: Vec<Aim>,
     #[serde(skip)]
     measured: Vec<Case>,
@@ -222,7 +220,6 @@ impl Report {
             ratios,
             lockstep: results.lockstep,
             monte_carlo: results.monte_carlo,
-            not_measured: not_measured(),
             aims,
             measured: results.cases,
         }
@@ -314,10 +311,6 @@ impl Report {
                 "\nMonte Carlo: {} seeds of the scenario ({} s, {}) on {} workers in {:.1} s: **{:.0} runs per minute**; 3D RMS min / mean / max {:.4} / {:.4} / {:.4} m.\n",
                 m.runs, m.sim_s, m.controller, m.workers, m.wall_s, m.runs_per_minute, m.rms_3d_m[0], m.rms_3d_m[1], m.rms_3d_m[2]
             );
-        }
-        s += "\n## Not measured\n\n";
-        for n in &self.not_measured {
-            s += &format!("- {}: {}.\n", n.hop, n.why);
         }
         s += "\n## Aims (idle cases)\n\n| aim | measured | verdict |\n|---|---|---|\n";
         for a in &self.aims {

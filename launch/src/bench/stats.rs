@@ -60,6 +60,19 @@ impl Latency {
         });
     }
 
+    /// A distribution measured elsewhere: `(value µs, count)` buckets and the samples known lost.
+    pub fn from_buckets_us(buckets: &[(u64, u64)], lost: u64) -> Self {
+        let mut l = Self::new();
+        for &(us, count) in buckets {
+            l.hist.saturating_record_n((us * 1000).min(MAX_NS), count);
+        }
+        let n = l.hist.len();
+        if n > 0 {
+            l.seen = Some((0, n + lost - 1));
+        }
+        l
+    }
+
     /// Records sample `seq`, sent at `sent_ns` and received at `received_ns` (CLOCK_MONOTONIC).
     /// A reception stamped before the sending (impossible on one clock) counts as 0.
     pub fn record_stamps(&mut self, seq: u64, sent_ns: u64, received_ns: u64) {
