@@ -53,6 +53,7 @@ pub fn source_name(id: u32) -> &'static str {
         source::LOGGER => "logger",
         source::BRIDGE => "gateway",
         source::LAUNCHER => "launcher",
+        source::VEHICLE_LINK => "hil-bridge",
         _ => "external",
     }
 }

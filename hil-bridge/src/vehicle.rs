@@ -272,7 +272,7 @@ fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>
         {
             // Sent again unchanged but flagged, so that the vehicle knows the ground is alive
             // and flying blind.
-            c.set_flags(c.flags() | flags::STALE_INPUT);
+            *c.flags_mut() |= flags::STALE_INPUT;
             send(c)?;
             (last_sent_s, held) = (now, 1);
         }

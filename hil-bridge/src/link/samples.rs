@@ -138,14 +138,16 @@ impl LinkSample for LinkState {
     }
 }
 
+/// What every command must satisfy: known flags and a thrust a rotor can make.
+fn command_ok(flags: u32, thrust: f32) -> Result<(), Corrupt> {
+    known_flags(flags)?;
+    if thrust.is_finite() && (0.0..=MAX_EFFORT).contains(&thrust) { Ok(()) } else { Err(Corrupt::Value("thrust")) }
+}
+
 impl LinkSample for LinkSetpoint {
     const KEY: &'static str = "attitude_setpoint";
     fn check(&self) -> Result<(), Corrupt> {
-        known_flags(self.flags)?;
-        within("thrust", &[self.thrust], MAX_EFFORT)?;
-        if self.thrust < 0.0 {
-            return Err(Corrupt::Value("thrust"));
-        }
+        command_ok(self.flags, self.thrust)?;
         within("omega_d", &self.omega_d, MAX_RATE)?;
         unit(&self.q_d)
     }
@@ -154,11 +156,7 @@ impl LinkSample for LinkSetpoint {
 impl LinkSample for LinkActuator {
     const KEY: &'static str = "actuator";
     fn check(&self) -> Result<(), Corrupt> {
-        known_flags(self.flags)?;
-        within("thrust", &[self.thrust], MAX_EFFORT)?;
-        if self.thrust < 0.0 {
-            return Err(Corrupt::Value("thrust"));
-        }
+        command_ok(self.flags, self.thrust)?;
         within("torque", &self.torque, MAX_EFFORT)
     }
 }
@@ -202,11 +200,8 @@ pub trait LinkCommand: LinkSample {
     type Sample: skyloop_runtime::Message;
     const TOPIC: &'static str;
     fn from_sample(s: &Self::Sample, sent_us: u32) -> Self;
-    fn seq(&self) -> u32;
-    fn sent_us(&self) -> u32;
-    fn flags(&self) -> u32;
-    /// Marks the command as one held by the bridge (sent again while the vehicle is silent).
-    fn set_flags(&mut self, flags: u32);
+    /// Its flags, to mark a command the bridge holds (sends again while the vehicle is silent).
+    fn flags_mut(&mut self) -> &mut u32;
 }
 
 impl LinkCommand for LinkSetpoint {
@@ -215,17 +210,8 @@ impl LinkCommand for LinkSetpoint {
     fn from_sample(s: &AttitudeSetpoint, sent_us: u32) -> Self {
         Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, q_d: f32s(&s.q_d), thrust: s.thrust as f32, omega_d: f32s(&s.omega_d) }
     }
-    fn seq(&self) -> u32 {
-        self.seq
-    }
-    fn sent_us(&self) -> u32 {
-        self.sent_us
-    }
-    fn flags(&self) -> u32 {
-        self.flags
-    }
-    fn set_flags(&mut self, flags: u32) {
-        self.flags = flags;
+    fn flags_mut(&mut self) -> &mut u32 {
+        &mut self.flags
     }
 }
 
@@ -235,17 +221,8 @@ impl LinkCommand for LinkActuator {
     fn from_sample(s: &ActuatorCommand, sent_us: u32) -> Self {
         Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, thrust: s.thrust as f32, torque: f32s(&s.torque) }
     }
-    fn seq(&self) -> u32 {
-        self.seq
-    }
-    fn sent_us(&self) -> u32 {
-        self.sent_us
-    }
-    fn flags(&self) -> u32 {
-        self.flags
-    }
-    fn set_flags(&mut self, flags: u32) {
-        self.flags = flags;
+    fn flags_mut(&mut self) -> &mut u32 {
+        &mut self.flags
     }
 }
 

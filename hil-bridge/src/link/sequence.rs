@@ -70,10 +70,6 @@ impl SequenceTracker {
     pub fn reset(&mut self) {
         self.newest = None;
     }
-
-    pub fn newest(&self) -> Option<u64> {
-        self.newest
-    }
 }
 
 #[cfg(test)]

@@ -101,13 +101,6 @@ pub struct LineFaults {
     pub blackouts: Vec<[f64; 2]>,
 }
 
-impl LineFaults {
-    /// True if the line injects nothing but its pacing.
-    pub fn is_clean(&self) -> bool {
-        *self == Self::default()
-    }
-}
-
 impl Validate for LineFaults {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
         for (field, p) in [("drop", self.drop), ("flip", self.flip), ("duplicate", self.duplicate), ("truncate", self.truncate)] {
