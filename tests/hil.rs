@@ -202,17 +202,26 @@ fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers()
     assert!(cleared.at_s > engaged.at_s && cleared.at_s - light <= recovery + hil.onboard_timeout_s);
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     assert_finite(&log.states);
-    // The descent is the failsafe's: at most its rate for the time it flew, plus settling.
-    let flown = cleared.at_s - engaged.at_s;
-    let max_error = summary["max_error_m"].as_f64().unwrap();
-    assert!(max_error <= 0.5 * flown + 0.6, "max tracking error {max_error} m after {flown} s of failsafe");
+    // The log holds the link's status at every change: the failsafe and the recovery.
+    let states: Vec<u32> = log.link_status.iter().map(|s| s.state).collect();
+    assert!(states.windows(2).any(|w| w == [FAILSAFE, UP]), "link status in the log: {states:?}");
+    assert!(log.link_status.last().unwrap().latency_p50_us > 0.0);
+    // The failsafe descended at its rate for the time it flew: the altitude lost between the
+    // last state before it and the first after it, within a tenth of a metre of settling.
+    let before = log.states.iter().rev().find(|s| s.header.seq < engaged.tick).expect("a state before the failsafe");
+    let after = log.states.iter().find(|s| s.header.seq > cleared.tick).expect("a state after the failsafe");
+    let flown = (after.header.seq - before.header.seq) as f64 * 1e-3;
+    let rate = skyloop_types::Failsafe::default().descent_rate_mps;
+    let descent = before.p[2] - after.p[2];
+    assert!(descent <= rate * flown + 0.1 && descent >= 0.5 * rate * (cleared.at_s - engaged.at_s), "descended {descent} m in {flown} s at {rate} m/s");
     println!(
-        "blackout {length} s: bridge holding after {:.0} ms, failsafe after {:.0} ms of silence; vehicle failsafe after {:.0} ms without a command; link back {:.0} ms after the line, vehicle failsafe cleared {:.0} ms after; max error {max_error:.3} m",
+        "blackout {length} s: bridge holding after {:.0} ms, failsafe after {:.0} ms of silence; vehicle failsafe after {:.0} ms without a command; link back {:.0} ms after the line, vehicle failsafe cleared {:.0} ms after; descended {descent:.3} m; 3D RMS {:.4} m",
         holding.silence_s * 1e3,
         failsafe.silence_s * 1e3,
         engaged.command_age_s * 1e3,
         (back.at_s - light) * 1e3,
-        (cleared.at_s - light) * 1e3
+        (cleared.at_s - light) * 1e3,
+        summary["rms"]["xyz"].as_f64().unwrap()
     );
     assert_clean("hilblack", &dir);
 }

@@ -572,7 +572,10 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
                 drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
                 drain_into(&attitude_status, &mut tick.attitude_status, &mut log, ATTITUDE_STATUS)?;
                 drain_into(&link_status, &mut tick.link, &mut log, LINK_STATUS)?;
-                metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
+                // Before the first reference there is nothing to track (the zero default is not one).
+                if tick.reference.header.flags & flags::VALID != 0 {
+                    metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
+                }
             }
             if k % LOGGER_ACK_EVERY == 0 || s.header.flags & flags::END != 0 {
                 ack(k)?;

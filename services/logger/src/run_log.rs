@@ -16,7 +16,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::de::{self, DeserializeOwned, DeserializeSeed, IntoDeserializer, Visitor};
 use serde_json::Value;
 use skyloop_types::topics;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Heartbeat, Reference, VehicleState, Wind};
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus, Reference, VehicleState, Wind};
 
 use crate::error::{LogError, Result};
 use crate::mcap_log::RunMetadata;
@@ -40,6 +40,8 @@ pub struct RunLog {
     pub heartbeats: Vec<Heartbeat>,
     /// `command`: the ground-station commands the gateway accepted (the audit trail).
     pub commands: Vec<GuidanceCommand>,
+    /// `link_status`: the HIL bridge's view of the vehicle link, once a second and at each change.
+    pub link_status: Vec<LinkStatus>,
     /// Messages on topics this reader has no type for, counted by channel topic.
     pub other_topics: BTreeMap<String, u64>,
     pub recovery: Recovery,
@@ -94,6 +96,7 @@ enum Kind {
     AttitudeStatus,
     Heartbeat,
     Command,
+    LinkStatus,
     Other(String),
 }
 
@@ -112,13 +115,14 @@ impl Kind {
             topics::ATTITUDE_STATUS => Self::AttitudeStatus,
             topics::HEARTBEAT => Self::Heartbeat,
             topics::COMMAND => Self::Command,
+            topics::LINK_STATUS => Self::LinkStatus,
             _ => Self::Other(topic.to_string()),
         }
     }
 }
 
 /// Lengths of the sample vectors, to drop what a bad chunk added.
-type Mark = [usize; 9];
+type Mark = [usize; 10];
 
 impl RunLog {
     fn mark(&self) -> Mark {
@@ -132,6 +136,7 @@ impl RunLog {
             self.attitude_status.len(),
             self.heartbeats.len(),
             self.commands.len(),
+            self.link_status.len(),
         ]
     }
 
@@ -145,6 +150,7 @@ impl RunLog {
         self.attitude_status.truncate(m[6]);
         self.heartbeats.truncate(m[7]);
         self.commands.truncate(m[8]);
+        self.link_status.truncate(m[9]);
     }
 }
 
@@ -180,6 +186,7 @@ impl Decoder {
             Some(Kind::AttitudeStatus) => push(&mut log.attitude_status, data),
             Some(Kind::Heartbeat) => push(&mut log.heartbeats, data),
             Some(Kind::Command) => push(&mut log.commands, data),
+            Some(Kind::LinkStatus) => push(&mut log.link_status, data),
             Some(Kind::Other(topic)) => {
                 *log.other_topics.entry(topic.clone()).or_default() += 1;
                 true
