@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 use std::time::Duration;
 
 use anyhow::Context as _;
@@ -114,12 +114,11 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to the vehicle's states: {e}"))?;
     let commands = link::publisher(&session, link::key(&setup.vehicle, C::KEY))?;
-    let shared = Arc::new(Mutex::new(Downlink { report: LinkReport { endpoint: hil.listen.clone(), cut: format!("{:?}", hil.cut), ..Default::default() }, ..Default::default() }));
+    let shared = Mutex::new(Downlink { report: LinkReport { endpoint: hil.listen.clone(), cut: format!("{:?}", hil.cut), ..Default::default() }, ..Default::default() });
     let stop = AtomicBool::new(false);
-    let dt = setup.config.scenario.dt_s;
     let outcome = std::thread::scope(|scope| {
         let down = scope.spawn(|| {
-            let r = downlink(setup, &states, &shared, &stop, dt);
+            let r = downlink(setup, &states, &shared, &stop);
             stop.store(true, Ordering::SeqCst);
             r
         });
@@ -161,8 +160,8 @@ fn downlink(
     states: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
     shared: &Mutex<Downlink>,
     stop: &AtomicBool,
-    dt: f64,
 ) -> anyhow::Result<()> {
+    let dt = setup.config.scenario.dt_s;
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge-downlink"))?;
     let publisher = rt.publisher::<VehicleState>(STATE)?;
     let mut tracker = SequenceTracker::new(link::state_stride(&setup.config.hil, &setup.config.scenario));
@@ -192,11 +191,7 @@ fn downlink(
         let s = match LinkState::decode(&bytes) {
             Ok(s) => s,
             Err(why) => {
-                let n = d.report.corrupt.entry(why.to_string()).or_default();
-                *n += 1;
-                if *n == 1 {
-                    tracing::warn!("refused a state from the vehicle: {why}");
-                }
+                link::samples::tally(&mut d.report.corrupt, "a state from the vehicle", &why);
                 continue;
             }
         };

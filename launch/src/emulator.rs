@@ -81,6 +81,8 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
     let cfg = &launch.config;
     let hil = &cfg.hil;
     link::check(hil, &cfg.scenario)?;
+    // SIGTERM ends the flight loop, so that the report is still written.
+    skyloop_runtime::install_shutdown_handler()?;
     let session = zenoh::open(link::vehicle_config(hil)?).wait().map_err(|e| anyhow::anyhow!("opening the vehicle's end of the link ({}): {e}", hil.connect))?;
     let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
     let command_key = match hil.cut {
@@ -131,13 +133,7 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
                     }
                     _ => {}
                 },
-                Err(why) => {
-                    let n = report.corrupt.entry(why.to_string()).or_default();
-                    *n += 1;
-                    if *n == 1 {
-                        tracing::warn!("refused a command: {why}");
-                    }
-                }
+                Err(why) => link::samples::tally(&mut report.corrupt, "a command", &why),
             }
         }
         report.commands = tracker.counts;

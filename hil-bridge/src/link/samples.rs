@@ -83,6 +83,15 @@ pub enum Corrupt {
     Quaternion(f32),
 }
 
+/// Counts a refused sample under its reason; the first of each reason is logged.
+pub fn tally(refused: &mut std::collections::BTreeMap<String, u64>, what: &str, why: &Corrupt) {
+    let n = refused.entry(why.to_string()).or_default();
+    *n += 1;
+    if *n == 1 {
+        tracing::warn!("refused {what}: {why} (further refusals for this reason are counted, not logged)");
+    }
+}
+
 fn within(field: &'static str, v: &[f32], limit: f32) -> Result<(), Corrupt> {
     if v.iter().all(|x| x.is_finite() && x.abs() <= limit) { Ok(()) } else { Err(Corrupt::Value(field)) }
 }
