@@ -310,6 +310,7 @@ fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Lau
         launch.mode = Mode::Realtime;
     }
     launch.config = a.overrides.apply(&launch.config)?;
+    launch.check_link().map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
     Ok(launch)
 }
 

@@ -216,10 +216,7 @@ impl Launch {
             nodes.push(node);
         }
         config.validate("config").map_err(|e| parse_err(format!("[config] {e}")))?;
-        if nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)) {
-            skyloop_hil_bridge::link::check(&config.hil, &config.scenario).map_err(|e| parse_err(format!("[config] {e}")))?;
-        }
-        Ok(Launch {
+        let launch = Launch {
             mode,
             vehicle: raw.vehicle.unwrap_or_else(|| "uav1".into()),
             controller,
@@ -227,7 +224,18 @@ impl Launch {
             supervision: raw.supervision,
             nodes,
             config,
-        })
+        };
+        launch.check_link().map_err(|e| parse_err(format!("[config] {e}")))?;
+        Ok(launch)
+    }
+
+    /// A graph with a vehicle link: its configuration against the scenario and the line (also
+    /// after command-line changes to the configuration).
+    pub fn check_link(&self) -> Result<(), skyloop_types::ConfigError> {
+        if self.nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)) {
+            skyloop_hil_bridge::link::check(&self.config.hil, &self.config.scenario)?;
+        }
+        Ok(())
     }
 
     /// Reads a launch file, or the embedded default when `path` is None.
