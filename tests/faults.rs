@@ -205,7 +205,8 @@ fn sigkill(case: Kill) {
 
     assert!(detect_s <= MARGIN_S, "detected after {detect_s:.3} s");
     assert!(recover_s <= MARGIN_S + BACKOFF_S + STARTUP_S, "recovered after {recover_s:.3} s");
-    assert_eq!(landed.count(0, &["restarted", &node]), 1, "{}", landed.log());
+    // "restarted node=<kind>", the launcher's line for a restart (a stall report says "not restarted").
+    assert_eq!(landed.count(0, &["restarted node=", &node]), 1, "{}", landed.log());
     assert_eq!(landed.count(0, &["dead node resources reclaimed", "cleaned=1"]), 1, "{}", landed.log());
     assert!(moved <= (case.excursion_m)(recover_s), "the vehicle went {moved:.3} m from where it was");
     match case.flag {
