@@ -18,7 +18,8 @@
 //!
 //! A clean exit (every port and node dropped) removes all of these except the global_mgmt
 //! segment; a killed process leaves all of them, which [`cleanup_dead_nodes`] reclaims
-//! (iceoryx2 also does so whenever a node of the prefix is created).
+//! (iceoryx2 would also do so whenever a node is created or opens a service; `config_for_prefix`
+//! turns that off, see there, so the launcher alone decides when).
 
 use std::fs;
 use std::io::ErrorKind;

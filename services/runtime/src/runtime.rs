@@ -81,6 +81,16 @@ pub(crate) fn config_for_prefix(prefix: &str) -> Result<Config> {
             value: prefix.to_owned(),
             reason: format!("{e:?}"),
         })?;
+    // Dead nodes are cleaned up by the launcher alone, at moments it chooses: before a run, when
+    // a node dies (before its restart) and after the run (`hygiene`). Left on, iceoryx2 scans for
+    // dead nodes whenever any node is created or opens a service, so the six nodes of a starting
+    // graph scan each other while they are being created; a node between its details file and its
+    // monitor token can then look dead to a peer and have its resources removed under it. A
+    // lockstep graph that, once in a while, never received a sample published to it is the
+    // suspected consequence (seen twice in full-suite runs, never reproduced alone).
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    config.global.node.cleanup_dead_nodes_on_destruction = false;
+    config.global.service.cleanup_dead_nodes_on_open = false;
     Ok(config)
 }
 
