@@ -90,9 +90,6 @@ struct Downlink {
     report: LinkReport,
     timing: LinkTiming,
     ended: bool,
-    /// When the flight ends if states keep coming (CLOCK_MONOTONIC, s), plus the time the link
-    /// gets to come back: without its last state (END lost on a dead line) the bridge ends then.
-    end_by_s: Option<f64>,
 }
 
 /// Runs the bridge until the vehicle's last state (END) or shutdown.
@@ -172,8 +169,10 @@ fn downlink(
         let received = states.recv_timeout(DOWNLINK_POLL).map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
         let Some(sample) = received else {
             let mut d = shared.lock().expect("downlink lock");
-            if let (Some(end_by), Some(last)) = (d.end_by_s, d.newest)
-                && now_s() > end_by
+            // When the flight ends if states had kept coming, plus the time the link gets to come
+            // back: without its last state (END lost on a dead line) the bridge ends then.
+            if let (Some(last_at), Some(last)) = (d.last_at_s, d.newest)
+                && now_s() > last_at + steps.saturating_sub(last.seq.into()) as f64 * dt + end_grace_s
             {
                 // The graph's nodes finish on an END state: they get the last one known, flagged so.
                 tracing::warn!(tick = last.seq, "the vehicle's last state never came (the link was down when the flight ended): the run ends");
@@ -217,7 +216,6 @@ fn downlink(
         publisher.publish(s.to_state(dt))?;
         d.timing.arrived(s.seq.into(), link_clock_us(arrived_ns), s.echo_us, s.held_us, dt);
         d.last_at_s = Some(arrived_ns as f64 * 1e-9);
-        d.end_by_s = Some(arrived_ns as f64 * 1e-9 + steps.saturating_sub(s.seq.into()) as f64 * dt + end_grace_s);
         d.newest = Some(s);
         if s.flags & flags::END != 0 {
             d.ended = true;

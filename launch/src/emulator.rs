@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use skyloop_hil_bridge::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use skyloop_hil_bridge::link::{self, LinkActuator, LinkSample, LinkSetpoint, LinkState};
+use skyloop_hil_bridge::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
 use skyloop_types::{ActuatorCommand, ControllerStatus, Cut, VehicleState, flags};
 use zenoh::Wait;
@@ -62,11 +62,23 @@ pub struct VehicleReport {
     pub failsafe: Vec<FailsafeChange>,
 }
 
-/// The newest command on board, whichever the cut.
-#[derive(Clone, Copy)]
-enum Held {
-    Setpoint(LinkSetpoint),
-    Actuator(LinkActuator),
+/// How the vehicle flies a command of its cut.
+trait OnBoard: LinkCommand {
+    fn actuate(&self, dt_s: f64, state: &VehicleState, attitude: &mut nodes::AttitudeNode) -> ActuatorCommand;
+}
+
+impl OnBoard for LinkSetpoint {
+    /// The on-board attitude controller closes the inner loop.
+    fn actuate(&self, dt_s: f64, state: &VehicleState, attitude: &mut nodes::AttitudeNode) -> ActuatorCommand {
+        fly(attitude, state, &self.to_setpoint(dt_s))
+    }
+}
+
+impl OnBoard for LinkActuator {
+    /// Applied as it comes.
+    fn actuate(&self, dt_s: f64, _: &VehicleState, _: &mut nodes::AttitudeNode) -> ActuatorCommand {
+        self.to_actuator(dt_s)
+    }
 }
 
 /// A boot id that differs between starts: the process id and the wall clock's microseconds.
@@ -78,6 +90,13 @@ fn boot_id() -> u32 {
 /// Runs the emulated vehicle until the end of the scenario or shutdown. `resume`: the state a
 /// restarted emulator continues from (the physics went on while the software restarted).
 pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
+    match launch.config.hil.cut {
+        Cut::AttitudeSetpoint => run_cut::<LinkSetpoint>(launch, run_dir, resume, record),
+        Cut::Actuator => run_cut::<LinkActuator>(launch, run_dir, resume, record),
+    }
+}
+
+fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
     let cfg = &launch.config;
     let hil = &cfg.hil;
     link::check(hil, &cfg.scenario)?;
@@ -85,11 +104,7 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
     skyloop_runtime::install_shutdown_handler()?;
     let session = zenoh::open(link::vehicle_config(hil)?).wait().map_err(|e| anyhow::anyhow!("opening the vehicle's end of the link ({}): {e}", hil.connect))?;
     let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
-    let command_key = match hil.cut {
-        Cut::AttitudeSetpoint => LinkSetpoint::KEY,
-        Cut::Actuator => LinkActuator::KEY,
-    };
-    let commands = session.declare_subscriber(link::key(&launch.vehicle, command_key)).wait().map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
+    let commands = session.declare_subscriber(link::key(&launch.vehicle, C::KEY)).wait().map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
 
     let mut plant = match &resume {
         Some(last) => PlantNode::resume(cfg, last)?,
@@ -110,7 +125,7 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
     tracing::info!(boot, tick = first, connect = %hil.connect, cut = ?hil.cut, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
     let mut report = VehicleReport { boot, first_tick: first, ..Default::default() };
     let mut tracker = SequenceTracker::new(stride);
-    let mut held: Option<(Held, Instant)> = None;
+    let mut held: Option<(C, Instant)> = None;
     let mut in_failsafe = false;
     let mut sent: Vec<LinkState> = Vec::new();
     let start = Instant::now();
@@ -119,13 +134,8 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
             break;
         }
         while let Ok(Some(sample)) = commands.try_recv() {
-            let bytes = sample.payload().to_bytes();
-            let decoded = match hil.cut {
-                Cut::AttitudeSetpoint => LinkSetpoint::decode(&bytes).map(|c| (c.seq, Held::Setpoint(c))),
-                Cut::Actuator => LinkActuator::decode(&bytes).map(|c| (c.seq, Held::Actuator(c))),
-            };
-            match decoded {
-                Ok((seq, c)) => match tracker.observe(seq.into()) {
+            match C::decode(&sample.payload().to_bytes()) {
+                Ok(c) => match tracker.observe(c.seq().into()) {
                     // A repeat is the ground holding its last command: it is alive, the command stays fresh.
                     a if a.is_new() || a == Arrival::Duplicate => {
                         report.first_command_s.get_or_insert(monotonic_ns() as f64 * 1e-9);
@@ -136,7 +146,6 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
                 Err(why) => link::samples::tally(&mut report.corrupt, "a command", &why),
             }
         }
-        report.commands = tracker.counts;
         let age = held.map(|(_, at)| at.elapsed());
         let fresh = held.filter(|_| age.is_some_and(|a| a <= timeout)).map(|(c, _)| c);
         // The failsafe is for a link lost in flight; before the first command the vehicle is on its stand.
@@ -159,11 +168,7 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
         // Ticks that are multiples of the stride, whatever the first: the ground's controllers
         // step on those.
         if k.is_multiple_of(stride) || end {
-            let (echo_us, held_us) = match held {
-                Some((Held::Setpoint(c), at)) => (c.sent_us, at.elapsed().as_micros() as u32),
-                Some((Held::Actuator(c), at)) => (c.sent_us, at.elapsed().as_micros() as u32),
-                None => (0, 0),
-            };
+            let (echo_us, held_us) = held.map_or((0, 0), |(c, at)| (c.sent_us(), at.elapsed().as_micros() as u32));
             if end {
                 s.header.flags |= flags::END;
             }
@@ -182,11 +187,10 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
         if end {
             break;
         }
-        let cmd = match (held.is_some(), fresh) {
-            (false, _) => None,
-            (true, Some(Held::Actuator(c))) => Some(c.to_actuator(dt)),
-            (true, Some(Held::Setpoint(c))) => Some(fly(&mut attitude, &s, &c.to_setpoint(dt))),
-            (true, None) => {
+        let cmd = match (held, fresh) {
+            (None, _) => None,
+            (_, Some(c)) => Some(c.actuate(dt, &s, &mut attitude)),
+            (Some(_), None) => {
                 let model = nodes::believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(k, dt));
                 Some(fly(&mut attitude, &s, &nodes::failsafe_setpoint(&s, &model, &cfg.failsafe)))
             }
@@ -201,6 +205,7 @@ pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record
             std::thread::sleep(left);
         }
     }
+    report.commands = tracker.counts;
     let write = |name: &str, bytes: Vec<u8>| {
         let path = run_dir.join(name);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))

@@ -209,6 +209,10 @@ pub trait LinkCommand: LinkSample {
     type Sample: skyloop_runtime::Message;
     const TOPIC: &'static str;
     fn from_sample(s: &Self::Sample, sent_us: u32) -> Self;
+    /// The `seq` of the state it answers.
+    fn seq(&self) -> u32;
+    /// The ground's clock when it was sent, which the vehicle echoes.
+    fn sent_us(&self) -> u32;
     /// Its flags, to mark a command the bridge holds (sends again while the vehicle is silent).
     fn flags_mut(&mut self) -> &mut u32;
 }
@@ -218,6 +222,12 @@ impl LinkCommand for LinkSetpoint {
     const TOPIC: &'static str = skyloop_types::topics::ATTITUDE_SETPOINT;
     fn from_sample(s: &AttitudeSetpoint, sent_us: u32) -> Self {
         Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, q_d: f32s(&s.q_d), thrust: s.thrust as f32, omega_d: f32s(&s.omega_d) }
+    }
+    fn seq(&self) -> u32 {
+        self.seq
+    }
+    fn sent_us(&self) -> u32 {
+        self.sent_us
     }
     fn flags_mut(&mut self) -> &mut u32 {
         &mut self.flags
@@ -229,6 +239,12 @@ impl LinkCommand for LinkActuator {
     const TOPIC: &'static str = skyloop_types::topics::ACTUATOR;
     fn from_sample(s: &ActuatorCommand, sent_us: u32) -> Self {
         Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, thrust: s.thrust as f32, torque: f32s(&s.torque) }
+    }
+    fn seq(&self) -> u32 {
+        self.seq
+    }
+    fn sent_us(&self) -> u32 {
+        self.sent_us
     }
     fn flags_mut(&mut self) -> &mut u32 {
         &mut self.flags
