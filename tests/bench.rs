@@ -37,11 +37,35 @@ fn processes_mentioning(needle: &str) -> Vec<String> {
 #[test]
 fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
     let dir = std::env::temp_dir().join(format!("skyloop-bench-test-{}", std::process::id()));
-    let args = ["bench", "--quick", "--only", "floor,loop,transports", "--samples", "100", "--ticks", "200", "--seconds", "1", "--no-load", "--json", "--out", dir.to_str().unwrap()];
-    let child = Command::new(env!("CARGO_BIN_EXE_skyloop")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("skyloop runs");
+    let args = [
+        "bench",
+        "--quick",
+        "--only",
+        "floor,loop,transports",
+        "--samples",
+        "100",
+        "--ticks",
+        "200",
+        "--seconds",
+        "1",
+        "--no-load",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    let child = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("skyloop runs");
     let pid = child.id();
     let out = child.wait_with_output().unwrap();
-    assert!(out.status.success(), "skyloop {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "skyloop {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
 
     // Sent: 100 probes per floor case, 200 ticks per chain, 1 s at 1 kHz less 100 start-up ticks.
@@ -60,39 +84,76 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
             }
             g => panic!("unexpected group {g}"),
         };
-        let (count, dropped) = (row["count"].as_u64().unwrap(), row["dropped"].as_u64().unwrap());
+        let (count, dropped) = (
+            row["count"].as_u64().unwrap(),
+            row["dropped"].as_u64().unwrap(),
+        );
         assert_eq!(count + dropped, sent, "{row}");
         *groups.entry(group.to_string()).or_insert(0) += 1;
     }
     let counts: Vec<usize> = groups.values().copied().collect();
     // Three sizes per floor mode, five series per chain and for the control loop, one HIL and one gateway hop.
     assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1], "{groups:?}");
-    assert_eq!(v["ratios"].as_array().unwrap().len(), 10, "two transports × five series");
+    assert_eq!(
+        v["ratios"].as_array().unwrap().len(),
+        10,
+        "two transports × five series"
+    );
     let aims = v["aims"].as_array().unwrap();
     assert_eq!(aims.len(), 6);
-    assert_eq!(aims[5]["measured"], "not run", "the soak runs only with --soak");
-    for stem in ["floor-busy-poll", "floor-waitset", "control-loop", "chain-iceoryx2", "chain-zenoh-tcp", "chain-udp", "gateway-hop", "hil-serial-hop"] {
+    assert_eq!(
+        aims[5]["measured"], "not run",
+        "the soak runs only with --soak"
+    );
+    for stem in [
+        "floor-busy-poll",
+        "floor-waitset",
+        "control-loop",
+        "chain-iceoryx2",
+        "chain-zenoh-tcp",
+        "chain-udp",
+        "gateway-hop",
+        "hil-serial-hop",
+    ] {
         for ext in ["svg", "png"] {
             assert!(dir.join(format!("{stem}.{ext}")).exists(), "{stem}.{ext}");
         }
     }
     let md = std::fs::read_to_string(dir.join("latency.md")).unwrap();
-    assert!(md.contains("| aim | measured | verdict |") && md.contains("Zenoh gateway") && md.contains("HIL link"), "{md}");
+    assert!(
+        md.contains("| aim | measured | verdict |")
+            && md.contains("Zenoh gateway")
+            && md.contains("HIL link"),
+        "{md}"
+    );
     assert!(dir.join("latency.json").exists());
 
     // Every prefix of the run starts with sl-bench and carries the bench's pid.
     let mark = format!("-{pid:x}-");
-    let left: Vec<String> = [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")].iter().flat_map(|d| files_containing(d, "sl-bench")).filter(|f| f.contains(&mark)).collect();
+    let left: Vec<String> = [Path::new("/dev/shm"), Path::new("/tmp/iceoryx2")]
+        .iter()
+        .flat_map(|d| files_containing(d, "sl-bench"))
+        .filter(|f| f.contains(&mark))
+        .collect();
     assert!(left.is_empty(), "left behind: {left:#?}");
-    let peers: Vec<String> = processes_mentioning("bench-peer").into_iter().filter(|c| c.contains(&mark)).collect();
+    let peers: Vec<String> = processes_mentioning("bench-peer")
+        .into_iter()
+        .filter(|c| c.contains(&mark))
+        .collect();
     assert!(peers.is_empty(), "peers still running: {peers:#?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn bad_bench_options_name_the_option_and_its_limit() {
-    let out = Command::new(env!("CARGO_BIN_EXE_skyloop")).args(["bench", "--runs", "0", "--out", "/nonexistent/never"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+        .args(["bench", "--runs", "0", "--out", "/nonexistent/never"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("--runs") && err.contains("1..=") && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("--runs") && err.contains("1..=") && !err.contains("panicked"),
+        "{err}"
+    );
 }

@@ -5,12 +5,19 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn skyloop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skyloop")).args(args).output().expect("skyloop runs")
+    Command::new(env!("CARGO_BIN_EXE_skyloop"))
+        .args(args)
+        .output()
+        .expect("skyloop runs")
 }
 
 fn json_of(args: &[&str]) -> Value {
     let out = skyloop(args);
-    assert!(out.status.success(), "skyloop {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "skyloop {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
 }
 
@@ -21,7 +28,10 @@ fn refused(args: &[&str], needles: &[&str]) {
     assert_eq!(out.status.code(), Some(2), "skyloop {args:?}: {err}");
     assert!(!err.contains("panicked"), "{err}");
     for n in needles {
-        assert!(err.contains(n), "skyloop {args:?}: expected {n:?} in {err:?}");
+        assert!(
+            err.contains(n),
+            "skyloop {args:?}: expected {n:?} in {err:?}"
+        );
     }
 }
 
@@ -30,8 +40,14 @@ fn sim_json_has_the_documented_keys() {
     let v = json_of(&["sim", "--duration", "2", "--json"]);
     assert_eq!(v["controller"], "iibsmc");
     for key in ["x", "y", "z", "xyz"] {
-        assert!(v["rms"][key].as_f64().is_some_and(f64::is_finite), "rms.{key}");
-        assert!(v["rms_after_15s"][key].as_f64().is_some(), "rms_after_15s.{key}");
+        assert!(
+            v["rms"][key].as_f64().is_some_and(f64::is_finite),
+            "rms.{key}"
+        );
+        assert!(
+            v["rms_after_15s"][key].as_f64().is_some(),
+            "rms_after_15s.{key}"
+        );
     }
     assert_eq!(v["steps"], 2000);
     assert_eq!(v["sim_s"], 2.0);
@@ -42,7 +58,12 @@ fn sim_json_has_the_documented_keys() {
 /// The wind switches on at 15 s, so a 20 s run depends on the seed.
 #[test]
 fn same_seed_same_bits_other_seed_other_bits() {
-    let hash = |seed: &str| json_of(&["sim", "--duration", "20", "--seed", seed, "--json"])["final_state_hash"].as_str().unwrap().to_string();
+    let hash = |seed: &str| {
+        json_of(&["sim", "--duration", "20", "--seed", seed, "--json"])["final_state_hash"]
+            .as_str()
+            .unwrap()
+            .to_string()
+    };
     let (a, b, c) = (hash("7"), hash("7"), hash("8"));
     assert_eq!(a, b);
     assert_ne!(a, c);
@@ -50,20 +71,62 @@ fn same_seed_same_bits_other_seed_other_bits() {
 
 #[test]
 fn bad_input_names_the_field_and_the_limit() {
-    refused(&["sim", "--set", "vehicle.mass_kg=-0.5"], &["vehicle.mass_kg", "> 0"]);
-    refused(&["sim", "--set", "vehicle.mass_kg=0"], &["vehicle.mass_kg", "> 0"]);
-    refused(&["sim", "--set", "controllers.iibsmc.position.lambda=[1.2, nan, 1.2]"], &["controllers.iibsmc.position.lambda", "finite"]);
-    refused(&["sim", "--set", "scenario.dt_s=0"], &["scenario.dt_s", "> 0"]);
-    refused(&["sim", "--set", "scenario.dt_s=-0.001"], &["scenario.dt_s", "> 0"]);
-    refused(&["sim", "--duration", "-1"], &["scenario.duration_s", "> 0"]);
-    refused(&["sim", "--controller", "lqr"], &["controller", "iibsmc, pid, qism, rabc, geometric"]);
-    refused(&["sim", "--set", "vehicle.mass=1"], &["unknown field", "vehicle.mass"]);
+    refused(
+        &["sim", "--set", "vehicle.mass_kg=-0.5"],
+        &["vehicle.mass_kg", "> 0"],
+    );
+    refused(
+        &["sim", "--set", "vehicle.mass_kg=0"],
+        &["vehicle.mass_kg", "> 0"],
+    );
+    refused(
+        &[
+            "sim",
+            "--set",
+            "controllers.iibsmc.position.lambda=[1.2, nan, 1.2]",
+        ],
+        &["controllers.iibsmc.position.lambda", "finite"],
+    );
+    refused(
+        &["sim", "--set", "scenario.dt_s=0"],
+        &["scenario.dt_s", "> 0"],
+    );
+    refused(
+        &["sim", "--set", "scenario.dt_s=-0.001"],
+        &["scenario.dt_s", "> 0"],
+    );
+    refused(
+        &["sim", "--duration", "-1"],
+        &["scenario.duration_s", "> 0"],
+    );
+    refused(
+        &["sim", "--controller", "lqr"],
+        &["controller", "iibsmc, pid, qism, rabc, geometric"],
+    );
+    refused(
+        &["sim", "--set", "vehicle.mass=1"],
+        &["unknown field", "vehicle.mass"],
+    );
     let dir = std::env::temp_dir().join(format!("skyloop-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "[vehicle]\nmass_kg = 0.65\n[scenario\nduration_s = 3\n").unwrap();
-    refused(&["sim", "--config", bad.to_str().unwrap()], &["bad.toml", "line 3"]);
-    refused(&["sim", "--config", dir.join("missing.toml").to_str().unwrap()], &["missing.toml"]);
+    std::fs::write(
+        &bad,
+        "[vehicle]\nmass_kg = 0.65\n[scenario\nduration_s = 3\n",
+    )
+    .unwrap();
+    refused(
+        &["sim", "--config", bad.to_str().unwrap()],
+        &["bad.toml", "line 3"],
+    );
+    refused(
+        &[
+            "sim",
+            "--config",
+            dir.join("missing.toml").to_str().unwrap(),
+        ],
+        &["missing.toml"],
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -96,20 +159,35 @@ fn table2_iibsmc_meets_the_paper() {
     }
     let ii = rows.iter().find(|r| r["name"] == "iibsmc").unwrap();
     let rms = ii["rms"]["xyz"].as_f64().unwrap();
-    assert!(rms <= 0.203, "I&I-BSMC 3D RMS {rms} m exceeds the paper's 0.203 m");
+    assert!(
+        rms <= 0.203,
+        "I&I-BSMC 3D RMS {rms} m exceeds the paper's 0.203 m"
+    );
 }
 
 #[test]
 fn sim_out_writes_series_summary_and_figures() {
     let dir = std::env::temp_dir().join(format!("skyloop-out-{}", std::process::id()));
     let out = skyloop(&["sim", "--duration", "3", "--out", dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let csv = std::fs::read_to_string(dir.join("iibsmc.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 1 + 300, "100 Hz rows for 3 s plus the header");
+    assert_eq!(
+        csv.lines().count(),
+        1 + 300,
+        "100 Hz rows for 3 s plus the header"
+    );
     for f in ["iibsmc.summary.json", "config.toml"] {
         assert!(dir.join(f).exists(), "{f}");
     }
-    let figures = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.path().extension().is_some_and(|x| x == "png")).count();
+    let figures = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+        .count();
     assert!(figures >= 6, "{figures} PNG figures");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -45,7 +45,10 @@ const TICKS: u64 = 5000;
 /// summary counts the ticks the logger saw).
 fn assert_full_rate(summary: &serde_json::Value) {
     let steps = summary["steps"].as_u64().unwrap();
-    assert!(steps as f64 >= 0.9 * TICKS as f64, "the plant made {steps} ticks of {TICKS}");
+    assert!(
+        steps as f64 >= 0.9 * TICKS as f64,
+        "the plant made {steps} ticks of {TICKS}"
+    );
 }
 
 /// Real-time graphs share two cores: one at a time, so that one's load is not another's fault.
@@ -56,13 +59,29 @@ fn one_at_a_time() -> MutexGuard<'static, ()> {
 
 /// The six-node graph in real time, plus `extra` launch-file text.
 fn graph(extra: &str) -> String {
-    let nodes: String = NODES.iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n")).collect();
-    format!("mode = \"realtime\"\n[supervision]\nstartup_timeout_ms = {}\n{nodes}{extra}", STARTUP_S * 1e3)
+    let nodes: String = NODES
+        .iter()
+        .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n"))
+        .collect();
+    format!(
+        "mode = \"realtime\"\n[supervision]\nstartup_timeout_ms = {}\n{nodes}{extra}",
+        STARTUP_S * 1e3
+    )
 }
 
 /// Waits until every node of [`NODES`] sent its first heartbeat; returns when the last did.
 fn all_up(flight: &Flight) -> u64 {
-    NODES.iter().map(|n| flight.wait_line(0, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(30))).max().unwrap()
+    NODES
+        .iter()
+        .map(|n| {
+            flight.wait_line(
+                0,
+                &["up: first heartbeat", &format!("node={n}")],
+                Duration::from_secs(30),
+            )
+        })
+        .max()
+        .unwrap()
 }
 
 /// The six-node graph in real time for `DURATION`, returned once every node is up and it has
@@ -76,7 +95,11 @@ fn hovering_in(vehicle: &str, launch: &str, more: &[&str]) -> Flight {
     let flight = Flight::start(vehicle, Some(launch), &["--duration", DURATION]);
     all_up(&flight);
     for n in more {
-        flight.wait_line(0, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(30));
+        flight.wait_line(
+            0,
+            &["up: first heartbeat", &format!("node={n}")],
+            Duration::from_secs(30),
+        );
     }
     std::thread::sleep(Duration::from_secs(1));
     flight
@@ -84,8 +107,14 @@ fn hovering_in(vehicle: &str, launch: &str, more: &[&str]) -> Flight {
 
 /// [`graph`] plus the Zenoh gateway, listening on a loopback port of its own.
 fn graph_with_gateway() -> String {
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    graph(&format!("[[nodes]]\nkind = \"gateway\"\n[config.gateway]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n"))
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    graph(&format!(
+        "[[nodes]]\nkind = \"gateway\"\n[config.gateway]\nlisten = [\"tcp/127.0.0.1:{port}\"]\n"
+    ))
 }
 
 /// [`all_up`], plus 0.1 s: from then on a flight with nothing wrong loses no sample and flags
@@ -125,20 +154,43 @@ fn headers(logs: &[RunLog], topic: &str) -> Vec<Header> {
 
 /// Ticks of `topic` missing after `since` (CLOCK_MONOTONIC ns): its largest gap in `seq`.
 fn ticks_lost(logs: &[RunLog], topic: &str, since: u64) -> u64 {
-    headers(logs, topic).windows(2).filter(|w| w[1].t_pub_ns >= since).map(|w| w[1].seq.saturating_sub(w[0].seq + 1)).max().unwrap_or(0)
+    headers(logs, topic)
+        .windows(2)
+        .filter(|w| w[1].t_pub_ns >= since)
+        .map(|w| w[1].seq.saturating_sub(w[0].seq + 1))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Samples of `topic` published after `since` that carry `flag`.
 fn flagged(logs: &[RunLog], topic: &str, flag: u32, since: u64) -> usize {
-    headers(logs, topic).iter().filter(|h| h.t_pub_ns >= since && h.flags & flag != 0).count()
+    headers(logs, topic)
+        .iter()
+        .filter(|h| h.t_pub_ns >= since && h.flags & flag != 0)
+        .count()
 }
 
 /// Farthest the vehicle went, after `at`, from where it was at `at`.
 fn excursion(logs: &[RunLog], at: u64) -> f64 {
     let states: Vec<&VehicleState> = logs.iter().flat_map(|l| &l.states).collect();
-    let p0 = states.iter().rev().find(|s| s.header.t_pub_ns <= at).expect("a state logged before the fault").p;
-    let dist = |p: [f64; 3]| p.iter().zip(p0).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-    states.iter().filter(|s| s.header.t_pub_ns >= at).map(|s| dist(s.p)).fold(0.0, f64::max)
+    let p0 = states
+        .iter()
+        .rev()
+        .find(|s| s.header.t_pub_ns <= at)
+        .expect("a state logged before the fault")
+        .p;
+    let dist = |p: [f64; 3]| {
+        p.iter()
+            .zip(p0)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    states
+        .iter()
+        .filter(|s| s.header.t_pub_ns >= at)
+        .map(|s| dist(s.p))
+        .fold(0.0, f64::max)
 }
 
 /// Every log of the run folder is read by `skyloop report`; returns the ticks each holds.
@@ -146,7 +198,19 @@ fn reported_ticks(dir: &Path) -> Vec<u64> {
     std::iter::once("run.mcap".to_string())
         .chain((1..).map(|n| format!("run-{n}.mcap")))
         .take_while(|f| dir.join(f).exists())
-        .map(|f| json(&skyloop().arg("report").arg(dir.join(&f)).arg("--json").output().unwrap(), &f)["steps"].as_u64().unwrap())
+        .map(|f| {
+            json(
+                &skyloop()
+                    .arg("report")
+                    .arg(dir.join(&f))
+                    .arg("--json")
+                    .output()
+                    .unwrap(),
+                &f,
+            )["steps"]
+                .as_u64()
+                .unwrap()
+        })
         .collect()
 }
 
@@ -154,7 +218,12 @@ fn reported_ticks(dir: &Path) -> Vec<u64> {
 fn assert_time_goes_forward(logs: &[RunLog]) {
     let h = headers(logs, topics::STATE);
     let back = h.windows(2).find(|w| w[1].seq <= w[0].seq);
-    assert!(back.is_none(), "the state went from tick {} back to tick {}", back.unwrap()[0].seq, back.unwrap()[1].seq);
+    assert!(
+        back.is_none(),
+        "the state went from tick {} back to tick {}",
+        back.unwrap()[0].seq,
+        back.unwrap()[1].seq
+    );
 }
 
 /// SIGKILL of one node in flight.
@@ -184,7 +253,14 @@ fn sigkill(case: Kill) {
     };
     let pid = node_pid(&flight.dir, case.node).unwrap();
     let t0 = signal(pid, libc::SIGKILL);
-    let detected = flight.wait_line(t0, &[&format!("node {} (pid {pid}) was killed by signal 9", case.node)], Duration::from_secs(10));
+    let detected = flight.wait_line(
+        t0,
+        &[&format!(
+            "node {} (pid {pid}) was killed by signal 9",
+            case.node
+        )],
+        Duration::from_secs(10),
+    );
     let node = format!("node={}", case.node);
     let recovered = flight.wait_line(t0, &["up: first heartbeat", &node], Duration::from_secs(20));
     let dir = flight.dir.clone();
@@ -194,7 +270,10 @@ fn sigkill(case: Kill) {
     let logs = logs(&dir);
     let lost = ticks_lost(&logs, case.output, t0);
     let moved = excursion(&logs, t0);
-    let (stale, failsafe) = (flagged(&logs, topics::STATE, flags::STALE_INPUT, t0), flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0));
+    let (stale, failsafe) = (
+        flagged(&logs, topics::STATE, flags::STALE_INPUT, t0),
+        flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0),
+    );
     println!(
         "FAULT sigkill-{} detect_ms={:.0} recover_ms={:.0} lost={lost}_ticks_of_{} excursion_m={moved:.3} stale_states={stale} failsafe_commands={failsafe}",
         case.node,
@@ -204,18 +283,41 @@ fn sigkill(case: Kill) {
     );
 
     assert!(detect_s <= MARGIN_S, "detected after {detect_s:.3} s");
-    assert!(recover_s <= MARGIN_S + BACKOFF_S + STARTUP_S, "recovered after {recover_s:.3} s");
+    assert!(
+        recover_s <= MARGIN_S + BACKOFF_S + STARTUP_S,
+        "recovered after {recover_s:.3} s"
+    );
     // "restarted node=<kind>", the launcher's line for a restart (a stall report says "not restarted").
-    assert_eq!(landed.count(0, &["restarted node=", &node]), 1, "{}", landed.log());
-    assert_eq!(landed.count(0, &["dead node resources reclaimed", "cleaned=1"]), 1, "{}", landed.log());
-    assert!(moved <= (case.excursion_m)(recover_s), "the vehicle went {moved:.3} m from where it was");
+    assert_eq!(
+        landed.count(0, &["restarted node=", &node]),
+        1,
+        "{}",
+        landed.log()
+    );
+    assert_eq!(
+        landed.count(0, &["dead node resources reclaimed", "cleaned=1"]),
+        1,
+        "{}",
+        landed.log()
+    );
+    assert!(
+        moved <= (case.excursion_m)(recover_s),
+        "the vehicle went {moved:.3} m from where it was"
+    );
     match case.flag {
-        Some((topic, flag)) => assert!(flagged(&logs, topic, flag, t0) > 0, "no {topic} sample flagged {flag:#x} while {} was down", case.node),
+        Some((topic, flag)) => assert!(
+            flagged(&logs, topic, flag, t0) > 0,
+            "no {topic} sample flagged {flag:#x} while {} was down",
+            case.node
+        ),
         None => assert_eq!(failsafe, 0, "failsafe while {} was down", case.node),
     }
     assert_time_goes_forward(&logs);
     let ticks = reported_ticks(&dir);
-    assert!(ticks.iter().all(|&t| t > 100), "ticks per log file: {ticks:?}");
+    assert!(
+        ticks.iter().all(|&t| t > 100),
+        "ticks per log file: {ticks:?}"
+    );
     assert_clean(&vehicle, &dir);
 }
 
@@ -258,12 +360,30 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
     let flight = hovering("stall");
     let pid = node_pid(&flight.dir, "position").unwrap();
     let t0 = signal(pid, libc::SIGSTOP);
-    let failsafe = flight.wait_line(t0, &["[attitude]", "setpoints stopped: failsafe"], Duration::from_secs(5));
-    let reported = flight.wait_line(t0, &["stalled: no heartbeat", "node=position"], Duration::from_secs(5));
-    std::thread::sleep(Duration::from_millis(1500).saturating_sub(Duration::from_nanos(now_ns() - t0)));
+    let failsafe = flight.wait_line(
+        t0,
+        &["[attitude]", "setpoints stopped: failsafe"],
+        Duration::from_secs(5),
+    );
+    let reported = flight.wait_line(
+        t0,
+        &["stalled: no heartbeat", "node=position"],
+        Duration::from_secs(5),
+    );
+    std::thread::sleep(
+        Duration::from_millis(1500).saturating_sub(Duration::from_nanos(now_ns() - t0)),
+    );
     let t1 = signal(pid, libc::SIGCONT);
-    let cleared = flight.wait_line(t1, &["[attitude]", "setpoints back: failsafe cleared"], Duration::from_secs(5));
-    let heard = flight.wait_line(t1, &["heartbeats back", "node=position"], Duration::from_secs(5));
+    let cleared = flight.wait_line(
+        t1,
+        &["[attitude]", "setpoints back: failsafe cleared"],
+        Duration::from_secs(5),
+    );
+    let heard = flight.wait_line(
+        t1,
+        &["heartbeats back", "node=position"],
+        Duration::from_secs(5),
+    );
     let dir = flight.dir.clone();
     let landed = flight.land();
     landed.summary();
@@ -279,12 +399,33 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
         stall_s * 1e3
     );
 
-    assert!(secs(failsafe - t0) <= SETPOINT_TIMEOUT_S + MARGIN_S, "failsafe after {:.3} s", secs(failsafe - t0));
-    assert!(secs(reported - t0) <= HEARTBEAT_TIMEOUT_S + MARGIN_S, "stall reported after {:.3} s", secs(reported - t0));
-    assert!(secs(cleared - t1) <= MARGIN_S && secs(heard - t1) <= MARGIN_S, "back after {:.3} s / {:.3} s", secs(cleared - t1), secs(heard - t1));
+    assert!(
+        secs(failsafe - t0) <= SETPOINT_TIMEOUT_S + MARGIN_S,
+        "failsafe after {:.3} s",
+        secs(failsafe - t0)
+    );
+    assert!(
+        secs(reported - t0) <= HEARTBEAT_TIMEOUT_S + MARGIN_S,
+        "stall reported after {:.3} s",
+        secs(reported - t0)
+    );
+    assert!(
+        secs(cleared - t1) <= MARGIN_S && secs(heard - t1) <= MARGIN_S,
+        "back after {:.3} s / {:.3} s",
+        secs(cleared - t1),
+        secs(heard - t1)
+    );
     assert!(flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0) > 0);
-    assert!(moved <= DESCENT_MPS * stall_s + HOVER_M, "the vehicle went {moved:.3} m in a {stall_s:.2} s stall");
-    assert_eq!(landed.count(0, &["restarting in"]), 0, "a stall is not a crash:\n{}", landed.log());
+    assert!(
+        moved <= DESCENT_MPS * stall_s + HOVER_M,
+        "the vehicle went {moved:.3} m in a {stall_s:.2} s stall"
+    );
+    assert_eq!(
+        landed.count(0, &["restarting in"]),
+        0,
+        "a stall is not a crash:\n{}",
+        landed.log()
+    );
     assert_time_goes_forward(&logs);
     assert_clean("stall", &dir);
 }
@@ -301,11 +442,23 @@ const SLOW_READ: Duration = Duration::from_millis(50);
 fn slow_subscriber_node() {
     use skyloop::graph::launcher::{ENV_LAUNCH, ENV_PREFIX, ENV_VEHICLE};
     use skyloop_runtime::{NodeOptions, Runtime, SubscriberOptions, shutdown_requested};
-    let (Ok(prefix), Ok(vehicle), Ok(launch)) = (std::env::var(ENV_PREFIX), std::env::var(ENV_VEHICLE), std::env::var(ENV_LAUNCH)) else {
+    let (Ok(prefix), Ok(vehicle), Ok(launch)) = (
+        std::env::var(ENV_PREFIX),
+        std::env::var(ENV_VEHICLE),
+        std::env::var(ENV_LAUNCH),
+    ) else {
         return;
     };
     let rt = Runtime::new(NodeOptions::new(vehicle, prefix, "slow-subscriber")).unwrap();
-    let state = rt.subscriber_with::<VehicleState>(topics::STATE, SubscriberOptions { buffer_size: 4, history: 1 }).unwrap();
+    let state = rt
+        .subscriber_with::<VehicleState>(
+            topics::STATE,
+            SubscriberOptions {
+                buffer_size: 4,
+                history: 1,
+            },
+        )
+        .unwrap();
     let mut seqs = Vec::new();
     while !shutdown_requested() {
         if let Some(s) = state.next().unwrap() {
@@ -313,7 +466,11 @@ fn slow_subscriber_node() {
         }
         std::thread::sleep(SLOW_READ);
     }
-    std::fs::write(Path::new(&launch).with_file_name("slow-subscriber.json"), serde_json::to_string(&seqs).unwrap()).unwrap();
+    std::fs::write(
+        Path::new(&launch).with_file_name("slow-subscriber.json"),
+        serde_json::to_string(&seqs).unwrap(),
+    )
+    .unwrap();
 }
 
 /// An external node subscribed to the state that reads it 50 times slower than it comes.
@@ -325,24 +482,33 @@ fn slow_subscriber_node() {
 fn a_slow_subscriber_slows_nobody_down() {
     let _one = one_at_a_time();
     let exe = std::env::current_exe().unwrap();
-    let slow = format!("[[nodes]]\nkind = \"external\"\nexec = {exe:?}\nargs = [\"slow_subscriber_node\", \"--exact\", \"--ignored\", \"--test-threads=1\", \"-q\"]\n");
+    let slow = format!(
+        "[[nodes]]\nkind = \"external\"\nexec = {exe:?}\nargs = [\"slow_subscriber_node\", \"--exact\", \"--ignored\", \"--test-threads=1\", \"-q\"]\n"
+    );
     let flight = Flight::start("slowsub", Some(&graph(&slow)), &["--duration", DURATION]);
     let up = settled(&flight);
     let dir = flight.dir.clone();
     let landed = flight.land();
     let summary = landed.summary();
     let logs = logs(&dir);
-    let seqs: Vec<u64> = serde_json::from_str(&std::fs::read_to_string(dir.join("slow-subscriber.json")).unwrap()).unwrap();
+    let seqs: Vec<u64> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("slow-subscriber.json")).unwrap())
+            .unwrap();
     let (got, span) = (seqs.len() as u64, seqs.last().unwrap() - seqs[0] + 1);
     let steps = summary["steps"].as_u64().unwrap();
     let lost = ticks_lost(&logs, topics::STATE, up);
     let stale = flagged(&logs, topics::STATE, flags::STALE_INPUT, up);
-    println!("FAULT slow-subscriber detect_ms=- recover_ms=- lost={lost}_ticks_of_state stale_states={stale} plant_steps={steps} slow_node_got={got}_of_{span}");
+    println!(
+        "FAULT slow-subscriber detect_ms=- recover_ms=- lost={lost}_ticks_of_state stale_states={stale} plant_steps={steps} slow_node_got={got}_of_{span}"
+    );
 
     assert_full_rate(&summary);
     assert_eq!(lost, 0, "the logger lost states");
     assert_eq!(stale, 0, "the plant lacked commands");
-    assert!(got >= 10 && span > 10 * got, "the slow node got {got} states over {span} ticks");
+    assert!(
+        got >= 10 && span > 10 * got,
+        "the slow node got {got} states over {span} ticks"
+    );
     assert_clean("slowsub", &dir);
 }
 
@@ -367,15 +533,26 @@ fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
             signal(p, sig);
         }
     }
-    assert_eq!(crashed.land().status.code(), None, "the launcher was killed");
+    assert_eq!(
+        crashed.land().status.code(),
+        None,
+        "the launcher was killed"
+    );
     let stale = leftovers("stale");
-    assert!(!stale.is_empty(), "a crash leaves files (otherwise this test tests nothing)");
+    assert!(
+        !stale.is_empty(),
+        "a crash leaves files (otherwise this test tests nothing)"
+    );
     let last_logged = logs(&dir)[0].states.last().unwrap().header.t_pub_ns;
     let ticks = reported_ticks(&dir);
 
     let t1 = now_ns();
     let next = Flight::start("stale", Some(&graph("")), &["--duration", "2"]);
-    let removed = next.wait_line(0, &["removed the shared memory that crashed runs"], Duration::from_secs(10));
+    let removed = next.wait_line(
+        0,
+        &["removed the shared memory that crashed runs"],
+        Duration::from_secs(10),
+    );
     let up = all_up(&next);
     let dir = next.dir.clone();
     next.land().summary();
@@ -387,8 +564,16 @@ fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
         stale.len(),
         ticks[0]
     );
-    assert!(secs(t0 - last_logged) <= 0.1 + MARGIN_S, "the log lost {:.3} s", secs(t0 - last_logged));
-    assert!(secs(up - t1) <= STARTUP_S + MARGIN_S, "the next run was up after {:.3} s", secs(up - t1));
+    assert!(
+        secs(t0 - last_logged) <= 0.1 + MARGIN_S,
+        "the log lost {:.3} s",
+        secs(t0 - last_logged)
+    );
+    assert!(
+        secs(up - t1) <= STARTUP_S + MARGIN_S,
+        "the next run was up after {:.3} s",
+        secs(up - t1)
+    );
     assert_clean("stale", &dir);
 }
 
@@ -399,10 +584,25 @@ const HEADROOM: u64 = 256 * 1024;
 /// (RLIMIT_FSIZE) set to `bytes`. Returns when.
 fn fill_the_disk(flight: &Flight, bytes: u64) -> u64 {
     let pid = node_pid(&flight.dir, "logger").unwrap();
-    let rlimit = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
+    let rlimit = libc::rlimit {
+        rlim_cur: bytes,
+        rlim_max: bytes,
+    };
     let t = now_ns();
     // SAFETY: prlimit(2) on a process of this test's run, with a valid rlimit.
-    assert_eq!(unsafe { libc::prlimit(pid as i32, libc::RLIMIT_FSIZE, &rlimit, std::ptr::null_mut()) }, 0, "{}", std::io::Error::last_os_error());
+    assert_eq!(
+        unsafe {
+            libc::prlimit(
+                pid as i32,
+                libc::RLIMIT_FSIZE,
+                &rlimit,
+                std::ptr::null_mut(),
+            )
+        },
+        0,
+        "{}",
+        std::io::Error::last_os_error()
+    );
     t
 }
 
@@ -418,19 +618,39 @@ fn a_full_disk_stops_the_log_not_the_flight() {
     let log = flight.dir.join("run.mcap");
     let limit = std::fs::metadata(&log).unwrap().len() + HEADROOM;
     let t0 = fill_the_disk(&flight, limit);
-    let stopped = flight.wait_line(t0, &["[logger]", "logging stopped", "run.mcap", "File too large"], Duration::from_secs(5));
+    let stopped = flight.wait_line(
+        t0,
+        &["[logger]", "logging stopped", "run.mcap", "File too large"],
+        Duration::from_secs(5),
+    );
     let dir = flight.dir.clone();
     let landed = flight.land();
     let summary = landed.summary();
     let flown = summary["steps"].as_u64().unwrap();
     let logged = reported_ticks(&dir)[0];
-    println!("FAULT disk-full-logger detect_ms={:.0} recover_ms=- (flight unaffected) lost={}_ticks_of_log (of {flown} flown)", ms(stopped - t0), flown - logged);
+    println!(
+        "FAULT disk-full-logger detect_ms={:.0} recover_ms=- (flight unaffected) lost={}_ticks_of_log (of {flown} flown)",
+        ms(stopped - t0),
+        flown - logged
+    );
 
-    assert!(secs(stopped - t0) <= 0.2 + MARGIN_S, "noticed after {:.3} s", secs(stopped - t0));
+    assert!(
+        secs(stopped - t0) <= 0.2 + MARGIN_S,
+        "noticed after {:.3} s",
+        secs(stopped - t0)
+    );
     assert_full_rate(&summary);
-    assert!(logged > 100 && logged < flown, "{logged} ticks logged of {flown}");
+    assert!(
+        logged > 100 && logged < flown,
+        "{logged} ticks logged of {flown}"
+    );
     assert!(std::fs::metadata(&log).unwrap().len() <= limit);
-    assert_eq!(landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]), 0, "{}", landed.log());
+    assert_eq!(
+        landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]),
+        0,
+        "{}",
+        landed.log()
+    );
     assert_clean("diskfull", &dir);
 }
 
@@ -445,11 +665,22 @@ fn a_full_disk_at_the_end_of_the_flight_ends_the_run_with_a_clear_error() {
     let flight = Flight::start("diskend", Some(&graph("")), &["--duration", "2"]);
     all_up(&flight);
     fill_the_disk(&flight, 256);
-    let failed = flight.wait_line(0, &["summary.json", "File too large"], Duration::from_secs(20));
-    let (ended, line) = flight.wait_text(0, &["node logger", "after the end of the flight: not restarted"], Duration::from_secs(5));
+    let failed = flight.wait_line(
+        0,
+        &["summary.json", "File too large"],
+        Duration::from_secs(20),
+    );
+    let (ended, line) = flight.wait_text(
+        0,
+        &["node logger", "after the end of the flight: not restarted"],
+        Duration::from_secs(5),
+    );
     let dir = flight.dir.clone();
     let landed = flight.land();
-    println!("FAULT disk-full-at-the-end detect_ms={:.0} (the run ends with an error) recover_ms=- lost=the_summary", ms(ended.saturating_sub(failed)));
+    println!(
+        "FAULT disk-full-at-the-end detect_ms={:.0} (the run ends with an error) recover_ms=- lost=the_summary",
+        ms(ended.saturating_sub(failed))
+    );
     assert_eq!(landed.status.code(), Some(2), "{line}");
     assert_eq!(landed.count(0, &["restarting in"]), 0, "{}", landed.log());
     assert_clean("diskend", &dir);
@@ -465,19 +696,54 @@ fn a_full_disk_at_the_end_of_the_flight_ends_the_run_with_a_clear_error() {
 fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
     let _one = one_at_a_time();
     let flight = hovering("reload");
-    let (edited, resolved) = (flight.launch.clone().unwrap(), flight.dir.join("launch.toml"));
-    let descent = || skyloop::graph::launchfile::Launch::from_resolved(&resolved).unwrap().config.failsafe.descent_rate_mps;
+    let (edited, resolved) = (
+        flight.launch.clone().unwrap(),
+        flight.dir.join("launch.toml"),
+    );
+    let descent = || {
+        skyloop::graph::launchfile::Launch::from_resolved(&resolved)
+            .unwrap()
+            .config
+            .failsafe
+            .descent_rate_mps
+    };
 
-    std::fs::write(&edited, graph("[config.failsafe]\ndescent_rate_mps = -1.0\n")).unwrap();
+    std::fs::write(
+        &edited,
+        graph("[config.failsafe]\ndescent_rate_mps = -1.0\n"),
+    )
+    .unwrap();
     let t0 = signal(flight.pid(), libc::SIGHUP);
-    let refused = flight.wait_line(t0, &["reload refused", "failsafe.descent_rate_mps", ">= 0"], Duration::from_secs(5));
+    let refused = flight.wait_line(
+        t0,
+        &["reload refused", "failsafe.descent_rate_mps", ">= 0"],
+        Duration::from_secs(5),
+    );
     std::thread::sleep(Duration::from_millis(500));
-    assert_eq!(descent(), DESCENT_MPS, "the refused launch must not reach the nodes");
+    assert_eq!(
+        descent(),
+        DESCENT_MPS,
+        "the refused launch must not reach the nodes"
+    );
 
-    std::fs::write(&edited, graph("[config.failsafe]\ndescent_rate_mps = 0.3\n")).unwrap();
+    std::fs::write(
+        &edited,
+        graph("[config.failsafe]\ndescent_rate_mps = 0.3\n"),
+    )
+    .unwrap();
     let t1 = signal(flight.pid(), libc::SIGHUP);
-    flight.wait_line(t1, &["reloaded the launch: restarting plant, attitude, logger"], Duration::from_secs(5));
-    let back = ["plant", "attitude", "logger"].map(|n| flight.wait_line(t1, &["up: first heartbeat", &format!("node={n}")], Duration::from_secs(10)));
+    flight.wait_line(
+        t1,
+        &["reloaded the launch: restarting plant, attitude, logger"],
+        Duration::from_secs(5),
+    );
+    let back = ["plant", "attitude", "logger"].map(|n| {
+        flight.wait_line(
+            t1,
+            &["up: first heartbeat", &format!("node={n}")],
+            Duration::from_secs(10),
+        )
+    });
     let back = *back.iter().max().unwrap();
     let dir = flight.dir.clone();
     let landed = flight.land();
@@ -493,9 +759,18 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
     assert!(secs(refused - t0) <= MARGIN_S);
     assert!(secs(back - t1) <= MARGIN_S + STARTUP_S);
     assert_eq!(descent(), 0.3);
-    assert_eq!(landed.count(0, &["stopped for the reload"]), 3, "{}", landed.log());
+    assert_eq!(
+        landed.count(0, &["stopped for the reload"]),
+        3,
+        "{}",
+        landed.log()
+    );
     assert_eq!(landed.count(0, &["restarting in"]), 0, "{}", landed.log());
-    assert_eq!(logs.len(), 2, "the restarted logger starts a log of its own");
+    assert_eq!(
+        logs.len(),
+        2,
+        "the restarted logger starts a log of its own"
+    );
     assert_time_goes_forward(&logs);
     assert_clean("reload", &dir);
 }
@@ -503,11 +778,15 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
 /// libfaketime, which `.ci/run` installs (Debian package `faketime`).
 fn libfaketime() -> std::path::PathBuf {
     let arch = std::env::consts::ARCH;
-    [format!("/usr/lib/{arch}-linux-gnu/faketime/libfaketime.so.1"), "/usr/lib/faketime/libfaketime.so.1".into(), "/usr/local/lib/faketime/libfaketime.so.1".into()]
-        .into_iter()
-        .map(std::path::PathBuf::from)
-        .find(|p| p.exists())
-        .expect("libfaketime is not installed: `apt-get install faketime` (.ci/run does)")
+    [
+        format!("/usr/lib/{arch}-linux-gnu/faketime/libfaketime.so.1"),
+        "/usr/lib/faketime/libfaketime.so.1".into(),
+        "/usr/local/lib/faketime/libfaketime.so.1".into(),
+    ]
+    .into_iter()
+    .map(std::path::PathBuf::from)
+    .find(|p| p.exists())
+    .expect("libfaketime is not installed: `apt-get install faketime` (.ci/run does)")
 }
 
 /// The wall clock jumps a day back, then a day ahead, under every process of the graph
@@ -522,14 +801,26 @@ fn a_wall_clock_jump_changes_nothing() {
     let _one = one_at_a_time();
     let offset = std::env::temp_dir().join(format!("skyloop-faketime-{}", std::process::id()));
     std::fs::write(&offset, "+0").unwrap();
-    let flight = Flight::start_with("clockjump", Some(&graph("")), &["--duration", DURATION], |cmd| {
-        cmd.env("LD_PRELOAD", libfaketime()).env("FAKETIME_TIMESTAMP_FILE", &offset).env("FAKETIME_DONT_FAKE_MONOTONIC", "1").env("FAKETIME_NO_CACHE", "1");
-    });
+    let flight = Flight::start_with(
+        "clockjump",
+        Some(&graph("")),
+        &["--duration", DURATION],
+        |cmd| {
+            cmd.env("LD_PRELOAD", libfaketime())
+                .env("FAKETIME_TIMESTAMP_FILE", &offset)
+                .env("FAKETIME_DONT_FAKE_MONOTONIC", "1")
+                .env("FAKETIME_NO_CACHE", "1");
+        },
+    );
     let up = settled(&flight);
     // The launcher's wall clock, as its log line answering a SIGHUP shows it: `[launcher] <RFC 3339> …`.
     let wall_clock = || -> String {
         let t = signal(flight.pid(), libc::SIGHUP);
-        let (_, line) = flight.wait_text(t, &["[launcher]", "reloaded the launch: nothing"], Duration::from_secs(5));
+        let (_, line) = flight.wait_text(
+            t,
+            &["[launcher]", "reloaded the launch: nothing"],
+            Duration::from_secs(5),
+        );
         line.split_whitespace().nth(1).unwrap().to_string()
     };
     let before = wall_clock();
@@ -546,9 +837,17 @@ fn a_wall_clock_jump_changes_nothing() {
     let summary = landed.summary();
     let logs = logs(&dir);
     let _ = std::fs::remove_file(&offset);
-    println!("FAULT wall-clock-jump detect_ms=- recover_ms=- lost={}_ticks_of_state wall_clock={before}->{}->{}", ticks_lost(&logs, topics::STATE, up), stamps[0], stamps[1]);
+    println!(
+        "FAULT wall-clock-jump detect_ms=- recover_ms=- lost={}_ticks_of_state wall_clock={before}->{}->{}",
+        ticks_lost(&logs, topics::STATE, up),
+        stamps[0],
+        stamps[1]
+    );
 
-    assert!(stamps[0][..10] < before[..10] && stamps[1][..10] > before[..10], "the wall clock did not jump: {before} {stamps:?}");
+    assert!(
+        stamps[0][..10] < before[..10] && stamps[1][..10] > before[..10],
+        "the wall clock did not jump: {before} {stamps:?}"
+    );
     assert_full_rate(&summary);
     assert_eq!(ticks_lost(&logs, topics::STATE, up), 0);
     assert_eq!(flagged(&logs, topics::STATE, flags::STALE_INPUT, up), 0);

@@ -16,14 +16,25 @@ use skyloop_types::{Reference, VehicleState, command_kind, flags};
 
 /// A port nobody listens on now (the kernel's pick), for one test's gateway.
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
 }
 
 /// Every node of the paper's graph plus the gateway, in real time, with `gateway` as the
 /// `[config.gateway]` table and `extra` appended.
 fn launch(gateway: &str, extra: &str) -> String {
-    let nodes: String = ["plant", "wind", "mission", "position", "attitude", "logger", "gateway"].iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n")).collect();
-    format!("mode = \"realtime\"\n\n[config.scenario]\nduration_s = 12.0\n\n[config.gateway]\n{gateway}\n{extra}\n{nodes}")
+    let nodes: String = [
+        "plant", "wind", "mission", "position", "attitude", "logger", "gateway",
+    ]
+    .iter()
+    .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n"))
+    .collect();
+    format!(
+        "mode = \"realtime\"\n\n[config.scenario]\nduration_s = 12.0\n\n[config.gateway]\n{gateway}\n{extra}\n{nodes}"
+    )
 }
 
 /// Connects once the gateway listens (its session comes up after the graph's start).
@@ -56,7 +67,10 @@ fn collect_all(subs: &[&Sub], until: Instant) -> Vec<Vec<zenoh::sample::Sample>>
 }
 
 fn decoded<T: serde::de::DeserializeOwned>(samples: &[zenoh::sample::Sample]) -> Vec<T> {
-    samples.iter().map(|s| station::decode::<T>(s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}"))).collect()
+    samples
+        .iter()
+        .map(|s| station::decode::<T>(s).unwrap_or_else(|e| panic!("undecodable telemetry: {e}")))
+        .collect()
 }
 
 /// The decoded samples of one subscription until `until`.
@@ -68,7 +82,10 @@ fn collect<T: serde::de::DeserializeOwned>(sub: &Sub, until: Instant) -> Vec<T> 
 fn until_accepted<B: serde::Serialize + Clone>(st: &mut Station, command: &str, body: B) {
     let deadline = Instant::now() + Duration::from_secs(10);
     while st.send(command, body.clone(), 2000).unwrap() != Reply::Accepted {
-        assert!(Instant::now() < deadline, "the gateway never accepted {command}");
+        assert!(
+            Instant::now() < deadline,
+            "the gateway never accepted {command}"
+        );
         std::thread::sleep(Duration::from_millis(200));
     }
 }
@@ -83,11 +100,19 @@ fn read_log(dir: &Path) -> skyloop_logger::RunLog {
 fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
     let (vehicle, port) = ("gwtelemetry", free_port());
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let text = launch(&format!("listen = [\"{endpoint}\"]\njson = [\"state\"]\n"), "[config.gateway.rates_hz]\nstate = 100.0\nreference = 20.0\nhealth = 2.0\n");
+    let text = launch(
+        &format!("listen = [\"{endpoint}\"]\njson = [\"state\"]\n"),
+        "[config.gateway.rates_hz]\nstate = 100.0\nreference = 20.0\nhealth = 2.0\n",
+    );
     let flight = Flight::start(vehicle, Some(&text), &[]);
     let dir = flight.dir.clone();
     let st = connect(&endpoint, vehicle, "viewer", &toml::Table::new());
-    let (states, refs, json, health) = (st.subscribe("state").unwrap(), st.subscribe("reference").unwrap(), st.subscribe("state/json").unwrap(), st.subscribe("health").unwrap());
+    let (states, refs, json, health) = (
+        st.subscribe("state").unwrap(),
+        st.subscribe("reference").unwrap(),
+        st.subscribe("state/json").unwrap(),
+        st.subscribe("health").unwrap(),
+    );
     let subs = [&states, &refs, &json, &health];
     // Let the subscriptions settle, then count over a fixed window.
     collect_all(&subs, Instant::now() + Duration::from_millis(500));
@@ -110,23 +135,54 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
     // hop's jitter moving a sample across a slot boundary.
     let secs = window.as_secs_f64();
     let mut limiter = skyloop_hil_bridge::rate::RateLimiter::new(100.0);
-    let published = log.states.iter().filter(|s| (t0..t1).contains(&s.header.t_pub_ns));
-    let expected = published.filter(|s| limiter.ready(s.header.t_pub_ns as f64 * 1e-9)).count() as f64;
+    let published = log
+        .states
+        .iter()
+        .filter(|s| (t0..t1).contains(&s.header.t_pub_ns));
+    let expected = published
+        .filter(|s| limiter.ready(s.header.t_pub_ns as f64 * 1e-9))
+        .count() as f64;
     let n = got.len() as f64;
-    assert!(n <= 100.0 * secs + 2.0, "state: {n} samples in {secs} s at 100 Hz");
-    assert!((n - expected).abs() <= 0.1 * expected + 3.0, "state: {n} samples, the limiter over the plant's publications gives {expected}");
+    assert!(
+        n <= 100.0 * secs + 2.0,
+        "state: {n} samples in {secs} s at 100 Hz"
+    );
+    assert!(
+        (n - expected).abs() <= 0.1 * expected + 3.0,
+        "state: {n} samples, the limiter over the plant's publications gives {expected}"
+    );
     let r = got_refs.len() as f64;
-    assert!(r <= 20.0 * secs + 2.0 && r >= 0.5 * 20.0 * secs, "reference: {r} samples in {secs} s at 20 Hz");
-    assert!(!healths.is_empty() && healths.len() <= 2 * 4 + 2, "health at 2 Hz: {}", healths.len());
+    assert!(
+        r <= 20.0 * secs + 2.0 && r >= 0.5 * 20.0 * secs,
+        "reference: {r} samples in {secs} s at 20 Hz"
+    );
+    assert!(
+        !healths.is_empty() && healths.len() <= 2 * 4 + 2,
+        "health at 2 Hz: {}",
+        healths.len()
+    );
     let h = healths.last().unwrap();
     for node in ["plant", "mission", "position", "attitude", "logger"] {
-        assert!(h.nodes.iter().any(|n| n.name == node && n.state == 1), "{node} missing or not running in {h:?}");
+        assert!(
+            h.nodes.iter().any(|n| n.name == node && n.state == 1),
+            "{node} missing or not running in {h:?}"
+        );
     }
-    let by_seq: std::collections::HashMap<u64, VehicleState> = log.states.iter().map(|s| (s.header.seq, *s)).collect();
+    let by_seq: std::collections::HashMap<u64, VehicleState> =
+        log.states.iter().map(|s| (s.header.seq, *s)).collect();
     for s in got.iter().chain(&mirrored) {
-        assert_eq!(by_seq.get(&s.header.seq), Some(s), "the Zenoh sample differs from the logged one");
+        assert_eq!(
+            by_seq.get(&s.header.seq),
+            Some(s),
+            "the Zenoh sample differs from the logged one"
+        );
     }
-    assert!(mirrored.len() >= got.len() / 2, "JSON mirror: {} of {}", mirrored.len(), got.len());
+    assert!(
+        mirrored.len() >= got.len() / 2,
+        "JSON mirror: {} of {}",
+        mirrored.len(),
+        got.len()
+    );
     assert_clean(vehicle, &dir);
 }
 
@@ -136,42 +192,147 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
 fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
     let (vehicle, port) = ("gwcommands", free_port());
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let flight = Flight::start(vehicle, Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")), &[]);
+    let flight = Flight::start(
+        vehicle,
+        Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")),
+        &[],
+    );
     let dir = flight.dir.clone();
     let mut st = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
     let refs = st.subscribe("reference").unwrap();
     until_accepted(&mut st, "mode", Mode::Mission);
     let pause = || std::thread::sleep(Duration::from_millis(150));
     let rejected = |r: Reply, want: &str| match r {
-        Reply::Rejected(why) => assert!(why.contains(want), "expected a rejection with {want:?}, got {why:?}"),
+        Reply::Rejected(why) => assert!(
+            why.contains(want),
+            "expected a rejection with {want:?}, got {why:?}"
+        ),
         other => panic!("expected a rejection with {want:?}, got {other:?}"),
     };
     pause();
-    rejected(st.send("setpoint", Setpoint::Position { p: [f64::NAN, 0.0, 2.0], yaw: 0.0 }, 2000).unwrap(), "not a finite number");
-    rejected(st.send("setpoint", Setpoint::Position { p: [1.0, -1.0, 50.0], yaw: 0.0 }, 2000).unwrap(), "outside the geofence");
-    rejected(st.send("setpoint", Setpoint::Position { p: [1.0, -1.0, 0.1], yaw: 0.0 }, 2000).unwrap(), "below the envelope's minimum");
-    rejected(st.send("setpoint", Setpoint::Position { p: [10.0, 8.0, 7.0], yaw: 0.0 }, 2000).unwrap(), "exceeds the limit");
-    rejected(st.send("setpoint", Setpoint::Trajectory { name: "spiral".into() }, 2000).unwrap(), "unknown trajectory");
-    rejected(st.send("arm", Arm { armed: false }, 2000).unwrap(), "not on the ground");
-    rejected(st.send_raw("mode", vec![0xff, 1, 2, 3]).unwrap(), "format version 255");
-    rejected(st.send_raw("arm", b"{\"station\":\"gcs\"}".to_vec()).unwrap(), "malformed JSON");
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: [f64::NAN, 0.0, 2.0],
+                yaw: 0.0,
+            },
+            2000,
+        )
+        .unwrap(),
+        "not a finite number",
+    );
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: [1.0, -1.0, 50.0],
+                yaw: 0.0,
+            },
+            2000,
+        )
+        .unwrap(),
+        "outside the geofence",
+    );
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: [1.0, -1.0, 0.1],
+                yaw: 0.0,
+            },
+            2000,
+        )
+        .unwrap(),
+        "below the envelope's minimum",
+    );
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: [10.0, 8.0, 7.0],
+                yaw: 0.0,
+            },
+            2000,
+        )
+        .unwrap(),
+        "exceeds the limit",
+    );
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Trajectory {
+                name: "spiral".into(),
+            },
+            2000,
+        )
+        .unwrap(),
+        "unknown trajectory",
+    );
+    rejected(
+        st.send("arm", Arm { armed: false }, 2000).unwrap(),
+        "not on the ground",
+    );
+    rejected(
+        st.send_raw("mode", vec![0xff, 1, 2, 3]).unwrap(),
+        "format version 255",
+    );
+    rejected(
+        st.send_raw("arm", b"{\"station\":\"gcs\"}".to_vec())
+            .unwrap(),
+        "malformed JSON",
+    );
     let mut old = st.envelope(Mode::Hold, 1000);
     old.issued_unix_ns -= 5_000_000_000;
     rejected(st.send_raw("mode", wire::encode(&old)).unwrap(), "expired");
-    let replay = Envelope { seq: 1, ..st.envelope(Mode::Mission, 1000) };
-    rejected(st.send_raw("mode", wire::encode(&replay)).unwrap(), "is not above");
+    let replay = Envelope {
+        seq: 1,
+        ..st.envelope(Mode::Mission, 1000)
+    };
+    rejected(
+        st.send_raw("mode", wire::encode(&replay)).unwrap(),
+        "is not above",
+    );
     // Valid, then one too soon after it.
     let target = [2.0, -1.0, 2.5];
-    assert_eq!(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), Reply::Accepted);
-    rejected(st.send("setpoint", Setpoint::Position { p: target, yaw: 0.3 }, 2000).unwrap(), "rate limited");
+    assert_eq!(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: target,
+                yaw: 0.3
+            },
+            2000
+        )
+        .unwrap(),
+        Reply::Accepted
+    );
+    rejected(
+        st.send(
+            "setpoint",
+            Setpoint::Position {
+                p: target,
+                yaw: 0.3,
+            },
+            2000,
+        )
+        .unwrap(),
+        "rate limited",
+    );
     // The transfer (1.5 m at 1 m/s, quintic: 2.8 s) ends on the target.
-    let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4)).into_iter().any(|r| r.p == target && r.v == [0.0; 3] && r.yaw == 0.3);
+    let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4))
+        .into_iter()
+        .any(|r| r.p == target && r.v == [0.0; 3] && r.yaw == 0.3);
     drop(st);
     flight.land().summary();
     let log = read_log(&dir);
     assert!(arrived, "the reference never reached the target");
     let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
-    assert_eq!(kinds, vec![command_kind::MISSION, command_kind::GOTO], "exactly the accepted commands reached shared memory");
+    assert_eq!(
+        kinds,
+        vec![command_kind::MISSION, command_kind::GOTO],
+        "exactly the accepted commands reached shared memory"
+    );
     assert_eq!(log.commands[1].p, target);
     assert_clean(vehicle, &dir);
 }
@@ -182,14 +343,25 @@ fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
 fn losing_the_commanding_station_holds_position() {
     let (vehicle, port) = ("gwliveliness", free_port());
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let flight = Flight::start(vehicle, Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")), &[]);
+    let flight = Flight::start(
+        vehicle,
+        Some(&launch(&format!("listen = [\"{endpoint}\"]"), "")),
+        &[],
+    );
     let dir = flight.dir.clone();
     let watcher = connect(&endpoint, vehicle, "watcher", &toml::Table::new());
     let refs = watcher.subscribe("reference").unwrap();
     let mut gcs = connect(&endpoint, vehicle, "gcs", &toml::Table::new());
     gcs.declare_alive().unwrap();
     let target = [5.0, -1.0, 2.0];
-    until_accepted(&mut gcs, "setpoint", Setpoint::Position { p: target, yaw: 0.0 });
+    until_accepted(
+        &mut gcs,
+        "setpoint",
+        Setpoint::Position {
+            p: target,
+            yaw: 0.0,
+        },
+    );
     // 4 m at 1 m/s takes 7.5 s; the station vanishes after 1 s.
     std::thread::sleep(Duration::from_secs(1));
     drop(gcs);
@@ -197,10 +369,20 @@ fn losing_the_commanding_station_holds_position() {
     drop(watcher);
     flight.land().summary();
     let log = read_log(&dir);
-    let hold = log.commands.iter().find(|c| c.kind == command_kind::HOLD).expect("a hold in the log");
-    assert!(hold.header.flags & flags::FAILSAFE != 0, "the hold is marked as a failsafe");
+    let hold = log
+        .commands
+        .iter()
+        .find(|c| c.kind == command_kind::HOLD)
+        .expect("a hold in the log");
+    assert!(
+        hold.header.flags & flags::FAILSAFE != 0,
+        "the hold is marked as a failsafe"
+    );
     let last = seen.last().expect("reference telemetry");
-    assert!(last.v.iter().all(|v| v.abs() < 1e-9), "the reference stopped: {last:?}");
+    assert!(
+        last.v.iter().all(|v| v.abs() < 1e-9),
+        "the reference stopped: {last:?}"
+    );
     assert!(last.p[0] < 4.0, "it held short of the target: {:?}", last.p);
     assert_clean(vehicle, &dir);
 }
@@ -217,16 +399,25 @@ impl Pki {
         std::fs::create_dir_all(&dir).unwrap();
         let mut ca_params = CertificateParams::new(Vec::new()).unwrap();
         ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-        ca_params.distinguished_name.push(DnType::CommonName, "skyloop test CA");
+        ca_params
+            .distinguished_name
+            .push(DnType::CommonName, "skyloop test CA");
         let ca = CertifiedIssuer::self_signed(ca_params, KeyPair::generate().unwrap()).unwrap();
-        let mut params = CertificateParams::new(vec!["localhost".to_string(), "127.0.0.1".to_string()]).unwrap();
-        params.distinguished_name.push(DnType::CommonName, "localhost");
+        let mut params =
+            CertificateParams::new(vec!["localhost".to_string(), "127.0.0.1".to_string()]).unwrap();
+        params
+            .distinguished_name
+            .push(DnType::CommonName, "localhost");
         let key = KeyPair::generate().unwrap();
         let cert = params.signed_by(&key, &ca).unwrap();
         std::fs::write(dir.join("ca.pem"), ca.pem()).unwrap();
         std::fs::write(dir.join("server.pem"), cert.pem()).unwrap();
         std::fs::write(dir.join("server.key"), key.serialize_pem()).unwrap();
-        std::fs::write(dir.join("users.txt"), "viewer:viewer-secret\noperator:operator-secret\n").unwrap();
+        std::fs::write(
+            dir.join("users.txt"),
+            "viewer:viewer-secret\noperator:operator-secret\n",
+        )
+        .unwrap();
         Self { dir }
     }
 
@@ -258,7 +449,8 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
     let pki = Pki::new(vehicle);
     let endpoint = format!("tls/localhost:{port}");
     // The policy of launch/remote.toml, with this test's files and port.
-    let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml")).unwrap();
+    let remote =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml")).unwrap();
     let remote = remote
         .replace("tls/0.0.0.0:7448", &endpoint)
         .replace("certs/ca.pem", &pki.path("ca.pem"))
@@ -268,19 +460,50 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
         .replace("duration_s = 600.0", "duration_s = 12.0");
     let flight = Flight::start(vehicle, Some(&remote), &[]);
     let dir = flight.dir.clone();
-    let mut operator = connect(&endpoint, vehicle, "operator-gcs", &pki.station("operator", "operator-secret"));
-    let mut viewer = connect(&endpoint, vehicle, "viewer-gcs", &pki.station("viewer", "viewer-secret"));
+    let mut operator = connect(
+        &endpoint,
+        vehicle,
+        "operator-gcs",
+        &pki.station("operator", "operator-secret"),
+    );
+    let mut viewer = connect(
+        &endpoint,
+        vehicle,
+        "viewer-gcs",
+        &pki.station("viewer", "viewer-secret"),
+    );
     let states = viewer.subscribe("state").unwrap();
     until_accepted(&mut operator, "mode", Mode::Hold);
-    assert!(!collect::<VehicleState>(&states, Instant::now() + Duration::from_secs(1)).is_empty(), "the viewer reads telemetry");
-    assert_eq!(viewer.send("mode", Mode::Land, 2000).unwrap(), Reply::NoReply, "access control drops a viewer's command");
-    let wrong = Station::connect(&endpoint, vehicle, "intruder", &pki.station("operator", "guess"));
+    assert!(
+        !collect::<VehicleState>(&states, Instant::now() + Duration::from_secs(1)).is_empty(),
+        "the viewer reads telemetry"
+    );
+    assert_eq!(
+        viewer.send("mode", Mode::Land, 2000).unwrap(),
+        Reply::NoReply,
+        "access control drops a viewer's command"
+    );
+    let wrong = Station::connect(
+        &endpoint,
+        vehicle,
+        "intruder",
+        &pki.station("operator", "guess"),
+    );
     assert!(wrong.is_err(), "a wrong password is refused");
-    let plain = Station::connect(&format!("tcp/localhost:{port}"), vehicle, "plain", &toml::Table::new());
+    let plain = Station::connect(
+        &format!("tcp/localhost:{port}"),
+        vehicle,
+        "plain",
+        &toml::Table::new(),
+    );
     assert!(plain.is_err(), "plain TCP to the TLS endpoint fails");
     drop((operator, viewer));
     flight.land().summary();
     let log = read_log(&dir);
-    assert_eq!(log.commands.iter().map(|c| c.kind).collect::<Vec<_>>(), vec![command_kind::HOLD], "only the operator's command got through");
+    assert_eq!(
+        log.commands.iter().map(|c| c.kind).collect::<Vec<_>>(),
+        vec![command_kind::HOLD],
+        "only the operator's command got through"
+    );
     assert_clean(vehicle, &dir);
 }

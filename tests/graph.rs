@@ -14,9 +14,19 @@ fn lockstep_graph_is_bit_identical_to_the_in_process_run() {
     for controller in ["iibsmc", "pid", "qism", "rabc", "geometric", "iibsmc-pid"] {
         let vehicle = format!("hash{}", controller.replace('-', ""));
         let dir = run_dir(&vehicle);
-        let graph = json(&run(&vehicle, &dir, &["--controller", controller, "--duration", "20"]), "run");
+        let graph = json(
+            &run(
+                &vehicle,
+                &dir,
+                &["--controller", controller, "--duration", "20"],
+            ),
+            "run",
+        );
         let inproc = sim(&["--controller", controller, "--duration", "20"]);
-        assert_eq!(graph["final_state_hash"], inproc["final_state_hash"], "{controller}");
+        assert_eq!(
+            graph["final_state_hash"], inproc["final_state_hash"],
+            "{controller}"
+        );
         assert_eq!(graph["rms"], inproc["rms"], "{controller}");
         assert_eq!(graph["steps"], inproc["steps"]);
         assert_clean(&vehicle, &dir);
@@ -28,11 +38,21 @@ fn lockstep_graph_is_bit_identical_to_the_in_process_run() {
 fn two_vehicles_side_by_side() {
     let (da, db) = (run_dir("pairA"), run_dir("pairB"));
     let a = spawn_run("pairA", &da, &["--duration", "18", "--seed", "11"]);
-    let b = spawn_run("pairB", &db, &["--duration", "18", "--seed", "12", "--controller", "pid"]);
+    let b = spawn_run(
+        "pairB",
+        &db,
+        &["--duration", "18", "--seed", "12", "--controller", "pid"],
+    );
     let (oa, ob) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
     let (ja, jb) = (json(&oa, "vehicle A"), json(&ob, "vehicle B"));
-    assert_eq!(ja["final_state_hash"], sim(&["--duration", "18", "--seed", "11"])["final_state_hash"]);
-    assert_eq!(jb["final_state_hash"], sim(&["--duration", "18", "--seed", "12", "--controller", "pid"])["final_state_hash"]);
+    assert_eq!(
+        ja["final_state_hash"],
+        sim(&["--duration", "18", "--seed", "11"])["final_state_hash"]
+    );
+    assert_eq!(
+        jb["final_state_hash"],
+        sim(&["--duration", "18", "--seed", "12", "--controller", "pid"])["final_state_hash"]
+    );
     assert_ne!(ja["final_state_hash"], jb["final_state_hash"]);
     assert_clean("pairA", &da);
     assert_clean("pairB", &db);
@@ -43,12 +63,28 @@ fn two_vehicles_side_by_side() {
 #[test]
 fn realtime_run_tracks_the_reference() {
     let dir = run_dir("rt");
-    let args = ["--duration", "8", "--set", "mission.start_s=1", "--set", "mission.leg_s=5"];
-    let rt = json(&run("rt", &dir, &[&["--realtime"], &args[..]].concat()), "realtime run");
+    let args = [
+        "--duration",
+        "8",
+        "--set",
+        "mission.start_s=1",
+        "--set",
+        "mission.leg_s=5",
+    ];
+    let rt = json(
+        &run("rt", &dir, &[&["--realtime"], &args[..]].concat()),
+        "realtime run",
+    );
     let ls = sim(&args);
-    let (e_rt, e_ls) = (rt["rms"]["xyz"].as_f64().unwrap(), ls["rms"]["xyz"].as_f64().unwrap());
+    let (e_rt, e_ls) = (
+        rt["rms"]["xyz"].as_f64().unwrap(),
+        ls["rms"]["xyz"].as_f64().unwrap(),
+    );
     // One 1 ms tick of delay at the leg's peak speed (≈ 1.5 m/s) costs ~1.5 mm; allow 20 ms.
-    assert!(e_rt < 2.0 * e_ls + 0.03, "realtime 3D RMS {e_rt} m vs lockstep {e_ls} m");
+    assert!(
+        e_rt < 2.0 * e_ls + 0.03,
+        "realtime 3D RMS {e_rt} m vs lockstep {e_ls} m"
+    );
     assert!(rt["steps"].as_u64().unwrap() > 7000, "{rt}");
     assert_clean("rt", &dir);
 }
@@ -63,7 +99,12 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("node position") && err.contains("killed by signal 9") && err.contains("lockstep"), "{err}");
+    assert!(
+        err.contains("node position")
+            && err.contains("killed by signal 9")
+            && err.contains("lockstep"),
+        "{err}"
+    );
     assert_clean("killls", &dir);
 }
 
@@ -86,15 +127,34 @@ fn bad_launch_files_name_file_line_and_field() {
     let dir = run_dir("badlaunch");
     std::fs::create_dir_all(&dir).unwrap();
     let cases = [
-        ("kind.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n", vec!["kind.toml", "line 4", "rocket"]),
-        ("plants.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"plant\"\n", vec!["plants.toml:3", "nodes[1].kind", "second plant"]),
-        ("exec.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"external\"\nexec = \"./nope\"\n", vec!["exec.toml:3", "nodes[1].exec", "not found"]),
-        ("rate.toml", "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"attitude\"\nrate_hz = 0\n", vec!["rate.toml:3", "nodes[1].rate_hz", "> 0"]),
+        (
+            "kind.toml",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n",
+            vec!["kind.toml", "line 4", "rocket"],
+        ),
+        (
+            "plants.toml",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"plant\"\n",
+            vec!["plants.toml:3", "nodes[1].kind", "second plant"],
+        ),
+        (
+            "exec.toml",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"external\"\nexec = \"./nope\"\n",
+            vec!["exec.toml:3", "nodes[1].exec", "not found"],
+        ),
+        (
+            "rate.toml",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"attitude\"\nrate_hz = 0\n",
+            vec!["rate.toml:3", "nodes[1].rate_hz", "> 0"],
+        ),
     ];
     for (name, text, needles) in cases {
         let f = dir.join(name);
         std::fs::write(&f, text).unwrap();
-        let out = skyloop().args(["run", f.to_str().unwrap()]).output().unwrap();
+        let out = skyloop()
+            .args(["run", f.to_str().unwrap()])
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         for n in needles {
@@ -108,13 +168,39 @@ fn bad_launch_files_name_file_line_and_field() {
 #[test]
 fn report_from_the_log_agrees_with_the_run_summary() {
     let dir = run_dir("report");
-    let summary = json(&run("report", &dir, &["--duration", "16", "--controller", "geometric"]), "run");
+    let summary = json(
+        &run(
+            "report",
+            &dir,
+            &["--duration", "16", "--controller", "geometric"],
+        ),
+        "run",
+    );
     let figs = dir.join("figures");
     let report = json(
-        &skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json", "--out", figs.to_str().unwrap()]).output().unwrap(),
+        &skyloop()
+            .args([
+                "report",
+                dir.join("run.mcap").to_str().unwrap(),
+                "--json",
+                "--out",
+                figs.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap(),
         "report",
     );
-    for key in ["controller", "rms", "rms_after_15s", "max_error_m", "effort", "steps", "seed", "final_state_hash", "reading"] {
+    for key in [
+        "controller",
+        "rms",
+        "rms_after_15s",
+        "max_error_m",
+        "effort",
+        "steps",
+        "seed",
+        "final_state_hash",
+        "reading",
+    ] {
         assert_eq!(report[key], summary[key], "{key}");
     }
     assert!(figs.join("fig4_position.png").exists());
@@ -133,9 +219,25 @@ fn external_node_is_started_and_stopped_with_the_run() {
     text += &format!("\n[[nodes]]\nkind = \"external\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
     std::fs::write(&launch, text).unwrap();
     let out_dir = dir.join("run");
-    let out = skyloop().args(["run", launch.to_str().unwrap(), "--vehicle", "external", "--duration", "1", "--json", "--out", out_dir.to_str().unwrap()]).output().unwrap();
+    let out = skyloop()
+        .args([
+            "run",
+            launch.to_str().unwrap(),
+            "--vehicle",
+            "external",
+            "--duration",
+            "1",
+            "--json",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     json(&out, "run with an external node");
-    assert!(processes_with(&marker).is_empty(), "the external node outlived the run");
+    assert!(
+        processes_with(&marker).is_empty(),
+        "the external node outlived the run"
+    );
     assert_clean("external", &dir);
 }
 
@@ -153,8 +255,16 @@ fn a_killed_logger_leaves_a_readable_log() {
     std::thread::sleep(Duration::from_millis(1500));
     signal(pid, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
-    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
-    let report = skyloop().args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"]).output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = skyloop()
+        .args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&report.stderr);
     assert!(err.contains("incomplete"), "{err}");
     let summary = json(&report, "report of a torn log");
@@ -174,13 +284,27 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
     let t0 = now_ns();
     let out = run("dup", &second_dir, &["--duration", "1"]);
     // One line of the fault campaign's table (tests/faults.rs).
-    println!("FAULT second-launcher detect_ms={:.0} (refused at start) recover_ms=- lost=0", ms(now_ns() - t0));
+    println!(
+        "FAULT second-launcher detect_ms={:.0} (refused at start) recover_ms=- lost=0",
+        ms(now_ns() - t0)
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("already flown by another launcher") && err.contains(&first.id().to_string()), "{err}");
-    assert!(node_pid(&dir, "plant").is_some(), "the first run must go on");
+    assert!(
+        err.contains("already flown by another launcher") && err.contains(&first.id().to_string()),
+        "{err}"
+    );
+    assert!(
+        node_pid(&dir, "plant").is_some(),
+        "the first run must go on"
+    );
     signal(first.id(), libc::SIGINT);
     let _ = first.wait_with_output().unwrap();
     assert_clean("dup", &dir);
-    assert!(!std::env::temp_dir().join("skyloop-vehicle-dup.lock").exists(), "the vehicle lock is removed with the run");
+    assert!(
+        !std::env::temp_dir()
+            .join("skyloop-vehicle-dup.lock")
+            .exists(),
+        "the vehicle lock is removed with the run"
+    );
 }

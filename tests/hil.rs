@@ -23,7 +23,10 @@ fn hil_launch(set: &[(&str, &str)], extra: &str) -> String {
     let mut text = include_str!("../launch/hil.toml").to_string();
     for (key, value) in set {
         let line = format!("{key} = {value}");
-        let old = text.lines().find(|l| l.starts_with(&format!("{key} = "))).map(str::to_string);
+        let old = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{key} = ")))
+            .map(str::to_string);
         text = match old {
             Some(old) => text.replacen(&old, &line, 1),
             None => text.replacen("[config.hil]\n", &format!("[config.hil]\n{line}\n"), 1),
@@ -42,7 +45,10 @@ fn vehicle_reports(dir: &Path) -> Vec<VehicleReport> {
     let mut reports: Vec<VehicleReport> = std::fs::read_dir(dir)
         .unwrap()
         .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with("vehicle-") && e.file_name().to_string_lossy().ends_with(".json"))
+        .filter(|e| {
+            e.file_name().to_string_lossy().starts_with("vehicle-")
+                && e.file_name().to_string_lossy().ends_with(".json")
+        })
         .map(|e| read(&e.path()))
         .collect();
     reports.sort_by_key(|r| r.first_tick);
@@ -56,7 +62,10 @@ fn rms_after_15(summary: &Value) -> f64 {
 fn assert_finite(states: &[VehicleState]) {
     for s in states {
         let all = s.p.iter().chain(&s.v).chain(&s.q).chain(&s.omega);
-        assert!(all.clone().all(|x| x.is_finite()), "a state that is not finite: {s:?}");
+        assert!(
+            all.clone().all(|x| x.is_finite()),
+            "a state that is not finite: {s:?}"
+        );
     }
 }
 
@@ -88,15 +97,34 @@ fn paper_scenario_through_the_emulated_serial_link_tracks_like_the_simulation() 
         line.stats.to_bridge.bytes_out as f64 / 110.0,
         line.stats.to_vehicle.bytes_out as f64 / 110.0,
     );
-    assert!(e_hil <= 1.5 * e_sim, "HIL 3D RMS {e_hil} m is more than 1.5x the simulation's {e_sim} m");
+    assert!(
+        e_hil <= 1.5 * e_sim,
+        "HIL 3D RMS {e_hil} m is more than 1.5x the simulation's {e_sim} m"
+    );
     // 250 states a second for 110 s; the run's first second is the link coming up.
     let expected = 110.0 * HilParams::default().state_rate_hz;
-    assert!(link.states.received as f64 >= 0.97 * expected, "{} of {expected} states", link.states.received);
-    assert_eq!(link.corrupt_total(), 0, "a clean line corrupts nothing: {:?}", link.corrupt);
-    assert!(t.one_way.count > 0 && t.one_way.p50_us > 0.0, "latency measured: {t:?}");
+    assert!(
+        link.states.received as f64 >= 0.97 * expected,
+        "{} of {expected} states",
+        link.states.received
+    );
+    assert_eq!(
+        link.corrupt_total(),
+        0,
+        "a clean line corrupts nothing: {:?}",
+        link.corrupt
+    );
+    assert!(
+        t.one_way.count > 0 && t.one_way.p50_us > 0.0,
+        "latency measured: {t:?}"
+    );
     // Never a failsafe on a clean line (a state late by a few periods on a loaded host makes
     // the bridge hold the last command for a moment; that is allowed).
-    assert!(link.transitions.iter().all(|t| t.to != FAILSAFE), "{:?}", link.transitions);
+    assert!(
+        link.transitions.iter().all(|t| t.to != FAILSAFE),
+        "{:?}",
+        link.transitions
+    );
     assert!(vehicle_reports(&dir).iter().all(|r| r.failsafe.is_empty()));
     assert_clean("hilpaper", &dir);
 }
@@ -106,23 +134,43 @@ fn paper_scenario_through_the_emulated_serial_link_tracks_like_the_simulation() 
 /// on a 3 Mbaud line it flies.
 #[test]
 fn actuator_cut_is_refused_at_921600_baud_and_flies_at_3_mbaud() {
-    let cut = [("cut", "\"actuator\""), ("state_rate_hz", "1000.0"), ("position_rate_hz", "1000.0")];
+    let cut = [
+        ("cut", "\"actuator\""),
+        ("state_rate_hz", "1000.0"),
+        ("position_rate_hz", "1000.0"),
+    ];
     let nodes = "[[nodes]]\nkind = \"attitude\"\n";
     let refused = Flight::start("hilactref", Some(&hil_launch(&cut, nodes)), &[]).land();
     assert!(!refused.status.success());
     let log = refused.log();
-    assert!(log.contains("hil.state_rate_hz") && log.contains("921600"), "{log}");
+    assert!(
+        log.contains("hil.state_rate_hz") && log.contains("921600"),
+        "{log}"
+    );
 
     let launch = hil_launch(&[&cut[..], &[("baud", "3000000")]].concat(), nodes);
     let flight = Flight::start("hilact", Some(&launch), &["--duration", "20"]);
     let dir = flight.dir.clone();
     let summary = flight.land().summary();
     let sim = sim(&["--duration", "20"]);
-    let (e_hil, e_sim) = (summary["rms"]["xyz"].as_f64().unwrap(), sim["rms"]["xyz"].as_f64().unwrap());
+    let (e_hil, e_sim) = (
+        summary["rms"]["xyz"].as_f64().unwrap(),
+        sim["rms"]["xyz"].as_f64().unwrap(),
+    );
     let link: LinkReport = read(&dir.join(REPORT_FILE));
-    println!("actuator cut over 3 Mbaud: 3D RMS {e_hil:.4} m (simulation {e_sim:.4} m); one-way latency p50 {:.0} us, p99 {:.0} us", link.timing.one_way.p50_us, link.timing.one_way.p99_us);
-    assert!(e_hil <= 1.5 * e_sim, "actuator cut 3D RMS {e_hil} m vs simulation {e_sim} m");
-    assert!(link.states.received as f64 >= 0.9 * 20.0 * 1000.0, "{:?}", link.states);
+    println!(
+        "actuator cut over 3 Mbaud: 3D RMS {e_hil:.4} m (simulation {e_sim:.4} m); one-way latency p50 {:.0} us, p99 {:.0} us",
+        link.timing.one_way.p50_us, link.timing.one_way.p99_us
+    );
+    assert!(
+        e_hil <= 1.5 * e_sim,
+        "actuator cut 3D RMS {e_hil} m vs simulation {e_sim} m"
+    );
+    assert!(
+        link.states.received as f64 >= 0.9 * 20.0 * 1000.0,
+        "{:?}",
+        link.states
+    );
     assert_clean("hilact", &dir);
 }
 
@@ -130,27 +178,47 @@ fn actuator_cut_is_refused_at_921600_baud_and_flies_at_3_mbaud() {
 /// vehicle sent (each the exact f32 of a sent one), every state stays finite, and the flight goes on.
 #[test]
 fn no_corrupted_sample_is_ever_accepted() {
-    let faults = "[config.hil.faults]\nflip = 1e-5\ndrop = 5e-6\nduplicate = 5e-6\ntruncate = 2e-5\n";
+    let faults =
+        "[config.hil.faults]\nflip = 1e-5\ndrop = 5e-6\nduplicate = 5e-6\ntruncate = 2e-5\n";
     let emulator = "[[nodes]]\nkind = \"vehicle-emulator\"\nargs = [\"--record\"]\n";
-    let launch = hil_launch(&[], faults).replace("[[nodes]]\nkind = \"vehicle-emulator\"\n", "") + emulator;
+    let launch =
+        hil_launch(&[], faults).replace("[[nodes]]\nkind = \"vehicle-emulator\"\n", "") + emulator;
     let flight = Flight::start("hilflip", Some(&launch), &["--duration", "20"]);
     let dir = flight.dir.clone();
     let summary = flight.land().summary();
     let line: LineReport = read(&dir.join(LINE_FILE));
     let injected = line.stats.to_bridge.faults;
-    assert!(injected.flipped + injected.truncated > 0, "the line injected nothing: {injected:?}");
+    assert!(
+        injected.flipped + injected.truncated > 0,
+        "the line injected nothing: {injected:?}"
+    );
     let boot = vehicle_reports(&dir)[0].boot;
-    let sent: Vec<LinkState> = postcard::from_bytes(&std::fs::read(dir.join(sent_file(boot))).unwrap()).unwrap();
-    let by_seq: std::collections::BTreeMap<u64, VehicleState> = sent.iter().map(|s| (u64::from(s.seq), s.to_state(0.001))).collect();
+    let sent: Vec<LinkState> =
+        postcard::from_bytes(&std::fs::read(dir.join(sent_file(boot))).unwrap()).unwrap();
+    let by_seq: std::collections::BTreeMap<u64, VehicleState> = sent
+        .iter()
+        .map(|s| (u64::from(s.seq), s.to_state(0.001)))
+        .collect();
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     assert!(!log.states.is_empty());
     for s in &log.states {
-        let want = by_seq.get(&s.header.seq).unwrap_or_else(|| panic!("state {} was never sent", s.header.seq));
+        let want = by_seq
+            .get(&s.header.seq)
+            .unwrap_or_else(|| panic!("state {} was never sent", s.header.seq));
         // When the line is down at the end, the bridge ends the graph with the last state it
         // has, flagged END | STALE_INPUT by itself.
         let bridge_end = flags::END | flags::STALE_INPUT;
-        let flags = if s.header.flags & bridge_end == bridge_end { s.header.flags & !bridge_end | (want.header.flags & flags::END) } else { s.header.flags };
-        assert_eq!((s.p, s.v, s.q, s.omega, flags), (want.p, want.v, want.q, want.omega, want.header.flags), "state {} differs from the one sent", s.header.seq);
+        let flags = if s.header.flags & bridge_end == bridge_end {
+            s.header.flags & !bridge_end | (want.header.flags & flags::END)
+        } else {
+            s.header.flags
+        };
+        assert_eq!(
+            (s.p, s.v, s.q, s.omega, flags),
+            (want.p, want.v, want.q, want.omega, want.header.flags),
+            "state {} differs from the one sent",
+            s.header.seq
+        );
     }
     assert_finite(&log.states);
     let link: LinkReport = read(&dir.join(REPORT_FILE));
@@ -173,7 +241,14 @@ fn no_corrupted_sample_is_ever_accepted() {
 #[test]
 fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers() {
     let (start, length) = (6.0, 2.0);
-    let flight = Flight::start("hilblack", Some(&hil_launch(&[], &format!("[config.hil.faults]\nblackouts = [[{start}, {length}]]\n"))), &["--duration", "16"]);
+    let flight = Flight::start(
+        "hilblack",
+        Some(&hil_launch(
+            &[],
+            &format!("[config.hil.faults]\nblackouts = [[{start}, {length}]]\n"),
+        )),
+        &["--duration", "16"],
+    );
     let dir = flight.dir.clone();
     let landed = flight.land();
     let summary = landed.summary();
@@ -181,39 +256,93 @@ fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers()
     let line: LineReport = read(&dir.join(LINE_FILE));
     let link: LinkReport = read(&dir.join(REPORT_FILE));
     let (dark, light) = (line.opened_s + start, line.opened_s + start + length);
-    let to = |state: u32| link.transitions.iter().find(|t| t.to == state && t.at_s >= dark).unwrap_or_else(|| panic!("no transition to {state}: {:?}", link.transitions));
+    let to = |state: u32| {
+        link.transitions
+            .iter()
+            .find(|t| t.to == state && t.at_s >= dark)
+            .unwrap_or_else(|| panic!("no transition to {state}: {:?}", link.transitions))
+    };
     let (holding, failsafe) = (to(HOLDING), to(FAILSAFE));
-    let back = link.transitions.iter().find(|t| t.to == UP && t.at_s > failsafe.at_s).unwrap_or_else(|| panic!("the link never came back: {:?}", link.transitions));
+    let back = link
+        .transitions
+        .iter()
+        .find(|t| t.to == UP && t.at_s > failsafe.at_s)
+        .unwrap_or_else(|| panic!("the link never came back: {:?}", link.transitions));
     // The bridge's deadline is its own: hold_s of silence, checked every state period.
     let period = 1.0 / hil.state_rate_hz;
     assert!(holding.at_s < failsafe.at_s);
-    assert!(failsafe.silence_s >= hil.hold_s && failsafe.silence_s <= hil.hold_s + 2.0 * period + 0.02, "bridge failsafe after {} s of silence", failsafe.silence_s);
+    assert!(
+        failsafe.silence_s >= hil.hold_s && failsafe.silence_s <= hil.hold_s + 2.0 * period + 0.02,
+        "bridge failsafe after {} s of silence",
+        failsafe.silence_s
+    );
     // The line goes dark at `dark`; the last state before it may still be on the wire.
-    assert!(failsafe.at_s - dark <= hil.hold_s + 0.05, "bridge failsafe {} s after the blackout began", failsafe.at_s - dark);
+    assert!(
+        failsafe.at_s - dark <= hil.hold_s + 0.05,
+        "bridge failsafe {} s after the blackout began",
+        failsafe.at_s - dark
+    );
     let vehicle = &vehicle_reports(&dir)[0];
-    let engaged = vehicle.failsafe.iter().find(|c| c.engaged).expect("the vehicle's failsafe engaged");
-    let cleared = vehicle.failsafe.iter().find(|c| !c.engaged).expect("the vehicle's failsafe cleared");
-    assert!(engaged.command_age_s >= hil.onboard_timeout_s && engaged.command_age_s <= hil.onboard_timeout_s + 0.01, "{engaged:?}");
-    assert!(engaged.at_s - dark <= hil.onboard_timeout_s + 0.05, "on-board failsafe {} s after the blackout began", engaged.at_s - dark);
+    let engaged = vehicle
+        .failsafe
+        .iter()
+        .find(|c| c.engaged)
+        .expect("the vehicle's failsafe engaged");
+    let cleared = vehicle
+        .failsafe
+        .iter()
+        .find(|c| !c.engaged)
+        .expect("the vehicle's failsafe cleared");
+    assert!(
+        engaged.command_age_s >= hil.onboard_timeout_s
+            && engaged.command_age_s <= hil.onboard_timeout_s + 0.01,
+        "{engaged:?}"
+    );
+    assert!(
+        engaged.at_s - dark <= hil.onboard_timeout_s + 0.05,
+        "on-board failsafe {} s after the blackout began",
+        engaged.at_s - dark
+    );
     // Recovery: the Zenoh session may have lapsed (lease 1 s < 2 s of blackout) and is set up
     // again: retry period, open timeout and a lease's worth of slack.
     let recovery = (hil.retry_ms + hil.open_timeout_ms + hil.lease_ms) as f64 * 1e-3;
-    assert!(back.at_s >= light - 0.01 && back.at_s - light <= recovery, "link back {} s after the line returned", back.at_s - light);
-    assert!(cleared.at_s > engaged.at_s && cleared.at_s - light <= recovery + hil.onboard_timeout_s);
+    assert!(
+        back.at_s >= light - 0.01 && back.at_s - light <= recovery,
+        "link back {} s after the line returned",
+        back.at_s - light
+    );
+    assert!(
+        cleared.at_s > engaged.at_s && cleared.at_s - light <= recovery + hil.onboard_timeout_s
+    );
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     assert_finite(&log.states);
     // The log holds the link's status at every change: the failsafe and the recovery.
     let states: Vec<u32> = log.link_status.iter().map(|s| s.state).collect();
-    assert!(states.windows(2).any(|w| w == [FAILSAFE, UP]), "link status in the log: {states:?}");
+    assert!(
+        states.windows(2).any(|w| w == [FAILSAFE, UP]),
+        "link status in the log: {states:?}"
+    );
     assert!(log.link_status.last().unwrap().latency_p50_us > 0.0);
     // The failsafe descended at its rate for the time it flew: the altitude lost between the
     // last state before it and the first after it, within a tenth of a metre of settling.
-    let before = log.states.iter().rev().find(|s| s.header.seq < engaged.tick).expect("a state before the failsafe");
-    let after = log.states.iter().find(|s| s.header.seq > cleared.tick).expect("a state after the failsafe");
+    let before = log
+        .states
+        .iter()
+        .rev()
+        .find(|s| s.header.seq < engaged.tick)
+        .expect("a state before the failsafe");
+    let after = log
+        .states
+        .iter()
+        .find(|s| s.header.seq > cleared.tick)
+        .expect("a state after the failsafe");
     let flown = (after.header.seq - before.header.seq) as f64 * 1e-3;
     let rate = skyloop_types::Failsafe::default().descent_rate_mps;
     let descent = before.p[2] - after.p[2];
-    assert!(descent <= rate * flown + 0.1 && descent >= 0.5 * rate * (cleared.at_s - engaged.at_s), "descended {descent} m in {flown} s at {rate} m/s");
+    assert!(
+        descent <= rate * flown + 0.1 && descent >= 0.5 * rate * (cleared.at_s - engaged.at_s),
+        "descended {descent} m in {flown} s at {rate} m/s"
+    );
     println!(
         "blackout {length} s: bridge holding after {:.0} ms, failsafe after {:.0} ms of silence; vehicle failsafe after {:.0} ms without a command; link back {:.0} ms after the line, vehicle failsafe cleared {:.0} ms after; descended {descent:.3} m; 3D RMS {:.4} m",
         holding.silence_s * 1e3,
@@ -232,7 +361,11 @@ fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers()
 fn an_emulator_restart_is_detected_and_handled() {
     let flight = Flight::start("hilboot", Some(&hil_launch(&[], "")), &["--duration", "16"]);
     let dir = flight.dir.clone();
-    let up = flight.wait_line(0, &["vehicle link: connecting -> up"], Duration::from_secs(20));
+    let up = flight.wait_line(
+        0,
+        &["vehicle link: connecting -> up"],
+        Duration::from_secs(20),
+    );
     std::thread::sleep(Duration::from_secs(4));
     let killed = signal(wait_for_node(&dir, "vehicle-emulator"), libc::SIGKILL);
     let seen = flight.wait_line(killed, &["the vehicle restarted"], Duration::from_secs(15));
@@ -243,14 +376,32 @@ fn an_emulator_restart_is_detected_and_handled() {
     let restart = link.restarts[0];
     assert_ne!(restart.from_boot, restart.to_boot);
     let reports = vehicle_reports(&dir);
-    assert_eq!(reports.len(), 1, "only the restarted boot lives to write its report");
+    assert_eq!(
+        reports.len(),
+        1,
+        "only the restarted boot lives to write its report"
+    );
     assert_eq!(reports[0].boot, restart.to_boot);
-    assert!(reports[0].first_tick > 1000 && reports[0].first_tick <= restart.seq, "the restarted vehicle resumes the flight (tick {}), it does not start it over", reports[0].first_tick);
-    let back = link.transitions.iter().find(|t| t.to == UP && t.at_s >= restart.at_s - 0.01);
-    assert!(back.is_some() || link.transitions.last().is_some_and(|t| t.to == UP), "{:?}", link.transitions);
+    assert!(
+        reports[0].first_tick > 1000 && reports[0].first_tick <= restart.seq,
+        "the restarted vehicle resumes the flight (tick {}), it does not start it over",
+        reports[0].first_tick
+    );
+    let back = link
+        .transitions
+        .iter()
+        .find(|t| t.to == UP && t.at_s >= restart.at_s - 0.01);
+    assert!(
+        back.is_some() || link.transitions.last().is_some_and(|t| t.to == UP),
+        "{:?}",
+        link.transitions
+    );
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     assert_finite(&log.states);
-    assert!(log.states.last().unwrap().header.seq >= 15_900, "the flight ran to its end");
+    assert!(
+        log.states.last().unwrap().header.seq >= 15_900,
+        "the flight ran to its end"
+    );
     println!(
         "emulator SIGKILL {:.0} ms after link up: restart seen {:.0} ms after the kill (new boot {} from tick {}); 3D RMS {:.4} m",
         ms(killed - up),

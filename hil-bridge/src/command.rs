@@ -10,7 +10,10 @@ use serde::{Deserialize, Serialize};
 use skyloop_mission::guidance::switched_params;
 use skyloop_mission::{Mission, ReferencePoint};
 use skyloop_types::convert::vec3;
-use skyloop_types::{CommandLimits, GuidanceCommand, Header, MissionParams, Reference, Trajectory, VehicleState, command_kind, flags, source};
+use skyloop_types::{
+    CommandLimits, GuidanceCommand, Header, MissionParams, Reference, Trajectory, VehicleState,
+    command_kind, flags, source,
+};
 
 use crate::wire::{self, WireError};
 
@@ -99,7 +102,13 @@ impl Command {
 
     /// Safety commands skip the rate limit: they must never wait behind one.
     fn is_safety(&self) -> bool {
-        matches!(self, Command::Mode(Envelope { body: Mode::Hold | Mode::Land, .. }))
+        matches!(
+            self,
+            Command::Mode(Envelope {
+                body: Mode::Hold | Mode::Land,
+                ..
+            })
+        )
     }
 }
 
@@ -117,17 +126,38 @@ pub enum Rejection {
     #[error("unknown trajectory `{0}`")]
     UnknownTrajectory(String),
     #[error("target {axis} = {value} m is outside the geofence [{min}, {max}] m")]
-    OutsideGeofence { axis: char, value: f64, min: f64, max: f64 },
-    #[error("target altitude {value} m is below the envelope's minimum {min} m (use mode land to land)")]
+    OutsideGeofence {
+        axis: char,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    #[error(
+        "target altitude {value} m is below the envelope's minimum {min} m (use mode land to land)"
+    )]
     BelowMinAltitude { value: f64, min: f64 },
-    #[error("trajectory `{name}` from here leaves the geofence or envelope at t = {t:.1} s ({reason})")]
-    TrajectoryOutside { name: String, t: f64, reason: String },
+    #[error(
+        "trajectory `{name}` from here leaves the geofence or envelope at t = {t:.1} s ({reason})"
+    )]
+    TrajectoryOutside {
+        name: String,
+        t: f64,
+        reason: String,
+    },
     #[error("step of {distance:.2} m from the current reference exceeds the limit of {max} m")]
     StepTooLarge { distance: f64, max: f64 },
-    #[error("rate limited: {since_ms:.0} ms since the last accepted command, at least {min_ms:.0} ms required")]
+    #[error(
+        "rate limited: {since_ms:.0} ms since the last accepted command, at least {min_ms:.0} ms required"
+    )]
     RateLimited { since_ms: f64, min_ms: f64 },
-    #[error("sequence number {seq} is not above {last}, the last accepted from station `{station}`")]
-    StaleSequence { station: String, seq: u64, last: u64 },
+    #[error(
+        "sequence number {seq} is not above {last}, the last accepted from station `{station}`"
+    )]
+    StaleSequence {
+        station: String,
+        seq: u64,
+        last: u64,
+    },
     #[error("ttl of {ttl_ms} ms exceeds the limit of {max_ms} ms")]
     TtlTooLong { ttl_ms: u32, max_ms: u64 },
     #[error("expired: issued {age_ms:.0} ms ago with a ttl of {ttl_ms} ms")]
@@ -171,7 +201,13 @@ pub struct Checker {
 
 impl Checker {
     pub fn new(limits: &CommandLimits, mission: &MissionParams) -> Self {
-        Self { limits: limits.clone(), mission: mission.clone(), last_seq: Default::default(), last_accepted_s: None, issued: 0 }
+        Self {
+            limits: limits.clone(),
+            mission: mission.clone(),
+            last_seq: Default::default(),
+            last_accepted_s: None,
+            issued: 0,
+        }
     }
 
     /// Checks `cmd`; if it passes, records it and returns the sample for shared memory.
@@ -180,39 +216,70 @@ impl Checker {
         if self.limits.require_liveliness && !ctx.station_alive {
             return Err(Rejection::NotAlive(station.to_string()));
         }
-        let (Some(state), Some(reference)) = (ctx.state, ctx.reference) else { return Err(Rejection::NoTelemetry) };
+        let (Some(state), Some(reference)) = (ctx.state, ctx.reference) else {
+            return Err(Rejection::NoTelemetry);
+        };
         let out = self.envelope_checks(cmd, state, reference)?;
         if !cmd.is_safety()
             && let Some(last) = self.last_accepted_s
         {
             let since = ctx.now_mono_s - last;
             if since < self.limits.min_interval_s {
-                return Err(Rejection::RateLimited { since_ms: since * 1e3, min_ms: self.limits.min_interval_s * 1e3 });
+                return Err(Rejection::RateLimited {
+                    since_ms: since * 1e3,
+                    min_ms: self.limits.min_interval_s * 1e3,
+                });
             }
         }
         if let Some(&last) = self.last_seq.get(station)
             && seq <= last
         {
-            return Err(Rejection::StaleSequence { station: station.to_string(), seq, last });
+            return Err(Rejection::StaleSequence {
+                station: station.to_string(),
+                seq,
+                last,
+            });
         }
         self.check_expiry(issued, ttl_ms, ctx.now_unix_ns)?;
         self.last_seq.insert(station.to_string(), seq);
         self.last_accepted_s = Some(ctx.now_mono_s);
         self.issued += 1;
         Ok(GuidanceCommand {
-            header: Header { seq: self.issued, t_sim_ns: state.header.t_sim_ns, t_pub_ns: 0, source: source::BRIDGE, flags: flags::VALID },
+            header: Header {
+                seq: self.issued,
+                t_sim_ns: state.header.t_sim_ns,
+                t_pub_ns: 0,
+                source: source::BRIDGE,
+                flags: flags::VALID,
+            },
             station_seq: seq,
             ..out
         })
     }
 
     /// Finite numbers, geofence, envelope and step: the command's content against the vehicle.
-    fn envelope_checks(&self, cmd: &Command, state: &VehicleState, reference: &Reference) -> Result<GuidanceCommand, Rejection> {
+    fn envelope_checks(
+        &self,
+        cmd: &Command,
+        state: &VehicleState,
+        reference: &Reference,
+    ) -> Result<GuidanceCommand, Rejection> {
         let disarmed = reference.header.flags & flags::DISARMED != 0;
-        let kind = |kind| GuidanceCommand { kind, ..Default::default() };
+        let kind = |kind| GuidanceCommand {
+            kind,
+            ..Default::default()
+        };
         match cmd {
-            Command::Setpoint(Envelope { body: Setpoint::Position { p, yaw }, .. }) => {
-                for (name, v) in [("p[0]", p[0]), ("p[1]", p[1]), ("p[2]", p[2]), ("yaw", *yaw)] {
+            Command::Setpoint(Envelope {
+                body: Setpoint::Position { p, yaw },
+                ..
+            }) => {
+                for (name, v) in [
+                    ("p[0]", p[0]),
+                    ("p[1]", p[1]),
+                    ("p[2]", p[2]),
+                    ("yaw", *yaw),
+                ] {
                     if !v.is_finite() {
                         return Err(Rejection::NotFinite(name));
                     }
@@ -223,17 +290,34 @@ impl Checker {
                 self.inside(p)?;
                 let distance = (vec3(*p) - vec3(reference.p)).norm();
                 if distance > self.limits.max_step_m {
-                    return Err(Rejection::StepTooLarge { distance, max: self.limits.max_step_m });
+                    return Err(Rejection::StepTooLarge {
+                        distance,
+                        max: self.limits.max_step_m,
+                    });
                 }
-                Ok(GuidanceCommand { kind: command_kind::GOTO, p: *p, yaw: *yaw, ..Default::default() })
+                Ok(GuidanceCommand {
+                    kind: command_kind::GOTO,
+                    p: *p,
+                    yaw: *yaw,
+                    ..Default::default()
+                })
             }
-            Command::Setpoint(Envelope { body: Setpoint::Trajectory { name }, .. }) => {
-                let trajectory: Trajectory = name.parse().map_err(|_| Rejection::UnknownTrajectory(name.clone()))?;
+            Command::Setpoint(Envelope {
+                body: Setpoint::Trajectory { name },
+                ..
+            }) => {
+                let trajectory: Trajectory = name
+                    .parse()
+                    .map_err(|_| Rejection::UnknownTrajectory(name.clone()))?;
                 if disarmed {
                     return Err(Rejection::Disarmed);
                 }
                 self.trajectory_inside(trajectory, reference)?;
-                Ok(GuidanceCommand { kind: command_kind::TRAJECTORY, trajectory: trajectory.code(), ..Default::default() })
+                Ok(GuidanceCommand {
+                    kind: command_kind::TRAJECTORY,
+                    trajectory: trajectory.code(),
+                    ..Default::default()
+                })
             }
             Command::Mode(e) => Ok(kind(match e.body {
                 Mode::Hold => command_kind::HOLD,
@@ -246,7 +330,11 @@ impl Checker {
                 if !e.body.armed && state.header.flags & flags::ON_GROUND == 0 {
                     return Err(Rejection::DisarmInFlight);
                 }
-                Ok(GuidanceCommand { kind: command_kind::ARM, armed: e.body.armed as u32, ..Default::default() })
+                Ok(GuidanceCommand {
+                    kind: command_kind::ARM,
+                    armed: e.body.armed as u32,
+                    ..Default::default()
+                })
             }
         }
     }
@@ -256,18 +344,35 @@ impl Checker {
         let (lo, hi) = (self.limits.geofence_min_m, self.limits.geofence_max_m);
         for (i, axis) in ['x', 'y', 'z'].into_iter().enumerate() {
             if !(lo[i]..=hi[i]).contains(&p[i]) {
-                return Err(Rejection::OutsideGeofence { axis, value: p[i], min: lo[i], max: hi[i] });
+                return Err(Rejection::OutsideGeofence {
+                    axis,
+                    value: p[i],
+                    min: lo[i],
+                    max: hi[i],
+                });
             }
         }
         if p[2] < self.limits.min_altitude_m {
-            return Err(Rejection::BelowMinAltitude { value: p[2], min: self.limits.min_altitude_m });
+            return Err(Rejection::BelowMinAltitude {
+                value: p[2],
+                min: self.limits.min_altitude_m,
+            });
         }
         Ok(())
     }
 
     /// The trajectory flown from the current reference, sampled over more than a lap of any shape.
-    fn trajectory_inside(&self, trajectory: Trajectory, reference: &Reference) -> Result<(), Rejection> {
-        let here = ReferencePoint { p: vec3(reference.p), v: vec3(reference.v), a: vec3(reference.a), yaw: reference.yaw };
+    fn trajectory_inside(
+        &self,
+        trajectory: Trajectory,
+        reference: &Reference,
+    ) -> Result<(), Rejection> {
+        let here = ReferencePoint {
+            p: vec3(reference.p),
+            v: vec3(reference.v),
+            a: vec3(reference.a),
+            yaw: reference.yaw,
+        };
         let params = switched_params(&self.mission, trajectory, &here);
         let mission = Mission::new(&params);
         let horizon = 4.0 * params.leg_s + 2.0 * params.period_s;
@@ -276,7 +381,11 @@ impl Checker {
             let t = i as f64 * TRAJECTORY_CHECK_STEP_S;
             let p: [f64; 3] = mission.reference(t).p.into();
             if let Err(e) = self.inside(&p) {
-                return Err(Rejection::TrajectoryOutside { name: trajectory.name().into(), t, reason: e.to_string() });
+                return Err(Rejection::TrajectoryOutside {
+                    name: trajectory.name().into(),
+                    t,
+                    reason: e.to_string(),
+                });
             }
         }
         Ok(())
@@ -289,7 +398,10 @@ impl Checker {
         }
         let age_ms = (now as f64 - issued as f64) / 1e6;
         if -age_ms > self.limits.max_clock_skew_s * 1e3 {
-            return Err(Rejection::FromTheFuture { ahead_ms: -age_ms, max_ms: self.limits.max_clock_skew_s * 1e3 });
+            return Err(Rejection::FromTheFuture {
+                ahead_ms: -age_ms,
+                max_ms: self.limits.max_clock_skew_s * 1e3,
+            });
         }
         if age_ms > f64::from(ttl_ms) {
             return Err(Rejection::Expired { age_ms, ttl_ms });

@@ -15,11 +15,14 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use serde::Serialize;
-use skyloop_runtime::{HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested, type_name};
+use skyloop_runtime::{
+    HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber,
+    SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested, type_name,
+};
 use skyloop_types::topics::*;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Header, Heartbeat, Reference, StationLoss, VehicleState, Wind,
-    command_kind, flags, source,
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Header,
+    Heartbeat, Reference, StationLoss, VehicleState, Wind, command_kind, flags, source,
 };
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
@@ -65,7 +68,13 @@ struct Outlet {
 }
 
 impl Outlet {
-    fn new(session: &zenoh::Session, setup: &Setup, topic: &str, rate_hz: f64, type_name: &str) -> anyhow::Result<Self> {
+    fn new(
+        session: &zenoh::Session,
+        setup: &Setup,
+        topic: &str,
+        rate_hz: f64,
+        type_name: &str,
+    ) -> anyhow::Result<Self> {
         let declare = |key: String, encoding| {
             session
                 .declare_publisher(key.clone())
@@ -75,19 +84,34 @@ impl Outlet {
                 .wait()
                 .map_err(|e| anyhow::anyhow!("declaring the Zenoh publisher {key}: {e}"))
         };
-        let binary = declare(wire::telemetry_key(&setup.vehicle, topic), wire::postcard_encoding(type_name))?;
+        let binary = declare(
+            wire::telemetry_key(&setup.vehicle, topic),
+            wire::postcard_encoding(type_name),
+        )?;
         let json = match setup.config.gateway.json.iter().any(|t| t == topic) {
-            true => Some(declare(wire::json_key(&setup.vehicle, topic), wire::json_encoding(type_name))?),
+            true => Some(declare(
+                wire::json_key(&setup.vehicle, topic),
+                wire::json_encoding(type_name),
+            )?),
             false => None,
         };
-        Ok(Self { limiter: RateLimiter::new(rate_hz), binary, json })
+        Ok(Self {
+            limiter: RateLimiter::new(rate_hz),
+            binary,
+            json,
+        })
     }
 
     /// Puts `value` (and its JSON mirror); the caller has taken a slot of the limiter.
     fn publish<T: Serialize>(&self, value: &T) -> anyhow::Result<()> {
-        self.binary.put(wire::encode(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", self.binary.key_expr()))?;
+        self.binary
+            .put(wire::encode(value))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.binary.key_expr()))?;
         if let Some(j) = &self.json {
-            j.put(wire::encode_json(value)).wait().map_err(|e| anyhow::anyhow!("{}: {e}", j.key_expr()))?;
+            j.put(wire::encode_json(value))
+                .wait()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", j.key_expr()))?;
         }
         Ok(())
     }
@@ -102,8 +126,18 @@ struct Latest<T: Message> {
 
 impl<T: Message> Latest<T> {
     fn new(rt: &Runtime, topic: &str) -> anyhow::Result<Self> {
-        let sub = rt.subscriber_with::<T>(topic, SubscriberOptions { buffer_size: 4, history: 1 })?;
-        Ok(Self { sub, value: None, fresh: false })
+        let sub = rt.subscriber_with::<T>(
+            topic,
+            SubscriberOptions {
+                buffer_size: 4,
+                history: 1,
+            },
+        )?;
+        Ok(Self {
+            sub,
+            value: None,
+            fresh: false,
+        })
     }
 
     fn poll(&mut self) -> anyhow::Result<()> {
@@ -117,7 +151,9 @@ impl<T: Message> Latest<T> {
     /// The newest sample if it is new since the last call.
     fn fresh(&mut self) -> anyhow::Result<Option<T>> {
         self.poll()?;
-        Ok(std::mem::take(&mut self.fresh).then_some(self.value).flatten())
+        Ok(std::mem::take(&mut self.fresh)
+            .then_some(self.value)
+            .flatten())
     }
 }
 
@@ -126,12 +162,23 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "gateway"))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, HEARTBEAT_PERIOD)?;
     let zcfg = zenoh_config::gateway(&setup.config.gateway)?;
-    let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("opening the Zenoh session on {:?}: {e}", setup.config.gateway.listen))?;
+    let session = zenoh::open(zcfg).wait().map_err(|e| {
+        anyhow::anyhow!(
+            "opening the Zenoh session on {:?}: {e}",
+            setup.config.gateway.listen
+        )
+    })?;
     tracing::info!(listen = ?setup.config.gateway.listen, zid = %session.zid(), "gateway up");
     let mut gw = Gateway::new(&rt, &session, setup)?;
     // The state wakes the loop; the gateway owns the rest. Its queue holds a few ticks of a
     // stalled gateway; beyond that the oldest go (the graph never waits for the gateway).
-    let state = rt.subscriber_with::<VehicleState>(STATE, SubscriberOptions { buffer_size: 16, history: 1 })?;
+    let state = rt.subscriber_with::<VehicleState>(
+        STATE,
+        SubscriberOptions {
+            buffer_size: 16,
+            history: 1,
+        },
+    )?;
     let mut waiter = Waiter::new()?;
     let wake = waiter.attach(&[&state])?;
     loop {
@@ -154,7 +201,10 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
             break;
         }
     }
-    session.close().wait().map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
+    session
+        .close()
+        .wait()
+        .map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
     Ok(())
 }
 
@@ -189,19 +239,33 @@ impl Gateway {
         let names = [
             (STATE, rates.state, type_name::<VehicleState>()),
             (REFERENCE, rates.reference, type_name::<Reference>()),
-            (ATTITUDE_SETPOINT, rates.attitude_setpoint, type_name::<AttitudeSetpoint>()),
+            (
+                ATTITUDE_SETPOINT,
+                rates.attitude_setpoint,
+                type_name::<AttitudeSetpoint>(),
+            ),
             (ACTUATOR, rates.actuator, type_name::<ActuatorCommand>()),
             (WIND, rates.wind, type_name::<Wind>()),
-            (CONTROLLER_STATUS, rates.controller_status, type_name::<ControllerStatus>()),
+            (
+                CONTROLLER_STATUS,
+                rates.controller_status,
+                type_name::<ControllerStatus>(),
+            ),
         ];
         for (topic, rate, type_name) in names {
             outlets.insert(topic, Outlet::new(session, setup, topic, rate, type_name)?);
         }
-        outlets.insert(HEALTH, Outlet::new(session, setup, HEALTH, rates.health, "skyloop::Health@v1")?);
+        outlets.insert(
+            HEALTH,
+            Outlet::new(session, setup, HEALTH, rates.health, "skyloop::Health@v1")?,
+        );
         let mut queryables = Vec::new();
         for name in COMMANDS {
             let key = wire::command_key(v, name);
-            let q = session.declare_queryable(key.clone()).wait().map_err(|e| anyhow::anyhow!("declaring the queryable {key}: {e}"))?;
+            let q = session
+                .declare_queryable(key.clone())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("declaring the queryable {key}: {e}"))?;
             queryables.push((name, q));
         }
         let stations_key = wire::station_key(v, "*");
@@ -220,7 +284,13 @@ impl Gateway {
             wind: Latest::new(rt, WIND)?,
             status: Latest::new(rt, CONTROLLER_STATUS)?,
             attitude_status: Latest::new(rt, ATTITUDE_STATUS)?,
-            heartbeats: rt.subscriber_with::<Heartbeat>(HEARTBEAT, SubscriberOptions { buffer_size: 32, history: 1 })?,
+            heartbeats: rt.subscriber_with::<Heartbeat>(
+                HEARTBEAT,
+                SubscriberOptions {
+                    buffer_size: 32,
+                    history: 1,
+                },
+            )?,
             nodes: BTreeMap::new(),
             outlets,
             commands: rt.publisher::<GuidanceCommand>(COMMAND)?,
@@ -236,7 +306,11 @@ impl Gateway {
     }
 
     /// Offers a shared-memory sample at its publication time.
-    fn offer<T: Message + Serialize>(&mut self, topic: &str, value: Option<T>) -> anyhow::Result<()> {
+    fn offer<T: Message + Serialize>(
+        &mut self,
+        topic: &str,
+        value: Option<T>,
+    ) -> anyhow::Result<()> {
         match value {
             Some(v) => self.put(topic, pub_time(&v), |_| v),
             None => Ok(()),
@@ -245,8 +319,17 @@ impl Gateway {
 
     /// Puts what `make` builds on `topic` if the topic's rate allows at `at_s`; `make` runs
     /// only then, so a value that is costly to build (the health) is built at its own rate.
-    fn put<T: Serialize>(&mut self, topic: &str, at_s: f64, make: impl FnOnce(&mut Self) -> T) -> anyhow::Result<()> {
-        let limiter = &mut self.outlets.get_mut(topic).expect("an outlet per telemetry topic").limiter;
+    fn put<T: Serialize>(
+        &mut self,
+        topic: &str,
+        at_s: f64,
+        make: impl FnOnce(&mut Self) -> T,
+    ) -> anyhow::Result<()> {
+        let limiter = &mut self
+            .outlets
+            .get_mut(topic)
+            .expect("an outlet per telemetry topic")
+            .limiter;
         if !limiter.ready(at_s) {
             if limiter.enabled() {
                 self.link.rate_limited += 1;
@@ -254,7 +337,9 @@ impl Gateway {
             return Ok(());
         }
         let value = make(self);
-        self.outlets[topic].publish(&value).with_context(|| format!("publishing {topic}"))?;
+        self.outlets[topic]
+            .publish(&value)
+            .with_context(|| format!("publishing {topic}"))?;
         self.link.published += 1;
         Ok(())
     }
@@ -299,11 +384,19 @@ impl Gateway {
         let elapsed = (now_ns - self.started_ns) as f64 * 1e-9;
         self.link.stations = self.stations.iter().cloned().collect();
         self.link.commanding = self.commanding.clone();
-        self.link.state_rate_hz = if elapsed > 0.0 { self.states_seen as f64 / elapsed } else { 0.0 };
+        self.link.state_rate_hz = if elapsed > 0.0 {
+            self.states_seen as f64 / elapsed
+        } else {
+            0.0
+        };
         Health {
             t_mono_ns: now_ns,
             t_sim_s: self.state.map_or(0.0, |s| s.header.t_sim_ns as f64 * 1e-9),
-            nodes: self.nodes.values().map(|hb| NodeHealth::from_heartbeat(hb, now_ns)).collect(),
+            nodes: self
+                .nodes
+                .values()
+                .map(|hb| NodeHealth::from_heartbeat(hb, now_ns))
+                .collect(),
             link: self.link.clone(),
         }
     }
@@ -312,7 +405,13 @@ impl Gateway {
     /// then always known when the command is checked.
     fn serve(&mut self) -> anyhow::Result<()> {
         while let Ok(Some(sample)) = self.liveliness.try_recv() {
-            let name = sample.key_expr().as_str().rsplit('/').next().unwrap_or_default().to_string();
+            let name = sample
+                .key_expr()
+                .as_str()
+                .rsplit('/')
+                .next()
+                .unwrap_or_default()
+                .to_string();
             match sample.kind() {
                 SampleKind::Put => {
                     tracing::info!(station = %name, "station alive");
@@ -360,7 +459,8 @@ impl Gateway {
             station_alive: alive,
         };
         let out = self.checker.check(&cmd, &ctx)?;
-        self.publish_command(out).map_err(|e| Rejection::Internal(e.to_string()))?;
+        self.publish_command(out)
+            .map_err(|e| Rejection::Internal(e.to_string()))?;
         tracing::info!(command = name, %station, seq = out.station_seq, kind = out.kind, "accepted");
         self.link.commands_accepted += 1;
         if alive {
@@ -386,8 +486,17 @@ impl Gateway {
         };
         tracing::warn!(%station, ?self.on_loss, "commanding station lost");
         let t_sim_ns = self.state.map_or(0, |s| s.header.t_sim_ns);
-        let header = Header { seq: 0, t_sim_ns, t_pub_ns: 0, source: source::BRIDGE, flags: flags::VALID | flags::FAILSAFE };
-        self.publish_command(GuidanceCommand { header, kind, ..Default::default() })
+        let header = Header {
+            seq: 0,
+            t_sim_ns,
+            t_pub_ns: 0,
+            source: source::BRIDGE,
+            flags: flags::VALID | flags::FAILSAFE,
+        };
+        self.publish_command(GuidanceCommand {
+            header,
+            kind,
+            ..Default::default()
+        })
     }
 }
-

@@ -16,5 +16,7 @@ pub mod zenoh_config;
 /// The wall clock, ns since the Unix epoch: commands' expiry is stated in wall time, the one
 /// clock a station and the gateway share.
 pub fn unix_ns() -> u64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }

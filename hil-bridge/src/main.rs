@@ -6,7 +6,11 @@ use skyloop_hil_bridge::{gateway, vehicle};
 use skyloop_types::Config;
 
 #[derive(Parser)]
-#[command(name = "hil-bridge", version, about = "skyloop's bridge between a graph's shared memory and Zenoh: ground stations (gateway) and vehicles (vehicle)")]
+#[command(
+    name = "hil-bridge",
+    version,
+    about = "skyloop's bridge between a graph's shared memory and Zenoh: ground stations (gateway) and vehicles (vehicle)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,
@@ -61,8 +65,17 @@ enum Cmd {
 fn run(cmd: Cmd) -> anyhow::Result<()> {
     skyloop_runtime::install_shutdown_handler()?;
     match cmd {
-        Cmd::Gateway(j) => gateway::run(&gateway::Setup { config: j.config()?, vehicle: j.vehicle, prefix: j.prefix }),
-        Cmd::Vehicle { join: j, out } => vehicle::run(&vehicle::Setup { config: j.config()?, vehicle: j.vehicle, prefix: j.prefix, out_dir: out }),
+        Cmd::Gateway(j) => gateway::run(&gateway::Setup {
+            config: j.config()?,
+            vehicle: j.vehicle,
+            prefix: j.prefix,
+        }),
+        Cmd::Vehicle { join: j, out } => vehicle::run(&vehicle::Setup {
+            config: j.config()?,
+            vehicle: j.vehicle,
+            prefix: j.prefix,
+            out_dir: out,
+        }),
     }
 }
 

@@ -12,7 +12,14 @@ pub struct RateLimiter {
 impl RateLimiter {
     /// `rate_hz` = 0 lets nothing through.
     pub fn new(rate_hz: f64) -> Self {
-        Self { interval_s: if rate_hz > 0.0 { 1.0 / rate_hz } else { f64::INFINITY }, next_s: f64::NEG_INFINITY }
+        Self {
+            interval_s: if rate_hz > 0.0 {
+                1.0 / rate_hz
+            } else {
+                f64::INFINITY
+            },
+            next_s: f64::NEG_INFINITY,
+        }
     }
 
     pub fn enabled(&self) -> bool {
@@ -24,7 +31,11 @@ impl RateLimiter {
         if !self.enabled() || now_s < self.next_s {
             return false;
         }
-        self.next_s = if now_s - self.next_s > self.interval_s { now_s + self.interval_s } else { self.next_s + self.interval_s };
+        self.next_s = if now_s - self.next_s > self.interval_s {
+            now_s + self.interval_s
+        } else {
+            self.next_s + self.interval_s
+        };
         true
     }
 }
@@ -53,7 +64,10 @@ mod tests {
         let mut r = RateLimiter::new(10.0);
         assert!(r.ready(0.0));
         assert!(r.ready(5.0));
-        assert!(!r.ready(5.05), "one slot after a pause, not the fifty it missed");
+        assert!(
+            !r.ready(5.05),
+            "one slot after a pause, not the fifty it missed"
+        );
         assert!(r.ready(5.1));
     }
 }

@@ -30,7 +30,9 @@ impl std::fmt::Display for Reply {
         match self {
             Reply::Accepted => f.write_str(ACCEPTED),
             Reply::Rejected(why) => write!(f, "rejected: {why}"),
-            Reply::NoReply => f.write_str("no reply: no gateway serves this vehicle, or access control denied the query"),
+            Reply::NoReply => f.write_str(
+                "no reply: no gateway serves this vehicle, or access control denied the query",
+            ),
         }
     }
 }
@@ -47,19 +49,37 @@ pub struct Station {
 impl Station {
     /// Connects to the gateway at `endpoint` (e.g. `tcp/127.0.0.1:7447`). `extra` holds Zenoh
     /// settings such as TLS trust and user/password (see launch/remote.toml).
-    pub fn connect(endpoint: &str, vehicle: &str, name: &str, extra: &toml::Table) -> anyhow::Result<Self> {
+    pub fn connect(
+        endpoint: &str,
+        vehicle: &str,
+        name: &str,
+        extra: &toml::Table,
+    ) -> anyhow::Result<Self> {
         let config = zenoh_config::station(endpoint, extra)?;
-        let session = zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("connecting to {endpoint}: {e}"))?;
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("connecting to {endpoint}: {e}"))?;
         // Counting from the clock in microseconds keeps one-shot stations of the same name increasing.
         let seq = crate::unix_ns() / 1_000;
-        Ok(Self { session, vehicle: vehicle.into(), name: name.into(), seq, token: None })
+        Ok(Self {
+            session,
+            vehicle: vehicle.into(),
+            name: name.into(),
+            seq,
+            token: None,
+        })
     }
 
     /// Declares this station's liveliness token: while it lives and this station commands, the
     /// gateway knows it is there; when it goes, the vehicle does what `commands.on_station_loss` says.
     pub fn declare_alive(&mut self) -> anyhow::Result<()> {
         let key = wire::station_key(&self.vehicle, &self.name);
-        let token = self.session.liveliness().declare_token(key.clone()).wait().map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.clone())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring {key}: {e}"))?;
         self.token = Some(token);
         Ok(())
     }
@@ -67,11 +87,22 @@ impl Station {
     /// The envelope of this station's next command.
     pub fn envelope<B>(&mut self, body: B, ttl_ms: u32) -> Envelope<B> {
         self.seq += 1;
-        Envelope { station: self.name.clone(), seq: self.seq, issued_unix_ns: crate::unix_ns(), ttl_ms, body }
+        Envelope {
+            station: self.name.clone(),
+            seq: self.seq,
+            issued_unix_ns: crate::unix_ns(),
+            ttl_ms,
+            body,
+        }
     }
 
     /// Sends `body` to `cmd/<command>` in the binary format and waits for the answer.
-    pub fn send<B: Serialize>(&mut self, command: &str, body: B, ttl_ms: u32) -> anyhow::Result<Reply> {
+    pub fn send<B: Serialize>(
+        &mut self,
+        command: &str,
+        body: B,
+        ttl_ms: u32,
+    ) -> anyhow::Result<Reply> {
         let env = self.envelope(body, ttl_ms);
         self.send_raw(command, wire::encode(&env))
     }
@@ -79,11 +110,26 @@ impl Station {
     /// Sends any payload to `cmd/<command>` and waits for the answer.
     pub fn send_raw(&self, command: &str, payload: Vec<u8>) -> anyhow::Result<Reply> {
         let key = wire::command_key(&self.vehicle, command);
-        let replies = self.session.get(key.clone()).payload(payload).timeout(REPLY_TIMEOUT).wait().map_err(|e| anyhow::anyhow!("querying {key}: {e}"))?;
-        let Ok(reply) = replies.recv() else { return Ok(Reply::NoReply) };
+        let replies = self
+            .session
+            .get(key.clone())
+            .payload(payload)
+            .timeout(REPLY_TIMEOUT)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("querying {key}: {e}"))?;
+        let Ok(reply) = replies.recv() else {
+            return Ok(Reply::NoReply);
+        };
         let text = match reply.result() {
             Ok(sample) => sample.payload().try_to_string().map(|s| s.into_owned()),
-            Err(err) => return Ok(Reply::Rejected(err.payload().try_to_string().map(|s| s.into_owned()).unwrap_or_default())),
+            Err(err) => {
+                return Ok(Reply::Rejected(
+                    err.payload()
+                        .try_to_string()
+                        .map(|s| s.into_owned())
+                        .unwrap_or_default(),
+                ));
+            }
         }
         .unwrap_or_default();
         Ok(match text.strip_prefix("rejected: ") {
@@ -94,9 +140,15 @@ impl Station {
     }
 
     /// Subscribes to `skyloop/<vehicle>/<topic>` (or any key under the vehicle, e.g. `state/json`).
-    pub fn subscribe(&self, topic: &str) -> anyhow::Result<zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>> {
+    pub fn subscribe(
+        &self,
+        topic: &str,
+    ) -> anyhow::Result<zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>> {
         let key = wire::telemetry_key(&self.vehicle, topic);
-        self.session.declare_subscriber(key.clone()).wait().map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
+        self.session
+            .declare_subscriber(key.clone())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
     }
 
     pub fn session(&self) -> &zenoh::Session {

@@ -11,13 +11,16 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
-use skyloop_runtime::{HeartbeatPublisher, NodeOptions, NodeStatus, Runtime, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested};
+use skyloop_runtime::{
+    HeartbeatPublisher, NodeOptions, NodeStatus, Runtime, SubscriberOptions, WaitOutcome, Waiter,
+    monotonic_ns, shutdown_requested,
+};
 use skyloop_types::topics::{LINK_STATUS, STATE};
 use skyloop_types::{Config, Cut, Header, LinkStatus, VehicleState, flags, link_state, source};
 use zenoh::Wait;
@@ -104,14 +107,23 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
 fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
     let hil = &setup.config.hil;
     let zcfg = link::bridge_config(hil)?;
-    let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("opening the vehicle link on {}: {e}", hil.listen))?;
+    let session = zenoh::open(zcfg)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("opening the vehicle link on {}: {e}", hil.listen))?;
     tracing::info!(listen = %hil.listen, cut = ?hil.cut, zid = %session.zid(), "vehicle link listening");
     let states = session
         .declare_subscriber(link::key(&setup.vehicle, LinkState::KEY))
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to the vehicle's states: {e}"))?;
     let commands = link::publisher(&session, link::key(&setup.vehicle, C::KEY))?;
-    let shared = Mutex::new(Downlink { report: LinkReport { endpoint: hil.listen.clone(), cut: format!("{:?}", hil.cut), ..Default::default() }, ..Default::default() });
+    let shared = Mutex::new(Downlink {
+        report: LinkReport {
+            endpoint: hil.listen.clone(),
+            cut: format!("{:?}", hil.cut),
+            ..Default::default()
+        },
+        ..Default::default()
+    });
     let stop = AtomicBool::new(false);
     let outcome = std::thread::scope(|scope| {
         let down = scope.spawn(|| {
@@ -121,7 +133,9 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
         });
         let up = uplink::<C>(setup, &commands, &shared, &stop);
         stop.store(true, Ordering::SeqCst);
-        let down = down.join().map_err(|_| anyhow::anyhow!("the downlink thread panicked"))?;
+        let down = down
+            .join()
+            .map_err(|_| anyhow::anyhow!("the downlink thread panicked"))?;
         up.and(down)
     });
     let report = {
@@ -141,9 +155,13 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
     );
     if let Some(dir) = &setup.out_dir {
         let path = dir.join(REPORT_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
-    session.close().wait().map_err(|e| anyhow::anyhow!("closing the vehicle link: {e}"))?;
+    session
+        .close()
+        .wait()
+        .map_err(|e| anyhow::anyhow!("closing the vehicle link: {e}"))?;
     outcome
 }
 
@@ -159,23 +177,36 @@ fn downlink(
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
     let dt = setup.config.scenario.dt_s;
-    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge-downlink"))?;
+    let rt = Runtime::new(NodeOptions::new(
+        &setup.vehicle,
+        &setup.prefix,
+        "hil-bridge-downlink",
+    ))?;
     let publisher = rt.publisher::<VehicleState>(STATE)?;
-    let mut tracker = SequenceTracker::new(link::state_stride(&setup.config.hil, &setup.config.scenario));
+    let mut tracker = SequenceTracker::new(link::state_stride(
+        &setup.config.hil,
+        &setup.config.scenario,
+    ));
     let steps = setup.config.scenario.steps();
     let hil = &setup.config.hil;
     let end_grace_s = (hil.lease_ms + hil.open_timeout_ms + hil.retry_ms) as f64 * 1e-3;
     while !stop.load(Ordering::SeqCst) && !shutdown_requested() {
-        let received = states.recv_timeout(DOWNLINK_POLL).map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
+        let received = states
+            .recv_timeout(DOWNLINK_POLL)
+            .map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
         let Some(sample) = received else {
             let mut d = shared.lock().expect("downlink lock");
             // When the flight ends if states had kept coming, plus the time the link gets to come
             // back: without its last state (END lost on a dead line) the bridge ends then.
             if let (Some(last_at), Some(last)) = (d.last_at_s, d.newest)
-                && now_s() > last_at + steps.saturating_sub(last.seq.into()) as f64 * dt + end_grace_s
+                && now_s()
+                    > last_at + steps.saturating_sub(last.seq.into()) as f64 * dt + end_grace_s
             {
                 // The graph's nodes finish on an END state: they get the last one known, flagged so.
-                tracing::warn!(tick = last.seq, "the vehicle's last state never came (the link was down when the flight ended): the run ends");
+                tracing::warn!(
+                    tick = last.seq,
+                    "the vehicle's last state never came (the link was down when the flight ended): the run ends"
+                );
                 let mut end = last.to_state(dt);
                 end.header.flags |= flags::END | flags::STALE_INPUT;
                 publisher.publish(end)?;
@@ -197,8 +228,18 @@ fn downlink(
         if let Some(old) = d.boot
             && old != s.boot
         {
-            tracing::warn!(from_boot = old, to_boot = s.boot, tick = s.seq, "the vehicle restarted");
-            d.report.restarts.push(Restart { at_s: arrived_ns as f64 * 1e-9, from_boot: old, to_boot: s.boot, seq: s.seq.into() });
+            tracing::warn!(
+                from_boot = old,
+                to_boot = s.boot,
+                tick = s.seq,
+                "the vehicle restarted"
+            );
+            d.report.restarts.push(Restart {
+                at_s: arrived_ns as f64 * 1e-9,
+                from_boot: old,
+                to_boot: s.boot,
+                seq: s.seq.into(),
+            });
             tracker.reset();
             d.timing.reset();
         }
@@ -214,7 +255,13 @@ fn downlink(
             continue;
         }
         publisher.publish(s.to_state(dt))?;
-        d.timing.arrived(s.seq.into(), link_clock_us(arrived_ns), s.echo_us, s.held_us, dt);
+        d.timing.arrived(
+            s.seq.into(),
+            link_clock_us(arrived_ns),
+            s.echo_us,
+            s.held_us,
+            dt,
+        );
         d.last_at_s = Some(arrived_ns as f64 * 1e-9);
         d.newest = Some(s);
         if s.flags & flags::END != 0 {
@@ -227,11 +274,26 @@ fn downlink(
 }
 
 /// Shared memory → vehicle, and the link watch.
-fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>, shared: &Mutex<Downlink>, stop: &AtomicBool) -> anyhow::Result<()> {
+fn uplink<C: LinkCommand>(
+    setup: &Setup,
+    commands: &zenoh::pubsub::Publisher<'_>,
+    shared: &Mutex<Downlink>,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
     let hil = &setup.config.hil;
-    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "hil-bridge"))?;
+    let rt = Runtime::new(NodeOptions::new(
+        &setup.vehicle,
+        &setup.prefix,
+        "hil-bridge",
+    ))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::VEHICLE_LINK, HEARTBEAT_PERIOD)?;
-    let input = rt.subscriber_with::<C::Sample>(C::TOPIC, SubscriberOptions { buffer_size: 4, history: 1 })?;
+    let input = rt.subscriber_with::<C::Sample>(
+        C::TOPIC,
+        SubscriberOptions {
+            buffer_size: 4,
+            history: 1,
+        },
+    )?;
     let status_pub = rt.publisher::<LinkStatus>(LINK_STATUS)?;
     let mut waiter = Waiter::new()?;
     let wake = waiter.attach(&[&input])?;
@@ -241,7 +303,12 @@ fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>
     let mut last: Option<C> = None;
     let mut last_sent_s = f64::NEG_INFINITY;
     let mut next_status_s = 0.0;
-    let send = |c: &C| commands.put(c.encode()).wait().map_err(|e| anyhow::anyhow!("sending a command to the vehicle: {e}"));
+    let send = |c: &C| {
+        commands
+            .put(c.encode())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("sending a command to the vehicle: {e}"))
+    };
     while !stop.load(Ordering::SeqCst) {
         if let WaitOutcome::Shutdown = wake.wait(period)? {
             break;
@@ -273,7 +340,12 @@ fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>
         d.report.commands_sent += sent + held;
         d.report.commands_held += held;
         if let Some(t) = change {
-            let log = format!("vehicle link: {} -> {} after {:.0} ms of silence", state_name(t.from), state_name(t.to), t.silence_s * 1e3);
+            let log = format!(
+                "vehicle link: {} -> {} after {:.0} ms of silence",
+                state_name(t.from),
+                state_name(t.to),
+                t.silence_s * 1e3
+            );
             match t.to {
                 link_state::UP => tracing::info!("{log}"),
                 _ => tracing::warn!("{log}"),
@@ -284,7 +356,11 @@ fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>
             next_status_s = now + STATUS_PERIOD_S;
             status_pub.publish(status(&d, watch.state(), setup.config.scenario.dt_s))?;
         }
-        let node = if watch.state() == link_state::FAILSAFE { NodeStatus::Failsafe } else { NodeStatus::Running };
+        let node = if watch.state() == link_state::FAILSAFE {
+            NodeStatus::Failsafe
+        } else {
+            NodeStatus::Running
+        };
         heartbeat.tick(node, ticks)?;
         if d.ended {
             break;
@@ -296,9 +372,19 @@ fn uplink<C: LinkCommand>(setup: &Setup, commands: &zenoh::pubsub::Publisher<'_>
 fn status(d: &Downlink, state: u32, dt_s: f64) -> LinkStatus {
     let t = d.timing.summary();
     let c = d.report.states;
-    let fs = if state == link_state::FAILSAFE { flags::FAILSAFE } else { 0 };
+    let fs = if state == link_state::FAILSAFE {
+        flags::FAILSAFE
+    } else {
+        0
+    };
     LinkStatus {
-        header: Header { seq: d.newest.map_or(0, |s| s.seq.into()), t_sim_ns: d.newest.map_or(0, |s| s.to_state(dt_s).header.t_sim_ns), t_pub_ns: 0, source: source::VEHICLE_LINK, flags: flags::VALID | fs },
+        header: Header {
+            seq: d.newest.map_or(0, |s| s.seq.into()),
+            t_sim_ns: d.newest.map_or(0, |s| s.to_state(dt_s).header.t_sim_ns),
+            t_pub_ns: 0,
+            source: source::VEHICLE_LINK,
+            flags: flags::VALID | fs,
+        },
         state,
         boot: d.boot.unwrap_or_default(),
         restarts: d.report.restarts.len() as u64,

@@ -19,7 +19,9 @@ pub const WIRE_VERSION: u8 = 1;
 pub enum WireError {
     #[error("empty payload")]
     Empty,
-    #[error("format version {found} is not supported (this gateway speaks version {WIRE_VERSION}, or JSON)")]
+    #[error(
+        "format version {found} is not supported (this gateway speaks version {WIRE_VERSION}, or JSON)"
+    )]
     Version { found: u8 },
     #[error("malformed postcard payload: {0}")]
     Postcard(String),
@@ -47,7 +49,10 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
         None => Err(WireError::Empty),
         Some(&WIRE_VERSION) => match postcard::take_from_bytes(&bytes[1..]) {
             Ok((value, [])) => Ok(value),
-            Ok((_, rest)) => Err(WireError::Postcard(format!("{} trailing bytes", rest.len()))),
+            Ok((_, rest)) => Err(WireError::Postcard(format!(
+                "{} trailing bytes",
+                rest.len()
+            ))),
             Err(e) => Err(WireError::Postcard(e.to_string())),
         },
         Some(b'{') => serde_json::from_slice(bytes).map_err(|e| WireError::Json(e.to_string())),
@@ -57,7 +62,8 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
 
 /// The Zenoh encoding of a binary payload of type `type_name` (e.g. `skyloop::VehicleState@v1`).
 pub fn postcard_encoding(type_name: &str) -> Encoding {
-    Encoding::APPLICATION_OCTET_STREAM.with_schema(format!("skyloop-postcard/v{WIRE_VERSION};{type_name}"))
+    Encoding::APPLICATION_OCTET_STREAM
+        .with_schema(format!("skyloop-postcard/v{WIRE_VERSION};{type_name}"))
 }
 
 /// The Zenoh encoding of a JSON payload of type `type_name`.
@@ -77,12 +83,18 @@ pub fn json_key(vehicle: &str, topic: &str) -> String {
 
 /// Key of a command queryable: `skyloop/<vehicle>/cmd/<command>`.
 pub fn command_key(vehicle: &str, command: &str) -> String {
-    format!("{}/{command}", telemetry_key(vehicle, skyloop_types::topics::CMD))
+    format!(
+        "{}/{command}",
+        telemetry_key(vehicle, skyloop_types::topics::CMD)
+    )
 }
 
 /// Key of a ground station's liveliness token: `skyloop/<vehicle>/station/<name>`.
 pub fn station_key(vehicle: &str, station: &str) -> String {
-    format!("{}/{station}", telemetry_key(vehicle, skyloop_types::topics::STATION))
+    format!(
+        "{}/{station}",
+        telemetry_key(vehicle, skyloop_types::topics::STATION)
+    )
 }
 
 #[cfg(test)]
@@ -106,12 +118,24 @@ mod tests {
     fn bad_payloads_are_reasoned() {
         let s = encode(&VehicleState::default());
         assert_eq!(decode::<VehicleState>(&[]), Err(WireError::Empty));
-        assert_eq!(decode::<VehicleState>(&[9, 1, 2]), Err(WireError::Version { found: 9 }));
-        assert!(matches!(decode::<VehicleState>(&s[..s.len() - 1]), Err(WireError::Postcard(_))));
+        assert_eq!(
+            decode::<VehicleState>(&[9, 1, 2]),
+            Err(WireError::Version { found: 9 })
+        );
+        assert!(matches!(
+            decode::<VehicleState>(&s[..s.len() - 1]),
+            Err(WireError::Postcard(_))
+        ));
         let mut long = s.clone();
         long.push(0);
-        assert_eq!(decode::<VehicleState>(&long), Err(WireError::Postcard("1 trailing bytes".into())));
-        assert!(matches!(decode::<VehicleState>(b"{\"p\":1}"), Err(WireError::Json(_))));
+        assert_eq!(
+            decode::<VehicleState>(&long),
+            Err(WireError::Postcard("1 trailing bytes".into()))
+        );
+        assert!(matches!(
+            decode::<VehicleState>(b"{\"p\":1}"),
+            Err(WireError::Json(_))
+        ));
     }
 
     #[test]

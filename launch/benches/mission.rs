@@ -10,9 +10,16 @@ fn mission(c: &mut Criterion) {
     let mut group = c.benchmark_group("mission_110s");
     group.sample_size(10);
     for kind in ControllerKind::ALL {
-        group.bench_function(kind.name(), |b| b.iter(|| sim::run(&cfg, kind, |_| {}).expect("runs")));
+        group.bench_function(kind.name(), |b| {
+            b.iter(|| sim::run(&cfg, kind, |_| {}).expect("runs"))
+        });
         let r = sim::run(&cfg, kind, |_| {}).expect("runs");
-        println!("{kind}: real-time factor {:.0}x ({:.3} s wall for {} s)", r.summary.sim_s / r.summary.wall_s, r.summary.wall_s, r.summary.sim_s);
+        println!(
+            "{kind}: real-time factor {:.0}x ({:.3} s wall for {} s)",
+            r.summary.sim_s / r.summary.wall_s,
+            r.summary.wall_s,
+            r.summary.sim_s
+        );
     }
     group.finish();
 }

@@ -22,13 +22,18 @@ fn nodes(c: &mut Criterion) {
     let mut wind = WindNode::new(&cfg);
     let mission = MissionNode::new(&cfg);
     // One second of hover first.
-    let hover = ActuatorCommand { thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2, ..Default::default() };
+    let hover = ActuatorCommand {
+        thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2,
+        ..Default::default()
+    };
     let calm = wind.step();
     for _ in 0..1000 {
         plant.step(&hover, &calm);
     }
     let state = plant.state();
-    g.bench_function("plant", |b| b.iter(|| plant.step(black_box(&hover), black_box(&calm))));
+    g.bench_function("plant", |b| {
+        b.iter(|| plant.step(black_box(&hover), black_box(&calm)))
+    });
     g.bench_function("wind", |b| b.iter(|| wind.step()));
     let mut seq = 0;
     g.bench_function("mission", |b| {
@@ -40,10 +45,14 @@ fn nodes(c: &mut Criterion) {
     let reference = mission.reference(state.header.seq);
     for kind in ControllerKind::ALL {
         let (mut position, mut attitude) = controller_nodes(&cfg, kind);
-        g.bench_function(format!("position/{kind}"), |b| b.iter(|| position.step(black_box(&state), black_box(&reference))));
+        g.bench_function(format!("position/{kind}"), |b| {
+            b.iter(|| position.step(black_box(&state), black_box(&reference)))
+        });
         let (setpoint, _) = position.step(&state, &reference);
         let mut status = ControllerStatus::default();
-        g.bench_function(format!("attitude/{kind}"), |b| b.iter(|| attitude.step(black_box(&state), black_box(&setpoint), &mut status)));
+        g.bench_function(format!("attitude/{kind}"), |b| {
+            b.iter(|| attitude.step(black_box(&state), black_box(&setpoint), &mut status))
+        });
     }
     g.finish();
 }

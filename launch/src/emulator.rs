@@ -16,7 +16,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use skyloop_hil_bridge::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use skyloop_hil_bridge::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
+use skyloop_hil_bridge::link::{
+    self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState,
+};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
 use skyloop_types::{ActuatorCommand, ControllerStatus, Cut, VehicleState, flags};
 use zenoh::Wait;
@@ -64,12 +66,22 @@ pub struct VehicleReport {
 
 /// How the vehicle flies a command of its cut.
 trait OnBoard: LinkCommand {
-    fn actuate(&self, dt_s: f64, state: &VehicleState, attitude: &mut nodes::AttitudeNode) -> ActuatorCommand;
+    fn actuate(
+        &self,
+        dt_s: f64,
+        state: &VehicleState,
+        attitude: &mut nodes::AttitudeNode,
+    ) -> ActuatorCommand;
 }
 
 impl OnBoard for LinkSetpoint {
     /// The on-board attitude controller closes the inner loop.
-    fn actuate(&self, dt_s: f64, state: &VehicleState, attitude: &mut nodes::AttitudeNode) -> ActuatorCommand {
+    fn actuate(
+        &self,
+        dt_s: f64,
+        state: &VehicleState,
+        attitude: &mut nodes::AttitudeNode,
+    ) -> ActuatorCommand {
         fly(attitude, state, &self.to_setpoint(dt_s))
     }
 }
@@ -89,22 +101,42 @@ fn boot_id() -> u32 {
 
 /// Runs the emulated vehicle until the end of the scenario or shutdown. `resume`: the state a
 /// restarted emulator continues from (the physics went on while the software restarted).
-pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
+pub fn run(
+    launch: &Launch,
+    run_dir: &Path,
+    resume: Option<VehicleState>,
+    record: bool,
+) -> anyhow::Result<()> {
     match launch.config.hil.cut {
         Cut::AttitudeSetpoint => run_cut::<LinkSetpoint>(launch, run_dir, resume, record),
         Cut::Actuator => run_cut::<LinkActuator>(launch, run_dir, resume, record),
     }
 }
 
-fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
+fn run_cut<C: OnBoard>(
+    launch: &Launch,
+    run_dir: &Path,
+    resume: Option<VehicleState>,
+    record: bool,
+) -> anyhow::Result<()> {
     let cfg = &launch.config;
     let hil = &cfg.hil;
     link::check(hil, &cfg.scenario)?;
     // SIGTERM ends the flight loop, so that the report is still written.
     skyloop_runtime::install_shutdown_handler()?;
-    let session = zenoh::open(link::vehicle_config(hil)?).wait().map_err(|e| anyhow::anyhow!("opening the vehicle's end of the link ({}): {e}", hil.connect))?;
+    let session = zenoh::open(link::vehicle_config(hil)?)
+        .wait()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "opening the vehicle's end of the link ({}): {e}",
+                hil.connect
+            )
+        })?;
     let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
-    let commands = session.declare_subscriber(link::key(&launch.vehicle, C::KEY)).wait().map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
+    let commands = session
+        .declare_subscriber(link::key(&launch.vehicle, C::KEY))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
 
     let mut plant = match &resume {
         Some(last) => PlantNode::resume(cfg, last)?,
@@ -123,7 +155,11 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
     let timeout = Duration::from_secs_f64(hil.onboard_timeout_s);
     let boot = boot_id();
     tracing::info!(boot, tick = first, connect = %hil.connect, cut = ?hil.cut, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
-    let mut report = VehicleReport { boot, first_tick: first, ..Default::default() };
+    let mut report = VehicleReport {
+        boot,
+        first_tick: first,
+        ..Default::default()
+    };
     let mut tracker = SequenceTracker::new(stride);
     let mut held: Option<(C, Instant)> = None;
     let mut in_failsafe = false;
@@ -138,7 +174,9 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
                 Ok(c) => match tracker.observe(c.seq().into()) {
                     // A repeat is the ground holding its last command: it is alive, the command stays fresh.
                     a if a.is_new() || a == Arrival::Duplicate => {
-                        report.first_command_s.get_or_insert(monotonic_ns() as f64 * 1e-9);
+                        report
+                            .first_command_s
+                            .get_or_insert(monotonic_ns() as f64 * 1e-9);
                         held = Some((c, Instant::now()));
                     }
                     _ => {}
@@ -147,15 +185,26 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
             }
         }
         let age = held.map(|(_, at)| at.elapsed());
-        let fresh = held.filter(|_| age.is_some_and(|a| a <= timeout)).map(|(c, _)| c);
+        let fresh = held
+            .filter(|_| age.is_some_and(|a| a <= timeout))
+            .map(|(c, _)| c);
         // The failsafe is for a link lost in flight; before the first command the vehicle is on its stand.
         let failsafe = held.is_some() && fresh.is_none();
         if failsafe != in_failsafe {
             in_failsafe = failsafe;
             let age_s = age.map_or(0.0, |a| a.as_secs_f64());
-            report.failsafe.push(FailsafeChange { at_s: monotonic_ns() as f64 * 1e-9, tick: k, engaged: failsafe, command_age_s: age_s });
+            report.failsafe.push(FailsafeChange {
+                at_s: monotonic_ns() as f64 * 1e-9,
+                tick: k,
+                engaged: failsafe,
+                command_age_s: age_s,
+            });
             if failsafe {
-                tracing::warn!(tick = k, "no command for {:.0} ms: on-board failsafe, levelling and descending", age_s * 1e3);
+                tracing::warn!(
+                    tick = k,
+                    "no command for {:.0} ms: on-board failsafe, levelling and descending",
+                    age_s * 1e3
+                );
             } else {
                 tracing::info!(tick = k, "commands back: failsafe cleared");
             }
@@ -168,7 +217,9 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
         // Ticks that are multiples of the stride, whatever the first: the ground's controllers
         // step on those.
         if k.is_multiple_of(stride) || end {
-            let (echo_us, held_us) = held.map_or((0, 0), |(c, at)| (c.sent_us(), at.elapsed().as_micros() as u32));
+            let (echo_us, held_us) = held.map_or((0, 0), |(c, at)| {
+                (c.sent_us(), at.elapsed().as_micros() as u32)
+            });
             if end {
                 s.header.flags |= flags::END;
             }
@@ -177,7 +228,10 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
                 if i > 0 {
                     std::thread::sleep(Duration::from_secs_f64(stride as f64 * dt));
                 }
-                states.put(out.encode()).wait().map_err(|e| anyhow::anyhow!("sending a state: {e}"))?;
+                states
+                    .put(out.encode())
+                    .wait()
+                    .map_err(|e| anyhow::anyhow!("sending a state: {e}"))?;
             }
             report.states_sent += 1;
             if record {
@@ -191,8 +245,16 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
             (None, _) => None,
             (_, Some(c)) => Some(c.actuate(dt, &s, &mut attitude)),
             (Some(_), None) => {
-                let model = nodes::believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(k, dt));
-                Some(fly(&mut attitude, &s, &nodes::failsafe_setpoint(&s, &model, &cfg.failsafe)))
+                let model = nodes::believed_model(
+                    &cfg.vehicle,
+                    &cfg.scenario.model_error,
+                    tick_time(k, dt),
+                );
+                Some(fly(
+                    &mut attitude,
+                    &s,
+                    &nodes::failsafe_setpoint(&s, &model, &cfg.failsafe),
+                ))
             }
         };
         match cmd {
@@ -214,11 +276,18 @@ fn run_cut<C: OnBoard>(launch: &Launch, run_dir: &Path, resume: Option<VehicleSt
     if record {
         write(&sent_file(boot), postcard::to_stdvec(&sent)?)?;
     }
-    session.close().wait().map_err(|e| anyhow::anyhow!("closing the link: {e}"))?;
+    session
+        .close()
+        .wait()
+        .map_err(|e| anyhow::anyhow!("closing the link: {e}"))?;
     Ok(())
 }
 
 /// The on-board attitude controller's command for `setpoint`.
-fn fly(attitude: &mut nodes::AttitudeNode, s: &VehicleState, setpoint: &skyloop_types::AttitudeSetpoint) -> ActuatorCommand {
+fn fly(
+    attitude: &mut nodes::AttitudeNode,
+    s: &VehicleState,
+    setpoint: &skyloop_types::AttitudeSetpoint,
+) -> ActuatorCommand {
     attitude.step(s, setpoint, &mut ControllerStatus::default())
 }

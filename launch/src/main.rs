@@ -75,13 +75,15 @@ struct RunArgs {
 }
 
 #[derive(Args)]
-#[command(after_help = "Cases: (1) the floor, a raw iceoryx2 hop between two processes, busy-poll and WaitSet, 64 B to 64 KiB; \
+#[command(
+    after_help = "Cases: (1) the floor, a raw iceoryx2 hop between two processes, busy-poll and WaitSet, 64 B to 64 KiB; \
 (2) the control loop, the graph in real time at 1 kHz, hop by hop and sensor to actuator; \
 (3) the same three-process chain over iceoryx2, Zenoh TCP and UDP on 127.0.0.1, with the ratios; \
 (4) the Zenoh gateway and HIL serial hops (not measured until they land); \
 (5) the lockstep graph against the in-process run, and a Monte Carlo sweep on all cores; \
 (6) every latency case again with a CPU hog on the last CPU. \
-Writes latency.md, latency.json and percentile figures (SVG, PNG) to --out.")]
+Writes latency.md, latency.json and percentile figures (SVG, PNG) to --out."
+)]
 struct BenchArgs {
     /// Launch file of the graph cases; default: the embedded launch/sim.toml (the paper's scenario).
     file: Option<PathBuf>,
@@ -178,7 +180,8 @@ impl Overrides {
         if let Some(d) = self.duration {
             cfg.scenario.duration_s = d;
         }
-        cfg.validate("").map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
+        cfg.validate("")
+            .map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
         Ok(cfg)
     }
 }
@@ -310,7 +313,9 @@ fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Lau
         launch.mode = Mode::Realtime;
     }
     launch.config = a.overrides.apply(&launch.config)?;
-    launch.check_link().map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
+    launch
+        .check_link()
+        .map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
     Ok(launch)
 }
 
@@ -318,7 +323,9 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     skyloop_runtime::init_tracing("launcher");
     let launch = resolve_launch(&a)?;
     let run_dir = a.out.clone().unwrap_or_else(|| {
-        let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+        let secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
         PathBuf::from("runs").join(format!("{}-{}-{secs}", launch.vehicle, launch.controller))
     });
     let steps = launch.config.scenario.steps();
@@ -333,12 +340,18 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     sup.run(|ticks| {
         bar.set_position(ticks * 1000 / steps.max(1));
         let rtf = ticks as f64 * dt / started.elapsed().as_secs_f64().max(1e-9);
-        bar.set_message(format!("{:.1} s sim, {rtf:.0}x real time", ticks as f64 * dt));
+        bar.set_message(format!(
+            "{:.1} s sim, {rtf:.0}x real time",
+            ticks as f64 * dt
+        ));
     })?;
     bar.finish_and_clear();
     let mut summary = sup.summary()?;
     summary.wall_s = started.elapsed().as_secs_f64();
-    std::fs::write(run_dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    std::fs::write(
+        run_dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
@@ -350,16 +363,27 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
 
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
     use skyloop::graph::topology::NodeKind;
-    let kind = NodeKind::RUNNABLE.into_iter().find(|k| k.name() == a.kind).ok_or_else(|| {
-        anyhow::anyhow!("unknown node kind {:?}: one of {}", a.kind, NodeKind::RUNNABLE.map(NodeKind::name).join(", "))
-    })?;
+    let kind = NodeKind::RUNNABLE
+        .into_iter()
+        .find(|k| k.name() == a.kind)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "unknown node kind {:?}: one of {}",
+                a.kind,
+                NodeKind::RUNNABLE.map(NodeKind::name).join(", ")
+            )
+        })?;
     skyloop_runtime::init_tracing(kind.name());
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
     let resume = match &a.resume {
         None => None,
         Some(p) if matches!(kind, NodeKind::Plant | NodeKind::VehicleEmulator) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            Some(serde_json::from_str(&text).with_context(|| format!("{}: not a state sample", p.display()))?)
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("{}: not a state sample", p.display()))?,
+            )
         }
         Some(_) => anyhow::bail!("--resume is for the plant and the vehicle emulator only"),
     };
@@ -369,13 +393,24 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
     let log = skyloop_logger::read_log(&a.log)?;
     if !log.recovery.complete {
-        eprintln!("warning: {} is incomplete (the logger stopped early); reporting what its complete chunks hold", a.log.display());
+        eprintln!(
+            "warning: {} is incomplete (the logger stopped early); reporting what its complete chunks hold",
+            a.log.display()
+        );
     }
-    let window = log.config().map_or(skyloop_types::Scenario::default().rms_window_start_s, |c| c.scenario.rms_window_start_s);
-    let (summary, trace) = skyloop_logger::replay(&log, window, &log.meta.controller, log.meta.seed);
+    let window = log
+        .config()
+        .map_or(skyloop_types::Scenario::default().rms_window_start_s, |c| {
+            c.scenario.rms_window_start_s
+        });
+    let (summary, trace) =
+        skyloop_logger::replay(&log, window, &log.meta.controller, log.meta.seed);
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        std::fs::write(dir.join(format!("{}.csv", summary.controller)), trace.to_csv())?;
+        std::fs::write(
+            dir.join(format!("{}.csv", summary.controller)),
+            trace.to_csv(),
+        )?;
         figures::paper_figures(&[&trace], dir)?;
     }
     if a.json {
@@ -397,7 +432,11 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
     launch.config = a.overrides.apply(&launch.config)?;
     let scenario_s = launch.config.scenario.duration_s;
-    let mut opts = if a.quick { BenchOptions::quick(scenario_s) } else { BenchOptions::full(scenario_s) };
+    let mut opts = if a.quick {
+        BenchOptions::quick(scenario_s)
+    } else {
+        BenchOptions::full(scenario_s)
+    };
     if a.overrides.duration.is_some() {
         opts.lockstep_s = scenario_s;
     }

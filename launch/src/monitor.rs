@@ -48,7 +48,8 @@ impl Arrivals {
     }
 
     fn rate_hz(&self, now: Instant) -> f64 {
-        self.0.iter().filter(|t| now - **t <= RATE_WINDOW).count() as f64 / RATE_WINDOW.as_secs_f64()
+        self.0.iter().filter(|t| now - **t <= RATE_WINDOW).count() as f64
+            / RATE_WINDOW.as_secs_f64()
     }
 
     fn age(&self, now: Instant) -> Option<Duration> {
@@ -73,11 +74,21 @@ const TOPICS: [&str; 5] = [STATE, REFERENCE, CONTROLLER_STATUS, ACTUATOR, HEALTH
 impl Dashboard {
     fn take(&mut self, topic: &'static str, sample: &zenoh::sample::Sample, now: Instant) {
         let ok = match topic {
-            STATE => station::decode(sample).map(|s| self.state = Some(s)).is_ok(),
-            REFERENCE => station::decode(sample).map(|s| self.reference = Some(s)).is_ok(),
-            CONTROLLER_STATUS => station::decode(sample).map(|s| self.status = Some(s)).is_ok(),
-            ACTUATOR => station::decode(sample).map(|s| self.actuator = Some(s)).is_ok(),
-            HEALTH => station::decode(sample).map(|s| self.health = Some(s)).is_ok(),
+            STATE => station::decode(sample)
+                .map(|s| self.state = Some(s))
+                .is_ok(),
+            REFERENCE => station::decode(sample)
+                .map(|s| self.reference = Some(s))
+                .is_ok(),
+            CONTROLLER_STATUS => station::decode(sample)
+                .map(|s| self.status = Some(s))
+                .is_ok(),
+            ACTUATOR => station::decode(sample)
+                .map(|s| self.actuator = Some(s))
+                .is_ok(),
+            HEALTH => station::decode(sample)
+                .map(|s| self.health = Some(s))
+                .is_ok(),
             _ => false,
         };
         if ok {
@@ -88,10 +99,18 @@ impl Dashboard {
     }
 
     fn draw(&self, f: &mut Frame, vehicle: &str, now: Instant) {
-        let rows = Layout::vertical([Constraint::Length(8), Constraint::Length(7), Constraint::Min(6)]).split(f.area());
-        let top = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).split(rows[0]);
-        let mid = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).split(rows[1]);
-        let bottom = Layout::horizontal([Constraint::Percentage(40), Constraint::Percentage(60)]).split(rows[2]);
+        let rows = Layout::vertical([
+            Constraint::Length(8),
+            Constraint::Length(7),
+            Constraint::Min(6),
+        ])
+        .split(f.area());
+        let top = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[0]);
+        let mid = Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)])
+            .split(rows[1]);
+        let bottom = Layout::horizontal([Constraint::Percentage(40), Constraint::Percentage(60)])
+            .split(rows[2]);
         f.render_widget(self.vehicle_panel(vehicle), top[0]);
         f.render_widget(self.tracking_panel(), top[1]);
         f.render_widget(self.estimates_panel(), mid[0]);
@@ -106,18 +125,34 @@ impl Dashboard {
             Some(s) => {
                 let e = euler_zyx(&quat(s.q)).map(f64::to_degrees);
                 let mut flags_text = Vec::new();
-                for (bit, name) in [(flags::ON_GROUND, "on ground"), (flags::STALE_INPUT, "STALE INPUT"), (flags::FAILSAFE, "FAILSAFE"), (flags::END, "ended")] {
+                for (bit, name) in [
+                    (flags::ON_GROUND, "on ground"),
+                    (flags::STALE_INPUT, "STALE INPUT"),
+                    (flags::FAILSAFE, "FAILSAFE"),
+                    (flags::END, "ended"),
+                ] {
                     if s.header.flags & bit != 0 {
                         flags_text.push(name);
                     }
                 }
                 vec![
-                    Line::from(format!("t        {:9.3} s   seq {}", s.header.t_sim_ns as f64 * 1e-9, s.header.seq)),
+                    Line::from(format!(
+                        "t        {:9.3} s   seq {}",
+                        s.header.t_sim_ns as f64 * 1e-9,
+                        s.header.seq
+                    )),
                     Line::from(format!("position {}", vec_text(s.p, "m"))),
                     Line::from(format!("velocity {}", vec_text(s.v, "m/s"))),
-                    Line::from(format!("attitude roll {:7.2}° pitch {:7.2}° yaw {:7.2}°", e[0], e[1], e[2])),
+                    Line::from(format!(
+                        "attitude roll {:7.2}° pitch {:7.2}° yaw {:7.2}°",
+                        e[0], e[1], e[2]
+                    )),
                     Line::from(format!("body rate {}", vec_text(s.omega, "rad/s"))),
-                    Line::from(if flags_text.is_empty() { "flags    ok".to_string() } else { format!("flags    {}", flags_text.join(", ")) }),
+                    Line::from(if flags_text.is_empty() {
+                        "flags    ok".to_string()
+                    } else {
+                        format!("flags    {}", flags_text.join(", "))
+                    }),
                 ]
             }
         };
@@ -138,7 +173,10 @@ impl Dashboard {
             let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
             lines.push(Line::from(format!("error     {}", vec_text(e, "m"))));
             lines.push(Line::from(format!("|error|   {norm:8.4} m")).bold());
-            lines.push(Line::from(format!("attitude error q̃_v {}", vec_text(st.attitude_error, ""))));
+            lines.push(Line::from(format!(
+                "attitude error q̃_v {}",
+                vec_text(st.attitude_error, "")
+            )));
         }
         if lines.is_empty() {
             lines.push(Line::from("waiting for reference and controller status…"));
@@ -162,7 +200,10 @@ impl Dashboard {
     fn command_panel(&self) -> Paragraph<'static> {
         let lines = match &self.actuator {
             None => vec![Line::from("waiting for actuator…")],
-            Some(a) => vec![Line::from(format!("thrust {:8.4} N", a.thrust)), Line::from(format!("torque {}", vec_text(a.torque, "N·m")))],
+            Some(a) => vec![
+                Line::from(format!("thrust {:8.4} N", a.thrust)),
+                Line::from(format!("torque {}", vec_text(a.torque, "N·m"))),
+            ],
         };
         Paragraph::new(lines).block(Block::bordered().title(" actuator "))
     }
@@ -173,25 +214,55 @@ impl Dashboard {
             let rate = a.map_or(0.0, |a| a.rate_hz(now));
             let age = a.and_then(|a| a.age(now));
             let stale = age.is_none_or(|d| d > STALE_AFTER);
-            let age_text = age.map_or("never".to_string(), |d| format!("{:.0} ms", d.as_secs_f64() * 1e3));
-            Row::new(vec![t.to_string(), format!("{rate:6.1} Hz"), age_text]).style(if stale { Style::new().fg(Color::Red) } else { Style::new() })
+            let age_text = age.map_or("never".to_string(), |d| {
+                format!("{:.0} ms", d.as_secs_f64() * 1e3)
+            });
+            Row::new(vec![t.to_string(), format!("{rate:6.1} Hz"), age_text]).style(if stale {
+                Style::new().fg(Color::Red)
+            } else {
+                Style::new()
+            })
         });
-        Table::new(rows, [Constraint::Length(18), Constraint::Length(10), Constraint::Length(10)])
-            .header(Row::new(vec!["topic", "rate", "last"]).bold())
-            .block(Block::bordered().title(format!(" rates (undecodable {}) ", self.undecodable)))
+        Table::new(
+            rows,
+            [
+                Constraint::Length(18),
+                Constraint::Length(10),
+                Constraint::Length(10),
+            ],
+        )
+        .header(Row::new(vec!["topic", "rate", "last"]).bold())
+        .block(Block::bordered().title(format!(" rates (undecodable {}) ", self.undecodable)))
     }
 
     fn health_panel(&self) -> Table<'static> {
         let (rows, title): (Vec<Row>, String) = match &self.health {
-            None => (vec![Row::new(vec!["waiting for health…".to_string()])], " link health ".into()),
+            None => (
+                vec![Row::new(vec!["waiting for health…".to_string()])],
+                " link health ".into(),
+            ),
             Some(h) => {
                 let rows = h
                     .nodes
                     .iter()
                     .map(|n| {
-                        let state = ["starting", "running", "failsafe", "stopping"].get(n.state as usize).copied().unwrap_or("?");
-                        let style = if n.age_ms > 500.0 || n.state == 2 { Style::new().fg(Color::Red) } else { Style::new() };
-                        Row::new(vec![n.name.clone(), n.pid.to_string(), state.to_string(), n.ticks.to_string(), format!("{:.0} ms", n.age_ms)]).style(style)
+                        let state = ["starting", "running", "failsafe", "stopping"]
+                            .get(n.state as usize)
+                            .copied()
+                            .unwrap_or("?");
+                        let style = if n.age_ms > 500.0 || n.state == 2 {
+                            Style::new().fg(Color::Red)
+                        } else {
+                            Style::new()
+                        };
+                        Row::new(vec![
+                            n.name.clone(),
+                            n.pid.to_string(),
+                            state.to_string(),
+                            n.ticks.to_string(),
+                            format!("{:.0} ms", n.age_ms),
+                        ])
+                        .style(style)
                     })
                     .collect();
                 let l = &h.link;
@@ -202,14 +273,25 @@ impl Dashboard {
                     l.commands_accepted,
                     l.commands_rejected,
                     l.stations.join(", "),
-                    l.commanding.as_ref().map_or(String::new(), |c| format!(", commanding: {c}"))
+                    l.commanding
+                        .as_ref()
+                        .map_or(String::new(), |c| format!(", commanding: {c}"))
                 );
                 (rows, title)
             }
         };
-        Table::new(rows, [Constraint::Length(10), Constraint::Length(8), Constraint::Length(9), Constraint::Length(8), Constraint::Length(8)])
-            .header(Row::new(vec!["node", "pid", "state", "ticks", "age"]).bold())
-            .block(Block::bordered().title(title))
+        Table::new(
+            rows,
+            [
+                Constraint::Length(10),
+                Constraint::Length(8),
+                Constraint::Length(9),
+                Constraint::Length(8),
+                Constraint::Length(8),
+            ],
+        )
+        .header(Row::new(vec!["node", "pid", "state", "ticks", "age"]).bold())
+        .block(Block::bordered().title(title))
     }
 }
 
@@ -218,11 +300,21 @@ fn vec_text(v: [f64; 3], unit: &str) -> String {
 }
 
 /// Subscribes to the dashboard's topics and keeps `dash` current.
-struct Feeds(Vec<(&'static str, zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>)>);
+struct Feeds(
+    Vec<(
+        &'static str,
+        zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    )>,
+);
 
 impl Feeds {
     fn new(station: &Station) -> anyhow::Result<Self> {
-        Ok(Self(TOPICS.iter().map(|t| station.subscribe(t).map(|s| (*t, s))).collect::<anyhow::Result<_>>()?))
+        Ok(Self(
+            TOPICS
+                .iter()
+                .map(|t| station.subscribe(t).map(|s| (*t, s)))
+                .collect::<anyhow::Result<_>>()?,
+        ))
     }
 
     fn drain(&self, dash: &mut Dashboard) {
@@ -249,14 +341,19 @@ pub fn monitor(a: MonitorArgs) -> anyhow::Result<()> {
         print!("{}", snapshot(&dash, &a.connection.vehicle, 110, 28)?);
         return Ok(());
     }
-    let mut terminal = ratatui::try_init().map_err(|e| anyhow::anyhow!("opening the terminal (try --snapshot S without a TTY): {e}"))?;
+    let mut terminal = ratatui::try_init().map_err(|e| {
+        anyhow::anyhow!("opening the terminal (try --snapshot S without a TTY): {e}")
+    })?;
     let result = (|| -> anyhow::Result<()> {
         loop {
             feeds.drain(&mut dash);
             terminal.draw(|f| dash.draw(f, &a.connection.vehicle, Instant::now()))?;
             if event::poll(REFRESH)?
                 && let Event::Key(k) = event::read()?
-                && (k.code == KeyCode::Char('q') || k.code == KeyCode::Esc || (k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL)))
+                && (k.code == KeyCode::Char('q')
+                    || k.code == KeyCode::Esc
+                    || (k.code == KeyCode::Char('c')
+                        && k.modifiers.contains(KeyModifiers::CONTROL)))
             {
                 return Ok(());
             }
@@ -289,11 +386,22 @@ mod tests {
     fn the_dashboard_shows_what_it_got() {
         let mut dash = Dashboard::default();
         let empty = snapshot(&dash, "uav7", 110, 28).unwrap();
-        assert!(empty.contains("uav7") && empty.contains("waiting for state"), "{empty}");
-        let mut s = VehicleState { p: [1.5, -2.25, 3.0], q: [1.0, 0.0, 0.0, 0.0], ..Default::default() };
+        assert!(
+            empty.contains("uav7") && empty.contains("waiting for state"),
+            "{empty}"
+        );
+        let mut s = VehicleState {
+            p: [1.5, -2.25, 3.0],
+            q: [1.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
         s.header.flags = flags::VALID | flags::FAILSAFE;
         dash.state = Some(s);
-        dash.status = Some(ControllerStatus { position_error: [0.3, 0.0, 0.4], delta_t_hat: [0.125, 0.0, 0.0], ..Default::default() });
+        dash.status = Some(ControllerStatus {
+            position_error: [0.3, 0.0, 0.4],
+            delta_t_hat: [0.125, 0.0, 0.0],
+            ..Default::default()
+        });
         let text = snapshot(&dash, "uav7", 110, 28).unwrap();
         for want in ["1.5000", "-2.2500", "FAILSAFE", "0.5000 m", "0.1250", "Δ̂_T"] {
             assert!(text.contains(want), "missing {want:?} in\n{text}");

@@ -15,31 +15,67 @@ pub fn progress_bar(label: &str, quiet: bool) -> ProgressBar {
     if quiet {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
-    bar.set_style(ProgressStyle::with_template("{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} {msg}").expect("valid template").progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>14} [{bar:40}] {percent:>3}% {elapsed_precise} {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
     bar.set_prefix(label.to_string());
     bar
 }
 
 pub fn summary_text(s: &Summary) -> String {
-    let rtf = if s.wall_s > 0.0 { s.sim_s / s.wall_s } else { f64::INFINITY };
-    let row = |name: &str, r: &skyloop_logger::Rms| format!("  {name:<12} {:>9.4} {:>9.4} {:>9.4} {:>9.4}\n", r.x, r.y, r.z, r.xyz);
+    let rtf = if s.wall_s > 0.0 {
+        s.sim_s / s.wall_s
+    } else {
+        f64::INFINITY
+    };
+    let row = |name: &str, r: &skyloop_logger::Rms| {
+        format!(
+            "  {name:<12} {:>9.4} {:>9.4} {:>9.4} {:>9.4}\n",
+            r.x, r.y, r.z, r.xyz
+        )
+    };
     let mut out = format!(
         "controller {}  (seed {}, {} steps, {:.1} s simulated in {:.2} s: {:.0}x real time)\n",
         s.controller, s.seed, s.steps, s.sim_s, s.wall_s, rtf
     );
-    out += &format!("  {:<12} {:>9} {:>9} {:>9} {:>9}\n", "RMS error m", "x", "y", "z", "3D");
+    out += &format!(
+        "  {:<12} {:>9} {:>9} {:>9} {:>9}\n",
+        "RMS error m", "x", "y", "z", "3D"
+    );
     out += &row("whole run", &s.rms);
-    out += &row(&format!("after {} s", s.rms_window_start_s), &s.rms_after_15s);
-    out += &format!("  max error {:.4} m (after {} s: {:.4} m)\n", s.max_error_m, s.rms_window_start_s, s.max_error_after_15s_m);
-    out += &format!("  effort: thrust RMS {:.3} N, torque RMS {:.5} N·m\n", s.effort.thrust_rms_n, s.effort.torque_rms_nm);
-    out += &format!("  final state hash {}\n  reading: {}\n", s.final_state_hash, s.reading);
+    out += &row(
+        &format!("after {} s", s.rms_window_start_s),
+        &s.rms_after_15s,
+    );
+    out += &format!(
+        "  max error {:.4} m (after {} s: {:.4} m)\n",
+        s.max_error_m, s.rms_window_start_s, s.max_error_after_15s_m
+    );
+    out += &format!(
+        "  effort: thrust RMS {:.3} N, torque RMS {:.5} N·m\n",
+        s.effort.thrust_rms_n, s.effort.torque_rms_nm
+    );
+    out += &format!(
+        "  final state hash {}\n  reading: {}\n",
+        s.final_state_hash, s.reading
+    );
     out
 }
 
 /// Writes `trace.csv`, `summary.json` and `config.toml` of one run into `dir`.
 pub fn write_run(dir: &Path, cfg: &Config, r: &SimResult) -> anyhow::Result<()> {
-    let write = |name: &str, text: String| std::fs::write(dir.join(name), text).with_context(|| format!("writing {}", dir.join(name).display()));
+    let write = |name: &str, text: String| {
+        std::fs::write(dir.join(name), text)
+            .with_context(|| format!("writing {}", dir.join(name).display()))
+    };
     write(&format!("{}.csv", r.summary.controller), r.trace.to_csv())?;
-    write(&format!("{}.summary.json", r.summary.controller), serde_json::to_string_pretty(&r.summary)?)?;
+    write(
+        &format!("{}.summary.json", r.summary.controller),
+        serde_json::to_string_pretty(&r.summary)?,
+    )?;
     write("config.toml", cfg.to_toml())
 }

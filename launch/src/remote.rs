@@ -25,7 +25,8 @@ impl Connection {
     pub fn open(&self, station: &str) -> anyhow::Result<Station> {
         let extra = match &self.zenoh {
             Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("reading {}: {e}", p.display()))?;
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| anyhow::anyhow!("reading {}: {e}", p.display()))?;
                 toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
             }
             None => toml::Table::new(),
@@ -57,7 +58,15 @@ enum What {
     /// Fly to a position and heading, or switch to a named trajectory.
     Setpoint {
         /// Target position in the world frame, m: X,Y,Z.
-        #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, allow_negative_numbers = true, conflicts_with = "trajectory", required_unless_present = "trajectory")]
+        #[arg(
+            long,
+            value_name = "X,Y,Z",
+            value_delimiter = ',',
+            num_args = 3,
+            allow_negative_numbers = true,
+            conflicts_with = "trajectory",
+            required_unless_present = "trajectory"
+        )]
         position: Option<Vec<f64>>,
         /// Target heading, rad.
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -94,9 +103,25 @@ pub fn cmd(a: CmdArgs) -> anyhow::Result<std::process::ExitCode> {
         station.declare_alive()?;
     }
     let reply = match a.what {
-        What::Setpoint { position: Some(p), yaw, .. } => station.send("setpoint", Setpoint::Position { p: [p[0], p[1], p[2]], yaw }, a.ttl_ms)?,
-        What::Setpoint { trajectory: Some(name), .. } => station.send("setpoint", Setpoint::Trajectory { name }, a.ttl_ms)?,
-        What::Setpoint { .. } => anyhow::bail!("setpoint needs --position X,Y,Z or --trajectory NAME"),
+        What::Setpoint {
+            position: Some(p),
+            yaw,
+            ..
+        } => station.send(
+            "setpoint",
+            Setpoint::Position {
+                p: [p[0], p[1], p[2]],
+                yaw,
+            },
+            a.ttl_ms,
+        )?,
+        What::Setpoint {
+            trajectory: Some(name),
+            ..
+        } => station.send("setpoint", Setpoint::Trajectory { name }, a.ttl_ms)?,
+        What::Setpoint { .. } => {
+            anyhow::bail!("setpoint needs --position X,Y,Z or --trajectory NAME")
+        }
         What::Mode { mode } => {
             let m = match mode {
                 ModeArg::Hold => Mode::Hold,
@@ -106,7 +131,13 @@ pub fn cmd(a: CmdArgs) -> anyhow::Result<std::process::ExitCode> {
             };
             station.send("mode", m, a.ttl_ms)?
         }
-        What::Arm { state } => station.send("arm", Arm { armed: matches!(state, OnOff::On) }, a.ttl_ms)?,
+        What::Arm { state } => station.send(
+            "arm",
+            Arm {
+                armed: matches!(state, OnOff::On),
+            },
+            a.ttl_ms,
+        )?,
     };
     println!("{reply}");
     if let Some(s) = a.stay {

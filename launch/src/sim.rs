@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
-use skyloop_types::{Config, ControllerKind, ControllerStatus, PositionLaw, AlphaTerm};
+use skyloop_types::{AlphaTerm, Config, ControllerKind, ControllerStatus, PositionLaw};
 
 use crate::nodes::{MissionNode, PlantNode, WindNode, controller_nodes, tick_time};
 
@@ -31,12 +31,22 @@ pub fn reading(cfg: &Config) -> String {
     let e = &cfg.scenario.model_error;
     format!(
         "{law}; {alpha}; tanh width {}; model error m*{} J*{} from {} s; wind W20 {} kt, mean {:?} m/s from {} s",
-        p.boundary_layer, e.mass_factor, e.inertia_factor, e.at_s, cfg.wind.w20_kt, cfg.wind.mean_mps, cfg.wind.on_at_s
+        p.boundary_layer,
+        e.mass_factor,
+        e.inertia_factor,
+        e.at_s,
+        cfg.wind.w20_kt,
+        cfg.wind.mean_mps,
+        cfg.wind.on_at_s
     )
 }
 
 /// Runs `kind` on the scenario of `cfg`. `progress` is called with the fraction done now and then.
-pub fn run(cfg: &Config, kind: ControllerKind, mut progress: impl FnMut(f64)) -> anyhow::Result<SimResult> {
+pub fn run(
+    cfg: &Config,
+    kind: ControllerKind,
+    mut progress: impl FnMut(f64),
+) -> anyhow::Result<SimResult> {
     let started = Instant::now();
     let dt = cfg.scenario.dt_s;
     let steps = cfg.scenario.steps();
@@ -48,7 +58,10 @@ pub fn run(cfg: &Config, kind: ControllerKind, mut progress: impl FnMut(f64)) ->
     let mission = MissionNode::new(cfg);
     let (mut position, mut attitude) = controller_nodes(cfg, kind);
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
-    let mut trace = Trace { controller: kind.name().to_string(), rows: Vec::with_capacity((steps / trace_every + 1) as usize) };
+    let mut trace = Trace {
+        controller: kind.name().to_string(),
+        rows: Vec::with_capacity((steps / trace_every + 1) as usize),
+    };
 
     for seq in 0..steps {
         let state = plant.state();
@@ -59,7 +72,9 @@ pub fn run(cfg: &Config, kind: ControllerKind, mut progress: impl FnMut(f64)) ->
         let t = tick_time(seq, dt);
         metrics.add(t, state.p, reference.p, cmd.thrust, cmd.torque);
         if seq % trace_every == 0 {
-            trace.rows.push(trace_row(t, &state, &reference, &setpoint, &cmd, &status, &w));
+            trace.rows.push(trace_row(
+                t, &state, &reference, &setpoint, &cmd, &status, &w,
+            ));
         }
         if seq % progress_every == 0 {
             progress(seq as f64 / steps as f64);
@@ -68,7 +83,14 @@ pub fn run(cfg: &Config, kind: ControllerKind, mut progress: impl FnMut(f64)) ->
     }
     progress(1.0);
     let final_state = plant.state();
-    let summary = metrics.summary(kind.name(), cfg.seed, tick_time(steps, dt), started.elapsed().as_secs_f64(), &final_state, reading(cfg));
+    let summary = metrics.summary(
+        kind.name(),
+        cfg.seed,
+        tick_time(steps, dt),
+        started.elapsed().as_secs_f64(),
+        &final_state,
+        reading(cfg),
+    );
     Ok(SimResult { summary, trace })
 }
 
@@ -112,9 +134,12 @@ pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> 
     if quiet {
         bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len().max(1));
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(jobs.len().max(1));
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<SimResult>>>> = Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let results: Mutex<Vec<Option<anyhow::Result<SimResult>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| {
@@ -122,12 +147,19 @@ pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> 
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(job) = jobs.get(i) else { break };
                     let bar = bars.add(crate::output::progress_bar(&job.label, quiet));
-                    let r = run(&job.cfg, job.kind, |f| bar.set_position((f * 1000.0) as u64));
+                    let r = run(&job.cfg, job.kind, |f| {
+                        bar.set_position((f * 1000.0) as u64)
+                    });
                     bar.finish_and_clear();
                     results.lock().expect("no panics while locked")[i] = Some(r);
                 }
             });
         }
     });
-    results.into_inner().expect("no panics while locked").into_iter().map(|r| r.expect("every job ran")).collect()
+    results
+        .into_inner()
+        .expect("no panics while locked")
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
 }

@@ -11,10 +11,42 @@ use crate::sim::{Job, run_batch};
 
 /// Table II of the paper: RMS x, y, z, 3D (m).
 pub const PAPER: [(&str, Rms); 4] = [
-    ("iibsmc", Rms { x: 0.0544, y: 0.016, z: 0.179, xyz: 0.203 }),
-    ("qism", Rms { x: 0.23, y: 0.046, z: 0.585, xyz: 0.628 }),
-    ("pid", Rms { x: 0.28, y: 0.272, z: 0.34, xyz: 0.507 }),
-    ("rabc", Rms { x: 0.868, y: 0.112, z: 0.857, xyz: 1.225 }),
+    (
+        "iibsmc",
+        Rms {
+            x: 0.0544,
+            y: 0.016,
+            z: 0.179,
+            xyz: 0.203,
+        },
+    ),
+    (
+        "qism",
+        Rms {
+            x: 0.23,
+            y: 0.046,
+            z: 0.585,
+            xyz: 0.628,
+        },
+    ),
+    (
+        "pid",
+        Rms {
+            x: 0.28,
+            y: 0.272,
+            z: 0.34,
+            xyz: 0.507,
+        },
+    ),
+    (
+        "rabc",
+        Rms {
+            x: 0.868,
+            y: 0.112,
+            z: 0.857,
+            xyz: 1.225,
+        },
+    ),
 ];
 
 /// The paper's claimed ordering by 3D RMS, best first.
@@ -48,16 +80,44 @@ pub fn paper_row(name: &str) -> Option<Rms> {
 }
 
 pub fn build(cfg: &Config, quiet: bool) -> anyhow::Result<(Table, Vec<crate::sim::SimResult>)> {
-    let jobs = ControllerKind::ALL.iter().map(|&kind| Job { label: kind.name().into(), cfg: cfg.clone(), kind }).collect();
+    let jobs = ControllerKind::ALL
+        .iter()
+        .map(|&kind| Job {
+            label: kind.name().into(),
+            cfg: cfg.clone(),
+            kind,
+        })
+        .collect();
     let results = run_batch(jobs, quiet)?;
-    let controllers: Vec<Row> = results.iter().map(|r| Row { name: r.summary.controller.clone(), summary: r.summary.clone() }).collect();
-    let rms_of = |n: &str| controllers.iter().find(|s| s.controller == n).map(|s| s.rms.xyz).unwrap_or(f64::NAN);
+    let controllers: Vec<Row> = results
+        .iter()
+        .map(|r| Row {
+            name: r.summary.controller.clone(),
+            summary: r.summary.clone(),
+        })
+        .collect();
+    let rms_of = |n: &str| {
+        controllers
+            .iter()
+            .find(|s| s.controller == n)
+            .map(|s| s.rms.xyz)
+            .unwrap_or(f64::NAN)
+    };
     let paper_ordering_holds = PAPER_ORDER.windows(2).all(|w| rms_of(w[0]) < rms_of(w[1]));
-    Ok((Table { controllers, paper_ordering_holds, reading: crate::sim::reading(cfg) }, results))
+    Ok((
+        Table {
+            controllers,
+            paper_ordering_holds,
+            reading: crate::sim::reading(cfg),
+        },
+        results,
+    ))
 }
 
 pub fn markdown(t: &Table) -> String {
-    let mut s = String::from("| Controller | RMS x (ours / paper) | RMS y | RMS z | RMS 3D | RMS 3D after 15 s | max error |\n|---|---|---|---|---|---|---|\n");
+    let mut s = String::from(
+        "| Controller | RMS x (ours / paper) | RMS y | RMS z | RMS 3D | RMS 3D after 15 s | max error |\n|---|---|---|---|---|---|---|\n",
+    );
     for c in &t.controllers {
         let paper = paper_row(&c.controller);
         let cell = |ours: f64, theirs: Option<f64>| match theirs {
@@ -75,13 +135,31 @@ pub fn markdown(t: &Table) -> String {
             c.max_error_m
         );
     }
-    let by = |n: &str| t.controllers.iter().find(|c| c.controller == n).map(|c| c.rms.xyz).unwrap_or(f64::NAN);
-    let mut measured: Vec<(&str, f64)> = t.controllers.iter().map(|c| (c.controller.as_str(), c.rms.xyz)).collect();
+    let by = |n: &str| {
+        t.controllers
+            .iter()
+            .find(|c| c.controller == n)
+            .map(|c| c.rms.xyz)
+            .unwrap_or(f64::NAN)
+    };
+    let mut measured: Vec<(&str, f64)> = t
+        .controllers
+        .iter()
+        .map(|c| (c.controller.as_str(), c.rms.xyz))
+        .collect();
     measured.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let measured = measured.iter().map(|(n, r)| format!("{n} {r:.4}")).collect::<Vec<_>>().join(" < ");
+    let measured = measured
+        .iter()
+        .map(|(n, r)| format!("{n} {r:.4}"))
+        .collect::<Vec<_>>()
+        .join(" < ");
     s += &format!(
         "\nThe paper's ordering by 3D RMS, iibsmc < pid < qism < rabc, {} here. Measured: {measured}.\n",
-        if t.paper_ordering_holds { "holds" } else { "does NOT hold" }
+        if t.paper_ordering_holds {
+            "holds"
+        } else {
+            "does NOT hold"
+        }
     );
     let ii = by("iibsmc");
     for other in ["pid", "qism", "rabc", "geometric", "iibsmc-pid"] {
@@ -91,13 +169,20 @@ pub fn markdown(t: &Table) -> String {
     s
 }
 
-pub fn command(cfg: anyhow::Result<Config>, out: Option<PathBuf>, json: bool) -> anyhow::Result<()> {
+pub fn command(
+    cfg: anyhow::Result<Config>,
+    out: Option<PathBuf>,
+    json: bool,
+) -> anyhow::Result<()> {
     let cfg = cfg?;
     let (table, results) = build(&cfg, json)?;
     if let Some(dir) = &out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("table2.md"), markdown(&table))?;
-        std::fs::write(dir.join("table2.json"), serde_json::to_string_pretty(&table)?)?;
+        std::fs::write(
+            dir.join("table2.json"),
+            serde_json::to_string_pretty(&table)?,
+        )?;
         for r in &results {
             crate::output::write_run(dir, &cfg, r)?;
         }

@@ -10,11 +10,18 @@ use crate::params::*;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("cannot read {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("`{field}` = {value} is out of range: it must be {limit}")]
-    OutOfRange { field: String, value: String, limit: String },
+    OutOfRange {
+        field: String,
+        value: String,
+        limit: String,
+    },
     #[error("override `{0}`: expected KEY=VALUE with a dotted key, e.g. vehicle.mass_kg=0.7")]
     BadOverride(String),
 }
@@ -59,14 +66,20 @@ impl Default for Config {
 impl Config {
     /// Parses and validates a TOML document; `origin` names it in errors (a file path).
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse { origin: origin.to_string(), message: e.to_string() })?;
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
         cfg.validate("")?;
         Ok(cfg)
     }
 
     /// Reads, parses and validates a TOML file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -82,26 +95,43 @@ impl Config {
         }
         let mut doc: toml::Table = toml::from_str(&self.to_toml()).expect("own TOML parses");
         for o in overrides {
-            let (key, value) = o.split_once('=').ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
+            let (key, value) = o
+                .split_once('=')
+                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
             let key = key.trim();
-            let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
-                .map(|mut t| t.remove("v").expect("v is set"))
-                .or_else(|_| Ok::<_, ConfigError>(toml::Value::String(value.trim().to_string())))?;
+            let value: toml::Value =
+                toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
+                    .map(|mut t| t.remove("v").expect("v is set"))
+                    .or_else(|_| {
+                        Ok::<_, ConfigError>(toml::Value::String(value.trim().to_string()))
+                    })?;
             let mut parts: Vec<&str> = key.split('.').collect();
-            let last = parts.pop().filter(|l| !l.is_empty()).ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
+            let last = parts
+                .pop()
+                .filter(|l| !l.is_empty())
+                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
             let mut table = &mut doc;
             for p in parts {
                 table = table
                     .get_mut(p)
                     .and_then(|v| v.as_table_mut())
-                    .ok_or_else(|| ConfigError::Parse { origin: format!("override `{o}`"), message: format!("no section `{p}`") })?;
+                    .ok_or_else(|| ConfigError::Parse {
+                        origin: format!("override `{o}`"),
+                        message: format!("no section `{p}`"),
+                    })?;
             }
             if !table.contains_key(last) {
-                return Err(ConfigError::Parse { origin: format!("override `{o}`"), message: format!("unknown field `{key}`") });
+                return Err(ConfigError::Parse {
+                    origin: format!("override `{o}`"),
+                    message: format!("unknown field `{key}`"),
+                });
             }
             table.insert(last.to_string(), value);
         }
-        Self::from_toml(&toml::to_string(&doc).expect("table serializes"), "command-line overrides")
+        Self::from_toml(
+            &toml::to_string(&doc).expect("table serializes"),
+            "command-line overrides",
+        )
     }
 }
 
@@ -151,7 +181,11 @@ mod tests {
         assert_eq!(field_of(e), "vehicle.mass_kg: finite and > 0");
         let e = Config::from_toml("[scenario]\ndt_s = 0.0", "t").unwrap_err();
         assert_eq!(field_of(e), "scenario.dt_s: finite and > 0");
-        let e = Config::from_toml("[controllers.iibsmc.position]\nlambda = [1.2, nan, 1.2]", "t").unwrap_err();
+        let e = Config::from_toml(
+            "[controllers.iibsmc.position]\nlambda = [1.2, nan, 1.2]",
+            "t",
+        )
+        .unwrap_err();
         assert!(field_of(e).starts_with("controllers.iibsmc.position.lambda"));
         let e = Config::from_toml("[scenario]\nposition_rate_hz = 300.0", "t").unwrap_err();
         assert!(field_of(e).starts_with("scenario.position_rate_hz"));
@@ -161,24 +195,42 @@ mod tests {
     fn malformed_toml_names_origin_and_line() {
         let e = Config::from_toml("[vehicle\nmass_kg = 1", "my.toml").unwrap_err();
         let msg = e.to_string();
-        assert!(msg.starts_with("my.toml:") && msg.contains("line 1"), "{msg}");
+        assert!(
+            msg.starts_with("my.toml:") && msg.contains("line 1"),
+            "{msg}"
+        );
         let e = Config::from_toml("[vehicle]\nmas_kg = 1.0", "my.toml").unwrap_err();
         assert!(e.to_string().contains("mas_kg"), "{e}");
     }
 
     #[test]
     fn overrides_apply_and_validate() {
-        let c = Config::default().with_overrides(&["vehicle.mass_kg=0.7".into(), "seed=9".into()]).unwrap();
+        let c = Config::default()
+            .with_overrides(&["vehicle.mass_kg=0.7".into(), "seed=9".into()])
+            .unwrap();
         assert_eq!((c.vehicle.mass_kg, c.seed), (0.7, 9));
-        assert!(Config::default().with_overrides(&["vehicle.mass_kg=-1".into()]).is_err());
-        assert!(Config::default().with_overrides(&["vehicle.nope=1".into()]).is_err());
-        let c = Config::default().with_overrides(&["mission.trajectory=hover".into()]).unwrap();
+        assert!(
+            Config::default()
+                .with_overrides(&["vehicle.mass_kg=-1".into()])
+                .is_err()
+        );
+        assert!(
+            Config::default()
+                .with_overrides(&["vehicle.nope=1".into()])
+                .is_err()
+        );
+        let c = Config::default()
+            .with_overrides(&["mission.trajectory=hover".into()])
+            .unwrap();
         assert_eq!(c.mission.trajectory, Trajectory::Hover);
     }
 
     #[test]
     fn unknown_controller_lists_the_names() {
         let e = "lqr".parse::<ControllerKind>().unwrap_err();
-        assert!(e.to_string().contains("iibsmc, pid, qism, rabc, geometric"), "{e}");
+        assert!(
+            e.to_string().contains("iibsmc, pid, qism, rabc, geometric"),
+            "{e}"
+        );
     }
 }

@@ -42,6 +42,8 @@ mod tests {
         assert!((a[0] - a[3]).abs() < 1e-12 && a[0] > 0.7);
         assert!((quat(a).angle_to(&q)).abs() < 1e-12);
         let e = euler_zyx(&quat_from_euler_zyx(0.1, -0.2, 0.3));
-        assert!((e[0] - 0.1).abs() < 1e-12 && (e[1] + 0.2).abs() < 1e-12 && (e[2] - 0.3).abs() < 1e-12);
+        assert!(
+            (e[0] - 0.1).abs() < 1e-12 && (e[1] + 0.2).abs() < 1e-12 && (e[2] - 0.3).abs() < 1e-12
+        );
     }
 }

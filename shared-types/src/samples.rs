@@ -255,7 +255,14 @@ impl<const N: usize> Probe<N> {
         if let Some(last) = payload.last_mut() {
             *last = seq as u8;
         }
-        Self { header: Header { seq, flags: flags::VALID, ..Header::default() }, payload }
+        Self {
+            header: Header {
+                seq,
+                flags: flags::VALID,
+                ..Header::default()
+            },
+            payload,
+        }
     }
 }
 

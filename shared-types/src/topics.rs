@@ -37,6 +37,9 @@ pub fn service_name(vehicle: &str, topic: &str) -> String {
 mod tests {
     #[test]
     fn names_follow_the_design() {
-        assert_eq!(super::service_name("uav1", super::STATE), "skyloop/uav1/state");
+        assert_eq!(
+            super::service_name("uav1", super::STATE),
+            "skyloop/uav1/state"
+        );
     }
 }

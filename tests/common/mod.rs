@@ -22,16 +22,40 @@ pub fn run_dir(name: &str) -> PathBuf {
 }
 
 pub fn json(out: &Output, what: &str) -> Value {
-    assert!(out.status.success(), "{what} failed: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
+    assert!(
+        out.status.success(),
+        "{what} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{what}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
 }
 
 pub fn sim(args: &[&str]) -> Value {
-    json(&skyloop().arg("sim").args(args).arg("--json").output().unwrap(), "sim")
+    json(
+        &skyloop()
+            .arg("sim")
+            .args(args)
+            .arg("--json")
+            .output()
+            .unwrap(),
+        "sim",
+    )
 }
 
 pub fn run(vehicle: &str, dir: &Path, args: &[&str]) -> Output {
-    skyloop().args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).output().unwrap()
+    skyloop()
+        .args([
+            "run",
+            "--vehicle",
+            vehicle,
+            "--out",
+            dir.to_str().unwrap(),
+            "--json",
+        ])
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 /// Processes whose command line mentions `needle` (the run folder), other than this test.
@@ -41,14 +65,20 @@ pub fn processes_with(needle: &str) -> Vec<u32> {
         .unwrap()
         .filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
         .filter(|&pid| pid != me)
-        .filter(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle)))
+        .filter(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| String::from_utf8_lossy(&c).contains(needle))
+        })
         .collect()
 }
 
 pub fn node_pid(dir: &Path, kind: &str) -> Option<u32> {
-    processes_with(dir.to_str().unwrap()).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
-    })
+    processes_with(dir.to_str().unwrap())
+        .into_iter()
+        .find(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .is_ok_and(|c| c.split(|b| *b == 0).any(|a| a == kind.as_bytes()))
+        })
 }
 
 /// Shared-memory and iceoryx2 files of `vehicle`'s runs.
@@ -59,7 +89,9 @@ pub fn leftovers(vehicle: &str) -> Vec<PathBuf> {
     while let Some(d) = dirs.pop() {
         for e in std::fs::read_dir(&d).into_iter().flatten().flatten() {
             let p = e.path();
-            if p.file_name().is_some_and(|n| n.to_string_lossy().contains(&tag)) {
+            if p.file_name()
+                .is_some_and(|n| n.to_string_lossy().contains(&tag))
+            {
                 found.push(p.clone());
             }
             if p.is_dir() {
@@ -75,8 +107,16 @@ pub fn assert_clean(vehicle: &str, dir: &Path) {
     while !processes_with(dir.to_str().unwrap()).is_empty() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!(processes_with(dir.to_str().unwrap()).is_empty(), "orphans: {:?}", processes_with(dir.to_str().unwrap()));
-    assert!(leftovers(vehicle).is_empty(), "left behind: {:?}", leftovers(vehicle));
+    assert!(
+        processes_with(dir.to_str().unwrap()).is_empty(),
+        "orphans: {:?}",
+        processes_with(dir.to_str().unwrap())
+    );
+    assert!(
+        leftovers(vehicle).is_empty(),
+        "left behind: {:?}",
+        leftovers(vehicle)
+    );
     // The run folder holds a log of a few MB per simulated second: do not leave it in /tmp.
     let _ = std::fs::remove_dir_all(dir);
 }
@@ -94,7 +134,14 @@ pub fn wait_for_node(dir: &Path, kind: &str) -> u32 {
 
 pub fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
     skyloop()
-        .args(["run", "--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"])
+        .args([
+            "run",
+            "--vehicle",
+            vehicle,
+            "--out",
+            dir.to_str().unwrap(),
+            "--json",
+        ])
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -107,7 +154,12 @@ pub fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
 pub fn signal(pid: u32, signal: i32) -> u64 {
     let t = now_ns();
     // SAFETY: kill(2) with a pid of this test's run.
-    assert_eq!(unsafe { libc::kill(pid as i32, signal) }, 0, "kill({pid}, {signal}): {}", std::io::Error::last_os_error());
+    assert_eq!(
+        unsafe { libc::kill(pid as i32, signal) },
+        0,
+        "kill({pid}, {signal}): {}",
+        std::io::Error::last_os_error()
+    );
     t
 }
 
@@ -144,18 +196,31 @@ pub struct Landed {
 
 impl Landed {
     pub fn log(&self) -> String {
-        self.lines.iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
+        self.lines
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
     }
 
     /// The run's summary (stdout, `--json`); panics with the log if the run failed.
     pub fn summary(&self) -> Value {
-        assert!(self.status.success(), "the run failed ({}):\n{}", self.status, self.log());
-        serde_json::from_slice(&self.stdout).unwrap_or_else(|e| panic!("summary: {e}\n{}", self.log()))
+        assert!(
+            self.status.success(),
+            "the run failed ({}):\n{}",
+            self.status,
+            self.log()
+        );
+        serde_json::from_slice(&self.stdout)
+            .unwrap_or_else(|e| panic!("summary: {e}\n{}", self.log()))
     }
 
     /// Lines that came after `since` and contain every needle.
     pub fn count(&self, since: u64, needles: &[&str]) -> usize {
-        self.lines.iter().filter(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))).count()
+        self.lines
+            .iter()
+            .filter(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n)))
+            .count()
     }
 }
 
@@ -163,7 +228,12 @@ impl Flight {
     /// `skyloop run [launch] --vehicle <vehicle> --out <dir> --json <args>`, the launch file (if
     /// any) written from `launch` into the run folder, with `setup` applied to the command first
     /// (environment, resource limits).
-    pub fn start_with(vehicle: &str, launch: Option<&str>, args: &[&str], setup: impl FnOnce(&mut Command)) -> Self {
+    pub fn start_with(
+        vehicle: &str,
+        launch: Option<&str>,
+        args: &[&str],
+        setup: impl FnOnce(&mut Command),
+    ) -> Self {
         let dir = run_dir(vehicle);
         std::fs::create_dir_all(&dir).unwrap();
         let launch = launch.map(|text| {
@@ -176,7 +246,16 @@ impl Flight {
         if let Some(l) = &launch {
             cmd.arg(l);
         }
-        cmd.args(["--vehicle", vehicle, "--out", dir.to_str().unwrap(), "--json"]).args(args).stdout(Stdio::piped()).stderr(Stdio::piped());
+        cmd.args([
+            "--vehicle",
+            vehicle,
+            "--out",
+            dir.to_str().unwrap(),
+            "--json",
+        ])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
         setup(&mut cmd);
         let mut child = cmd.spawn().unwrap();
         let lines = Arc::new(Mutex::new(Vec::new()));
@@ -187,7 +266,14 @@ impl Flight {
                 sink.lock().unwrap().push((now_ns(), line));
             }
         });
-        Self { vehicle: vehicle.to_string(), dir, launch, child, lines, reader }
+        Self {
+            vehicle: vehicle.to_string(),
+            dir,
+            launch,
+            child,
+            lines,
+            reader,
+        }
     }
 
     pub fn start(vehicle: &str, launch: Option<&str>, args: &[&str]) -> Self {
@@ -209,18 +295,33 @@ impl Flight {
     pub fn wait_text(&self, since: u64, needles: &[&str], timeout: Duration) -> (u64, String) {
         let deadline = Instant::now() + timeout;
         loop {
-            if let Some(found) = self.lines.lock().unwrap().iter().find(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n))) {
+            if let Some(found) = self
+                .lines
+                .lock()
+                .unwrap()
+                .iter()
+                .find(|(t, l)| *t >= since && needles.iter().all(|n| l.contains(n)))
+            {
                 return found.clone();
             }
             if Instant::now() > deadline {
-                panic!("no line with {needles:?} within {timeout:?}; log so far:\n{}", self.log());
+                panic!(
+                    "no line with {needles:?} within {timeout:?}; log so far:\n{}",
+                    self.log()
+                );
             }
             std::thread::sleep(Duration::from_millis(5));
         }
     }
 
     pub fn log(&self) -> String {
-        self.lines.lock().unwrap().iter().map(|(_, l)| l.as_str()).collect::<Vec<_>>().join("\n")
+        self.lines
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|(_, l)| l.as_str())
+            .collect::<Vec<_>>()
+            .join("\n")
     }
 
     /// Waits for the run to end.
@@ -228,6 +329,10 @@ impl Flight {
         let out = self.child.wait_with_output().unwrap();
         self.reader.join().unwrap();
         let lines = Arc::try_unwrap(self.lines).unwrap().into_inner().unwrap();
-        Landed { status: out.status, stdout: out.stdout, lines }
+        Landed {
+            status: out.status,
+            stdout: out.stdout,
+            lines,
+        }
     }
 }

@@ -46,7 +46,11 @@ impl AddAssign for FaultCounts {
 /// What became of one byte, before blackouts and truncation (which depend on time and chunking).
 enum Fate {
     Lost,
-    Delivered { value: u8, flipped: bool, twice: bool },
+    Delivered {
+        value: u8,
+        flipped: bool,
+        twice: bool,
+    },
 }
 
 /// The faults of one direction of the line, drawn from a ChaCha8 stream.
@@ -74,7 +78,11 @@ pub struct FaultModel {
 /// values (the configuration validates them, but this type does not rely on it) are clamped
 /// rather than panicking.
 fn bernoulli(p: f64) -> Option<Bernoulli> {
-    if p.is_finite() && p > 0.0 { Bernoulli::new(p.min(1.0)).ok() } else { None }
+    if p.is_finite() && p > 0.0 {
+        Bernoulli::new(p.min(1.0)).ok()
+    } else {
+        None
+    }
 }
 
 fn non_negative(x: f64) -> f64 {
@@ -99,7 +107,12 @@ impl FaultModel {
         let blackouts = faults
             .blackouts
             .iter()
-            .map(|&[start, duration]| (non_negative(start), non_negative(start) + non_negative(duration)))
+            .map(|&[start, duration]| {
+                (
+                    non_negative(start),
+                    non_negative(start) + non_negative(duration),
+                )
+            })
             .collect();
         Self {
             drop: bernoulli(faults.drop),
@@ -116,7 +129,11 @@ impl FaultModel {
 
     /// True if `apply` passes every byte through unchanged (delay and jitter aside).
     pub fn is_transparent(&self) -> bool {
-        self.drop.is_none() && self.flip.is_none() && self.duplicate.is_none() && self.truncate.is_none() && self.blackouts.is_empty()
+        self.drop.is_none()
+            && self.flip.is_none()
+            && self.duplicate.is_none()
+            && self.truncate.is_none()
+            && self.blackouts.is_empty()
     }
 
     /// Appends to `out` what reaches the far end of `chunk`, a read of the line at `t_s` (s since
@@ -144,7 +161,11 @@ impl FaultModel {
 
     /// Latency added to a chunk beyond its time on the wire, s: `delay_ms` plus U[0, `jitter_ms`].
     pub fn extra_delay_s(&mut self) -> f64 {
-        if self.jitter_s > 0.0 { self.delay_s + self.chunks.random_range(0.0..=self.jitter_s) } else { self.delay_s }
+        if self.jitter_s > 0.0 {
+            self.delay_s + self.chunks.random_range(0.0..=self.jitter_s)
+        } else {
+            self.delay_s
+        }
     }
 
     /// The largest `extra_delay_s` can be, s: how long bytes may stay on the wire.
@@ -153,14 +174,18 @@ impl FaultModel {
     }
 
     fn in_blackout(&self, t_s: f64) -> bool {
-        self.blackouts.iter().any(|&(start, end)| (start..end).contains(&t_s))
+        self.blackouts
+            .iter()
+            .any(|&(start, end)| (start..end).contains(&t_s))
     }
 
     /// How many leading bytes of a chunk of `len` survive truncation: all of them, or with
     /// probability `truncate` a uniformly chosen `0..len` (at least one byte is lost).
     fn cut_point(&mut self, len: usize) -> usize {
         match &self.truncate {
-            Some(truncate) if len > 0 && truncate.sample(&mut self.chunks) => self.chunks.random_range(0..len),
+            Some(truncate) if len > 0 && truncate.sample(&mut self.chunks) => {
+                self.chunks.random_range(0..len)
+            }
             _ => len,
         }
     }
@@ -170,16 +195,28 @@ impl FaultModel {
             return Fate::Lost;
         }
         let flipped = self.flip.is_some_and(|f| f.sample(&mut self.bytes));
-        let value = if flipped { byte ^ (1 << self.bytes.random_range(0..BITS_IN_A_BYTE)) } else { byte };
+        let value = if flipped {
+            byte ^ (1 << self.bytes.random_range(0..BITS_IN_A_BYTE))
+        } else {
+            byte
+        };
         let twice = self.duplicate.is_some_and(|d| d.sample(&mut self.bytes));
-        Fate::Delivered { value, flipped, twice }
+        Fate::Delivered {
+            value,
+            flipped,
+            twice,
+        }
     }
 }
 
 fn deliver(fate: Fate, out: &mut Vec<u8>, counts: &mut FaultCounts) {
     match fate {
         Fate::Lost => counts.dropped += 1,
-        Fate::Delivered { value, flipped, twice } => {
+        Fate::Delivered {
+            value,
+            flipped,
+            twice,
+        } => {
             out.push(value);
             counts.flipped += u64::from(flipped);
             if twice {
@@ -203,7 +240,10 @@ pub struct Pacer {
 impl Pacer {
     /// A line at `baud` (8N1); a baud of 0 is taken as 1 rather than dividing by zero.
     pub fn new(baud: u32) -> Self {
-        Self { byte_time_s: BITS_PER_BYTE / f64::from(baud.max(1)), free_at_s: 0.0 }
+        Self {
+            byte_time_s: BITS_PER_BYTE / f64::from(baud.max(1)),
+            free_at_s: 0.0,
+        }
     }
 
     /// When the last of `n_bytes` handed to the line at `arrival_s` has left it, s.
@@ -232,7 +272,13 @@ mod tests {
     }
 
     fn faulty() -> LineFaults {
-        LineFaults { drop: 0.01, flip: 0.01, duplicate: 0.01, truncate: 0.05, ..LineFaults::default() }
+        LineFaults {
+            drop: 0.01,
+            flip: 0.01,
+            duplicate: 0.01,
+            truncate: 0.05,
+            ..LineFaults::default()
+        }
     }
 
     #[test]
@@ -258,7 +304,12 @@ mod tests {
 
     #[test]
     fn byte_faults_do_not_depend_on_chunking() {
-        let faults = LineFaults { drop: 0.02, flip: 0.02, duplicate: 0.02, ..LineFaults::default() };
+        let faults = LineFaults {
+            drop: 0.02,
+            flip: 0.02,
+            duplicate: 0.02,
+            ..LineFaults::default()
+        };
         let input = pattern(5_000);
         let (whole, whole_counts) = run(&faults, SEED, &input, 0.0);
         let mut model = FaultModel::new(&faults, SEED, 0);
@@ -274,30 +325,66 @@ mod tests {
     fn drop_rate_is_within_five_sigma() {
         const N: usize = 200_000;
         const P: f64 = 0.03;
-        let faults = LineFaults { drop: P, ..LineFaults::default() };
+        let faults = LineFaults {
+            drop: P,
+            ..LineFaults::default()
+        };
         let (out, counts) = run(&faults, SEED, &pattern(N), 0.0);
         let mean = N as f64 * P;
         let sigma = (N as f64 * P * (1.0 - P)).sqrt();
-        assert!((counts.dropped as f64 - mean).abs() < 5.0 * sigma, "dropped {} vs {mean} ± 5·{sigma}", counts.dropped);
+        assert!(
+            (counts.dropped as f64 - mean).abs() < 5.0 * sigma,
+            "dropped {} vs {mean} ± 5·{sigma}",
+            counts.dropped
+        );
         assert_eq!(out.len() as u64, N as u64 - counts.dropped);
     }
 
     #[test]
     fn a_flipped_byte_differs_in_exactly_one_bit() {
         let input = pattern(10_000);
-        let (every, counts) = run(&LineFaults { flip: 1.0, ..LineFaults::default() }, SEED, &input, 0.0);
+        let (every, counts) = run(
+            &LineFaults {
+                flip: 1.0,
+                ..LineFaults::default()
+            },
+            SEED,
+            &input,
+            0.0,
+        );
         assert_eq!(counts.flipped, input.len() as u64);
-        assert!(input.iter().zip(&every).all(|(a, b)| (a ^ b).count_ones() == 1));
+        assert!(
+            input
+                .iter()
+                .zip(&every)
+                .all(|(a, b)| (a ^ b).count_ones() == 1)
+        );
 
-        let (some, counts) = run(&LineFaults { flip: 0.05, ..LineFaults::default() }, SEED, &input, 0.0);
-        let differing: Vec<u32> = input.iter().zip(&some).map(|(a, b)| (a ^ b).count_ones()).filter(|&d| d > 0).collect();
+        let (some, counts) = run(
+            &LineFaults {
+                flip: 0.05,
+                ..LineFaults::default()
+            },
+            SEED,
+            &input,
+            0.0,
+        );
+        let differing: Vec<u32> = input
+            .iter()
+            .zip(&some)
+            .map(|(a, b)| (a ^ b).count_ones())
+            .filter(|&d| d > 0)
+            .collect();
         assert_eq!(differing.len() as u64, counts.flipped);
         assert!(counts.flipped > 0 && differing.iter().all(|&d| d == 1));
     }
 
     #[test]
     fn blackout_drops_every_byte_inside_and_none_outside() {
-        let faults = LineFaults { blackouts: vec![[1.0, 0.5], [3.0, 0.25]], ..LineFaults::default() };
+        let faults = LineFaults {
+            blackouts: vec![[1.0, 0.5], [3.0, 0.25]],
+            ..LineFaults::default()
+        };
         let mut model = FaultModel::new(&faults, SEED, 0);
         let input = pattern(100);
         for step in 0..400 {
@@ -307,7 +394,13 @@ mod tests {
             let counts = model.apply(&input, t, &mut out);
             if inside {
                 assert!(out.is_empty(), "t = {t}");
-                assert_eq!(counts, FaultCounts { blacked_out: input.len() as u64, ..FaultCounts::default() });
+                assert_eq!(
+                    counts,
+                    FaultCounts {
+                        blacked_out: input.len() as u64,
+                        ..FaultCounts::default()
+                    }
+                );
             } else {
                 assert_eq!(out, input, "t = {t}");
                 assert_eq!(counts, FaultCounts::default());
@@ -318,20 +411,38 @@ mod tests {
     #[test]
     fn duplicate_lengthens_the_output_by_the_count() {
         let input = pattern(10_000);
-        let (out, counts) = run(&LineFaults { duplicate: 0.1, ..LineFaults::default() }, SEED, &input, 0.0);
+        let (out, counts) = run(
+            &LineFaults {
+                duplicate: 0.1,
+                ..LineFaults::default()
+            },
+            SEED,
+            &input,
+            0.0,
+        );
         assert!(counts.duplicated > 0);
         assert_eq!(out.len() as u64, input.len() as u64 + counts.duplicated);
         let mut undone = out.clone();
         undone.dedup();
         let mut input_runs = input.clone();
         input_runs.dedup();
-        assert_eq!(undone, input_runs, "a duplicate is the same byte, next to its original");
+        assert_eq!(
+            undone, input_runs,
+            "a duplicate is the same byte, next to its original"
+        );
     }
 
     #[test]
     fn truncation_keeps_a_strict_prefix() {
         let input = pattern(500);
-        let mut model = FaultModel::new(&LineFaults { truncate: 1.0, ..LineFaults::default() }, SEED, 0);
+        let mut model = FaultModel::new(
+            &LineFaults {
+                truncate: 1.0,
+                ..LineFaults::default()
+            },
+            SEED,
+            0,
+        );
         for _ in 0..100 {
             let mut out = Vec::new();
             let counts = model.apply(&input, 0.0, &mut out);
@@ -343,7 +454,10 @@ mod tests {
 
     #[test]
     fn counts_balance_the_byte_totals() {
-        let faults = LineFaults { blackouts: vec![[0.5, 0.1]], ..faulty() };
+        let faults = LineFaults {
+            blackouts: vec![[0.5, 0.1]],
+            ..faulty()
+        };
         let mut model = FaultModel::new(&faults, SEED, 0);
         let input = pattern(300);
         let (mut out, mut counts) = (Vec::new(), FaultCounts::default());
@@ -351,19 +465,43 @@ mod tests {
             counts += model.apply(&input, f64::from(step) * 0.01, &mut out);
         }
         let bytes_in = 100 * input.len() as u64;
-        assert!(counts.dropped > 0 && counts.flipped > 0 && counts.duplicated > 0 && counts.truncated > 0 && counts.blacked_out > 0);
-        assert_eq!(out.len() as u64, bytes_in - counts.dropped - counts.blacked_out - counts.truncated + counts.duplicated);
+        assert!(
+            counts.dropped > 0
+                && counts.flipped > 0
+                && counts.duplicated > 0
+                && counts.truncated > 0
+                && counts.blacked_out > 0
+        );
+        assert_eq!(
+            out.len() as u64,
+            bytes_in - counts.dropped - counts.blacked_out - counts.truncated + counts.duplicated
+        );
     }
 
     #[test]
     fn extra_delay_is_delay_plus_bounded_jitter() {
-        let faults = LineFaults { delay_ms: 5.0, jitter_ms: 2.0, ..LineFaults::default() };
+        let faults = LineFaults {
+            delay_ms: 5.0,
+            jitter_ms: 2.0,
+            ..LineFaults::default()
+        };
         let mut model = FaultModel::new(&faults, SEED, 0);
         let delays: Vec<f64> = (0..1000).map(|_| model.extra_delay_s()).collect();
         assert!(delays.iter().all(|d| (0.005..=0.007).contains(d)));
         assert!(delays.iter().any(|&d| d != delays[0]), "jitter varies");
         assert_eq!(model.max_extra_delay_s(), 0.007);
-        assert_eq!(FaultModel::new(&LineFaults { delay_ms: 5.0, ..LineFaults::default() }, SEED, 0).extra_delay_s(), 0.005);
+        assert_eq!(
+            FaultModel::new(
+                &LineFaults {
+                    delay_ms: 5.0,
+                    ..LineFaults::default()
+                },
+                SEED,
+                0
+            )
+            .extra_delay_s(),
+            0.005
+        );
     }
 
     #[test]

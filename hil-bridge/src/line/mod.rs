@@ -37,6 +37,9 @@ mod tests {
 
     #[test]
     fn serial_endpoint_names_the_port_and_rate() {
-        assert_eq!(serial_endpoint(Path::new("/dev/pts/7"), 921_600), "serial//dev/pts/7#baudrate=921600;exclusive=false");
+        assert_eq!(
+            serial_endpoint(Path::new("/dev/pts/7"), 921_600),
+            "serial//dev/pts/7#baudrate=921600;exclusive=false"
+        );
     }
 }

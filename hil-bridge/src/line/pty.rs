@@ -44,7 +44,11 @@ impl Pty {
         set_raw(slave.as_fd())?;
         set_nonblocking(master.as_fd())?;
         let path = slave_path(master.as_fd())?;
-        Ok(Pty { master, _slave: slave, path })
+        Ok(Pty {
+            master,
+            _slave: slave,
+            path,
+        })
     }
 
     /// The slave's path (`/dev/pts/N`): what a peer opens as its serial port.
@@ -58,7 +62,11 @@ impl Pty {
 }
 
 fn check(rc: libc::c_int) -> io::Result<libc::c_int> {
-    if rc < 0 { Err(io::Error::last_os_error()) } else { Ok(rc) }
+    if rc < 0 {
+        Err(io::Error::last_os_error())
+    } else {
+        Ok(rc)
+    }
 }
 
 fn check_size(n: libc::ssize_t) -> io::Result<usize> {
@@ -70,7 +78,15 @@ fn open_pair() -> io::Result<(OwnedFd, OwnedFd)> {
     // SAFETY: openpty writes one fd into each of the two valid, exclusively borrowed ints. The
     // name, termios and winsize pointers are null, which openpty takes as "not wanted" (its name
     // buffer has no length, so the path is asked for with ptsname_r instead).
-    check(unsafe { libc::openpty(&mut master, &mut slave, ptr::null_mut(), ptr::null(), ptr::null()) })?;
+    check(unsafe {
+        libc::openpty(
+            &mut master,
+            &mut slave,
+            ptr::null_mut(),
+            ptr::null(),
+            ptr::null(),
+        )
+    })?;
     // SAFETY: openpty succeeded, so both are open fds that nothing else owns; each is wrapped once.
     Ok(unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) })
 }
@@ -88,7 +104,11 @@ fn set_nonblocking(fd: BorrowedFd<'_>) -> io::Result<()> {
     // SAFETY: F_GETFL/F_SETFL on an fd that `fd` keeps open; no pointers are passed.
     unsafe {
         let flags = check(libc::fcntl(fd.as_raw_fd(), libc::F_GETFL))?;
-        check(libc::fcntl(fd.as_raw_fd(), libc::F_SETFL, flags | libc::O_NONBLOCK))?;
+        check(libc::fcntl(
+            fd.as_raw_fd(),
+            libc::F_SETFL,
+            flags | libc::O_NONBLOCK,
+        ))?;
     }
     Ok(())
 }
@@ -142,12 +162,24 @@ pub(crate) struct Ready {
 /// resolution: ppoll, since poll's milliseconds are coarser than a byte at 921600 baud). Either
 /// fd may be absent; with neither, this is a sleep. An error or hang-up on `read_fd` counts as
 /// readable, so the caller's read reports it.
-pub(crate) fn wait(read_fd: Option<BorrowedFd<'_>>, write_fd: Option<BorrowedFd<'_>>, timeout: Duration) -> io::Result<Ready> {
-    let mut fds = [libc::pollfd { fd: -1, events: 0, revents: 0 }; 2];
+pub(crate) fn wait(
+    read_fd: Option<BorrowedFd<'_>>,
+    write_fd: Option<BorrowedFd<'_>>,
+    timeout: Duration,
+) -> io::Result<Ready> {
+    let mut fds = [libc::pollfd {
+        fd: -1,
+        events: 0,
+        revents: 0,
+    }; 2];
     let mut n = 0;
     for (fd, events) in [(read_fd, libc::POLLIN), (write_fd, libc::POLLOUT)] {
         if let Some(fd) = fd {
-            fds[n] = libc::pollfd { fd: fd.as_raw_fd(), events, revents: 0 };
+            fds[n] = libc::pollfd {
+                fd: fd.as_raw_fd(),
+                events,
+                revents: 0,
+            };
             n += 1;
         }
     }
@@ -164,7 +196,9 @@ pub(crate) fn wait(read_fd: Option<BorrowedFd<'_>>, write_fd: Option<BorrowedFd<
     };
     let mut ready = Ready::default();
     for fd in &fds[..n] {
-        if fd.events & libc::POLLIN != 0 && fd.revents & (libc::POLLIN | libc::POLLHUP | libc::POLLERR) != 0 {
+        if fd.events & libc::POLLIN != 0
+            && fd.revents & (libc::POLLIN | libc::POLLHUP | libc::POLLERR) != 0
+        {
             ready.readable = true;
         }
         if fd.events & libc::POLLOUT != 0 && fd.revents & (libc::POLLOUT | libc::POLLERR) != 0 {
@@ -226,7 +260,11 @@ pub(crate) mod peer {
                     got.extend_from_slice(&buf[..k]);
                     last = Instant::now();
                 }
-                Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => {}
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+                    ) => {}
                 Err(e) => return Err(e),
             }
         }
@@ -248,7 +286,11 @@ mod tests {
     #[test]
     fn open_gives_a_pts_path() {
         let pty = Pty::open().unwrap();
-        assert!(pty.path().starts_with("/dev/pts"), "{}", pty.path().display());
+        assert!(
+            pty.path().starts_with("/dev/pts"),
+            "{}",
+            pty.path().display()
+        );
         assert!(pty.path().exists());
     }
 
@@ -260,7 +302,11 @@ mod tests {
         peer::write_all(pty.master(), &bytes).unwrap();
         assert_eq!(peer::read_up_to(peer.as_fd(), bytes.len()).unwrap(), bytes);
         peer::write_all(peer.as_fd(), &bytes).unwrap();
-        assert_eq!(peer::read_up_to(pty.master(), bytes.len()).unwrap(), bytes, "no echo, no translation");
+        assert_eq!(
+            peer::read_up_to(pty.master(), bytes.len()).unwrap(),
+            bytes,
+            "no echo, no translation"
+        );
     }
 
     #[test]
@@ -278,6 +324,9 @@ mod tests {
     #[test]
     fn wait_times_out_with_nothing_ready() {
         let pty = Pty::open().unwrap();
-        assert_eq!(wait(Some(pty.master()), None, Duration::from_millis(1)).unwrap(), Ready::default());
+        assert_eq!(
+            wait(Some(pty.master()), None, Duration::from_millis(1)).unwrap(),
+            Ready::default()
+        );
     }
 }

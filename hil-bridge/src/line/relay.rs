@@ -71,8 +71,20 @@ impl Relay {
             threads: Vec::new(),
         };
         let directions = [
-            ("line-to-vehicle", &relay.bridge, &relay.vehicle, STREAM_TO_VEHICLE, &relay.to_vehicle),
-            ("line-to-bridge", &relay.vehicle, &relay.bridge, STREAM_TO_BRIDGE, &relay.to_bridge),
+            (
+                "line-to-vehicle",
+                &relay.bridge,
+                &relay.vehicle,
+                STREAM_TO_VEHICLE,
+                &relay.to_vehicle,
+            ),
+            (
+                "line-to-bridge",
+                &relay.vehicle,
+                &relay.bridge,
+                STREAM_TO_BRIDGE,
+                &relay.to_bridge,
+            ),
         ];
         let mut workers = Vec::new();
         for (name, src, dst, stream, stats) in directions {
@@ -90,7 +102,9 @@ impl Relay {
         }
         for worker in workers {
             // On failure `relay` is dropped here, which stops and joins the threads already started.
-            let thread = std::thread::Builder::new().name(worker.name.into()).spawn(move || worker.run())?;
+            let thread = std::thread::Builder::new()
+                .name(worker.name.into())
+                .spawn(move || worker.run())?;
             relay.threads.push(thread);
         }
         Ok(relay)
@@ -108,7 +122,10 @@ impl Relay {
 
     /// What the line has carried so far.
     pub fn stats(&self) -> RelayStats {
-        RelayStats { to_vehicle: snapshot(&self.to_vehicle), to_bridge: snapshot(&self.to_bridge) }
+        RelayStats {
+            to_vehicle: snapshot(&self.to_vehicle),
+            to_bridge: snapshot(&self.to_bridge),
+        }
     }
 }
 
@@ -177,19 +194,28 @@ impl Line {
         self.last_due_s = due_s;
         if !bytes.is_empty() {
             self.queued += bytes.len();
-            self.queue.push_back(Pending { due_s, bytes, sent: 0 });
+            self.queue.push_back(Pending {
+                due_s,
+                bytes,
+                sent: 0,
+            });
         }
         counts
     }
 
     /// The bytes of the first chunk that are due by `now_s` and not yet written.
     fn due(&self, now_s: f64) -> Option<&[u8]> {
-        self.queue.front().filter(|p| p.due_s <= now_s).map(|p| &p.bytes[p.sent..])
+        self.queue
+            .front()
+            .filter(|p| p.due_s <= now_s)
+            .map(|p| &p.bytes[p.sent..])
     }
 
     /// Marks `n` bytes of the first chunk as gone (written, or lost to a write error).
     fn consume(&mut self, n: usize) {
-        let Some(head) = self.queue.front_mut() else { return };
+        let Some(head) = self.queue.front_mut() else {
+            return;
+        };
         let n = n.min(head.bytes.len() - head.sent);
         head.sent += n;
         self.queued -= n;
@@ -200,7 +226,9 @@ impl Line {
 
     /// How long until the first chunk is due (`None`: nothing in flight).
     fn until_due(&self, now_s: f64) -> Option<Duration> {
-        self.queue.front().map(|p| Duration::from_secs_f64((p.due_s - now_s).max(0.0)))
+        self.queue
+            .front()
+            .map(|p| Duration::from_secs_f64((p.due_s - now_s).max(0.0)))
     }
 }
 
@@ -257,7 +285,9 @@ impl Worker {
     /// Writes everything that is due to the receiver, as far as it takes it.
     fn deliver(&mut self) -> Delivery {
         loop {
-            let Some(bytes) = self.line.due(self.now_s()) else { return Delivery::Done };
+            let Some(bytes) = self.line.due(self.now_s()) else {
+                return Delivery::Done;
+            };
             let (result, len) = (pty::write(self.dst.master(), bytes), bytes.len());
             match result {
                 Ok(0) => return Delivery::Full,
@@ -282,7 +312,10 @@ impl Worker {
         let write_fd = (delivery == Delivery::Full).then(|| self.dst.master());
         let timeout = match delivery {
             Delivery::Full => STOP_TICK,
-            Delivery::Done => self.line.until_due(self.now_s()).map_or(STOP_TICK, |d| d.min(STOP_TICK)),
+            Delivery::Done => self
+                .line
+                .until_due(self.now_s())
+                .map_or(STOP_TICK, |d| d.min(STOP_TICK)),
         };
         match pty::wait(read_fd, write_fd, timeout) {
             Ok(ready) => ready.readable,
@@ -305,7 +338,11 @@ impl Worker {
                 });
             }
             Ok(_) => {}
-            Err(e) if matches!(e.kind(), io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+                ) => {}
             Err(e) => {
                 // EIO would mean no slave fd is open, which the pty's own fd prevents; back off so
                 // an error that persists does not turn this thread into a busy loop.
@@ -357,7 +394,11 @@ mod tests {
     }
 
     /// Waits (bounded, as a guard against hanging) until the relay has counted `n` bytes out.
-    fn settled(relay: &Relay, n: u64, direction: fn(&RelayStats) -> DirectionStats) -> DirectionStats {
+    fn settled(
+        relay: &Relay,
+        n: u64,
+        direction: fn(&RelayStats) -> DirectionStats,
+    ) -> DirectionStats {
         let deadline = Instant::now() + Duration::from_secs(5);
         loop {
             let stats = direction(&relay.stats());
@@ -382,24 +423,45 @@ mod tests {
         let got = transfer(relay.bridge_path(), relay.vehicle_path());
         assert_eq!(got, payload());
         let stats = settled(&relay, N as u64, |s| s.to_vehicle);
-        assert_eq!(stats, DirectionStats { bytes_in: N as u64, bytes_out: N as u64, faults: FaultCounts::default() });
+        assert_eq!(
+            stats,
+            DirectionStats {
+                bytes_in: N as u64,
+                bytes_out: N as u64,
+                faults: FaultCounts::default()
+            }
+        );
         assert_eq!(relay.stats().to_bridge, DirectionStats::default());
     }
 
     #[test]
     fn flips_are_injected_and_counted() {
-        let faults = LineFaults { flip: 0.01, ..LineFaults::default() };
+        let faults = LineFaults {
+            flip: 0.01,
+            ..LineFaults::default()
+        };
         let relay = Relay::open(TEST_BAUD, &faults, SEED).unwrap();
         let got = transfer(relay.bridge_path(), relay.vehicle_path());
         let sent = payload();
         assert_eq!(got.len(), N);
         let stats = settled(&relay, N as u64, |s| s.to_vehicle);
-        let differing: Vec<u32> = sent.iter().zip(&got).map(|(a, b)| (a ^ b).count_ones()).filter(|&d| d > 0).collect();
+        let differing: Vec<u32> = sent
+            .iter()
+            .zip(&got)
+            .map(|(a, b)| (a ^ b).count_ones())
+            .filter(|&d| d > 0)
+            .collect();
         assert!(stats.faults.flipped > 0);
         assert_eq!(differing.len() as u64, stats.faults.flipped);
         assert!(differing.iter().all(|&bits| bits == 1));
         assert_eq!((stats.bytes_in, stats.bytes_out), (N as u64, N as u64));
-        assert_eq!(stats.faults, FaultCounts { flipped: stats.faults.flipped, ..FaultCounts::default() });
+        assert_eq!(
+            stats.faults,
+            FaultCounts {
+                flipped: stats.faults.flipped,
+                ..FaultCounts::default()
+            }
+        );
     }
 
     #[test]
@@ -407,7 +469,10 @@ mod tests {
         let relay = Relay::open(TEST_BAUD, &LineFaults::default(), SEED).unwrap();
         let got = transfer(relay.vehicle_path(), relay.bridge_path());
         assert_eq!(got, payload());
-        assert_eq!(settled(&relay, N as u64, |s| s.to_bridge).bytes_out, N as u64);
+        assert_eq!(
+            settled(&relay, N as u64, |s| s.to_bridge).bytes_out,
+            N as u64
+        );
     }
 
     #[test]
@@ -421,7 +486,14 @@ mod tests {
     #[test]
     fn stats_round_trip_through_json() {
         let stats = RelayStats {
-            to_vehicle: DirectionStats { bytes_in: 3, bytes_out: 2, faults: FaultCounts { dropped: 1, ..FaultCounts::default() } },
+            to_vehicle: DirectionStats {
+                bytes_in: 3,
+                bytes_out: 2,
+                faults: FaultCounts {
+                    dropped: 1,
+                    ..FaultCounts::default()
+                },
+            },
             to_bridge: DirectionStats::default(),
         };
         let json = serde_json::to_string(&stats).unwrap();
@@ -430,7 +502,11 @@ mod tests {
 
     #[test]
     fn line_paces_and_keeps_order_under_jitter() {
-        let faults = LineFaults { delay_ms: 1.0, jitter_ms: 5.0, ..LineFaults::default() };
+        let faults = LineFaults {
+            delay_ms: 1.0,
+            jitter_ms: 5.0,
+            ..LineFaults::default()
+        };
         let mut line = Line::new(TEST_BAUD, &faults, SEED, 0);
         let mut last = 0.0;
         for i in 0..1000 {

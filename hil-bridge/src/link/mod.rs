@@ -16,7 +16,10 @@ use crate::zenoh_config::{base, merge, set};
 
 /// Key of a link sample: `skyloop/<vehicle>/link/<sample>`.
 pub fn key(vehicle: &str, sample: &str) -> String {
-    format!("{}/{sample}", skyloop_types::topics::service_name(vehicle, skyloop_types::topics::LINK))
+    format!(
+        "{}/{sample}",
+        skyloop_types::topics::service_name(vehicle, skyloop_types::topics::LINK)
+    )
 }
 
 /// Physics ticks between two states the vehicle sends.
@@ -44,13 +47,34 @@ impl Budget {
 
 /// The link's needs at `hil`'s rates with the widest encodings of its samples.
 pub fn budget(hil: &HilParams) -> Budget {
-    let state = LinkState { boot: u32::MAX, seq: u32::MAX, flags: samples::LINK_FLAGS, echo_us: u32::MAX, held_us: u32::MAX, ..Default::default() };
+    let state = LinkState {
+        boot: u32::MAX,
+        seq: u32::MAX,
+        flags: samples::LINK_FLAGS,
+        echo_us: u32::MAX,
+        held_us: u32::MAX,
+        ..Default::default()
+    };
     let command = match hil.cut {
-        Cut::AttitudeSetpoint => samples::max_encoded_len(LinkSetpoint { seq: u32::MAX, sent_us: u32::MAX, flags: samples::LINK_FLAGS, ..Default::default() }),
-        Cut::Actuator => samples::max_encoded_len(LinkActuator { seq: u32::MAX, sent_us: u32::MAX, flags: samples::LINK_FLAGS, ..Default::default() }),
+        Cut::AttitudeSetpoint => samples::max_encoded_len(LinkSetpoint {
+            seq: u32::MAX,
+            sent_us: u32::MAX,
+            flags: samples::LINK_FLAGS,
+            ..Default::default()
+        }),
+        Cut::Actuator => samples::max_encoded_len(LinkActuator {
+            seq: u32::MAX,
+            sent_us: u32::MAX,
+            flags: samples::LINK_FLAGS,
+            ..Default::default()
+        }),
     };
     let per_s = |bytes: usize| (bytes as f64 + LINK_OVERHEAD_BYTES) * hil.state_rate_hz;
-    Budget { down: per_s(samples::max_encoded_len(state)), up: per_s(command), capacity: hil.line_bytes_per_s() }
+    Budget {
+        down: per_s(samples::max_encoded_len(state)),
+        up: per_s(command),
+        capacity: hil.line_bytes_per_s(),
+    }
 }
 
 /// Checks `hil` against the scenario and, on a serial line, against its capacity; the error
@@ -61,7 +85,10 @@ pub fn check(hil: &HilParams, scenario: &Scenario) -> Result<(), ConfigError> {
     // they would be stepped with a period the states do not have.
     let ground = match hil.cut {
         Cut::AttitudeSetpoint => vec![("position_rate_hz", scenario.position_rate_hz)],
-        Cut::Actuator => vec![("position_rate_hz", scenario.position_rate_hz), ("attitude_rate_hz", scenario.attitude_rate_hz)],
+        Cut::Actuator => vec![
+            ("position_rate_hz", scenario.position_rate_hz),
+            ("attitude_rate_hz", scenario.attitude_rate_hz),
+        ],
     };
     for (field, rate) in ground {
         let ratio = hil.state_rate_hz / rate;
@@ -69,7 +96,10 @@ pub fn check(hil: &HilParams, scenario: &Scenario) -> Result<(), ConfigError> {
             return Err(ConfigError::OutOfRange {
                 field: format!("scenario.{field}"),
                 value: format!("{rate}"),
-                limit: format!("a divisor of hil.state_rate_hz = {} Hz: the ground controllers step on the states the vehicle sends", hil.state_rate_hz),
+                limit: format!(
+                    "a divisor of hil.state_rate_hz = {} Hz: the ground controllers step on the states the vehicle sends",
+                    hil.state_rate_hz
+                ),
             });
         }
     }
@@ -98,12 +128,18 @@ pub fn check(hil: &HilParams, scenario: &Scenario) -> Result<(), ConfigError> {
 /// rather than queued when the line is full (a late sample is worth less than the next one),
 /// at real-time priority. No encoding is attached: the key names the sample, and an encoding
 /// string would cost its length on every sample, on a line where every byte counts.
-pub fn publisher(session: &zenoh::Session, key: String) -> anyhow::Result<zenoh::pubsub::Publisher<'static>> {
+pub fn publisher(
+    session: &zenoh::Session,
+    key: String,
+) -> anyhow::Result<zenoh::pubsub::Publisher<'static>> {
     use zenoh::Wait;
     use zenoh::qos::{CongestionControl, Priority};
     // A declared key expression travels once; each sample then names it by a small number
     // instead of its 20–40 characters.
-    let declared = session.declare_keyexpr(key.clone()).wait().map_err(|e| anyhow::anyhow!("declaring the key {key}: {e}"))?;
+    let declared = session
+        .declare_keyexpr(key.clone())
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the key {key}: {e}"))?;
     session
         .declare_publisher(declared)
         .congestion_control(CongestionControl::Drop)
@@ -117,8 +153,16 @@ pub fn publisher(session: &zenoh::Session, key: String) -> anyhow::Result<zenoh:
 /// long to notice a dead link and to set up a new one.
 fn timeouts(c: &mut Config, hil: &HilParams) -> anyhow::Result<()> {
     set(c, "transport/link/tx/lease", &hil.lease_ms.into())?;
-    set(c, "transport/unicast/open_timeout", &hil.open_timeout_ms.into())?;
-    set(c, "transport/unicast/accept_timeout", &hil.open_timeout_ms.into())?;
+    set(
+        c,
+        "transport/unicast/open_timeout",
+        &hil.open_timeout_ms.into(),
+    )?;
+    set(
+        c,
+        "transport/unicast/accept_timeout",
+        &hil.open_timeout_ms.into(),
+    )?;
     Ok(())
 }
 
@@ -140,10 +184,18 @@ pub fn vehicle_config(hil: &HilParams) -> anyhow::Result<Config> {
     let mut c = base("peer")?;
     // A peer listens on every interface by default: the vehicle end listens nowhere.
     set(&mut c, "listen/endpoints", &serde_json::json!([]))?;
-    set(&mut c, "connect/endpoints", &serde_json::json!([hil.connect]))?;
+    set(
+        &mut c,
+        "connect/endpoints",
+        &serde_json::json!([hil.connect]),
+    )?;
     set(&mut c, "connect/timeout_ms", &serde_json::json!(-1))?;
     set(&mut c, "connect/exit_on_failure", &false.into())?;
-    set(&mut c, "connect/retry", &serde_json::json!({ "period_init_ms": hil.retry_ms, "period_max_ms": hil.retry_ms, "period_increase_factor": 1 }))?;
+    set(
+        &mut c,
+        "connect/retry",
+        &serde_json::json!({ "period_init_ms": hil.retry_ms, "period_max_ms": hil.retry_ms, "period_increase_factor": 1 }),
+    )?;
     timeouts(&mut c, hil)?;
     merge(&mut c, &hil.zenoh, "hil.zenoh")?;
     Ok(c)
@@ -158,31 +210,77 @@ mod tests {
         let hil = HilParams::default();
         let b = budget(&hil);
         assert!(b.load() <= hil.max_line_load, "{b:?}");
-        check(&hil, &Scenario { position_rate_hz: 250.0, ..Scenario::default() }).unwrap();
+        check(
+            &hil,
+            &Scenario {
+                position_rate_hz: 250.0,
+                ..Scenario::default()
+            },
+        )
+        .unwrap();
         // The actuator cut needs the state at the attitude rate (1 kHz): more than the line carries.
-        let actuator = HilParams { cut: Cut::Actuator, state_rate_hz: 1000.0, ..HilParams::default() };
+        let actuator = HilParams {
+            cut: Cut::Actuator,
+            state_rate_hz: 1000.0,
+            ..HilParams::default()
+        };
         assert!(budget(&actuator).load() > 1.0);
-        let e = check(&actuator, &Scenario::default()).unwrap_err().to_string();
-        assert!(e.contains("hil.state_rate_hz") && e.contains("921600"), "{e}");
+        let e = check(&actuator, &Scenario::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("hil.state_rate_hz") && e.contains("921600"),
+            "{e}"
+        );
         // ... and fits 3 Mbaud, or TCP, which has no budget to check.
-        check(&HilParams { baud: 3_000_000, ..actuator.clone() }, &Scenario::default()).unwrap();
-        check(&HilParams { listen: "tcp/127.0.0.1:7450".into(), connect: "tcp/127.0.0.1:7450".into(), ..actuator }, &Scenario::default()).unwrap();
+        check(
+            &HilParams {
+                baud: 3_000_000,
+                ..actuator.clone()
+            },
+            &Scenario::default(),
+        )
+        .unwrap();
+        check(
+            &HilParams {
+                listen: "tcp/127.0.0.1:7450".into(),
+                connect: "tcp/127.0.0.1:7450".into(),
+                ..actuator
+            },
+            &Scenario::default(),
+        )
+        .unwrap();
     }
 
     #[test]
     fn ground_rates_must_divide_the_state_rate() {
-        let e = check(&HilParams::default(), &Scenario::default()).unwrap_err().to_string();
-        assert!(e.contains("scenario.position_rate_hz") && e.contains("250"), "{e}");
+        let e = check(&HilParams::default(), &Scenario::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("scenario.position_rate_hz") && e.contains("250"),
+            "{e}"
+        );
     }
 
     #[test]
     fn both_ends_time_out_fast_and_only_the_bridge_listens() {
-        let hil = HilParams { listen: "tcp/127.0.0.1:7450".into(), connect: "tcp/127.0.0.1:7450".into(), ..HilParams::default() };
+        let hil = HilParams {
+            listen: "tcp/127.0.0.1:7450".into(),
+            connect: "tcp/127.0.0.1:7450".into(),
+            ..HilParams::default()
+        };
         let b = bridge_config(&hil).unwrap();
         assert_eq!(b.get_json("transport/link/tx/lease").unwrap(), "500");
-        assert_eq!(b.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:7450"]"#);
+        assert_eq!(
+            b.get_json("listen/endpoints").unwrap(),
+            r#"["tcp/127.0.0.1:7450"]"#
+        );
         let v = vehicle_config(&hil).unwrap();
         assert_eq!(v.get_json("listen/endpoints").unwrap(), "[]");
-        assert_eq!(v.get_json("connect/endpoints").unwrap(), r#"["tcp/127.0.0.1:7450"]"#);
+        assert_eq!(
+            v.get_json("connect/endpoints").unwrap(),
+            r#"["tcp/127.0.0.1:7450"]"#
+        );
     }
 }

@@ -11,7 +11,12 @@ use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Header, VehicleState, fla
 use crate::wire::{self, WireError};
 
 /// The header bits the link carries; anything else set in a received sample is a corruption.
-pub const LINK_FLAGS: u32 = flags::VALID | flags::FAILSAFE | flags::STALE_INPUT | flags::ON_GROUND | flags::END | flags::DISARMED;
+pub const LINK_FLAGS: u32 = flags::VALID
+    | flags::FAILSAFE
+    | flags::STALE_INPUT
+    | flags::ON_GROUND
+    | flags::END
+    | flags::DISARMED;
 /// Largest position or velocity component accepted, m or m/s: a sample beyond it is not a
 /// vehicle's (no multirotor leaves a 10 km box or flies at 10 km/s).
 const MAX_ABS: f32 = 1.0e4;
@@ -88,21 +93,35 @@ pub fn tally(refused: &mut std::collections::BTreeMap<String, u64>, what: &str, 
     let n = refused.entry(why.to_string()).or_default();
     *n += 1;
     if *n == 1 {
-        tracing::warn!("refused {what}: {why} (further refusals for this reason are counted, not logged)");
+        tracing::warn!(
+            "refused {what}: {why} (further refusals for this reason are counted, not logged)"
+        );
     }
 }
 
 fn within(field: &'static str, v: &[f32], limit: f32) -> Result<(), Corrupt> {
-    if v.iter().all(|x| x.is_finite() && x.abs() <= limit) { Ok(()) } else { Err(Corrupt::Value(field)) }
+    if v.iter().all(|x| x.is_finite() && x.abs() <= limit) {
+        Ok(())
+    } else {
+        Err(Corrupt::Value(field))
+    }
 }
 
 fn unit(q: &[f32; 4]) -> Result<(), Corrupt> {
     let n = q.iter().map(|x| x * x).sum::<f32>().sqrt();
-    if n.is_finite() && (n - 1.0).abs() <= QUAT_NORM_TOLERANCE { Ok(()) } else { Err(Corrupt::Quaternion(n)) }
+    if n.is_finite() && (n - 1.0).abs() <= QUAT_NORM_TOLERANCE {
+        Ok(())
+    } else {
+        Err(Corrupt::Quaternion(n))
+    }
 }
 
 fn known_flags(f: u32) -> Result<(), Corrupt> {
-    if f & !LINK_FLAGS == 0 { Ok(()) } else { Err(Corrupt::Flags(f & !LINK_FLAGS)) }
+    if f & !LINK_FLAGS == 0 {
+        Ok(())
+    } else {
+        Err(Corrupt::Flags(f & !LINK_FLAGS))
+    }
 }
 
 fn f32s<const N: usize>(v: &[f64; N]) -> [f32; N] {
@@ -128,7 +147,10 @@ pub trait LinkSample: Serialize + serde::de::DeserializeOwned + Copy {
     fn decode(bytes: &[u8]) -> Result<Self, Corrupt> {
         if bytes.first() != Some(&wire::WIRE_VERSION) {
             // JSON is for ground stations; the link is binary only.
-            return Err(WireError::Version { found: bytes.first().copied().unwrap_or_default() }.into());
+            return Err(WireError::Version {
+                found: bytes.first().copied().unwrap_or_default(),
+            }
+            .into());
         }
         let s: Self = wire::decode(bytes)?;
         s.check()?;
@@ -150,7 +172,11 @@ impl LinkSample for LinkState {
 /// What every command must satisfy: known flags and a thrust a rotor can make.
 fn command_ok(flags: u32, thrust: f32) -> Result<(), Corrupt> {
     known_flags(flags)?;
-    if thrust.is_finite() && (0.0..=MAX_EFFORT).contains(&thrust) { Ok(()) } else { Err(Corrupt::Value("thrust")) }
+    if thrust.is_finite() && (0.0..=MAX_EFFORT).contains(&thrust) {
+        Ok(())
+    } else {
+        Err(Corrupt::Value("thrust"))
+    }
 }
 
 impl LinkSample for LinkSetpoint {
@@ -172,7 +198,13 @@ impl LinkSample for LinkActuator {
 
 /// The header of a sample of vehicle tick `seq`.
 fn header(seq: u64, dt_s: f64, source: u32, flags: u32) -> Header {
-    Header { seq, t_sim_ns: (seq as f64 * dt_s * 1e9).round() as u64, t_pub_ns: 0, source, flags }
+    Header {
+        seq,
+        t_sim_ns: (seq as f64 * dt_s * 1e9).round() as u64,
+        t_pub_ns: 0,
+        source,
+        flags,
+    }
 }
 
 impl LinkState {
@@ -194,7 +226,12 @@ impl LinkState {
     /// The state sample the bridge publishes into shared memory (ticks of `dt_s`).
     pub fn to_state(&self, dt_s: f64) -> VehicleState {
         VehicleState {
-            header: header(self.seq.into(), dt_s, source::VEHICLE_LINK, self.flags | flags::VALID),
+            header: header(
+                self.seq.into(),
+                dt_s,
+                source::VEHICLE_LINK,
+                self.flags | flags::VALID,
+            ),
             p: f64s(&self.p),
             v: f64s(&self.v),
             q: f64s(&self.q),
@@ -221,7 +258,14 @@ impl LinkCommand for LinkSetpoint {
     type Sample = AttitudeSetpoint;
     const TOPIC: &'static str = skyloop_types::topics::ATTITUDE_SETPOINT;
     fn from_sample(s: &AttitudeSetpoint, sent_us: u32) -> Self {
-        Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, q_d: f32s(&s.q_d), thrust: s.thrust as f32, omega_d: f32s(&s.omega_d) }
+        Self {
+            seq: s.header.seq as u32,
+            sent_us,
+            flags: s.header.flags & LINK_FLAGS,
+            q_d: f32s(&s.q_d),
+            thrust: s.thrust as f32,
+            omega_d: f32s(&s.omega_d),
+        }
     }
     fn seq(&self) -> u32 {
         self.seq
@@ -238,7 +282,13 @@ impl LinkCommand for LinkActuator {
     type Sample = ActuatorCommand;
     const TOPIC: &'static str = skyloop_types::topics::ACTUATOR;
     fn from_sample(s: &ActuatorCommand, sent_us: u32) -> Self {
-        Self { seq: s.header.seq as u32, sent_us, flags: s.header.flags & LINK_FLAGS, thrust: s.thrust as f32, torque: f32s(&s.torque) }
+        Self {
+            seq: s.header.seq as u32,
+            sent_us,
+            flags: s.header.flags & LINK_FLAGS,
+            thrust: s.thrust as f32,
+            torque: f32s(&s.torque),
+        }
     }
     fn seq(&self) -> u32 {
         self.seq
@@ -255,7 +305,12 @@ impl LinkSetpoint {
     /// The setpoint the vehicle's attitude controller flies.
     pub fn to_setpoint(&self, dt_s: f64) -> AttitudeSetpoint {
         AttitudeSetpoint {
-            header: header(self.seq.into(), dt_s, source::VEHICLE_LINK, self.flags | flags::VALID),
+            header: header(
+                self.seq.into(),
+                dt_s,
+                source::VEHICLE_LINK,
+                self.flags | flags::VALID,
+            ),
             q_d: f64s(&self.q_d),
             thrust: self.thrust.into(),
             omega_d: f64s(&self.omega_d),
@@ -267,7 +322,12 @@ impl LinkActuator {
     /// The command the vehicle's mixer applies.
     pub fn to_actuator(&self, dt_s: f64) -> ActuatorCommand {
         ActuatorCommand {
-            header: header(self.seq.into(), dt_s, source::VEHICLE_LINK, self.flags | flags::VALID),
+            header: header(
+                self.seq.into(),
+                dt_s,
+                source::VEHICLE_LINK,
+                self.flags | flags::VALID,
+            ),
             thrust: self.thrust.into(),
             torque: f64s(&self.torque),
             rotor_thrust: [0.0; 4],
@@ -286,7 +346,13 @@ mod tests {
     use super::*;
 
     fn state() -> VehicleState {
-        let mut s = VehicleState { p: [1.5, -2.25, 3.0], v: [0.1, 0.2, -0.3], q: [0.6, 0.0, 0.8, 0.0], omega: [0.5, -0.5, 1.0], ..Default::default() };
+        let mut s = VehicleState {
+            p: [1.5, -2.25, 3.0],
+            v: [0.1, 0.2, -0.3],
+            q: [0.6, 0.0, 0.8, 0.0],
+            omega: [0.5, -0.5, 1.0],
+            ..Default::default()
+        };
         s.header.seq = 12_345;
         s.header.flags = flags::VALID | flags::ON_GROUND;
         s
@@ -302,8 +368,17 @@ mod tests {
         assert_eq!(g.header.seq, 12_345);
         assert_eq!(g.header.t_sim_ns, 12_345_000_000);
         assert_eq!(g.header.flags, flags::VALID | flags::ON_GROUND);
-        for (a, b) in s.p.iter().chain(&s.v).chain(&s.q).chain(&s.omega).zip(g.p.iter().chain(&g.v).chain(&g.q).chain(&g.omega)) {
-            assert!((a - b).abs() <= a.abs() * f64::from(f32::EPSILON), "{a} vs {b}");
+        for (a, b) in
+            s.p.iter()
+                .chain(&s.v)
+                .chain(&s.q)
+                .chain(&s.omega)
+                .zip(g.p.iter().chain(&g.v).chain(&g.q).chain(&g.omega))
+        {
+            assert!(
+                (a - b).abs() <= a.abs() * f64::from(f32::EPSILON),
+                "{a} vs {b}"
+            );
         }
     }
 
@@ -312,25 +387,51 @@ mod tests {
         let good = LinkState::from_state(&state(), 7, 0, 0);
         let mut bad = good;
         bad.q = [1.0, 1.0, 0.0, 0.0];
-        assert!(matches!(LinkState::decode(&bad.encode()), Err(Corrupt::Quaternion(_))));
+        assert!(matches!(
+            LinkState::decode(&bad.encode()),
+            Err(Corrupt::Quaternion(_))
+        ));
         bad = good;
         bad.p[1] = f32::NAN;
         assert_eq!(LinkState::decode(&bad.encode()), Err(Corrupt::Value("p")));
         bad = good;
         bad.flags |= 1 << 20;
-        assert_eq!(LinkState::decode(&bad.encode()), Err(Corrupt::Flags(1 << 20)));
+        assert_eq!(
+            LinkState::decode(&bad.encode()),
+            Err(Corrupt::Flags(1 << 20))
+        );
         let bytes = good.encode();
-        assert!(matches!(LinkState::decode(&bytes[..bytes.len() - 1]), Err(Corrupt::Wire(_))));
-        assert!(matches!(LinkState::decode(b"{\"seq\":1}"), Err(Corrupt::Wire(WireError::Version { .. }))));
-        let mut sp = LinkSetpoint { q_d: [1.0, 0.0, 0.0, 0.0], thrust: 6.0, ..Default::default() };
+        assert!(matches!(
+            LinkState::decode(&bytes[..bytes.len() - 1]),
+            Err(Corrupt::Wire(_))
+        ));
+        assert!(matches!(
+            LinkState::decode(b"{\"seq\":1}"),
+            Err(Corrupt::Wire(WireError::Version { .. }))
+        ));
+        let mut sp = LinkSetpoint {
+            q_d: [1.0, 0.0, 0.0, 0.0],
+            thrust: 6.0,
+            ..Default::default()
+        };
         assert!(LinkSetpoint::decode(&sp.encode()).is_ok());
         sp.thrust = -1.0;
-        assert_eq!(LinkSetpoint::decode(&sp.encode()), Err(Corrupt::Value("thrust")));
+        assert_eq!(
+            LinkSetpoint::decode(&sp.encode()),
+            Err(Corrupt::Value("thrust"))
+        );
     }
 
     #[test]
     fn widest_samples_fit_the_budgeted_sizes() {
-        let w = LinkState { boot: u32::MAX, seq: u32::MAX, flags: LINK_FLAGS, echo_us: u32::MAX, held_us: u32::MAX, ..Default::default() };
+        let w = LinkState {
+            boot: u32::MAX,
+            seq: u32::MAX,
+            flags: LINK_FLAGS,
+            echo_us: u32::MAX,
+            held_us: u32::MAX,
+            ..Default::default()
+        };
         // 1 version byte, four u32 varints of at most 5 bytes, the flags in one, 13 f32.
         assert_eq!(max_encoded_len(w), 1 + 4 * 5 + 1 + 13 * 4);
     }

@@ -42,7 +42,11 @@ pub struct SequenceTracker {
 
 impl SequenceTracker {
     pub fn new(stride: u64) -> Self {
-        Self { stride: stride.max(1), newest: None, counts: SequenceCounts::default() }
+        Self {
+            stride: stride.max(1),
+            newest: None,
+            counts: SequenceCounts::default(),
+        }
     }
 
     /// Classifies sample `seq` and counts it.
@@ -52,7 +56,9 @@ impl SequenceTracker {
             None => Arrival::First,
             Some(n) if seq == n => Arrival::Duplicate,
             Some(n) if seq < n => Arrival::Late,
-            Some(n) => Arrival::Next { lost: ((seq - n) / self.stride).saturating_sub(1) },
+            Some(n) => Arrival::Next {
+                lost: ((seq - n) / self.stride).saturating_sub(1),
+            },
         };
         match arrival {
             Arrival::First => self.newest = Some(seq),
@@ -85,9 +91,21 @@ mod tests {
         assert_eq!(t.observe(116), Arrival::Duplicate);
         assert_eq!(t.observe(112), Arrival::Late);
         assert_eq!(t.observe(120), Arrival::Next { lost: 0 });
-        assert_eq!(t.counts, SequenceCounts { received: 6, lost: 2, duplicated: 1, late: 1 });
+        assert_eq!(
+            t.counts,
+            SequenceCounts {
+                received: 6,
+                lost: 2,
+                duplicated: 1,
+                late: 1
+            }
+        );
         t.reset();
-        assert_eq!(t.observe(8), Arrival::First, "a restarted sender starts again");
+        assert_eq!(
+            t.observe(8),
+            Arrival::First,
+            "a restarted sender starts again"
+        );
         assert_eq!(t.counts.received, 7);
     }
 }

@@ -32,7 +32,10 @@ pub struct Durations(Histogram<u64>);
 
 impl Default for Durations {
     fn default() -> Self {
-        Self(Histogram::new_with_bounds(1, MAX_US, SIGNIFICANT_DIGITS).expect("valid histogram bounds"))
+        Self(
+            Histogram::new_with_bounds(1, MAX_US, SIGNIFICANT_DIGITS)
+                .expect("valid histogram bounds"),
+        )
     }
 }
 
@@ -43,13 +46,29 @@ impl Durations {
 
     pub fn quantiles(&self) -> Quantiles {
         let h = &self.0;
-        let q = |p: f64| if h.is_empty() { 0.0 } else { h.value_at_quantile(p) as f64 };
-        Quantiles { count: h.len(), p50_us: q(0.5), p90_us: q(0.9), p99_us: q(0.99), p999_us: q(0.999), max_us: if h.is_empty() { 0.0 } else { h.max() as f64 } }
+        let q = |p: f64| {
+            if h.is_empty() {
+                0.0
+            } else {
+                h.value_at_quantile(p) as f64
+            }
+        };
+        Quantiles {
+            count: h.len(),
+            p50_us: q(0.5),
+            p90_us: q(0.9),
+            p99_us: q(0.99),
+            p999_us: q(0.999),
+            max_us: if h.is_empty() { 0.0 } else { h.max() as f64 },
+        }
     }
 
     /// The histogram as `(value µs, count)` buckets, for a reader that merges or plots it.
     pub fn buckets(&self) -> Vec<(u64, u64)> {
-        self.0.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect()
+        self.0
+            .iter_recorded()
+            .map(|v| (v.value_iterated_to(), v.count_at_value()))
+            .collect()
     }
 }
 
@@ -98,7 +117,8 @@ impl LinkTiming {
         {
             let sent_apart = (seq - prev_seq) as f64 * dt_s * 1e6;
             let arrived_apart = f64::from((now as u32).wrapping_sub(prev_at as u32));
-            self.jitter.record((arrived_apart - sent_apart).abs().round() as u64);
+            self.jitter
+                .record((arrived_apart - sent_apart).abs().round() as u64);
         }
         self.previous = Some((seq, now));
     }
@@ -109,7 +129,11 @@ impl LinkTiming {
     }
 
     pub fn summary(&self) -> TimingSummary {
-        TimingSummary { round_trip: self.round_trip.quantiles(), one_way: self.one_way.quantiles(), jitter: self.jitter.quantiles() }
+        TimingSummary {
+            round_trip: self.round_trip.quantiles(),
+            one_way: self.one_way.quantiles(),
+            jitter: self.jitter.quantiles(),
+        }
     }
 }
 
@@ -133,12 +157,21 @@ mod tests {
     fn jitter_is_the_stray_from_the_send_interval() {
         let mut t = LinkTiming::default();
         // States every 4 ticks of 1 ms: arrivals 4 000 µs apart but one 4 500 and one 3 700.
-        for (seq, at) in [(0, 10_000), (4, 14_000), (8, 18_500), (12, 22_200), (16, 26_200)] {
+        for (seq, at) in [
+            (0, 10_000),
+            (4, 14_000),
+            (8, 18_500),
+            (12, 22_200),
+            (16, 26_200),
+        ] {
             t.arrived(seq, at, 0, 0, 0.001);
         }
         let j = t.summary().jitter;
         assert_eq!(j.count, 4);
-        assert!((j.max_us - 500.0).abs() <= 1.0 && j.p50_us <= 300.0 + 1.0, "{j:?}");
+        assert!(
+            (j.max_us - 500.0).abs() <= 1.0 && j.p50_us <= 300.0 + 1.0,
+            "{j:?}"
+        );
         assert_eq!(t.summary().round_trip.count, 0, "no echo, no round trip");
     }
 }

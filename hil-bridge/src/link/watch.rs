@@ -38,7 +38,11 @@ pub struct LinkWatch {
 
 impl LinkWatch {
     pub fn new(state_period_s: f64, hold_s: f64) -> Self {
-        Self { late_s: (LATE_PERIODS * state_period_s).min(hold_s), hold_s, state: CONNECTING }
+        Self {
+            late_s: (LATE_PERIODS * state_period_s).min(hold_s),
+            hold_s,
+            state: CONNECTING,
+        }
     }
 
     pub fn state(&self) -> u32 {
@@ -55,7 +59,12 @@ impl LinkWatch {
             Some(_) => FAILSAFE,
         };
         (to != self.state).then(|| {
-            let t = Transition { from: self.state, to, at_s: now_s, silence_s: silence.unwrap_or_default() };
+            let t = Transition {
+                from: self.state,
+                to,
+                at_s: now_s,
+                silence_s: silence.unwrap_or_default(),
+            };
             self.state = to;
             t
         })
@@ -71,12 +80,22 @@ mod tests {
         let mut w = LinkWatch::new(0.004, 0.1);
         assert_eq!(w.update(0.0, None), None, "connecting at first");
         assert_eq!(w.update(1.0, Some(1.0)).map(|t| t.to), Some(UP));
-        assert_eq!(w.update(1.0119, Some(1.0)), None, "up to three periods late is still up");
-        assert_eq!(w.update(1.013, Some(1.0)).map(|t| (t.from, t.to)), Some((UP, HOLDING)));
+        assert_eq!(
+            w.update(1.0119, Some(1.0)),
+            None,
+            "up to three periods late is still up"
+        );
+        assert_eq!(
+            w.update(1.013, Some(1.0)).map(|t| (t.from, t.to)),
+            Some((UP, HOLDING))
+        );
         assert_eq!(w.update(1.0999, Some(1.0)), None);
         let t = w.update(1.101, Some(1.0)).unwrap();
         assert_eq!((t.from, t.to), (HOLDING, FAILSAFE));
         assert!((t.silence_s - 0.101).abs() < 1e-9);
-        assert_eq!(w.update(3.0, Some(3.0)).map(|t| (t.from, t.to)), Some((FAILSAFE, UP)));
+        assert_eq!(
+            w.update(3.0, Some(3.0)).map(|t| (t.from, t.to)),
+            Some((FAILSAFE, UP))
+        );
     }
 }

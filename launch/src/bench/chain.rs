@@ -20,8 +20,13 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, anyhow, bail};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use skyloop_runtime::{Message, NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested};
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Header, VehicleState, flags, source, topics};
+use skyloop_runtime::{
+    Message, NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns,
+    shutdown_requested,
+};
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, Header, VehicleState, flags, source, topics,
+};
 
 use super::peer::{Peer, Prefix, Role, Series, reports};
 use super::stats::{Latency, LoopReturns};
@@ -155,10 +160,18 @@ pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Res
         .iter()
         .map(|&stage| {
             let name = format!("{} {stage:?} stage", transport.name());
-            Peer::spawn(&plan.peer(name, stage.index(), Role::Stage(StageSpec { stage, ..base.clone() })))
+            Peer::spawn(&plan.peer(
+                name,
+                stage.index(),
+                Role::Stage(StageSpec {
+                    stage,
+                    ..base.clone()
+                }),
+            ))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let timeout = STARTUP + IDLE + LAST_REPLY + Duration::from_secs_f64(base.last() as f64 / base.rate_hz);
+    let timeout =
+        STARTUP + IDLE + LAST_REPLY + Duration::from_secs_f64(base.last() as f64 / base.rate_hz);
     let got = reports(&mut peers, timeout)?;
     drop(peers);
     plan.note_rt(&got);
@@ -166,9 +179,17 @@ pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Res
     SERIES
         .iter()
         .map(|name| {
-            let i = all.iter().position(|(n, _)| n == name).with_context(|| format!("no {name:?} from the {} chain", transport.name()))?;
+            let i = all
+                .iter()
+                .position(|(n, _)| n == name)
+                .with_context(|| format!("no {name:?} from the {} chain", transport.name()))?;
             let (name, latency) = all.swap_remove(i);
-            Ok(Case { group: Group::Chain(transport), name, under_load, latency })
+            Ok(Case {
+                group: Group::Chain(transport),
+                name,
+                under_load,
+                latency,
+            })
         })
         .collect()
 }
@@ -176,9 +197,19 @@ pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Res
 /// Peer role: one stage of the chain.
 pub fn stage(spec: &StageSpec) -> anyhow::Result<Series> {
     match spec.stage {
-        Stage::Plant => on_transport::<ActuatorCommand, VehicleState>(spec, topics::ACTUATOR, topics::STATE),
-        Stage::Position => on_transport::<VehicleState, AttitudeSetpoint>(spec, topics::STATE, topics::ATTITUDE_SETPOINT),
-        Stage::Attitude => on_transport::<AttitudeSetpoint, ActuatorCommand>(spec, topics::ATTITUDE_SETPOINT, topics::ACTUATOR),
+        Stage::Plant => {
+            on_transport::<ActuatorCommand, VehicleState>(spec, topics::ACTUATOR, topics::STATE)
+        }
+        Stage::Position => on_transport::<VehicleState, AttitudeSetpoint>(
+            spec,
+            topics::STATE,
+            topics::ATTITUDE_SETPOINT,
+        ),
+        Stage::Attitude => on_transport::<AttitudeSetpoint, ActuatorCommand>(
+            spec,
+            topics::ATTITUDE_SETPOINT,
+            topics::ACTUATOR,
+        ),
     }
 }
 
@@ -186,12 +217,26 @@ pub fn stage(spec: &StageSpec) -> anyhow::Result<Series> {
 trait Sample: Message + Default + Serialize + DeserializeOwned {}
 impl<T: Message + Default + Serialize + DeserializeOwned> Sample for T {}
 
-fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: &str) -> anyhow::Result<Series> {
+fn on_transport<In: Sample, Out: Sample>(
+    spec: &StageSpec,
+    input: &str,
+    output: &str,
+) -> anyhow::Result<Series> {
     match spec.transport {
         Transport::Iceoryx2 => {
-            let rt = Runtime::new(NodeOptions::new(VEHICLE, &spec.prefix, format!("chain-{:?}", spec.stage).to_lowercase()))?;
+            let rt = Runtime::new(NodeOptions::new(
+                VEHICLE,
+                &spec.prefix,
+                format!("chain-{:?}", spec.stage).to_lowercase(),
+            ))?;
             let publisher = rt.publisher::<Out>(output)?;
-            let sub = rt.subscriber_with::<In>(input, SubscriberOptions { buffer_size: 16, history: 0 })?;
+            let sub = rt.subscriber_with::<In>(
+                input,
+                SubscriberOptions {
+                    buffer_size: 16,
+                    history: 0,
+                },
+            )?;
             let mut waiter = Waiter::new()?;
             let list = waiter.attach(&[&sub])?;
             let send = |out: Out| -> anyhow::Result<u64> { Ok(publisher.publish_stamped(out)?) };
@@ -212,26 +257,41 @@ fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: 
         }
         Transport::ZenohTcp => {
             use zenoh::Wait;
-            let session = zenoh::open(zenoh_config(spec)?).wait().map_err(|e| anyhow!("opening a Zenoh session: {e}"))?;
+            let session = zenoh::open(zenoh_config(spec)?)
+                .wait()
+                .map_err(|e| anyhow!("opening a Zenoh session: {e}"))?;
             let key = |topic: &str| topics::service_name(VEHICLE, topic);
             let publisher = session
                 .declare_publisher(key(output))
                 .express(true)
                 .congestion_control(zenoh::qos::CongestionControl::Block)
-                .wait().map_err(|e| anyhow!("declaring a Zenoh publisher: {e}"))?;
-            let subscriber = session.declare_subscriber(key(input)).wait().map_err(|e| anyhow!("declaring a Zenoh subscriber: {e}"))?;
+                .wait()
+                .map_err(|e| anyhow!("declaring a Zenoh publisher: {e}"))?;
+            let subscriber = session
+                .declare_subscriber(key(input))
+                .wait()
+                .map_err(|e| anyhow!("declaring a Zenoh subscriber: {e}"))?;
             let send = |mut out: Out| -> anyhow::Result<u64> {
                 let t = monotonic_ns();
                 out.header_mut().t_pub_ns = t;
-                publisher.put(postcard::to_allocvec(&out)?).wait().map_err(|e| anyhow!("Zenoh put: {e}"))?;
+                publisher
+                    .put(postcard::to_allocvec(&out)?)
+                    .wait()
+                    .map_err(|e| anyhow!("Zenoh put: {e}"))?;
                 Ok(t)
             };
             let recv = |timeout: Duration| -> anyhow::Result<Option<(In, u64)>> {
-                match subscriber.recv_timeout(timeout).map_err(|e| anyhow!("Zenoh receive: {e}"))? {
+                match subscriber
+                    .recv_timeout(timeout)
+                    .map_err(|e| anyhow!("Zenoh receive: {e}"))?
+                {
                     None => Ok(None),
                     Some(sample) => {
                         let now = monotonic_ns();
-                        Ok(Some((postcard::from_bytes(&sample.payload().to_bytes())?, now)))
+                        Ok(Some((
+                            postcard::from_bytes(&sample.payload().to_bytes())?,
+                            now,
+                        )))
                     }
                 }
             };
@@ -240,7 +300,8 @@ fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: 
             series
         }
         Transport::Udp => {
-            let socket = UdpSocket::bind(("127.0.0.1", spec.ports[spec.stage.index()])).context("binding the stage's UDP socket")?;
+            let socket = UdpSocket::bind(("127.0.0.1", spec.ports[spec.stage.index()]))
+                .context("binding the stage's UDP socket")?;
             let next = ("127.0.0.1", spec.ports[spec.stage.next().index()]);
             let mut buf = [0u8; 512];
             let send = |mut out: Out| -> anyhow::Result<u64> {
@@ -257,7 +318,14 @@ fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: 
                         let now = monotonic_ns();
                         Ok(Some((postcard::from_bytes(&buf[..n])?, now)))
                     }
-                    Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => Ok(None),
+                    Err(e)
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) =>
+                    {
+                        Ok(None)
+                    }
                     Err(e) => Err(e.into()),
                 }
             };
@@ -270,16 +338,23 @@ fn on_transport<In: Sample, Out: Sample>(spec: &StageSpec, input: &str, output: 
 /// so that every pair is directly connected; no scouting of any kind.
 fn zenoh_config(spec: &StageSpec) -> anyhow::Result<zenoh::Config> {
     let endpoint = |s: Stage| format!("tcp/127.0.0.1:{}", spec.ports[s.index()]);
-    let connect: Vec<String> = Stage::ALL[..spec.stage.index()].iter().map(|&s| endpoint(s)).collect();
+    let connect: Vec<String> = Stage::ALL[..spec.stage.index()]
+        .iter()
+        .map(|&s| endpoint(s))
+        .collect();
     let mut c = zenoh::Config::default();
     for (key, value) in [
         ("mode", serde_json::json!("peer")),
         ("scouting/multicast/enabled", serde_json::json!(false)),
         ("scouting/gossip/enabled", serde_json::json!(false)),
-        ("listen/endpoints", serde_json::json!([endpoint(spec.stage)])),
+        (
+            "listen/endpoints",
+            serde_json::json!([endpoint(spec.stage)]),
+        ),
         ("connect/endpoints", serde_json::json!(connect)),
     ] {
-        c.insert_json5(key, &value.to_string()).map_err(|e| anyhow!("Zenoh config {key}: {e}"))?;
+        c.insert_json5(key, &value.to_string())
+            .map_err(|e| anyhow!("Zenoh config {key}: {e}"))?;
     }
     Ok(c)
 }
@@ -297,7 +372,13 @@ fn run_stage<In: Sample, Out: Sample>(
 
 fn sample_of<T: Sample>(seq: u64, source: u32) -> T {
     let mut x = T::default();
-    *x.header_mut() = Header { seq, t_sim_ns: seq * 1_000_000, t_pub_ns: 0, source, flags: flags::VALID };
+    *x.header_mut() = Header {
+        seq,
+        t_sim_ns: seq * 1_000_000,
+        t_pub_ns: 0,
+        source,
+        flags: flags::VALID,
+    };
     x
 }
 
@@ -344,7 +425,10 @@ fn plant<In: Sample, Out: Sample>(
     let deadline = Instant::now() + STARTUP;
     'closed: loop {
         if shutdown_requested() || Instant::now() > deadline {
-            bail!("the {} chain did not close within {STARTUP:?}", spec.transport.name());
+            bail!(
+                "the {} chain did not close within {STARTUP:?}",
+                spec.transport.name()
+            );
         }
         send(sample_of(0, source::PLANT))?;
         let resend = Instant::now() + HANDSHAKE_EVERY;
@@ -368,7 +452,9 @@ fn plant<In: Sample, Out: Sample>(
         // Wait for this tick's command until the next tick is due; after it, sleep.
         let next = due + period;
         let mut back = false;
-        while !back && let Some((c, received)) = recv(next.saturating_duration_since(Instant::now()))? {
+        while !back
+            && let Some((c, received)) = recv(next.saturating_duration_since(Instant::now()))?
+        {
             back = returns.received(c.header(), received) >= k;
         }
     }
@@ -378,6 +464,9 @@ fn plant<In: Sample, Out: Sample>(
             break;
         }
     }
-    Ok(vec![(SERIES[2].into(), returns.command), (SERIES[3].into(), returns.sensor_to_actuator), (SERIES[4].into(), returns.closed_loop)])
+    Ok(vec![
+        (SERIES[2].into(), returns.command),
+        (SERIES[3].into(), returns.sensor_to_actuator),
+        (SERIES[4].into(), returns.closed_loop),
+    ])
 }
-

@@ -8,7 +8,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
-use skyloop_runtime::{NodeOptions, Runtime, ServiceLimits, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested};
+use skyloop_runtime::{
+    NodeOptions, Runtime, ServiceLimits, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns,
+    shutdown_requested,
+};
 use skyloop_types::Probe;
 
 use super::peer::{Peer, Prefix, Role, Series, reports};
@@ -26,7 +29,13 @@ const IDLE: Duration = Duration::from_secs(2);
 const STARTUP: Duration = Duration::from_secs(15);
 
 /// One sink per service and nothing else: the data segment stays small even at 64 KiB.
-const LIMITS: ServiceLimits = ServiceLimits { history_size: 0, subscriber_max_buffer_size: BUFFER, max_subscribers: 1, max_publishers: 1, max_nodes: 4 };
+const LIMITS: ServiceLimits = ServiceLimits {
+    history_size: 0,
+    subscriber_max_buffer_size: BUFFER,
+    max_subscribers: 1,
+    max_publishers: 1,
+    max_nodes: 4,
+};
 
 /// How the sink waits for a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -69,32 +78,64 @@ macro_rules! by_size {
 }
 
 pub fn size_label(size: usize) -> String {
-    if size >= 1024 { format!("{} KiB", size / 1024) } else { format!("{size} B") }
+    if size >= 1024 {
+        format!("{} KiB", size / 1024)
+    } else {
+        format!("{size} B")
+    }
 }
 
 fn runtime(spec: &FloorSpec, name: &str) -> anyhow::Result<Runtime> {
-    Ok(Runtime::new(NodeOptions { limits: LIMITS, ..NodeOptions::new(VEHICLE, &spec.prefix, name) })?)
+    Ok(Runtime::new(NodeOptions {
+        limits: LIMITS,
+        ..NodeOptions::new(VEHICLE, &spec.prefix, name)
+    })?)
 }
 
 /// The bench side: one floor case, `wake` × `size`.
 pub fn case(plan: &Plan, wake: Wake, size: usize, under_load: bool) -> anyhow::Result<Case> {
     let prefix = Prefix::new("bench-floor");
-    let spec = FloorSpec { prefix: prefix.0.clone(), size, wake, rate_hz: plan.opts.floor_rate_hz, warmup: plan.opts.warmup, samples: plan.opts.floor_samples };
+    let spec = FloorSpec {
+        prefix: prefix.0.clone(),
+        size,
+        wake,
+        rate_hz: plan.opts.floor_rate_hz,
+        warmup: plan.opts.warmup,
+        samples: plan.opts.floor_samples,
+    };
     let label = size_label(size);
     let mut peers = vec![
-        Peer::spawn(&plan.peer(format!("floor sink {label}"), 0, Role::FloorSink(spec.clone())))?,
-        Peer::spawn(&plan.peer(format!("floor source {label}"), 1, Role::FloorSource(spec.clone())))?,
+        Peer::spawn(&plan.peer(
+            format!("floor sink {label}"),
+            0,
+            Role::FloorSink(spec.clone()),
+        ))?,
+        Peer::spawn(&plan.peer(
+            format!("floor source {label}"),
+            1,
+            Role::FloorSource(spec.clone()),
+        ))?,
     ];
     let timeout = STARTUP + IDLE + Duration::from_secs_f64(spec.last() as f64 / spec.rate_hz);
     let mut got = reports(&mut peers, timeout)?;
     drop(peers);
     plan.note_rt(&got);
-    let latency = got.swap_remove(0).series.pop().map(|(_, l)| l).context("the floor sink reported no latency")?;
+    let latency = got
+        .swap_remove(0)
+        .series
+        .pop()
+        .map(|(_, l)| l)
+        .context("the floor sink reported no latency")?;
     let group = match wake {
         Wake::BusyPoll => Group::FloorBusyPoll,
         Wake::WaitSet => Group::FloorWaitSet,
     };
-    Ok(Case { group, name: label, under_load, latency })
+    Ok(Case {
+        group,
+        name: label,
+        under_load,
+        latency,
+    })
 }
 
 /// Peer role: publishes `samples` probes (after `warmup` more) at `rate_hz`.
@@ -131,14 +172,30 @@ fn source_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
 
 fn sink_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
     let rt = runtime(spec, "floor-sink")?;
-    let sub = rt.subscriber_with::<Probe<N>>(TOPIC, SubscriberOptions { buffer_size: BUFFER, history: 0 })?;
+    let sub = rt.subscriber_with::<Probe<N>>(
+        TOPIC,
+        SubscriberOptions {
+            buffer_size: BUFFER,
+            history: 0,
+        },
+    )?;
     let mut latency = Latency::expecting(spec.warmup + 1..=spec.last());
     // The stamp comes first, then the header and the last payload byte, read in place.
-    let read = |p: &Probe<N>| (monotonic_ns(), p.header.seq, p.header.t_pub_ns, p.payload[N - 1]);
+    let read = |p: &Probe<N>| {
+        (
+            monotonic_ns(),
+            p.header.seq,
+            p.header.t_pub_ns,
+            p.payload[N - 1],
+        )
+    };
     // Records one probe; true when it was the last.
     let mut take = |(now, seq, t_pub, check): (u64, u64, u64, u8)| -> anyhow::Result<bool> {
         if check != seq as u8 {
-            bail!("probe {seq}: its last payload byte is {check}, not {}", seq as u8);
+            bail!(
+                "probe {seq}: its last payload byte is {check}, not {}",
+                seq as u8
+            );
         }
         latency.record_stamps(seq, t_pub, now);
         Ok(seq >= spec.last())

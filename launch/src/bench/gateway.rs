@@ -22,7 +22,12 @@ use super::{Case, Group, Plan, VEHICLE};
 const WARM_UP_S: f64 = 2.0;
 
 fn launch_text(endpoint: &str, seconds: f64) -> String {
-    let nodes: String = ["plant", "wind", "mission", "position", "attitude", "logger", "gateway"].iter().map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n")).collect();
+    let nodes: String = [
+        "plant", "wind", "mission", "position", "attitude", "logger", "gateway",
+    ]
+    .iter()
+    .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n"))
+    .collect();
     format!(
         "mode = \"realtime\"\n[config.scenario]\nduration_s = {}\n[config.gateway]\nlisten = [\"{endpoint}\"]\n[config.gateway.rates_hz]\nstate = 1000000.0\n\n{nodes}",
         seconds + WARM_UP_S + 1.0
@@ -32,18 +37,31 @@ fn launch_text(endpoint: &str, seconds: f64) -> String {
 /// The gateway hop as a case of the suite, measured for `plan.opts.realtime_s`.
 pub fn case(plan: &Plan, under_load: bool) -> anyhow::Result<Case> {
     let latency = run(plan.opts.realtime_s, &plan.out.join("gateway-run"))?;
-    Ok(Case { group: Group::Gateway, name: "iceoryx2 → gateway → Zenoh subscriber (tcp loopback)".into(), under_load, latency })
+    Ok(Case {
+        group: Group::Gateway,
+        name: "iceoryx2 → gateway → Zenoh subscriber (tcp loopback)".into(),
+        under_load,
+        latency,
+    })
 }
 
 fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let file = dir.join("gateway-bench.toml");
     std::fs::write(&file, launch_text(&endpoint, seconds))?;
     let vehicle = format!("{VEHICLE}gw");
     let mut child = Command::new(std::env::current_exe()?)
-        .args(["run", file.to_str().unwrap_or_default(), "--vehicle", &vehicle, "--out"])
+        .args([
+            "run",
+            file.to_str().unwrap_or_default(),
+            "--vehicle",
+            &vehicle,
+            "--out",
+        ])
         .arg(dir.join("graph-run"))
         .arg("--json")
         .stdout(Stdio::null())
@@ -53,7 +71,10 @@ fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
     let outcome = measure(&endpoint, &vehicle, seconds);
     let status = child.wait()?;
     let hop = outcome?;
-    anyhow::ensure!(status.success(), "the graph under the gateway failed ({status})");
+    anyhow::ensure!(
+        status.success(),
+        "the graph under the gateway failed ({status})"
+    );
     // Its log is a few MB per second and of no use here.
     let _ = std::fs::remove_dir_all(dir);
     Ok(hop)
@@ -64,7 +85,9 @@ fn measure(endpoint: &str, vehicle: &str, seconds: f64) -> anyhow::Result<Latenc
     let station = loop {
         match Station::connect(endpoint, vehicle, "bench", &toml::Table::new()) {
             Ok(s) => break s,
-            Err(e) if Instant::now() > deadline => return Err(e.context("the gateway never came up")),
+            Err(e) if Instant::now() > deadline => {
+                return Err(e.context("the gateway never came up"));
+            }
             Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }
     };
@@ -87,5 +110,9 @@ fn measure(endpoint: &str, vehicle: &str, seconds: f64) -> anyhow::Result<Latenc
     std::thread::sleep(Duration::from_secs_f64(WARM_UP_S));
     *latency.lock().expect("not poisoned") = Some(Latency::new());
     std::thread::sleep(Duration::from_secs_f64(seconds));
-    Ok(latency.lock().expect("not poisoned").take().expect("set above"))
+    Ok(latency
+        .lock()
+        .expect("not poisoned")
+        .take()
+        .expect("set above"))
 }

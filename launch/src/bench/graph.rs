@@ -43,7 +43,12 @@ impl PathStamps {
 }
 
 /// From each tick's `from` sample to the `to` sample of tick + `shift`, into `latency`.
-fn hop(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, u64>, shift: u64) -> Latency {
+fn hop(
+    mut latency: Latency,
+    from: &HashMap<u64, u64>,
+    to: &HashMap<u64, u64>,
+    shift: u64,
+) -> Latency {
     for (k, t0) in from {
         if let Some(t1) = to.get(&(k + shift)) {
             latency.record_stamps(*k, *t0, *t1);
@@ -67,8 +72,17 @@ fn next_after(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, 
 
 /// Runs the graph of `launch` in `dir` (removed afterwards); with `--rt` the launcher and
 /// the nodes it starts run SCHED_FIFO. Returns the wall time and the run's log.
-fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Result<(f64, RunLog, Option<LoopReturns>)> {
-    let guard = plan.opts.rt.then(|| FifoGuard::new(&format!("{what} (the launcher, whose nodes inherit SCHED_FIFO)")));
+fn run_graph(
+    plan: &Plan,
+    launch: Launch,
+    dir: &Path,
+    what: &str,
+) -> anyhow::Result<(f64, RunLog, Option<LoopReturns>)> {
+    let guard = plan.opts.rt.then(|| {
+        FifoGuard::new(&format!(
+            "{what} (the launcher, whose nodes inherit SCHED_FIFO)"
+        ))
+    });
     let mut sup = Supervisor::prepare(launch, dir)?;
     let started = Instant::now();
     let outcome = sup.run(|_| {});
@@ -77,9 +91,12 @@ fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Res
         plan.note(g.status.clone());
     }
     outcome.with_context(|| format!("the {what}"))?;
-    let log = read_log(dir.join(LOG_FILE)).with_context(|| format!("reading the log of the {what}"))?;
+    let log =
+        read_log(dir.join(LOG_FILE)).with_context(|| format!("reading the log of the {what}"))?;
     let returns = match std::fs::read_to_string(dir.join(LOOP_FILE)) {
-        Ok(text) => Some(serde_json::from_str(&text).context("reading the plant's loop statistics")?),
+        Ok(text) => {
+            Some(serde_json::from_str(&text).context("reading the plant's loop statistics")?)
+        }
         Err(_) => None,
     };
     std::fs::remove_dir_all(dir).ok();
@@ -87,19 +104,40 @@ fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Res
 }
 
 /// Case 2: the graph of `launch` in real time for `seconds` (and, as `Group::Soak`, the soak).
-pub fn realtime(plan: &Plan, seconds: f64, group: Group, under_load: bool) -> anyhow::Result<Vec<Case>> {
+pub fn realtime(
+    plan: &Plan,
+    seconds: f64,
+    group: Group,
+    under_load: bool,
+) -> anyhow::Result<Vec<Case>> {
     let mut launch = plan.launch.clone();
     launch.mode = Mode::Realtime;
     launch.config.scenario.duration_s = seconds;
     let steps = launch.config.scenario.steps();
-    let (_, log, returns) = run_graph(plan, launch, &plan.out.join("realtime-run"), "real-time graph")?;
+    let (_, log, returns) = run_graph(
+        plan,
+        launch,
+        &plan.out.join("realtime-run"),
+        "real-time graph",
+    )?;
     let returns = returns.context("the real-time plant wrote no loop statistics")?;
     let counted = || Latency::expecting(STARTUP_TICKS..=steps.saturating_sub(1));
     let p = PathStamps::of(&log);
-    let case = |name: &str, latency| Case { group, name: name.into(), under_load, latency };
+    let case = |name: &str, latency| Case {
+        group,
+        name: name.into(),
+        under_load,
+        latency,
+    };
     Ok(vec![
-        case("state → position (setpoint published)", hop(counted(), &p.state, &p.setpoint, 0)),
-        case("setpoint → attitude (next actuator published)", next_after(counted(), &p.setpoint, &p.actuator)),
+        case(
+            "state → position (setpoint published)",
+            hop(counted(), &p.state, &p.setpoint, 0),
+        ),
+        case(
+            "setpoint → attitude (next actuator published)",
+            next_after(counted(), &p.setpoint, &p.actuator),
+        ),
         case(SENSOR_TO_ACTUATOR, returns.sensor_to_actuator),
         case("actuator → plant (received)", returns.command),
         case(CLOSED_LOOP, returns.closed_loop),
@@ -128,15 +166,40 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
     launch.mode = Mode::Lockstep;
     launch.config.scenario.duration_s = sim_s;
     let inproc = crate::sim::run(&launch.config, launch.controller, |_| {})?;
-    let (graph_wall_s, log, _) = run_graph(plan, launch, &plan.out.join("lockstep-run"), "lockstep graph")?;
+    let (graph_wall_s, log, _) = run_graph(
+        plan,
+        launch,
+        &plan.out.join("lockstep-run"),
+        "lockstep graph",
+    )?;
     let p = PathStamps::of(&log);
-    let case = |name: &str, latency| Case { group: Group::Lockstep, name: name.into(), under_load: false, latency };
+    let case = |name: &str, latency| Case {
+        group: Group::Lockstep,
+        name: name.into(),
+        under_load: false,
+        latency,
+    };
     let cases = vec![
-        case("state → position (setpoint published)", hop(Latency::new(), &p.state, &p.setpoint, 0)),
-        case("setpoint → attitude (actuator published)", hop(Latency::new(), &p.setpoint, &p.actuator, 0)),
-        case("actuator → plant (next state published)", hop(Latency::new(), &p.actuator, &p.state, 1)),
-        case(SENSOR_TO_ACTUATOR, hop(Latency::new(), &p.state, &p.actuator, 0)),
-        case("tick (state → next state published)", hop(Latency::new(), &p.state, &p.state, 1)),
+        case(
+            "state → position (setpoint published)",
+            hop(Latency::new(), &p.state, &p.setpoint, 0),
+        ),
+        case(
+            "setpoint → attitude (actuator published)",
+            hop(Latency::new(), &p.setpoint, &p.actuator, 0),
+        ),
+        case(
+            "actuator → plant (next state published)",
+            hop(Latency::new(), &p.actuator, &p.state, 1),
+        ),
+        case(
+            SENSOR_TO_ACTUATOR,
+            hop(Latency::new(), &p.state, &p.actuator, 0),
+        ),
+        case(
+            "tick (state → next state published)",
+            hop(Latency::new(), &p.state, &p.state, 1),
+        ),
     ];
     let sim_s = inproc.summary.sim_s;
     let throughput = Lockstep {
@@ -158,7 +221,10 @@ mod tests {
         let a: HashMap<u64, u64> = [(0, 100), (1, 200), (2, 300)].into();
         let b: HashMap<u64, u64> = [(1, 150), (2, 260), (3, 390)].into();
         let l = hop(Latency::new(), &a, &b, 1);
-        assert_eq!((l.count(), l.quantile_ns(0.5), l.quantile_ns(1.0)), (3, Some(60), Some(90)));
+        assert_eq!(
+            (l.count(), l.quantile_ns(0.5), l.quantile_ns(1.0)),
+            (3, Some(60), Some(90))
+        );
         // Tick 0 has no partner without the shift: a drop when expected.
         let l = hop(Latency::expecting(0..=2), &a, &b, 0);
         assert_eq!((l.count(), l.dropped()), (2, 1));
@@ -170,6 +236,9 @@ mod tests {
         let act: HashMap<u64, u64> = [(0, 90), (1, 1_050), (2, 1_090), (3, 3_000)].into();
         let l = next_after(Latency::new(), &sp, &act);
         // 100 → 1 050, 1 100 → 3 000, 2 100 → 3 000.
-        assert_eq!((l.count(), l.quantile_ns(0.0), l.quantile_ns(1.0)), (3, Some(900), Some(1_900)));
+        assert_eq!(
+            (l.count(), l.quantile_ns(0.0), l.quantile_ns(1.0)),
+            (3, Some(900), Some(1_900))
+        );
     }
 }

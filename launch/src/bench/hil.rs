@@ -20,7 +20,12 @@ const WARM_UP_S: f64 = 2.0;
 
 pub fn case(plan: &Plan, under_load: bool) -> anyhow::Result<Case> {
     let latency = run(plan.opts.realtime_s, &plan.out.join("hil-run"))?;
-    Ok(Case { group: Group::HilSerial, name: "state → bridge → setpoint → vehicle, one way (half the round trip)".into(), under_load, latency })
+    Ok(Case {
+        group: Group::HilSerial,
+        name: "state → bridge → setpoint → vehicle, one way (half the round trip)".into(),
+        under_load,
+        latency,
+    })
 }
 
 fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
@@ -29,7 +34,16 @@ fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
     std::fs::write(&file, LAUNCH)?;
     let graph = dir.join("graph-run");
     let status = Command::new(std::env::current_exe()?)
-        .args(["run", file.to_str().unwrap_or_default(), "--vehicle", &format!("{VEHICLE}hil"), "--duration", &format!("{}", seconds + WARM_UP_S), "--json", "--out"])
+        .args([
+            "run",
+            file.to_str().unwrap_or_default(),
+            "--vehicle",
+            &format!("{VEHICLE}hil"),
+            "--duration",
+            &format!("{}", seconds + WARM_UP_S),
+            "--json",
+            "--out",
+        ])
         .arg(&graph)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -37,8 +51,13 @@ fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
         .context("starting the HIL graph")?;
     anyhow::ensure!(status.success(), "the HIL graph failed ({status})");
     let path = graph.join(REPORT_FILE);
-    let report: LinkReport = serde_json::from_str(&std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?)?;
+    let report: LinkReport = serde_json::from_str(
+        &std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?,
+    )?;
     // Its log is a few MB per second and of no use here.
     let _ = std::fs::remove_dir_all(dir);
-    Ok(Latency::from_buckets_us(&report.one_way_us, report.states.lost))
+    Ok(Latency::from_buckets_us(
+        &report.one_way_us,
+        report.states.lost,
+    ))
 }

@@ -18,8 +18,8 @@ pub mod chain;
 pub mod floor;
 pub mod gateway;
 pub mod graph;
-pub mod monte_carlo;
 pub mod hil;
+pub mod monte_carlo;
 pub mod peer;
 pub mod report;
 pub mod rt;
@@ -98,7 +98,12 @@ impl BenchOptions {
             under_load: true,
             rt: false,
             soak_s: None,
-            sections: vec![Section::Floor, Section::Loop, Section::Transports, Section::Throughput],
+            sections: vec![
+                Section::Floor,
+                Section::Loop,
+                Section::Transports,
+                Section::Throughput,
+            ],
         }
     }
 
@@ -118,12 +123,22 @@ impl BenchOptions {
 
     /// Refuses values out of range, naming the option and its limit.
     pub fn validate(&self) -> anyhow::Result<()> {
-        let out_of_range = |field: &str, value: &dyn std::fmt::Display, limit: &str| anyhow::anyhow!("`{field}` = {value} is out of range: it must be {limit}");
+        let out_of_range = |field: &str, value: &dyn std::fmt::Display, limit: &str| {
+            anyhow::anyhow!("`{field}` = {value} is out of range: it must be {limit}")
+        };
         if let Some(s) = self.floor_sizes.iter().find(|s| !FLOOR_SIZES.contains(s)) {
-            return Err(out_of_range("floor_sizes", s, &format!("one of {FLOOR_SIZES:?}")));
+            return Err(out_of_range(
+                "floor_sizes",
+                s,
+                &format!("one of {FLOOR_SIZES:?}"),
+            ));
         }
         let positive = |field: &str, v: f64, max: f64| {
-            if v.is_finite() && v > 0.0 && v <= max { Ok(()) } else { Err(out_of_range(field, &v, &format!("finite, > 0 and ≤ {max}"))) }
+            if v.is_finite() && v > 0.0 && v <= max {
+                Ok(())
+            } else {
+                Err(out_of_range(field, &v, &format!("finite, > 0 and ≤ {max}")))
+            }
         };
         positive("floor_rate_hz", self.floor_rate_hz, 100_000.0)?;
         positive("realtime_s (--seconds)", self.realtime_s, 86_400.0)?;
@@ -131,7 +146,11 @@ impl BenchOptions {
         if let Some(s) = self.soak_s {
             positive("soak_s (--soak)", s, 86_400.0)?;
         }
-        for (field, v) in [("floor_samples (--samples)", self.floor_samples), ("chain_ticks (--ticks)", self.chain_ticks), ("monte_carlo_runs (--runs)", self.monte_carlo_runs as u64)] {
+        for (field, v) in [
+            ("floor_samples (--samples)", self.floor_samples),
+            ("chain_ticks (--ticks)", self.chain_ticks),
+            ("monte_carlo_runs (--runs)", self.monte_carlo_runs as u64),
+        ] {
             if !(1..=10_000_000).contains(&v) {
                 return Err(out_of_range(field, &v, "in 1..=10000000"));
             }
@@ -170,7 +189,9 @@ impl Group {
             Self::Lockstep => "lockstep graph (throughput run)".into(),
             Self::Soak => "soak: real-time graph at 1 kHz".into(),
             Self::Gateway => "other hops: Zenoh gateway at 1 kHz".into(),
-            Self::HilSerial => "other hops: HIL link over the emulated 921600-baud line, 250 Hz".into(),
+            Self::HilSerial => {
+                "other hops: HIL link over the emulated 921600-baud line, 250 Hz".into()
+            }
         }
     }
 
@@ -221,12 +242,24 @@ impl Plan {
     pub fn new(opts: BenchOptions, mut launch: Launch, out: PathBuf) -> Self {
         launch.vehicle = VEHICLE.into();
         let rate_hz = 1.0 / launch.config.scenario.dt_s;
-        Self { opts, launch, out, rate_hz, cpus: rt::cpus(), rt: RefCell::new(Vec::new()) }
+        Self {
+            opts,
+            launch,
+            out,
+            rate_hz,
+            cpus: rt::cpus(),
+            rt: RefCell::new(Vec::new()),
+        }
     }
 
     /// The spec of the `slot`-th process of a case: pinned to CPU `slot mod cpus` with `--rt`.
     fn peer(&self, name: String, slot: usize, role: Role) -> PeerSpec {
-        PeerSpec { name, rt: self.opts.rt, cpu: self.opts.rt.then_some(slot % self.cpus), role }
+        PeerSpec {
+            name,
+            rt: self.opts.rt,
+            cpu: self.opts.rt.then_some(slot % self.cpus),
+            role,
+        }
     }
 
     fn note_rt(&self, reports: &[PeerReport]) {
@@ -273,7 +306,10 @@ impl Step {
     }
 
     fn is_latency(self) -> bool {
-        matches!(self, Self::Floor(..) | Self::Realtime | Self::Chain(_) | Self::Gateway | Self::HilSerial)
+        matches!(
+            self,
+            Self::Floor(..) | Self::Realtime | Self::Chain(_) | Self::Gateway | Self::HilSerial
+        )
     }
 }
 
@@ -295,7 +331,12 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
         steps.extend([Step::Gateway, Step::HilSerial]);
     }
     // Idle and under load side by side, so that both meet the same background.
-    let mut out: Vec<(Step, bool)> = steps.into_iter().flat_map(|s| std::iter::once((s, false)).chain((o.under_load && s.is_latency()).then_some((s, true)))).collect();
+    let mut out: Vec<(Step, bool)> = steps
+        .into_iter()
+        .flat_map(|s| {
+            std::iter::once((s, false)).chain((o.under_load && s.is_latency()).then_some((s, true)))
+        })
+        .collect();
     if o.runs(Section::Throughput) {
         out.extend([(Step::Lockstep, false), (Step::MonteCarlo, false)]);
     }
@@ -310,19 +351,40 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
     bar.set_length(steps.len() as u64);
     let mut results = report::Results::default();
     for (step, under_load) in steps {
-        bar.set_message(format!("{}{}", step.label(), if under_load { " + CPU hog" } else { "" }));
-        let _hog = under_load.then(|| rt::Hog::start(plan.hog_cpu())).transpose()?;
+        bar.set_message(format!(
+            "{}{}",
+            step.label(),
+            if under_load { " + CPU hog" } else { "" }
+        ));
+        let _hog = under_load
+            .then(|| rt::Hog::start(plan.hog_cpu()))
+            .transpose()?;
         match step {
-            Step::Floor(wake, size) => results.cases.push(floor::case(plan, wake, size, under_load)?),
-            Step::Realtime => results.cases.extend(graph::realtime(plan, plan.opts.realtime_s, Group::ControlLoop, under_load)?),
+            Step::Floor(wake, size) => results
+                .cases
+                .push(floor::case(plan, wake, size, under_load)?),
+            Step::Realtime => results.cases.extend(graph::realtime(
+                plan,
+                plan.opts.realtime_s,
+                Group::ControlLoop,
+                under_load,
+            )?),
             Step::Chain(t) => results.cases.extend(chain::cases(plan, t, under_load)?),
             Step::Lockstep => {
                 let (throughput, cases) = graph::lockstep(plan, plan.opts.lockstep_s)?;
                 results.lockstep = Some(throughput);
                 results.cases.extend(cases);
             }
-            Step::MonteCarlo => results.monte_carlo = Some(monte_carlo::run(&plan.launch.config, plan.launch.controller, plan.opts.monte_carlo_runs)?),
-            Step::Soak(s) => results.cases.extend(graph::realtime(plan, s, Group::Soak, false)?),
+            Step::MonteCarlo => {
+                results.monte_carlo = Some(monte_carlo::run(
+                    &plan.launch.config,
+                    plan.launch.controller,
+                    plan.opts.monte_carlo_runs,
+                )?)
+            }
+            Step::Soak(s) => results
+                .cases
+                .extend(graph::realtime(plan, s, Group::Soak, false)?),
             Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
             Step::HilSerial => results.cases.push(hil::case(plan, under_load)?),
         }
@@ -340,21 +402,53 @@ mod tests {
     fn defaults_are_valid_and_errors_name_the_option() {
         BenchOptions::full(110.0).validate().unwrap();
         BenchOptions::quick(110.0).validate().unwrap();
-        let bad = BenchOptions { floor_sizes: vec![100], ..BenchOptions::quick(110.0) };
+        let bad = BenchOptions {
+            floor_sizes: vec![100],
+            ..BenchOptions::quick(110.0)
+        };
         let e = bad.validate().unwrap_err().to_string();
         assert!(e.contains("floor_sizes") && e.contains("65536"), "{e}");
-        let e = BenchOptions { monte_carlo_runs: 0, ..BenchOptions::quick(110.0) }.validate().unwrap_err().to_string();
+        let e = BenchOptions {
+            monte_carlo_runs: 0,
+            ..BenchOptions::quick(110.0)
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("--runs") && e.contains("1..="), "{e}");
-        let e = BenchOptions { soak_s: Some(-1.0), ..BenchOptions::quick(110.0) }.validate().unwrap_err().to_string();
+        let e = BenchOptions {
+            soak_s: Some(-1.0),
+            ..BenchOptions::quick(110.0)
+        }
+        .validate()
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("--soak") && e.contains("> 0"), "{e}");
     }
 
     #[test]
     fn latency_cases_come_idle_then_loaded_and_soak_runs_alone() {
-        let o = BenchOptions { sections: vec![Section::Loop, Section::Throughput], ..BenchOptions::quick(110.0) };
-        let s: Vec<String> = steps(&o).iter().map(|(s, l)| format!("{}{}", s.label(), if *l { "+" } else { "" })).collect();
-        assert_eq!(s, ["real-time graph", "real-time graph+", "lockstep graph vs in-process", "Monte Carlo"]);
-        let soak = BenchOptions { soak_s: Some(600.0), ..BenchOptions::quick(110.0) };
+        let o = BenchOptions {
+            sections: vec![Section::Loop, Section::Throughput],
+            ..BenchOptions::quick(110.0)
+        };
+        let s: Vec<String> = steps(&o)
+            .iter()
+            .map(|(s, l)| format!("{}{}", s.label(), if *l { "+" } else { "" }))
+            .collect();
+        assert_eq!(
+            s,
+            [
+                "real-time graph",
+                "real-time graph+",
+                "lockstep graph vs in-process",
+                "Monte Carlo"
+            ]
+        );
+        let soak = BenchOptions {
+            soak_s: Some(600.0),
+            ..BenchOptions::quick(110.0)
+        };
         assert_eq!(steps(&soak).len(), 1);
     }
 }

@@ -27,7 +27,11 @@ pub fn run(cfg: &Config, kind: ControllerKind, runs: usize) -> anyhow::Result<Mo
         .map(|i| {
             let mut cfg = cfg.clone();
             cfg.seed += i;
-            Job { label: format!("seed {}", cfg.seed), cfg, kind }
+            Job {
+                label: format!("seed {}", cfg.seed),
+                cfg,
+                kind,
+            }
         })
         .collect();
     let started = Instant::now();
@@ -37,11 +41,17 @@ pub fn run(cfg: &Config, kind: ControllerKind, runs: usize) -> anyhow::Result<Mo
     let fold = |f: fn(f64, f64) -> f64, init| rms.iter().copied().fold(init, f);
     Ok(MonteCarlo {
         runs,
-        workers: std::thread::available_parallelism().map_or(1, |n| n.get()).min(runs),
+        workers: std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(runs),
         controller: kind.name().into(),
         sim_s: cfg.scenario.duration_s,
         wall_s,
         runs_per_minute: runs as f64 * 60.0 / wall_s,
-        rms_3d_m: [fold(f64::min, f64::INFINITY), rms.iter().sum::<f64>() / runs as f64, fold(f64::max, f64::NEG_INFINITY)],
+        rms_3d_m: [
+            fold(f64::min, f64::INFINITY),
+            rms.iter().sum::<f64>() / runs as f64,
+            fold(f64::max, f64::NEG_INFINITY),
+        ],
     })
 }

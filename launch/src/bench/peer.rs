@@ -48,7 +48,8 @@ pub struct PeerReport {
 
 /// The peer side: `skyloop bench-peer SPEC`.
 pub fn run(spec_json: &str) -> anyhow::Result<()> {
-    let spec: PeerSpec = serde_json::from_str(spec_json).context("reading the bench peer's spec")?;
+    let spec: PeerSpec =
+        serde_json::from_str(spec_json).context("reading the bench peer's spec")?;
     let rt = spec.rt.then(|| rt::apply(&spec.name, spec.cpu));
     let series = match &spec.role {
         Role::FloorSource(f) => super::floor::source(f)?,
@@ -56,7 +57,11 @@ pub fn run(spec_json: &str) -> anyhow::Result<()> {
         Role::Stage(s) => super::chain::stage(s)?,
     };
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{}", serde_json::to_string(&PeerReport { rt, series })?)?;
+    writeln!(
+        out,
+        "{}",
+        serde_json::to_string(&PeerReport { rt, series })?
+    )?;
     out.flush()?;
     // Keep the ports (and the samples they hold for others) until the bench has every report.
     std::io::stdin().read_to_end(&mut Vec::new())?;
@@ -75,7 +80,10 @@ impl Peer {
     pub fn spawn(spec: &PeerSpec) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("locating the skyloop binary")?;
         let mut cmd = Command::new(exe);
-        cmd.arg("bench-peer").arg(serde_json::to_string(spec)?).stdin(Stdio::piped()).stdout(Stdio::piped());
+        cmd.arg("bench-peer")
+            .arg(serde_json::to_string(spec)?)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped());
         // SAFETY: prctl is async-signal-safe; the peer dies with the bench, never orphaned.
         unsafe {
             cmd.pre_exec(|| {
@@ -83,7 +91,9 @@ impl Peer {
                 Ok(())
             });
         }
-        let mut child = cmd.spawn().with_context(|| format!("starting bench peer {}", spec.name))?;
+        let mut child = cmd
+            .spawn()
+            .with_context(|| format!("starting bench peer {}", spec.name))?;
         let stdin = child.stdin.take();
         let stdout = child.stdout.take().context("the peer's stdout")?;
         let (tx, report) = mpsc::channel();
@@ -91,7 +101,12 @@ impl Peer {
             let mut line = String::new();
             let _ = tx.send(BufReader::new(stdout).read_line(&mut line).map(|_| line));
         });
-        Ok(Self { name: spec.name.clone(), child, stdin, report })
+        Ok(Self {
+            name: spec.name.clone(),
+            child,
+            stdin,
+            report,
+        })
     }
 
     /// Waits up to `timeout` for the peer's report.
@@ -102,7 +117,10 @@ impl Peer {
         };
         if line.trim().is_empty() {
             let status = self.child.wait().map(|s| s.to_string()).unwrap_or_default();
-            bail!("bench peer {} ended without a report ({status}; its error is above)", self.name);
+            bail!(
+                "bench peer {} ended without a report ({status}; its error is above)",
+                self.name
+            );
         }
         serde_json::from_str(&line).with_context(|| format!("parsing the report of {}", self.name))
     }
@@ -126,7 +144,10 @@ impl Drop for Peer {
 /// Collects every peer's report, in order; the peers stay up until all have reported.
 pub fn reports(peers: &mut [Peer], timeout: Duration) -> anyhow::Result<Vec<PeerReport>> {
     let deadline = Instant::now() + timeout;
-    peers.iter_mut().map(|p| p.report(deadline.saturating_duration_since(Instant::now()))).collect()
+    peers
+        .iter_mut()
+        .map(|p| p.report(deadline.saturating_duration_since(Instant::now())))
+        .collect()
 }
 
 /// An iceoryx2 prefix of the bench: unique, and its files removed when dropped (declare it

@@ -41,32 +41,59 @@ pub struct Contention {
 
 impl Contention {
     fn between(a: &Conditions, b: &Conditions) -> Option<Self> {
-        let d: Vec<f64> = a.cpu_jiffies.iter().zip(&b.cpu_jiffies).map(|(x, y)| y.saturating_sub(*x) as f64).collect();
+        let d: Vec<f64> = a
+            .cpu_jiffies
+            .iter()
+            .zip(&b.cpu_jiffies)
+            .map(|(x, y)| y.saturating_sub(*x) as f64)
+            .collect();
         let total: f64 = d.iter().sum();
-        (d.len() >= 8 && total > 0.0).then(|| Self { busy_percent: 100.0 * (total - d[3] - d[4] - d[7]) / total, steal_percent: 100.0 * d[7] / total })
+        (d.len() >= 8 && total > 0.0).then(|| Self {
+            busy_percent: 100.0 * (total - d[3] - d[4] - d[7]) / total,
+            steal_percent: 100.0 * d[7] / total,
+        })
     }
 }
 
 fn read_trimmed(path: &str) -> String {
-    std::fs::read_to_string(path).map(|s| s.trim().to_string()).unwrap_or_else(|_| "unknown".into())
+    std::fs::read_to_string(path)
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 impl Conditions {
     pub fn now(plan: &Plan) -> Self {
         let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-        let cpu_model = cpuinfo.lines().find_map(|l| l.strip_prefix("model name").and_then(|r| r.split(':').nth(1))).unwrap_or("unknown").trim().to_string();
+        let cpu_model = cpuinfo
+            .lines()
+            .find_map(|l| {
+                l.strip_prefix("model name")
+                    .and_then(|r| r.split(':').nth(1))
+            })
+            .unwrap_or("unknown")
+            .trim()
+            .to_string();
         Self {
             cpus: plan.cpus,
             cpu_model,
             kernel: read_trimmed("/proc/sys/kernel/osrelease"),
-            clocksource: read_trimmed("/sys/devices/system/clocksource/clocksource0/current_clocksource"),
+            clocksource: read_trimmed(
+                "/sys/devices/system/clocksource/clocksource0/current_clocksource",
+            ),
             load_average: read_trimmed("/proc/loadavg"),
-            unix_time_s: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+            unix_time_s: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
             cpu_jiffies: std::fs::read_to_string("/proc/stat")
                 .unwrap_or_default()
                 .lines()
                 .next()
-                .map(|l| l.split_whitespace().skip(1).filter_map(|x| x.parse().ok()).collect())
+                .map(|l| {
+                    l.split_whitespace()
+                        .skip(1)
+                        .filter_map(|x| x.parse().ok())
+                        .collect()
+                })
                 .unwrap_or_default(),
         }
     }
@@ -125,19 +152,36 @@ pub struct Report {
     measured: Vec<Case>,
 }
 
-fn find<'a>(rows: &'a [Row], group: Group, name: &str, under_load: bool) -> Option<&'a Distribution> {
-    rows.iter().find(|r| r.group == group.title() && r.latency.name == name && r.under_load == under_load).map(|r| &r.latency)
+fn find<'a>(
+    rows: &'a [Row],
+    group: Group,
+    name: &str,
+    under_load: bool,
+) -> Option<&'a Distribution> {
+    rows.iter()
+        .find(|r| r.group == group.title() && r.latency.name == name && r.under_load == under_load)
+        .map(|r| &r.latency)
 }
 
 fn ratios(rows: &[Row]) -> Vec<Ratio> {
-    let div = |a: Option<f64>, b: Option<f64>| a.zip(b).filter(|(_, b)| *b > 0.0).map(|(a, b)| a / b);
+    let div =
+        |a: Option<f64>, b: Option<f64>| a.zip(b).filter(|(_, b)| *b > 0.0).map(|(a, b)| a / b);
     let mut out = Vec::new();
     for under_load in [false, true] {
         for series in super::chain::SERIES {
-            let Some(base) = find(rows, Group::Chain(Transport::Iceoryx2), series, under_load) else { continue };
+            let Some(base) = find(rows, Group::Chain(Transport::Iceoryx2), series, under_load)
+            else {
+                continue;
+            };
             for t in [Transport::ZenohTcp, Transport::Udp] {
                 if let Some(d) = find(rows, Group::Chain(t), series, under_load) {
-                    out.push(Ratio { series: series.into(), under_load, transport: t.name().into(), p50: div(d.p50_us, base.p50_us), p99: div(d.p99_us, base.p99_us) });
+                    out.push(Ratio {
+                        series: series.into(),
+                        under_load,
+                        transport: t.name().into(),
+                        p50: div(d.p50_us, base.p50_us),
+                        p99: div(d.p99_us, base.p99_us),
+                    });
                 }
             }
         }
@@ -148,34 +192,73 @@ fn ratios(rows: &[Row]) -> Vec<Ratio> {
 /// `value` against the ceiling `limit` (µs).
 fn at_most(aim: &str, measured: Option<(f64, String)>, limit: f64) -> Aim {
     match measured {
-        None => Aim { aim: aim.into(), measured: "not run".into(), met: None, verdict: "not run".into() },
+        None => Aim {
+            aim: aim.into(),
+            measured: "not run".into(),
+            met: None,
+            verdict: "not run".into(),
+        },
         Some((v, how)) => Aim {
             aim: aim.into(),
             measured: format!("{} µs{how}", us(Some(v))),
             met: Some(v <= limit),
-            verdict: if v <= limit { "met".into() } else { format!("missed by {} µs ({:.2}× the aim)", us(Some(v - limit)), v / limit) },
+            verdict: if v <= limit {
+                "met".into()
+            } else {
+                format!(
+                    "missed by {} µs ({:.2}× the aim)",
+                    us(Some(v - limit)),
+                    v / limit
+                )
+            },
         },
     }
 }
 
 /// The worst quantile of a floor group, idle, with the size it came from.
 fn worst(rows: &[Row], group: Group, q: fn(&Distribution) -> Option<f64>) -> Option<(f64, String)> {
-    let idle: Vec<&Row> = rows.iter().filter(|r| r.group == group.title() && !r.under_load).collect();
-    let (v, name) = idle.iter().filter_map(|r| q(&r.latency).map(|v| (v, &r.latency.name))).max_by(|a, b| a.0.total_cmp(&b.0))?;
+    let idle: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.group == group.title() && !r.under_load)
+        .collect();
+    let (v, name) = idle
+        .iter()
+        .filter_map(|r| q(&r.latency).map(|v| (v, &r.latency.name)))
+        .max_by(|a, b| a.0.total_cmp(&b.0))?;
     Some((v, format!(" (worst of {} sizes: {name})", idle.len())))
 }
 
 fn aims(rows: &[Row], ratios: &[Ratio], soak_s: Option<f64>) -> Vec<Aim> {
-    let loop_group = if soak_s.is_some() { Group::Soak } else { Group::ControlLoop };
-    let s2a = find(rows, loop_group, SENSOR_TO_ACTUATOR, false).and_then(|d| d.p99_us).map(|v| (v, String::new()));
-    let zenoh = ratios.iter().find(|r| !r.under_load && r.series == LOOP_SERIES && r.transport == Transport::ZenohTcp.name()).and_then(|r| r.p50);
+    let loop_group = if soak_s.is_some() {
+        Group::Soak
+    } else {
+        Group::ControlLoop
+    };
+    let s2a = find(rows, loop_group, SENSOR_TO_ACTUATOR, false)
+        .and_then(|d| d.p99_us)
+        .map(|v| (v, String::new()));
+    let zenoh = ratios
+        .iter()
+        .find(|r| {
+            !r.under_load && r.series == LOOP_SERIES && r.transport == Transport::ZenohTcp.name()
+        })
+        .and_then(|r| r.p50);
     let speedup = match zenoh {
-        None => Aim { aim: "iceoryx2 ≥ 5× faster than Zenoh TCP, same chain, p50".into(), measured: "not run".into(), met: None, verdict: "not run".into() },
+        None => Aim {
+            aim: "iceoryx2 ≥ 5× faster than Zenoh TCP, same chain, p50".into(),
+            measured: "not run".into(),
+            met: None,
+            verdict: "not run".into(),
+        },
         Some(x) => Aim {
             aim: "iceoryx2 ≥ 5× faster than Zenoh TCP, same chain, p50".into(),
             measured: format!("{x:.1}× (loop p50)"),
             met: Some(x >= 5.0),
-            verdict: if x >= 5.0 { "met".into() } else { format!("missed: {x:.1}× < 5×") },
+            verdict: if x >= 5.0 {
+                "met".into()
+            } else {
+                format!("missed: {x:.1}× < 5×")
+            },
         },
     };
     let soak = match (soak_s, find(rows, Group::Soak, CLOSED_LOOP, false)) {
@@ -183,7 +266,11 @@ fn aims(rows: &[Row], ratios: &[Ratio], soak_s: Option<f64>) -> Vec<Aim> {
             let long_enough = s >= 600.0;
             Aim {
                 aim: "zero drops in a 10-minute soak at 1 kHz".into(),
-                measured: format!("{} of {} ticks dropped in {s} s", d.dropped, d.count + d.dropped),
+                measured: format!(
+                    "{} of {} ticks dropped in {s} s",
+                    d.dropped,
+                    d.count + d.dropped
+                ),
                 met: Some(d.dropped == 0 && long_enough),
                 verdict: match (d.dropped, long_enough) {
                     (0, true) => "met".into(),
@@ -192,12 +279,29 @@ fn aims(rows: &[Row], ratios: &[Ratio], soak_s: Option<f64>) -> Vec<Aim> {
                 },
             }
         }
-        _ => Aim { aim: "zero drops in a 10-minute soak at 1 kHz".into(), measured: "not run".into(), met: None, verdict: "run `skyloop bench --soak`".into() },
+        _ => Aim {
+            aim: "zero drops in a 10-minute soak at 1 kHz".into(),
+            measured: "not run".into(),
+            met: None,
+            verdict: "run `skyloop bench --soak`".into(),
+        },
     };
     vec![
-        at_most("busy-poll hop p50 ≤ 1 µs", worst(rows, Group::FloorBusyPoll, |d| d.p50_us), 1.0),
-        at_most("event-driven hop p50 ≤ 20 µs", worst(rows, Group::FloorWaitSet, |d| d.p50_us), 20.0),
-        at_most("event-driven hop p99 ≤ 60 µs", worst(rows, Group::FloorWaitSet, |d| d.p99_us), 60.0),
+        at_most(
+            "busy-poll hop p50 ≤ 1 µs",
+            worst(rows, Group::FloorBusyPoll, |d| d.p50_us),
+            1.0,
+        ),
+        at_most(
+            "event-driven hop p50 ≤ 20 µs",
+            worst(rows, Group::FloorWaitSet, |d| d.p50_us),
+            20.0,
+        ),
+        at_most(
+            "event-driven hop p99 ≤ 60 µs",
+            worst(rows, Group::FloorWaitSet, |d| d.p99_us),
+            60.0,
+        ),
         at_most("sensor-to-actuator p99 ≤ 150 µs", s2a, 150.0),
         speedup,
         soak,
@@ -206,7 +310,15 @@ fn aims(rows: &[Row], ratios: &[Ratio], soak_s: Option<f64>) -> Vec<Aim> {
 
 impl Report {
     pub fn new(plan: &Plan, before: Conditions, results: Results) -> Self {
-        let cases: Vec<Row> = results.cases.iter().map(|c| Row { group: c.group.title(), under_load: c.under_load, latency: c.latency.summary(&c.name) }).collect();
+        let cases: Vec<Row> = results
+            .cases
+            .iter()
+            .map(|c| Row {
+                group: c.group.title(),
+                under_load: c.under_load,
+                latency: c.latency.summary(&c.name),
+            })
+            .collect();
         let ratios = ratios(&cases);
         let aims = aims(&cases, &ratios, plan.opts.soak_s);
         let after = Conditions::now(plan);
@@ -229,7 +341,10 @@ impl Report {
     pub fn write(&self, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("latency.md"), self.markdown())?;
-        std::fs::write(dir.join("latency.json"), serde_json::to_string_pretty(self)?)?;
+        std::fs::write(
+            dir.join("latency.json"),
+            serde_json::to_string_pretty(self)?,
+        )?;
         self.figures(dir)
     }
 
@@ -244,15 +359,31 @@ impl Report {
         }
         for group in groups {
             for under_load in [false, true] {
-                let series: Vec<(&str, Vec<(f64, f64)>)> = self.measured.iter().filter(|c| c.group == group && c.under_load == under_load && c.latency.count() > 0).map(|c| (c.name.as_str(), c.latency.percentile_curve())).collect();
+                let series: Vec<(&str, Vec<(f64, f64)>)> = self
+                    .measured
+                    .iter()
+                    .filter(|c| {
+                        c.group == group && c.under_load == under_load && c.latency.count() > 0
+                    })
+                    .map(|c| (c.name.as_str(), c.latency.percentile_curve()))
+                    .collect();
                 if series.is_empty() {
                     continue;
                 }
                 let (stem, title) = match under_load {
                     false => (group.stem().to_string(), group.title()),
-                    true => (format!("{}-under-load", group.stem()), format!("{}, CPU hog on the last CPU", group.title())),
+                    true => (
+                        format!("{}-under-load", group.stem()),
+                        format!("{}, CPU hog on the last CPU", group.title()),
+                    ),
                 };
-                written.extend(crate::figures::line_plot(&dir.join(stem), &title, "percentile (nines: 1 = p90, 2 = p99, 3 = p99.9)", "latency, log10 µs (0 = 1 µs, 1 = 10 µs, 2 = 100 µs)", &series)?);
+                written.extend(crate::figures::line_plot(
+                    &dir.join(stem),
+                    &title,
+                    "percentile (nines: 1 = p90, 2 = p99, 3 = p99.9)",
+                    "latency, log10 µs (0 = 1 µs, 1 = 10 µs, 2 = 100 µs)",
+                    &series,
+                )?);
             }
         }
         Ok(written)
@@ -296,20 +427,43 @@ impl Report {
             s += "Zenoh: peer sessions over TCP on 127.0.0.1, scouting off, `express` publishers, postcard; UDP: one loopback socket per process, postcard.\n\n";
             s += "| series | load | transport | p50 × | p99 × |\n|---|---|---|---|---|\n";
             for r in &self.ratios {
-                s += &format!("| {} | {} | {} | {} | {} |\n", r.series, if r.under_load { "CPU hog" } else { "idle" }, r.transport, times(r.p50), times(r.p99));
+                s += &format!(
+                    "| {} | {} | {} | {} | {} |\n",
+                    r.series,
+                    if r.under_load { "CPU hog" } else { "idle" },
+                    r.transport,
+                    times(r.p50),
+                    times(r.p99)
+                );
             }
         }
         if self.lockstep.is_some() || self.monte_carlo.is_some() {
             s += "\n## Throughput\n\n| run | wall s | real-time factor |\n|---|---|---|\n";
         }
         if let Some(l) = &self.lockstep {
-            s += &format!("| in-process, {} s simulated | {:.2} | {:.0}× |\n", l.sim_s, l.in_process_wall_s, l.in_process_rtf);
-            s += &format!("| lockstep graph (6 processes) | {:.2} | {:.1}× ({:.1} % of in-process) |\n", l.graph_wall_s, l.graph_rtf, 100.0 * l.graph_rtf / l.in_process_rtf);
+            s += &format!(
+                "| in-process, {} s simulated | {:.2} | {:.0}× |\n",
+                l.sim_s, l.in_process_wall_s, l.in_process_rtf
+            );
+            s += &format!(
+                "| lockstep graph (6 processes) | {:.2} | {:.1}× ({:.1} % of in-process) |\n",
+                l.graph_wall_s,
+                l.graph_rtf,
+                100.0 * l.graph_rtf / l.in_process_rtf
+            );
         }
         if let Some(m) = &self.monte_carlo {
             s += &format!(
                 "\nMonte Carlo: {} seeds of the scenario ({} s, {}) on {} workers in {:.1} s: **{:.0} runs per minute**; 3D RMS min / mean / max {:.4} / {:.4} / {:.4} m.\n",
-                m.runs, m.sim_s, m.controller, m.workers, m.wall_s, m.runs_per_minute, m.rms_3d_m[0], m.rms_3d_m[1], m.rms_3d_m[2]
+                m.runs,
+                m.sim_s,
+                m.controller,
+                m.workers,
+                m.wall_s,
+                m.runs_per_minute,
+                m.rms_3d_m[0],
+                m.rms_3d_m[1],
+                m.rms_3d_m[2]
             );
         }
         s += "\n## Aims (idle cases)\n\n| aim | measured | verdict |\n|---|---|---|\n";
@@ -326,7 +480,11 @@ impl Report {
         }
         let refused: Vec<&RtStatus> = self.rt.iter().filter(|r| !r.all_granted()).collect();
         match refused.first() {
-            None => format!("--rt: SCHED_FIFO {}, mlockall and pinning granted in all {} processes that asked", super::rt::FIFO_PRIORITY, self.rt.len()),
+            None => format!(
+                "--rt: SCHED_FIFO {}, mlockall and pinning granted in all {} processes that asked",
+                super::rt::FIFO_PRIORITY,
+                self.rt.len()
+            ),
             Some(r) => format!(
                 "--rt asked, refused in {} of {} processes (e.g. {}: SCHED_FIFO {}, mlockall {}, pinning {})",
                 refused.len(),

@@ -27,7 +27,9 @@ pub struct RtStatus {
 
 impl RtStatus {
     pub fn all_granted(&self) -> bool {
-        [&self.sched_fifo, &self.mlockall, &self.pinning].iter().all(|s| s.as_str() == GRANTED || s.as_str() == NOT_ASKED)
+        [&self.sched_fifo, &self.mlockall, &self.pinning]
+            .iter()
+            .all(|s| s.as_str() == GRANTED || s.as_str() == NOT_ASKED)
     }
 }
 
@@ -35,7 +37,11 @@ const GRANTED: &str = "granted";
 const NOT_ASKED: &str = "not asked";
 
 fn outcome(rc: libc::c_int) -> String {
-    if rc == 0 { GRANTED.into() } else { format!("refused: {}", std::io::Error::last_os_error()) }
+    if rc == 0 {
+        GRANTED.into()
+    } else {
+        format!("refused: {}", std::io::Error::last_os_error())
+    }
 }
 
 /// Number of CPUs this process may run on.
@@ -49,13 +55,19 @@ fn pin(cpu: usize) -> String {
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         libc::CPU_SET(cpu % libc::CPU_SETSIZE as usize, &mut set);
-        outcome(libc::sched_setaffinity(0, size_of::<libc::cpu_set_t>(), &set))
+        outcome(libc::sched_setaffinity(
+            0,
+            size_of::<libc::cpu_set_t>(),
+            &set,
+        ))
     }
 }
 
 /// Sets the calling thread's policy (threads and children created later inherit it).
 fn set_policy(policy: libc::c_int, priority: i32) -> String {
-    let param = libc::sched_param { sched_priority: priority };
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid parameter.
     outcome(unsafe { libc::sched_setscheduler(0, policy, &param) })
 }
@@ -68,7 +80,13 @@ pub fn apply(process: &str, cpu: Option<usize>) -> RtStatus {
     // SAFETY: mlockall has no memory-safety preconditions.
     let mlockall = outcome(unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) });
     let pinning = cpu.map_or(NOT_ASKED.into(), pin);
-    RtStatus { process: process.into(), sched_fifo, mlockall, cpu, pinning }
+    RtStatus {
+        process: process.into(),
+        sched_fifo,
+        mlockall,
+        cpu,
+        pinning,
+    }
 }
 
 /// SCHED_FIFO for the calling thread while the guard lives (children started meanwhile
@@ -81,7 +99,15 @@ impl FifoGuard {
     /// SCHED_FIFO only: mlockall is not inherited across `exec`, and the nodes stay unpinned.
     pub fn new(process: &str) -> Self {
         let sched_fifo = set_policy(libc::SCHED_FIFO, FIFO_PRIORITY);
-        Self { status: RtStatus { process: process.into(), sched_fifo, mlockall: NOT_ASKED.into(), cpu: None, pinning: NOT_ASKED.into() } }
+        Self {
+            status: RtStatus {
+                process: process.into(),
+                sched_fifo,
+                mlockall: NOT_ASKED.into(),
+                cpu: None,
+                pinning: NOT_ASKED.into(),
+            },
+        }
     }
 }
 
@@ -114,7 +140,11 @@ impl Hog {
                 }
             })
             .map_err(|e| anyhow::anyhow!("starting the CPU hog thread: {e}"))?;
-        Ok(Self { stop, thread: Some(thread), cpu })
+        Ok(Self {
+            stop,
+            thread: Some(thread),
+            cpu,
+        })
     }
 }
 

@@ -37,13 +37,21 @@ impl Default for Latency {
 impl Latency {
     /// Drops counted between the first and the last sample seen.
     pub fn new() -> Self {
-        let hist = Histogram::new_with_bounds(1, MAX_NS, SIGNIFICANT_DIGITS).expect("valid histogram bounds");
-        Self { hist, expected: None, seen: None }
+        let hist = Histogram::new_with_bounds(1, MAX_NS, SIGNIFICANT_DIGITS)
+            .expect("valid histogram bounds");
+        Self {
+            hist,
+            expected: None,
+            seen: None,
+        }
     }
 
     /// Only samples numbered in `range` count; each one of them not recorded is a drop.
     pub fn expecting(range: RangeInclusive<u64>) -> Self {
-        Self { expected: Some((*range.start(), *range.end())), ..Self::new() }
+        Self {
+            expected: Some((*range.start(), *range.end())),
+            ..Self::new()
+        }
     }
 
     /// Records that sample `seq` took `latency_ns`.
@@ -128,7 +136,10 @@ impl Latency {
             .map(|i| (i as f64 * 0.05).min(top))
             .map(|nines| {
                 let q = 1.0 - 10f64.powf(-nines);
-                (nines, (self.hist.value_at_quantile(q).max(1) as f64 / 1e3).log10())
+                (
+                    nines,
+                    (self.hist.value_at_quantile(q).max(1) as f64 / 1e3).log10(),
+                )
             })
             .collect()
     }
@@ -166,7 +177,12 @@ pub struct LoopReturns {
 impl LoopReturns {
     pub fn expecting(ticks: RangeInclusive<u64>) -> Self {
         let l = Latency::expecting(ticks);
-        Self { command: l.clone(), sensor_to_actuator: l.clone(), closed_loop: l, sent: SentStamps::default() }
+        Self {
+            command: l.clone(),
+            sensor_to_actuator: l.clone(),
+            closed_loop: l,
+            sent: SentStamps::default(),
+        }
     }
 
     /// State `seq` was published at `t_pub_ns`.
@@ -193,7 +209,9 @@ pub struct SentStamps<const N: usize> {
 
 impl<const N: usize> Default for SentStamps<N> {
     fn default() -> Self {
-        Self { slots: [(u64::MAX, 0); N] }
+        Self {
+            slots: [(u64::MAX, 0); N],
+        }
     }
 }
 
@@ -220,17 +238,31 @@ struct Wire {
 
 impl From<Latency> for Wire {
     fn from(l: Latency) -> Self {
-        let buckets = l.hist.iter_recorded().map(|v| (v.value_iterated_to(), v.count_at_value())).collect();
-        Self { expected: l.expected, seen: l.seen, buckets }
+        let buckets = l
+            .hist
+            .iter_recorded()
+            .map(|v| (v.value_iterated_to(), v.count_at_value()))
+            .collect();
+        Self {
+            expected: l.expected,
+            seen: l.seen,
+            buckets,
+        }
     }
 }
 
 impl TryFrom<Wire> for Latency {
     type Error = String;
     fn try_from(w: Wire) -> Result<Self, String> {
-        let mut l = Latency { expected: w.expected, seen: w.seen, ..Latency::new() };
+        let mut l = Latency {
+            expected: w.expected,
+            seen: w.seen,
+            ..Latency::new()
+        };
         for (value, count) in w.buckets {
-            l.hist.record_n(value, count).map_err(|e| format!("latency bucket {value} ns: {e}"))?;
+            l.hist
+                .record_n(value, count)
+                .map_err(|e| format!("latency bucket {value} ns: {e}"))?;
         }
         Ok(l)
     }
@@ -249,7 +281,10 @@ mod tests {
     fn assert_within_precision(l: &Latency, sorted: &[u64]) {
         for q in [0.5, 0.9, 0.99, 0.999, 1.0] {
             let (got, want) = (l.quantile_ns(q).unwrap() as f64, exact(sorted, q) as f64);
-            assert!((got - want).abs() <= 1e-3 * want, "q {q}: {got} ns, exact {want} ns");
+            assert!(
+                (got - want).abs() <= 1e-3 * want,
+                "q {q}: {got} ns, exact {want} ns"
+            );
         }
     }
 
@@ -266,14 +301,19 @@ mod tests {
         assert_within_precision(&l, &sorted);
         let d = l.summary("u");
         assert_eq!((d.count, d.dropped), (n, 0));
-        assert!((d.p50_us.unwrap() - 50.0).abs() <= 0.05 && (d.p99_us.unwrap() - 99.0).abs() <= 0.1, "{d:?}");
+        assert!(
+            (d.p50_us.unwrap() - 50.0).abs() <= 0.05 && (d.p99_us.unwrap() - 99.0).abs() <= 0.1,
+            "{d:?}"
+        );
     }
 
     #[test]
     fn exponential_quantiles_match_the_distribution() {
         // The inverse CDF at evenly spaced probabilities: an exponential of mean 20 µs.
         let (n, mean_ns) = (200_000u64, 20_000.0);
-        let mut samples: Vec<u64> = (0..n).map(|i| (-mean_ns * (1.0 - (i as f64 + 0.5) / n as f64).ln()).round() as u64).collect();
+        let mut samples: Vec<u64> = (0..n)
+            .map(|i| (-mean_ns * (1.0 - (i as f64 + 0.5) / n as f64).ln()).round() as u64)
+            .collect();
         let mut l = Latency::new();
         for (seq, v) in samples.iter().enumerate().rev() {
             l.record(seq as u64, *v);
@@ -283,7 +323,10 @@ mod tests {
         for q in [0.5f64, 0.9, 0.99, 0.999] {
             let analytic = -mean_ns * (1.0 - q).ln();
             let got = l.quantile_ns(q).unwrap() as f64;
-            assert!((got - analytic).abs() <= 2e-3 * analytic, "q {q}: {got} ns, analytic {analytic} ns");
+            assert!(
+                (got - analytic).abs() <= 2e-3 * analytic,
+                "q {q}: {got} ns, analytic {analytic} ns"
+            );
         }
     }
 
@@ -356,7 +399,11 @@ mod tests {
         for k in 0..=3 {
             r.sent(k, 1_000 * k);
         }
-        let cmd = |seq, t_pub_ns| Header { seq, t_pub_ns, ..Header::default() };
+        let cmd = |seq, t_pub_ns| Header {
+            seq,
+            t_pub_ns,
+            ..Header::default()
+        };
         assert_eq!(r.received(&cmd(1, 1_200), 1_500), 1);
         r.received(&cmd(3, 3_100), 3_400);
         assert_eq!((r.closed_loop.count(), r.closed_loop.dropped()), (2, 1));

@@ -8,11 +8,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use skyloop_hil_bridge::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
 use skyloop_runtime::{
-    NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes, reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
+    NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
+    reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_hil_bridge::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_types::{Heartbeat, PTY_ENDPOINT, VehicleState, source, topics};
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
@@ -67,7 +68,17 @@ struct Node {
 
 impl Node {
     fn new(spec: &NodeSpec) -> Self {
-        Self { spec: spec.clone(), child: None, restarts: 0, restart_at: None, finished: false, started_at: Instant::now(), last_beat: None, silent: false, reloading: false }
+        Self {
+            spec: spec.clone(),
+            child: None,
+            restarts: 0,
+            restart_at: None,
+            finished: false,
+            started_at: Instant::now(),
+            last_beat: None,
+            silent: false,
+            reloading: false,
+        }
     }
 
     fn label(&self) -> String {
@@ -109,7 +120,10 @@ fn install_reload_handler() -> anyhow::Result<()> {
     action.sa_sigaction = on_hangup as extern "C" fn(libc::c_int) as usize;
     action.sa_flags = libc::SA_RESTART;
     if unsafe { libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut()) } != 0 {
-        bail!("installing the SIGHUP handler: {}", std::io::Error::last_os_error());
+        bail!(
+            "installing the SIGHUP handler: {}",
+            std::io::Error::last_os_error()
+        );
     }
     Ok(())
 }
@@ -127,11 +141,21 @@ impl VehicleLock {
         use std::io::Write;
         use std::os::fd::AsRawFd;
         let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
-        let mut file = std::fs::OpenOptions::new().create(true).truncate(false).read(true).write(true).open(&path).with_context(|| format!("opening {}", path.display()))?;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
         // SAFETY: flock on a file descriptor we own.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
             let holder = std::fs::read_to_string(&path).unwrap_or_default();
-            bail!("vehicle {vehicle:?} is already flown by another launcher (pid {}; lock {}): one launcher per vehicle", holder.trim(), path.display());
+            bail!(
+                "vehicle {vehicle:?} is already flown by another launcher (pid {}; lock {}): one launcher per vehicle",
+                holder.trim(),
+                path.display()
+            );
         }
         file.set_len(0)?;
         write!(file, "{}", std::process::id())?;
@@ -166,16 +190,31 @@ impl Supervisor {
         let vehicle = VehicleLock::acquire(&launch.vehicle)?;
         // With the vehicle's lock held, any earlier run of it whose files are still there
         // crashed before it could remove them; nothing else would.
-        let stale = reclaim_stale_runs(&launch.vehicle).context("removing the shared memory of crashed runs")?;
+        let stale = reclaim_stale_runs(&launch.vehicle)
+            .context("removing the shared memory of crashed runs")?;
         if !stale.is_empty() {
-            tracing::warn!(files = stale.len(), "removed the shared memory that crashed runs of vehicle {:?} left behind", launch.vehicle);
+            tracing::warn!(
+                files = stale.len(),
+                "removed the shared memory that crashed runs of vehicle {:?} left behind",
+                launch.vehicle
+            );
         }
         launch.prefix = unique_prefix(&launch.vehicle);
-        std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+        std::fs::create_dir_all(run_dir)
+            .with_context(|| format!("creating {}", run_dir.display()))?;
         let launch_path = run_dir.join("launch.toml");
         let nodes = launch.nodes.iter().map(Node::new).collect();
         let line = Self::open_line(&mut launch)?;
-        let sup = Self { nodes, launch, launch_path, run_dir: run_dir.to_path_buf(), reload: None, last_state: None, line, _vehicle: vehicle };
+        let sup = Self {
+            nodes,
+            launch,
+            launch_path,
+            run_dir: run_dir.to_path_buf(),
+            reload: None,
+            last_state: None,
+            line,
+            _vehicle: vehicle,
+        };
         sup.write_launch()?;
         Ok(sup)
     }
@@ -185,29 +224,49 @@ impl Supervisor {
     /// the emulator are given its two ends.
     fn open_line(launch: &mut Launch) -> anyhow::Result<Option<Line>> {
         let hil = &mut launch.config.hil;
-        let uses_link = launch.nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator));
+        let uses_link = launch
+            .nodes
+            .iter()
+            .any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator));
         if !uses_link || hil.listen != PTY_ENDPOINT {
             return Ok(None);
         }
-        let relay = Relay::open(hil.baud, &hil.faults, launch.config.seed).context("opening the emulated serial line (two pseudo-terminals)")?;
+        let relay = Relay::open(hil.baud, &hil.faults, launch.config.seed)
+            .context("opening the emulated serial line (two pseudo-terminals)")?;
         hil.listen = serial_endpoint(relay.bridge_path(), hil.baud);
         hil.connect = serial_endpoint(relay.vehicle_path(), hil.baud);
         tracing::info!(bridge = %hil.listen, vehicle = %hil.connect, "emulated serial line open");
-        Ok(Some(Line { relay, opened_s: skyloop_runtime::monotonic_ns() as f64 * 1e-9 }))
+        Ok(Some(Line {
+            relay,
+            opened_s: skyloop_runtime::monotonic_ns() as f64 * 1e-9,
+        }))
     }
 
     fn write_line_report(&self) -> anyhow::Result<()> {
-        let Some(line) = &self.line else { return Ok(()) };
+        let Some(line) = &self.line else {
+            return Ok(());
+        };
         let hil = &self.launch.config.hil;
-        let report = LineReport { opened_s: line.opened_s, baud: hil.baud, bridge_end: hil.listen.clone(), vehicle_end: hil.connect.clone(), stats: line.relay.stats() };
+        let report = LineReport {
+            opened_s: line.opened_s,
+            baud: hil.baud,
+            bridge_end: hil.listen.clone(),
+            vehicle_end: hil.connect.clone(),
+            stats: line.relay.stats(),
+        };
         let path = self.run_dir.join(LINE_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(&report)?).with_context(|| format!("writing {}", path.display()))
+        std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))
     }
 
     /// The resolved launch and configuration in the run folder, which the nodes read.
     fn write_launch(&self) -> anyhow::Result<()> {
-        std::fs::write(&self.launch_path, self.launch.to_toml()).with_context(|| format!("writing {}", self.launch_path.display()))?;
-        std::fs::write(self.run_dir.join("config.toml"), self.launch.config.to_toml())?;
+        std::fs::write(&self.launch_path, self.launch.to_toml())
+            .with_context(|| format!("writing {}", self.launch_path.display()))?;
+        std::fs::write(
+            self.run_dir.join("config.toml"),
+            self.launch.config.to_toml(),
+        )?;
         Ok(())
     }
 
@@ -222,14 +281,23 @@ impl Supervisor {
         let mut cmd = match &spec.exec {
             Some(exec) => Command::new(exec),
             None => {
-                let mut c = Command::new(std::env::current_exe().context("locating the skyloop binary")?);
-                c.arg("node").arg(spec.kind.name()).arg("--launch").arg(&self.launch_path).arg("--run-dir").arg(&self.run_dir);
+                let mut c =
+                    Command::new(std::env::current_exe().context("locating the skyloop binary")?);
+                c.arg("node")
+                    .arg(spec.kind.name())
+                    .arg("--launch")
+                    .arg(&self.launch_path)
+                    .arg("--run-dir")
+                    .arg(&self.run_dir);
                 // A restarted plant continues the flight from the last state its predecessor
                 // published, instead of starting it over at t = 0 from the initial state.
                 // A restarted emulator likewise: the vehicle's physics went on while its software restarted.
-                if let (NodeKind::Plant | NodeKind::VehicleEmulator, Some(s)) = (spec.kind, &self.last_state) {
+                if let (NodeKind::Plant | NodeKind::VehicleEmulator, Some(s)) =
+                    (spec.kind, &self.last_state)
+                {
                     let path = self.run_dir.join(RESUME_FILE);
-                    std::fs::write(&path, serde_json::to_string(s)?).with_context(|| format!("writing {}", path.display()))?;
+                    std::fs::write(&path, serde_json::to_string(s)?)
+                        .with_context(|| format!("writing {}", path.display()))?;
                     c.arg("--resume").arg(path);
                 }
                 c
@@ -249,7 +317,12 @@ impl Supervisor {
                 Ok(())
             });
         }
-        cmd.spawn().with_context(|| format!("starting {:?}", spec.exec.as_deref().unwrap_or(spec.kind.name())))
+        cmd.spawn().with_context(|| {
+            format!(
+                "starting {:?}",
+                spec.exec.as_deref().unwrap_or(spec.kind.name())
+            )
+        })
     }
 
     /// Starts every node and supervises until the run ends; `progress(ticks)` reports the plant.
@@ -263,17 +336,38 @@ impl Supervisor {
         if let Err(e) = cleanup_dead_nodes(&prefix) {
             tracing::warn!("cleaning dead nodes of {prefix}: {e}");
         }
-        remove_prefix_files(&prefix).with_context(|| format!("removing the shared memory of {prefix}"))?;
+        remove_prefix_files(&prefix)
+            .with_context(|| format!("removing the shared memory of {prefix}"))?;
         outcome
     }
 
     fn supervise(&mut self, progress: &mut impl FnMut(u64)) -> anyhow::Result<()> {
         install_reload_handler()?;
-        let rt = Runtime::new(NodeOptions::new(&self.launch.vehicle, &self.launch.prefix, "launcher"))?;
-        let heartbeats = rt.subscriber_with::<Heartbeat>(topics::HEARTBEAT, SubscriberOptions { buffer_size: 32, history: 1 })?;
+        let rt = Runtime::new(NodeOptions::new(
+            &self.launch.vehicle,
+            &self.launch.prefix,
+            "launcher",
+        ))?;
+        let heartbeats = rt.subscriber_with::<Heartbeat>(
+            topics::HEARTBEAT,
+            SubscriberOptions {
+                buffer_size: 32,
+                history: 1,
+            },
+        )?;
         let realtime = self.launch.mode == Mode::Realtime;
         // Only read, never waited on: the newest state stays in its one-slot queue.
-        let state = realtime.then(|| rt.subscriber_with::<VehicleState>(topics::STATE, SubscriberOptions { buffer_size: 1, history: 1 })).transpose()?;
+        let state = realtime
+            .then(|| {
+                rt.subscriber_with::<VehicleState>(
+                    topics::STATE,
+                    SubscriberOptions {
+                        buffer_size: 1,
+                        history: 1,
+                    },
+                )
+            })
+            .transpose()?;
         for i in 0..self.nodes.len() {
             self.start(i)?;
         }
@@ -324,11 +418,21 @@ impl Supervisor {
 
     /// A heartbeat from `pid`.
     fn heard(&mut self, pid: u32) {
-        let Some(node) = self.nodes.iter_mut().find(|n| n.child.as_ref().is_some_and(|c| c.id() == pid)) else { return };
+        let Some(node) = self
+            .nodes
+            .iter_mut()
+            .find(|n| n.child.as_ref().is_some_and(|c| c.id() == pid))
+        else {
+            return;
+        };
         let now = Instant::now();
         match node.last_beat {
-            None => tracing::info!(node = %node.label(), pid, "up: first heartbeat {:?} after its start", now - node.started_at),
-            Some(last) if node.silent => tracing::warn!(node = %node.label(), pid, "heartbeats back after {:?} of silence", now - last),
+            None => {
+                tracing::info!(node = %node.label(), pid, "up: first heartbeat {:?} after its start", now - node.started_at)
+            }
+            Some(last) if node.silent => {
+                tracing::warn!(node = %node.label(), pid, "heartbeats back after {:?} of silence", now - last)
+            }
             Some(_) => {}
         }
         node.last_beat = Some(now);
@@ -343,9 +447,18 @@ impl Supervisor {
     /// Lockstep needs no watchdog: there every node waits for the stalled one, and the tick
     /// timeout ends the run.
     fn watch(&mut self) {
-        let (beat, startup) = (Duration::from_millis(self.launch.supervision.heartbeat_timeout_ms), Duration::from_millis(self.launch.supervision.startup_timeout_ms));
-        for node in self.nodes.iter_mut().filter(|n| n.spec.kind.in_shared_memory() && !n.silent) {
-            let Some(pid) = node.child.as_ref().map(Child::id) else { continue };
+        let (beat, startup) = (
+            Duration::from_millis(self.launch.supervision.heartbeat_timeout_ms),
+            Duration::from_millis(self.launch.supervision.startup_timeout_ms),
+        );
+        for node in self
+            .nodes
+            .iter_mut()
+            .filter(|n| n.spec.kind.in_shared_memory() && !n.silent)
+        {
+            let Some(pid) = node.child.as_ref().map(Child::id) else {
+                continue;
+            };
             let (since, limit, what) = match node.last_beat {
                 Some(t) => (t, beat, "no heartbeat"),
                 None => (node.started_at, startup, "no first heartbeat"),
@@ -364,8 +477,17 @@ impl Supervisor {
             return;
         };
         match new.and_then(|new| self.apply(new)) {
-            Ok(restarted) if restarted.is_empty() => tracing::info!("reloaded the launch: nothing that a node reads changed"),
-            Ok(restarted) => tracing::warn!("reloaded the launch: restarting {}", restarted.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")),
+            Ok(restarted) if restarted.is_empty() => {
+                tracing::info!("reloaded the launch: nothing that a node reads changed")
+            }
+            Ok(restarted) => tracing::warn!(
+                "reloaded the launch: restarting {}",
+                restarted
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
             Err(e) => tracing::error!("reload refused, the run goes on unchanged: {e:#}"),
         }
     }
@@ -377,20 +499,35 @@ impl Supervisor {
         new.prefix = self.launch.prefix.clone();
         // The emulated line stays: its ends are this run's.
         if self.line.is_some() && new.config.hil.listen == PTY_ENDPOINT {
-            (new.config.hil.listen, new.config.hil.connect) = (self.launch.config.hil.listen.clone(), self.launch.config.hil.connect.clone());
+            (new.config.hil.listen, new.config.hil.connect) = (
+                self.launch.config.hil.listen.clone(),
+                self.launch.config.hil.connect.clone(),
+            );
         }
         let old = &self.launch;
-        for (what, same) in [("mode", old.mode == new.mode), ("vehicle", old.vehicle == new.vehicle), ("nodes", old.nodes == new.nodes)] {
+        for (what, same) in [
+            ("mode", old.mode == new.mode),
+            ("vehicle", old.vehicle == new.vehicle),
+            ("nodes", old.nodes == new.nodes),
+        ] {
             if !same {
                 bail!("`{what}` cannot change during a run: start a new run for that");
             }
         }
         let (before, after) = (old.to_value(), new.to_value());
-        let changed = |kind: NodeKind| kind.reads().iter().any(|key| value_at(&before, key) != value_at(&after, key));
+        let changed = |kind: NodeKind| {
+            kind.reads()
+                .iter()
+                .any(|key| value_at(&before, key) != value_at(&after, key))
+        };
         let restart: Vec<NodeKind> = new.kinds().into_iter().filter(|&k| changed(k)).collect();
         self.launch = new;
         self.write_launch()?;
-        for node in self.nodes.iter_mut().filter(|n| restart.contains(&n.spec.kind)) {
+        for node in self
+            .nodes
+            .iter_mut()
+            .filter(|n| restart.contains(&n.spec.kind))
+        {
             if let Some(c) = node.child.as_mut() {
                 node.reloading = true;
                 terminate(c, libc::SIGTERM);
@@ -401,13 +538,19 @@ impl Supervisor {
 
     /// Built-in nodes end with the run; external nodes are stopped then.
     fn run_is_over(&self) -> bool {
-        self.nodes.iter().filter(|n| n.spec.kind != NodeKind::External).all(|n| n.finished)
+        self.nodes
+            .iter()
+            .filter(|n| n.spec.kind != NodeKind::External)
+            .all(|n| n.finished)
     }
 
     fn check_children(&mut self, plant_ticks: u64) -> anyhow::Result<()> {
         let t_sim = plant_ticks as f64 * self.launch.config.scenario.dt_s;
         let policy = self.launch.on_exit();
-        let (max_restarts, backoff) = (self.launch.supervision.max_restarts, self.launch.supervision.backoff_ms);
+        let (max_restarts, backoff) = (
+            self.launch.supervision.max_restarts,
+            self.launch.supervision.backoff_ms,
+        );
         for i in 0..self.nodes.len() {
             if let Some(at) = self.nodes[i].restart_at
                 && Instant::now() >= at
@@ -416,10 +559,17 @@ impl Supervisor {
                 tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
-            let flight_over = self.nodes.iter().any(|n| n.spec.kind.owns_time() && n.finished);
+            let flight_over = self
+                .nodes
+                .iter()
+                .any(|n| n.spec.kind.owns_time() && n.finished);
             let node = &mut self.nodes[i];
-            let Some(child) = node.child.as_mut() else { continue };
-            let Some(status) = child.try_wait()? else { continue };
+            let Some(child) = node.child.as_mut() else {
+                continue;
+            };
+            let Some(status) = child.try_wait()? else {
+                continue;
+            };
             let pid = child.id();
             node.child = None;
             if std::mem::take(&mut node.reloading) {
@@ -431,7 +581,11 @@ impl Supervisor {
                 node.finished = true;
                 continue;
             }
-            let what = format!("node {} (pid {pid}) {} at t = {t_sim:.3} s", node.label(), describe(status));
+            let what = format!(
+                "node {} (pid {pid}) {} at t = {t_sim:.3} s",
+                node.label(),
+                describe(status)
+            );
             tracing::error!("{what}");
             // Its iceoryx2 resources would otherwise stay until the next run of this prefix.
             match cleanup_dead_nodes(&self.launch.prefix) {
@@ -439,11 +593,20 @@ impl Supervisor {
                 Err(e) => tracing::warn!("reclaiming dead node resources: {e}"),
             }
             match policy {
-                OnExit::Stop => bail!("{what}; {} mode stops the run", if self.launch.mode == Mode::Lockstep { "lockstep" } else { "this" }),
+                OnExit::Stop => bail!(
+                    "{what}; {} mode stops the run",
+                    if self.launch.mode == Mode::Lockstep {
+                        "lockstep"
+                    } else {
+                        "this"
+                    }
+                ),
                 // A node restarted after the plant's last state would wait for states that never
                 // come (a logger that cannot write its summary on a full disk, say): the run
                 // would never end.
-                OnExit::Restart if flight_over => bail!("{what}, after the end of the flight: not restarted"),
+                OnExit::Restart if flight_over => {
+                    bail!("{what}, after the end of the flight: not restarted")
+                }
                 OnExit::Restart if node.restarts < max_restarts => {
                     let delay = Duration::from_millis(backoff << node.restarts);
                     node.restarts += 1;
@@ -481,7 +644,12 @@ impl Supervisor {
 
     pub fn summary(&self) -> anyhow::Result<Summary> {
         let path = self.run_dir.join("summary.json");
-        let text = std::fs::read_to_string(&path).with_context(|| format!("reading {} (is a logger node in the launch file?)", path.display()))?;
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "reading {} (is a logger node in the launch file?)",
+                path.display()
+            )
+        })?;
         Ok(serde_json::from_str(&text)?)
     }
 

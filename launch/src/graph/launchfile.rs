@@ -49,7 +49,14 @@ pub struct Supervision {
 
 impl Default for Supervision {
     fn default() -> Self {
-        Self { on_exit: None, max_restarts: 3, backoff_ms: 200, startup_timeout_ms: 10_000, tick_timeout_ms: 5_000, heartbeat_timeout_ms: 500 }
+        Self {
+            on_exit: None,
+            max_restarts: 3,
+            backoff_ms: 200,
+            startup_timeout_ms: 10_000,
+            tick_timeout_ms: 5_000,
+            heartbeat_timeout_ms: 500,
+        }
     }
 }
 
@@ -104,7 +111,12 @@ pub enum LaunchError {
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}:{line}: `{field}`: {message}")]
-    Field { file: String, line: usize, field: String, message: String },
+    Field {
+        file: String,
+        line: usize,
+        field: String,
+        message: String,
+    },
 }
 
 /// The default launch file: the paper's scenario in lockstep with all six nodes.
@@ -139,39 +151,77 @@ pub fn value_at<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value
 fn find_executable(exec: &str, base_dir: &Path) -> Option<PathBuf> {
     let candidate = Path::new(exec);
     if exec.contains('/') {
-        let p = if candidate.is_absolute() { candidate.to_path_buf() } else { base_dir.join(candidate) };
+        let p = if candidate.is_absolute() {
+            candidate.to_path_buf()
+        } else {
+            base_dir.join(candidate)
+        };
         return p.is_file().then_some(p);
     }
-    std::env::var_os("PATH").and_then(|paths| std::env::split_paths(&paths).map(|d| d.join(exec)).find(|p| p.is_file()))
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|d| d.join(exec))
+            .find(|p| p.is_file())
+    })
 }
 
 impl Launch {
     /// Parses and checks a launch file. `origin` names it in errors; `base_dir` resolves
     /// relative paths in it.
     pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError> {
-        let parse_err = |message: String| LaunchError::Parse { file: origin.to_string(), message };
-        let field_err = |offset: usize, field: String, message: String| LaunchError::Field { file: origin.to_string(), line: line_of(text, offset), field, message };
+        let parse_err = |message: String| LaunchError::Parse {
+            file: origin.to_string(),
+            message,
+        };
+        let field_err = |offset: usize, field: String, message: String| LaunchError::Field {
+            file: origin.to_string(),
+            line: line_of(text, offset),
+            field,
+            message,
+        };
         let raw: RawLaunch = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
 
         let mode = raw.mode.unwrap_or(Mode::Lockstep);
         let controller = match &raw.controller {
             None => ControllerKind::Iibsmc,
-            Some(c) => c.get_ref().parse().map_err(|e: skyloop_types::ConfigError| field_err(c.span().start, "controller".into(), e.to_string()))?,
+            Some(c) => c
+                .get_ref()
+                .parse()
+                .map_err(|e: skyloop_types::ConfigError| {
+                    field_err(c.span().start, "controller".into(), e.to_string())
+                })?,
         };
 
         let mut table = match &raw.config_file {
             None => toml::Table::new(),
             Some(f) => {
                 let path = base_dir.join(f.get_ref());
-                let text = std::fs::read_to_string(&path).map_err(|e| field_err(f.span().start, "config_file".into(), format!("cannot read {}: {e}", path.display())))?;
-                toml::from_str(&text).map_err(|e| field_err(f.span().start, "config_file".into(), format!("{}: {e}", path.display())))?
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    field_err(
+                        f.span().start,
+                        "config_file".into(),
+                        format!("cannot read {}: {e}", path.display()),
+                    )
+                })?;
+                toml::from_str(&text).map_err(|e| {
+                    field_err(
+                        f.span().start,
+                        "config_file".into(),
+                        format!("{}: {e}", path.display()),
+                    )
+                })?
             }
         };
         merge(&mut table, raw.config.unwrap_or_default());
-        let mut config: Config = table.try_into().map_err(|e: toml::de::Error| parse_err(format!("[config]: {e}")))?;
+        let mut config: Config = table
+            .try_into()
+            .map_err(|e: toml::de::Error| parse_err(format!("[config]: {e}")))?;
 
         if raw.nodes.is_empty() {
-            return Err(parse_err("no [[nodes]]: a graph needs at least a plant (or a hil-bridge in its place)".into()));
+            return Err(parse_err(
+                "no [[nodes]]: a graph needs at least a plant (or a hil-bridge in its place)"
+                    .into(),
+            ));
         }
         let mut nodes = Vec::new();
         let mut plants = 0;
@@ -180,16 +230,37 @@ impl Launch {
             let node = spanned.get_ref().clone();
             if let Some(rate) = node.rate_hz {
                 if !(rate.is_finite() && rate > 0.0) {
-                    return Err(field_err(at, format!("nodes[{i}].rate_hz"), format!("{rate} is out of range: it must be finite and > 0")));
+                    return Err(field_err(
+                        at,
+                        format!("nodes[{i}].rate_hz"),
+                        format!("{rate} is out of range: it must be finite and > 0"),
+                    ));
                 }
                 match node.kind {
                     NodeKind::Position => config.scenario.position_rate_hz = rate,
                     NodeKind::Attitude => config.scenario.attitude_rate_hz = rate,
-                    k => return Err(field_err(at, format!("nodes[{i}].rate_hz"), format!("a {k} node runs at the physics rate; only position and attitude take a rate"))),
+                    k => {
+                        return Err(field_err(
+                            at,
+                            format!("nodes[{i}].rate_hz"),
+                            format!(
+                                "a {k} node runs at the physics rate; only position and attitude take a rate"
+                            ),
+                        ));
+                    }
                 }
             }
-            if matches!(node.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator) && mode != Mode::Realtime {
-                return Err(field_err(at, format!("nodes[{i}].kind"), format!("a {} node runs on the wall clock: set mode = \"realtime\"", node.kind)));
+            if matches!(node.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)
+                && mode != Mode::Realtime
+            {
+                return Err(field_err(
+                    at,
+                    format!("nodes[{i}].kind"),
+                    format!(
+                        "a {} node runs on the wall clock: set mode = \"realtime\"",
+                        node.kind
+                    ),
+                ));
             }
             match node.kind {
                 k if k.owns_time() => {
@@ -198,24 +269,46 @@ impl Launch {
                         return Err(field_err(
                             at,
                             format!("nodes[{i}].kind"),
-                            format!("a second plant or hil-bridge for vehicle {:?}: one vehicle has one source of state", raw.vehicle.as_deref().unwrap_or("uav1")),
+                            format!(
+                                "a second plant or hil-bridge for vehicle {:?}: one vehicle has one source of state",
+                                raw.vehicle.as_deref().unwrap_or("uav1")
+                            ),
                         ));
                     }
                 }
                 NodeKind::External => {
-                    let exec = node.exec.as_deref().ok_or_else(|| field_err(at, format!("nodes[{i}].exec"), "an external node needs `exec`".into()))?;
+                    let exec = node.exec.as_deref().ok_or_else(|| {
+                        field_err(
+                            at,
+                            format!("nodes[{i}].exec"),
+                            "an external node needs `exec`".into(),
+                        )
+                    })?;
                     if find_executable(exec, base_dir).is_none() {
-                        return Err(field_err(at, format!("nodes[{i}].exec"), format!("executable {exec:?} not found")));
+                        return Err(field_err(
+                            at,
+                            format!("nodes[{i}].exec"),
+                            format!("executable {exec:?} not found"),
+                        ));
                     }
                 }
                 _ if node.exec.is_some() => {
-                    return Err(field_err(at, format!("nodes[{i}].exec"), format!("only external nodes take `exec`; a {} node is built in", node.kind)));
+                    return Err(field_err(
+                        at,
+                        format!("nodes[{i}].exec"),
+                        format!(
+                            "only external nodes take `exec`; a {} node is built in",
+                            node.kind
+                        ),
+                    ));
                 }
                 _ => {}
             }
             nodes.push(node);
         }
-        config.validate("config").map_err(|e| parse_err(format!("[config] {e}")))?;
+        config
+            .validate("config")
+            .map_err(|e| parse_err(format!("[config] {e}")))?;
         let launch = Launch {
             mode,
             vehicle: raw.vehicle.unwrap_or_else(|| "uav1".into()),
@@ -225,14 +318,20 @@ impl Launch {
             nodes,
             config,
         };
-        launch.check_link().map_err(|e| parse_err(format!("[config] {e}")))?;
+        launch
+            .check_link()
+            .map_err(|e| parse_err(format!("[config] {e}")))?;
         Ok(launch)
     }
 
     /// A graph with a vehicle link: its configuration against the scenario and the line (also
     /// after command-line changes to the configuration).
     pub fn check_link(&self) -> Result<(), skyloop_types::ConfigError> {
-        if self.nodes.iter().any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)) {
+        if self
+            .nodes
+            .iter()
+            .any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator))
+        {
             skyloop_hil_bridge::link::check(&self.config.hil, &self.config.scenario)?;
         }
         Ok(())
@@ -243,8 +342,15 @@ impl Launch {
         match path {
             None => Self::parse(DEFAULT_LAUNCH, "launch/sim.toml (embedded)", Path::new(".")),
             Some(p) => {
-                let text = std::fs::read_to_string(p).map_err(|e| LaunchError::Parse { file: p.display().to_string(), message: format!("cannot read: {e}") })?;
-                Self::parse(&text, &p.display().to_string(), p.parent().unwrap_or(Path::new(".")))
+                let text = std::fs::read_to_string(p).map_err(|e| LaunchError::Parse {
+                    file: p.display().to_string(),
+                    message: format!("cannot read: {e}"),
+                })?;
+                Self::parse(
+                    &text,
+                    &p.display().to_string(),
+                    p.parent().unwrap_or(Path::new(".")),
+                )
             }
         }
     }
@@ -270,7 +376,8 @@ impl Launch {
     }
 
     pub fn from_resolved(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 }
@@ -295,15 +402,25 @@ mod tests {
 
     fn field_error(text: &str) -> (usize, String, String) {
         match parse(text).unwrap_err() {
-            LaunchError::Field { line, field, message, .. } => (line, field, message),
+            LaunchError::Field {
+                line,
+                field,
+                message,
+                ..
+            } => (line, field, message),
             e => panic!("expected a field error, got {e}"),
         }
     }
 
     #[test]
     fn unknown_kind_names_file_and_line() {
-        let e = parse("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n").unwrap_err().to_string();
-        assert!(e.starts_with("t.toml:") && e.contains("line 4") && e.contains("rocket"), "{e}");
+        let e = parse("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("t.toml:") && e.contains("line 4") && e.contains("rocket"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -315,14 +432,18 @@ mod tests {
 
     #[test]
     fn missing_executable_is_refused() {
-        let (line, field, msg) = field_error(&format!("{NODES}[[nodes]]\nkind = \"external\"\nexec = \"/no/such/tool\"\n"));
+        let (line, field, msg) = field_error(&format!(
+            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"/no/such/tool\"\n"
+        ));
         assert_eq!((line, field.as_str()), (5, "nodes[2].exec"));
         assert!(msg.contains("not found"), "{msg}");
     }
 
     #[test]
     fn zero_rate_is_refused() {
-        let (line, field, msg) = field_error("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\nrate_hz = 0\n");
+        let (line, field, msg) = field_error(
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\nrate_hz = 0\n",
+        );
         assert_eq!((line, field.as_str()), (3, "nodes[1].rate_hz"));
         assert!(msg.contains("> 0"), "{msg}");
     }
@@ -343,27 +464,37 @@ mod tests {
         let launch = Launch::load(None).unwrap().to_value();
         for kind in NodeKind::BUILT_IN.into_iter().chain([NodeKind::External]) {
             for key in kind.reads() {
-                assert!(value_at(&launch, key).is_some(), "{kind} reads {key}, which a launch does not have");
+                assert!(
+                    value_at(&launch, key).is_some(),
+                    "{kind} reads {key}, which a launch does not have"
+                );
             }
         }
     }
 
     #[test]
     fn the_hil_launch_file_parses_and_the_bridge_needs_real_time() {
-        let hil = Launch::parse(include_str!("../../hil.toml"), "hil.toml", Path::new(".")).unwrap();
+        let hil =
+            Launch::parse(include_str!("../../hil.toml"), "hil.toml", Path::new(".")).unwrap();
         assert_eq!(hil.mode, Mode::Realtime);
-        assert!(hil.kinds().contains(&NodeKind::HilBridge) && !hil.kinds().contains(&NodeKind::Plant));
+        assert!(
+            hil.kinds().contains(&NodeKind::HilBridge) && !hil.kinds().contains(&NodeKind::Plant)
+        );
         let (line, field, msg) = field_error("[[nodes]]\nkind = \"hil-bridge\"\n");
         assert_eq!((line, field.as_str()), (1, "nodes[0].kind"));
         assert!(msg.contains("realtime"), "{msg}");
-        let (_, field, msg) = field_error("mode = \"realtime\"\n[[nodes]]\nkind = \"hil-bridge\"\n[[nodes]]\nkind = \"plant\"\n");
+        let (_, field, msg) = field_error(
+            "mode = \"realtime\"\n[[nodes]]\nkind = \"hil-bridge\"\n[[nodes]]\nkind = \"plant\"\n",
+        );
         assert_eq!(field, "nodes[1].kind");
         assert!(msg.contains("one source of state"), "{msg}");
     }
 
     #[test]
     fn bad_config_value_names_the_field() {
-        let e = parse(&format!("[config.vehicle]\nmass_kg = -1.0\n{NODES}")).unwrap_err().to_string();
+        let e = parse(&format!("[config.vehicle]\nmass_kg = -1.0\n{NODES}"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("vehicle.mass_kg") && e.contains("> 0"), "{e}");
     }
 }

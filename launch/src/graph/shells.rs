@@ -7,11 +7,15 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use skyloop_logger::{McapWriter, Metrics, RunMetadata};
 use skyloop_runtime::{
-    HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError, Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable,
-    monotonic_ns, shutdown_requested,
+    HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
+    Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable, monotonic_ns,
+    shutdown_requested,
 };
 use skyloop_types::topics::*;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus, Reference, VehicleState, Wind, flags, source};
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus,
+    Reference, VehicleState, Wind, flags, source,
+};
 
 use super::launchfile::{Launch, Mode};
 use super::topology::{NodeKind, readers};
@@ -38,9 +42,19 @@ struct Shell {
 
 impl Shell {
     fn new(kind: NodeKind, launch: &Launch, source: u32) -> anyhow::Result<Self> {
-        let rt = Runtime::new(NodeOptions::new(&launch.vehicle, &launch.prefix, kind.name()))?;
+        let rt = Runtime::new(NodeOptions::new(
+            &launch.vehicle,
+            &launch.prefix,
+            kind.name(),
+        ))?;
         let heartbeat = HeartbeatPublisher::new(&rt, source, HEARTBEAT_PERIOD)?;
-        Ok(Self { rt, launch: launch.clone(), graph: launch.kinds(), heartbeat, tick_timeout: Duration::from_millis(launch.supervision.tick_timeout_ms) })
+        Ok(Self {
+            rt,
+            launch: launch.clone(),
+            graph: launch.kinds(),
+            heartbeat,
+            tick_timeout: Duration::from_millis(launch.supervision.tick_timeout_ms),
+        })
     }
 
     fn publisher<T: Message>(&self, topic: &str) -> anyhow::Result<Publisher<T>> {
@@ -48,7 +62,13 @@ impl Shell {
     }
 
     fn subscriber<T: Message>(&self, topic: &str, depth: usize) -> anyhow::Result<Subscriber<T>> {
-        Ok(self.rt.subscriber_with::<T>(topic, SubscriberOptions { buffer_size: depth, history: 1 })?)
+        Ok(self.rt.subscriber_with::<T>(
+            topic,
+            SubscriberOptions {
+                buffer_size: depth,
+                history: 1,
+            },
+        )?)
     }
 
     fn has(&self, kind: NodeKind) -> bool {
@@ -57,15 +77,24 @@ impl Shell {
 
     /// Lockstep only: waits until every reader of `topic` in the graph has subscribed, so that
     /// the first tick reaches all of them. A start-up poll, never on the tick path.
-    fn await_readers<T: Message>(&self, publisher: &Publisher<T>, topic: &str) -> anyhow::Result<()> {
+    fn await_readers<T: Message>(
+        &self,
+        publisher: &Publisher<T>,
+        topic: &str,
+    ) -> anyhow::Result<()> {
         let want = readers(&self.graph, topic);
-        let deadline = Instant::now() + Duration::from_millis(self.launch.supervision.startup_timeout_ms);
+        let deadline =
+            Instant::now() + Duration::from_millis(self.launch.supervision.startup_timeout_ms);
         while publisher.subscriber_count() < want {
             if shutdown_requested() {
                 bail!("shutdown requested while waiting for the readers of {topic}");
             }
             if Instant::now() > deadline {
-                bail!("{topic}: {} of {want} readers subscribed within {} ms", publisher.subscriber_count(), self.launch.supervision.startup_timeout_ms);
+                bail!(
+                    "{topic}: {} of {want} readers subscribed within {} ms",
+                    publisher.subscriber_count(),
+                    self.launch.supervision.startup_timeout_ms
+                );
             }
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -81,9 +110,17 @@ impl Shell {
 /// Runs node `kind` of `launch` until the run ends or shutdown is requested. `resume`: the
 /// state a restarted plant continues from (real time).
 /// `record`: the emulator keeps every state it sends (`emulator::sent_file`).
-pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<VehicleState>, record: bool) -> anyhow::Result<()> {
+pub fn run(
+    kind: NodeKind,
+    launch: &Launch,
+    run_dir: &Path,
+    resume: Option<VehicleState>,
+    record: bool,
+) -> anyhow::Result<()> {
     match (kind, launch.mode) {
-        (NodeKind::Plant, Mode::Lockstep) if resume.is_some() => bail!("a lockstep plant cannot resume: the run stops when a node dies"),
+        (NodeKind::Plant, Mode::Lockstep) if resume.is_some() => {
+            bail!("a lockstep plant cannot resume: the run stops when a node dies")
+        }
         (NodeKind::Plant, Mode::Lockstep) => plant_lockstep(launch),
         (NodeKind::Plant, Mode::Realtime) => plant_realtime(launch, run_dir, resume),
         (NodeKind::Wind, _) => wind(launch),
@@ -92,16 +129,24 @@ pub fn run(kind: NodeKind, launch: &Launch, run_dir: &Path, resume: Option<Vehic
         (NodeKind::Attitude, _) => attitude(launch),
         (NodeKind::Logger, _) => logger(launch, run_dir),
         (NodeKind::Gateway, _) => {
-            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup { vehicle: launch.vehicle.clone(), prefix: launch.prefix.clone(), config: launch.config.clone() })
+            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup {
+                vehicle: launch.vehicle.clone(),
+                prefix: launch.prefix.clone(),
+                config: launch.config.clone(),
+            })
         }
-        (NodeKind::HilBridge, _) => skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
-            vehicle: launch.vehicle.clone(),
-            prefix: launch.prefix.clone(),
-            config: launch.config.clone(),
-            out_dir: Some(run_dir.to_path_buf()),
-        }),
+        (NodeKind::HilBridge, _) => {
+            skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
+                vehicle: launch.vehicle.clone(),
+                prefix: launch.prefix.clone(),
+                config: launch.config.clone(),
+                out_dir: Some(run_dir.to_path_buf()),
+            })
+        }
         (NodeKind::VehicleEmulator, _) => crate::emulator::run(launch, run_dir, resume, record),
-        (NodeKind::External, _) => bail!("external nodes are executables of their own, not `skyloop node external`"),
+        (NodeKind::External, _) => {
+            bail!("external nodes are executables of their own, not `skyloop node external`")
+        }
     }
 }
 
@@ -132,7 +177,9 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
         while logged.is_none_or(|l| l < upto) {
             match from_logger.wait(timeout)? {
                 WaitOutcome::Ready(_) => logged = progress.latest()?.map(|p| p.ticks).or(logged),
-                WaitOutcome::TimedOut => bail!("the logger stopped reporting progress at tick {logged:?}, wanted {upto}"),
+                WaitOutcome::TimedOut => {
+                    bail!("the logger stopped reporting progress at tick {logged:?}, wanted {upto}")
+                }
                 WaitOutcome::Shutdown => return Ok(false),
             }
         }
@@ -143,7 +190,11 @@ fn plant_lockstep(launch: &Launch) -> anyhow::Result<()> {
             return Ok(());
         }
         state_pub.publish(plant.state())?;
-        let w = if with_wind { inputs.wait_for_seq(&wind, k, sh.tick_timeout)? } else { Wind::default() };
+        let w = if with_wind {
+            inputs.wait_for_seq(&wind, k, sh.tick_timeout)?
+        } else {
+            Wind::default()
+        };
         let cmd = inputs.wait_for_seq(&actuator, k, sh.tick_timeout)?;
         plant.step(&cmd, &w);
         sh.beat(k)?;
@@ -164,11 +215,18 @@ pub const LOOP_FILE: &str = "plant-loop.json";
 /// Ticks of a real-time run before [`LOOP_FILE`] counts: the nodes are still connecting.
 pub const STARTUP_TICKS: u64 = 100;
 
-fn plant_realtime(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>) -> anyhow::Result<()> {
+fn plant_realtime(
+    launch: &Launch,
+    run_dir: &Path,
+    resume: Option<VehicleState>,
+) -> anyhow::Result<()> {
     let mut sh = Shell::new(NodeKind::Plant, launch, source::PLANT)?;
     let mut plant = match &resume {
         Some(last) => {
-            tracing::warn!(tick = last.header.seq + 1, "resuming the flight from the last state published before the restart");
+            tracing::warn!(
+                tick = last.header.seq + 1,
+                "resuming the flight from the last state published before the restart"
+            );
             PlantNode::resume(&launch.config, last)?
         }
         None => PlantNode::new(&launch.config)?,
@@ -195,7 +253,16 @@ fn plant_realtime(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>)
             s.header.flags |= flags::STALE_INPUT;
         }
         if stale != was_stale {
-            tracing::warn!(tick = k, stale, "actuator command {}", if stale { "stale: holding the last one" } else { "fresh again" });
+            tracing::warn!(
+                tick = k,
+                stale,
+                "actuator command {}",
+                if stale {
+                    "stale: holding the last one"
+                } else {
+                    "fresh again"
+                }
+            );
             was_stale = stale;
         }
         returns.sent(k, state_pub.publish_stamped(s)?);
@@ -224,7 +291,8 @@ fn plant_realtime(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>)
     last.header.flags |= flags::END;
     state_pub.publish(last)?;
     let path = run_dir.join(LOOP_FILE);
-    std::fs::write(&path, serde_json::to_string(&returns)?).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string(&returns)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -265,7 +333,11 @@ fn each_state(
                     sh.beat(k)?;
                     continue;
                 }
-                WaitOutcome::Ready(_) => match if logger { state.next()? } else { state.latest()? } {
+                WaitOutcome::Ready(_) => match if logger {
+                    state.next()?
+                } else {
+                    state.latest()?
+                } {
                     Some(s) => s,
                     None => continue,
                 },
@@ -330,7 +402,12 @@ fn mission(launch: &Launch) -> anyhow::Result<()> {
         let seq = s.header.seq + lockstep as u64;
         while let Some(c) = commands.next()? {
             match core.apply(&c, seq) {
-                Ok(()) => tracing::info!(tick = seq, kind = c.kind, station_seq = c.station_seq, "command flown"),
+                Ok(()) => tracing::info!(
+                    tick = seq,
+                    kind = c.kind,
+                    station_seq = c.station_seq,
+                    "command flown"
+                ),
                 Err(e) => tracing::warn!(tick = seq, "command not flown: {e}"),
             }
         }
@@ -362,7 +439,11 @@ fn position(launch: &Launch) -> anyhow::Result<()> {
                 latest_ref = Some(r);
             }
             // Before any reference arrives, hold where the vehicle is.
-            latest_ref.unwrap_or(Reference { header: s.header, p: s.p, ..Default::default() })
+            latest_ref.unwrap_or(Reference {
+                header: s.header,
+                p: s.p,
+                ..Default::default()
+            })
         };
         let (sp, st) = core.step(&s, &r);
         // Status first: every sample of tick k is out before the plant can publish state(k+1),
@@ -400,17 +481,34 @@ fn attitude(launch: &Launch) -> anyhow::Result<()> {
             // A setpoint's age is the plant's time since the state it was computed from, not
             // the wall's: while the plant is down (restarting) no tick passes and no setpoint
             // goes stale, so the first states after it do not trip the failsafe.
-            let fresh = last.filter(|sp| s.header.t_sim_ns.saturating_sub(sp.header.t_sim_ns) <= stale_after_ns);
+            let fresh = last.filter(|sp| {
+                s.header.t_sim_ns.saturating_sub(sp.header.t_sim_ns) <= stale_after_ns
+            });
             if fresh.is_none() != in_failsafe {
                 in_failsafe = fresh.is_none();
-                tracing::warn!(tick = s.header.seq, "{}", if in_failsafe { "setpoints stopped: failsafe, levelling and descending" } else { "setpoints back: failsafe cleared" });
+                tracing::warn!(
+                    tick = s.header.seq,
+                    "{}",
+                    if in_failsafe {
+                        "setpoints stopped: failsafe, levelling and descending"
+                    } else {
+                        "setpoints back: failsafe cleared"
+                    }
+                );
             }
             fresh.unwrap_or_else(|| {
-                let model = nodes::believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(s.header.seq, cfg.scenario.dt_s));
+                let model = nodes::believed_model(
+                    &cfg.vehicle,
+                    &cfg.scenario.model_error,
+                    tick_time(s.header.seq, cfg.scenario.dt_s),
+                );
                 nodes::failsafe_setpoint(&s, &model, &cfg.failsafe)
             })
         };
-        let mut st = ControllerStatus { header: s.header, ..Default::default() };
+        let mut st = ControllerStatus {
+            header: s.header,
+            ..Default::default()
+        };
         let mut cmd = core.step(&s, &sp, &mut st);
         if sp.header.flags & flags::FAILSAFE != 0 {
             cmd.header.flags |= flags::FAILSAFE;
@@ -448,17 +546,30 @@ struct Recording {
 }
 
 impl Recording {
-    fn write<T: serde::Serialize + Default>(&mut self, topic: &str, header: &skyloop_types::Header, sample: &T) {
+    fn write<T: serde::Serialize + Default>(
+        &mut self,
+        topic: &str,
+        header: &skyloop_types::Header,
+        sample: &T,
+    ) {
         if let Some(w) = self.writer.as_mut()
             && let Err(e) = w.write(topic, header, sample)
         {
-            self.failed(&format!("logging stopped at t = {:.3} s", header.t_sim_ns as f64 * 1e-9), e);
+            self.failed(
+                &format!(
+                    "logging stopped at t = {:.3} s",
+                    header.t_sim_ns as f64 * 1e-9
+                ),
+                e,
+            );
         }
     }
 
     fn failed(&mut self, what: &str, e: skyloop_logger::LogError) {
         let (path, e) = (self.path.display(), anyhow::Error::from(e));
-        tracing::error!("{what}: {e:#}; {path} keeps what it holds up to its last complete chunk, and the flight goes on");
+        tracing::error!(
+            "{what}: {e:#}; {path} keeps what it holds up to its last complete chunk, and the flight goes on"
+        );
         self.writer = None;
     }
 
@@ -494,7 +605,12 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     let cfg = launch.config.clone();
     let steps = cfg.scenario.steps();
     let timeout = sh.tick_timeout;
-    let (w_on, m_on, p_on, a_on) = (sh.has(NodeKind::Wind), sh.has(NodeKind::Mission), sh.has(NodeKind::Position), sh.has(NodeKind::Attitude));
+    let (w_on, m_on, p_on, a_on) = (
+        sh.has(NodeKind::Wind),
+        sh.has(NodeKind::Mission),
+        sh.has(NodeKind::Position),
+        sh.has(NodeKind::Attitude),
+    );
     let meta = RunMetadata {
         vehicle: launch.vehicle.clone(),
         controller: launch.controller.name().into(),
@@ -510,88 +626,150 @@ fn logger(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
         .chain((1..).map(|n| run_dir.join(format!("run-{n}.mcap"))))
         .find(|p| !p.exists())
         .expect("an unused log name");
-    let writer = McapWriter::create(&log_path, &meta).with_context(|| format!("creating {}", log_path.display()))?;
-    let mut log = Recording { path: log_path, writer: Some(writer) };
+    let writer = McapWriter::create(&log_path, &meta)
+        .with_context(|| format!("creating {}", log_path.display()))?;
+    let mut log = Recording {
+        path: log_path,
+        writer: Some(writer),
+    };
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut tick = Tick::default();
     let mut final_state = VehicleState::default();
     let mut previous: Option<VehicleState> = None;
-    let ack = |seq: u64| progress.publish(Heartbeat { header: skyloop_types::Header { seq, ..Default::default() }, pid: std::process::id(), state: 1, ticks: seq });
-    let others: [&dyn Wakeable; 6] = [&wind, &reference, &setpoint, &status, &attitude_status, &actuator];
+    let ack = |seq: u64| {
+        progress.publish(Heartbeat {
+            header: skyloop_types::Header {
+                seq,
+                ..Default::default()
+            },
+            pid: std::process::id(),
+            state: 1,
+            ticks: seq,
+        })
+    };
+    let others: [&dyn Wakeable; 6] = [
+        &wind,
+        &reference,
+        &setpoint,
+        &status,
+        &attitude_status,
+        &actuator,
+    ];
     // Lockstep: state(k+1) is published only after every sample of tick k, so the logger waits
     // on the state alone and reads tick k then, without waking for each of the other topics.
     // `fallback` waits for a sample that is unexpectedly late.
     let mut fallback_waiter = Waiter::new()?;
     let fallback = fallback_waiter.attach(&others)?;
-    each_state(&mut sh, &state, if lockstep { &[] } else { &others }, true, |_, s| {
-        let k = s.header.seq;
-        final_state = s;
-        log.write(STATE, &s.header, &s);
-        // Commands are rare and off the tick: whatever arrived goes to the log (the audit trail).
-        drain_into(&commands, &mut last_command, &mut log, COMMAND)?;
-        commands.drain_wakeups()?;
-        if lockstep {
-            for sub in others {
-                sub.drain_wakeups()?;
-            }
-            if let Some(prev) = previous.filter(|p| p.header.seq + 1 == k) {
-                let j = prev.header.seq;
-                if w_on {
-                    tick.wind = fallback.wait_for_seq(&wind, j, timeout)?;
-                    log.write(WIND, &tick.wind.header, &tick.wind);
+    each_state(
+        &mut sh,
+        &state,
+        if lockstep { &[] } else { &others },
+        true,
+        |_, s| {
+            let k = s.header.seq;
+            final_state = s;
+            log.write(STATE, &s.header, &s);
+            // Commands are rare and off the tick: whatever arrived goes to the log (the audit trail).
+            drain_into(&commands, &mut last_command, &mut log, COMMAND)?;
+            commands.drain_wakeups()?;
+            if lockstep {
+                for sub in others {
+                    sub.drain_wakeups()?;
                 }
-                if m_on {
-                    tick.reference = fallback.wait_for_seq(&reference, j, timeout)?;
-                    log.write(REFERENCE, &tick.reference.header, &tick.reference);
+                if let Some(prev) = previous.filter(|p| p.header.seq + 1 == k) {
+                    let j = prev.header.seq;
+                    if w_on {
+                        tick.wind = fallback.wait_for_seq(&wind, j, timeout)?;
+                        log.write(WIND, &tick.wind.header, &tick.wind);
+                    }
+                    if m_on {
+                        tick.reference = fallback.wait_for_seq(&reference, j, timeout)?;
+                        log.write(REFERENCE, &tick.reference.header, &tick.reference);
+                    }
+                    if p_on {
+                        tick.status = fallback.wait_for_seq(&status, j, timeout)?;
+                        tick.setpoint = fallback.wait_for_seq(&setpoint, j, timeout)?;
+                        log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status);
+                        log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint);
+                    }
+                    if a_on {
+                        tick.attitude_status =
+                            fallback.wait_for_seq(&attitude_status, j, timeout)?;
+                        tick.actuator = fallback.wait_for_seq(&actuator, j, timeout)?;
+                        log.write(
+                            ATTITUDE_STATUS,
+                            &tick.attitude_status.header,
+                            &tick.attitude_status,
+                        );
+                        log.write(ACTUATOR, &tick.actuator.header, &tick.actuator);
+                    }
+                    metrics.add(
+                        tick_time(j, cfg.scenario.dt_s),
+                        prev.p,
+                        tick.reference.p,
+                        tick.actuator.thrust,
+                        tick.actuator.torque,
+                    );
                 }
-                if p_on {
-                    tick.status = fallback.wait_for_seq(&status, j, timeout)?;
-                    tick.setpoint = fallback.wait_for_seq(&setpoint, j, timeout)?;
-                    log.write(CONTROLLER_STATUS, &tick.status.header, &tick.status);
-                    log.write(ATTITUDE_SETPOINT, &tick.setpoint.header, &tick.setpoint);
+                previous = Some(s);
+                let logged = k.saturating_sub(1);
+                if k % LOGGER_ACK_EVERY == 0 || k >= steps {
+                    ack(if k >= steps { k } else { logged })?;
                 }
-                if a_on {
-                    tick.attitude_status = fallback.wait_for_seq(&attitude_status, j, timeout)?;
-                    tick.actuator = fallback.wait_for_seq(&actuator, j, timeout)?;
-                    log.write(ATTITUDE_STATUS, &tick.attitude_status.header, &tick.attitude_status);
-                    log.write(ACTUATOR, &tick.actuator.header, &tick.actuator);
+            } else {
+                if k < steps {
+                    drain_into(&wind, &mut tick.wind, &mut log, WIND)?;
+                    drain_into(&reference, &mut tick.reference, &mut log, REFERENCE)?;
+                    drain_into(&setpoint, &mut tick.setpoint, &mut log, ATTITUDE_SETPOINT)?;
+                    drain_into(&status, &mut tick.status, &mut log, CONTROLLER_STATUS)?;
+                    drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
+                    drain_into(
+                        &attitude_status,
+                        &mut tick.attitude_status,
+                        &mut log,
+                        ATTITUDE_STATUS,
+                    )?;
+                    drain_into(&link_status, &mut tick.link, &mut log, LINK_STATUS)?;
+                    // Before the first reference there is nothing to track (the zero default is not one).
+                    if tick.reference.header.flags & flags::VALID != 0 {
+                        metrics.add(
+                            tick_time(k, cfg.scenario.dt_s),
+                            s.p,
+                            tick.reference.p,
+                            tick.actuator.thrust,
+                            tick.actuator.torque,
+                        );
+                    }
                 }
-                metrics.add(tick_time(j, cfg.scenario.dt_s), prev.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
-            }
-            previous = Some(s);
-            let logged = k.saturating_sub(1);
-            if k % LOGGER_ACK_EVERY == 0 || k >= steps {
-                ack(if k >= steps { k } else { logged })?;
-            }
-        } else {
-            if k < steps {
-                drain_into(&wind, &mut tick.wind, &mut log, WIND)?;
-                drain_into(&reference, &mut tick.reference, &mut log, REFERENCE)?;
-                drain_into(&setpoint, &mut tick.setpoint, &mut log, ATTITUDE_SETPOINT)?;
-                drain_into(&status, &mut tick.status, &mut log, CONTROLLER_STATUS)?;
-                drain_into(&actuator, &mut tick.actuator, &mut log, ACTUATOR)?;
-                drain_into(&attitude_status, &mut tick.attitude_status, &mut log, ATTITUDE_STATUS)?;
-                drain_into(&link_status, &mut tick.link, &mut log, LINK_STATUS)?;
-                // Before the first reference there is nothing to track (the zero default is not one).
-                if tick.reference.header.flags & flags::VALID != 0 {
-                    metrics.add(tick_time(k, cfg.scenario.dt_s), s.p, tick.reference.p, tick.actuator.thrust, tick.actuator.torque);
+                if k % LOGGER_ACK_EVERY == 0 || s.header.flags & flags::END != 0 {
+                    ack(k)?;
                 }
             }
-            if k % LOGGER_ACK_EVERY == 0 || s.header.flags & flags::END != 0 {
-                ack(k)?;
-            }
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     log.finish();
-    let summary = metrics.summary(launch.controller.name(), cfg.seed, tick_time(final_state.header.seq, cfg.scenario.dt_s), started.elapsed().as_secs_f64(), &final_state, crate::sim::reading(&cfg));
+    let summary = metrics.summary(
+        launch.controller.name(),
+        cfg.seed,
+        tick_time(final_state.header.seq, cfg.scenario.dt_s),
+        started.elapsed().as_secs_f64(),
+        &final_state,
+        crate::sim::reading(&cfg),
+    );
     let path = run_dir.join("summary.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
 /// Real time: every sample that arrived goes to the log; the newest is the tick's.
-fn drain_into<T: Message + serde::Serialize + Default>(sub: &Subscriber<T>, slot: &mut T, log: &mut Recording, topic: &str) -> anyhow::Result<()> {
+fn drain_into<T: Message + serde::Serialize + Default>(
+    sub: &Subscriber<T>,
+    slot: &mut T,
+    log: &mut Recording,
+    topic: &str,
+) -> anyhow::Result<()> {
     while let Some(x) = sub.next()? {
         log.write(topic, x.header(), &x);
         *slot = x;

@@ -27,10 +27,26 @@ pub enum NodeKind {
 
 impl NodeKind {
     /// The simulation graph of `launch/sim.toml`.
-    pub const BUILT_IN: [NodeKind; 6] = [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger];
+    pub const BUILT_IN: [NodeKind; 6] = [
+        Self::Plant,
+        Self::Wind,
+        Self::Mission,
+        Self::Position,
+        Self::Attitude,
+        Self::Logger,
+    ];
     /// Every kind `skyloop node` runs.
-    pub const RUNNABLE: [NodeKind; 9] =
-        [Self::Plant, Self::Wind, Self::Mission, Self::Position, Self::Attitude, Self::Logger, Self::Gateway, Self::HilBridge, Self::VehicleEmulator];
+    pub const RUNNABLE: [NodeKind; 9] = [
+        Self::Plant,
+        Self::Wind,
+        Self::Mission,
+        Self::Position,
+        Self::Attitude,
+        Self::Logger,
+        Self::Gateway,
+        Self::HilBridge,
+        Self::VehicleEmulator,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -65,8 +81,26 @@ impl NodeKind {
             Self::Mission => &[STATE, COMMAND],
             Self::Position => &[STATE, REFERENCE],
             Self::Attitude => &[STATE, ATTITUDE_SETPOINT],
-            Self::Logger => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS, COMMAND, LINK_STATUS],
-            Self::Gateway => &[STATE, WIND, REFERENCE, ATTITUDE_SETPOINT, ACTUATOR, CONTROLLER_STATUS, ATTITUDE_STATUS],
+            Self::Logger => &[
+                STATE,
+                WIND,
+                REFERENCE,
+                ATTITUDE_SETPOINT,
+                ACTUATOR,
+                CONTROLLER_STATUS,
+                ATTITUDE_STATUS,
+                COMMAND,
+                LINK_STATUS,
+            ],
+            Self::Gateway => &[
+                STATE,
+                WIND,
+                REFERENCE,
+                ATTITUDE_SETPOINT,
+                ACTUATOR,
+                CONTROLLER_STATUS,
+                ATTITUDE_STATUS,
+            ],
             Self::HilBridge => &[ATTITUDE_SETPOINT, ACTUATOR],
             Self::External | Self::VehicleEmulator => &[],
         }
@@ -95,10 +129,26 @@ impl NodeKind {
     pub fn reads(self) -> &'static [&'static str] {
         match self {
             Self::Plant => &["config.scenario", "config.vehicle", "config.failsafe"],
-            Self::Wind => &["config.seed", "config.scenario", "config.wind", "config.mission"],
+            Self::Wind => &[
+                "config.seed",
+                "config.scenario",
+                "config.wind",
+                "config.mission",
+            ],
             Self::Mission => &["config.scenario", "config.mission", "config.commands"],
-            Self::Position => &["controller", "config.scenario", "config.vehicle", "config.controllers"],
-            Self::Attitude => &["controller", "config.scenario", "config.vehicle", "config.controllers", "config.failsafe"],
+            Self::Position => &[
+                "controller",
+                "config.scenario",
+                "config.vehicle",
+                "config.controllers",
+            ],
+            Self::Attitude => &[
+                "controller",
+                "config.scenario",
+                "config.vehicle",
+                "config.controllers",
+                "config.failsafe",
+            ],
             Self::Gateway => &["config.gateway", "config.commands", "config.mission"],
             Self::HilBridge => &["config.scenario", "config.hil"],
             // The logger records the whole launch in its metadata: a new one starts a new file.
@@ -117,5 +167,8 @@ impl std::fmt::Display for NodeKind {
 
 /// How many of `graph`'s nodes read `topic`.
 pub fn readers(graph: &[NodeKind], topic: &str) -> usize {
-    graph.iter().filter(|k| k.subscribes().contains(&topic)).count()
+    graph
+        .iter()
+        .filter(|k| k.subscribes().contains(&topic))
+        .count()
 }

@@ -7,15 +7,36 @@ use skyloop_types::{ControllerKind, Controllers};
 
 fn step(c: &mut Criterion) {
     let gains = Controllers::default();
-    let model = Model { mass: 0.65, inertia: Vector3::new(0.0075, 0.0075, 0.013), gravity: 9.81 };
-    let state = State { p: Vector3::new(1.1, -0.9, 2.05), v: Vector3::new(0.1, 0.0, -0.05), q: UnitQuaternion::from_euler_angles(0.03, -0.02, 0.1), omega: Vector3::new(0.1, -0.2, 0.05) };
-    let reference = Reference { p: Vector3::new(1.0, -1.0, 2.0), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+    let model = Model {
+        mass: 0.65,
+        inertia: Vector3::new(0.0075, 0.0075, 0.013),
+        gravity: 9.81,
+    };
+    let state = State {
+        p: Vector3::new(1.1, -0.9, 2.05),
+        v: Vector3::new(0.1, 0.0, -0.05),
+        q: UnitQuaternion::from_euler_angles(0.03, -0.02, 0.1),
+        omega: Vector3::new(0.1, -0.2, 0.05),
+    };
+    let reference = Reference {
+        p: Vector3::new(1.0, -1.0, 2.0),
+        v: Vector3::zeros(),
+        a: Vector3::zeros(),
+        yaw: 0.0,
+    };
     let mut group = c.benchmark_group("controller_step");
     for kind in ControllerKind::ALL {
         let mut ctl = build(kind, &gains);
-        group.bench_function(format!("{kind}/position"), |b| b.iter(|| ctl.position.step(&state, &reference, &model, 1e-3)));
+        group.bench_function(format!("{kind}/position"), |b| {
+            b.iter(|| ctl.position.step(&state, &reference, &model, 1e-3))
+        });
         let q_d = UnitQuaternion::from_euler_angles(0.05, 0.0, 0.0);
-        group.bench_function(format!("{kind}/attitude"), |b| b.iter(|| ctl.attitude.step(&state, &q_d, &Vector3::zeros(), &model, 1e-3)));
+        group.bench_function(format!("{kind}/attitude"), |b| {
+            b.iter(|| {
+                ctl.attitude
+                    .step(&state, &q_d, &Vector3::zeros(), &model, 1e-3)
+            })
+        });
     }
     group.finish();
 }

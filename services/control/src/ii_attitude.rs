@@ -15,12 +15,22 @@ pub struct IiAttitude {
 
 impl IiAttitude {
     pub fn new(gains: &IiAttitudeGains) -> Self {
-        Self { gains: gains.clone(), delta_hat: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            delta_hat: Vector3::zeros(),
+        }
     }
 }
 
 impl crate::AttitudeLaw for IiAttitude {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, _omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        _omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
         let g = &self.gains;
         let j = model.inertia;
         let w = state.omega;
@@ -34,7 +44,10 @@ impl crate::AttitudeLaw for IiAttitude {
         let beta = lambda.component_mul(&j).component_mul(&e2);
         let estimate = self.delta_hat + beta;
         // Eq 49.
-        let torque = gyro - estimate - j.component_mul(&(g.alpha * e1_dot + Vector3::from(g.k2).component_mul(&e2))) - g.k1 * e1;
+        let torque = gyro
+            - estimate
+            - j.component_mul(&(g.alpha * e1_dot + Vector3::from(g.k2).component_mul(&e2)))
+            - g.k1 * e1;
         let alpha_term = match g.alpha_term {
             AlphaTerm::WithInertia => g.alpha * j.component_mul(&e1_dot),
             AlphaTerm::Printed => g.alpha * e1_dot,
@@ -42,7 +55,11 @@ impl crate::AttitudeLaw for IiAttitude {
         // Eq 47.
         let rate = -lambda.component_mul(&(-gyro + torque + estimate + alpha_term));
         self.delta_hat += rate * dt;
-        AttitudeOutput { torque, delta_hat: estimate, error: e1 }
+        AttitudeOutput {
+            torque,
+            delta_hat: estimate,
+            error: e1,
+        }
     }
 }
 
@@ -53,9 +70,18 @@ mod tests {
 
     /// Rigid body J ω̇ = −ω×Jω + Γ + d, q̇ = ½ q ⊗ ω, integrated at `dt` with the exact
     /// exponential map for the attitude.
-    fn fly(gains: &IiAttitudeGains, q0: UnitQuaternion<f64>, disturbance: Vector3<f64>, seconds: f64) -> (UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>, f64) {
+    fn fly(
+        gains: &IiAttitudeGains,
+        q0: UnitQuaternion<f64>,
+        disturbance: Vector3<f64>,
+        seconds: f64,
+    ) -> (UnitQuaternion<f64>, Vector3<f64>, Vector3<f64>, f64) {
         let j = Vector3::new(0.0075, 0.0075, 0.013);
-        let model = Model { mass: 0.65, inertia: j, gravity: 9.81 };
+        let model = Model {
+            mass: 0.65,
+            inertia: j,
+            gravity: 9.81,
+        };
         let mut law = IiAttitude::new(gains);
         let (mut q, mut w) = (q0, Vector3::zeros());
         let dt = 1e-3;
@@ -63,9 +89,21 @@ mod tests {
         let mut max_angle_after_half: f64 = 0.0;
         let n = (seconds / dt) as usize;
         for k in 0..n {
-            let out = law.step(&State { p: Vector3::zeros(), v: Vector3::zeros(), q, omega: w }, &UnitQuaternion::identity(), &Vector3::zeros(), &model, dt);
+            let out = law.step(
+                &State {
+                    p: Vector3::zeros(),
+                    v: Vector3::zeros(),
+                    q,
+                    omega: w,
+                },
+                &UnitQuaternion::identity(),
+                &Vector3::zeros(),
+                &model,
+                dt,
+            );
             est = out.delta_hat;
-            let w_dot = (out.torque + disturbance - w.cross(&j.component_mul(&w))).component_div(&j);
+            let w_dot =
+                (out.torque + disturbance - w.cross(&j.component_mul(&w))).component_div(&j);
             q *= UnitQuaternion::from_scaled_axis(w * dt);
             w += w_dot * dt;
             if k > n / 2 {
@@ -78,13 +116,22 @@ mod tests {
     #[test]
     fn converges_from_large_errors_including_170_degrees() {
         let g = IiAttitudeGains::default();
-        for (axis, deg) in [(Vector3::x_axis(), 170.0), (Vector3::y_axis(), -170.0), (Vector3::z_axis(), 170.0), (Vector3::x_axis(), 90.0)] {
+        for (axis, deg) in [
+            (Vector3::x_axis(), 170.0),
+            (Vector3::y_axis(), -170.0),
+            (Vector3::z_axis(), 170.0),
+            (Vector3::x_axis(), 90.0),
+        ] {
             let q0 = UnitQuaternion::from_axis_angle(&axis, f64::to_radians(deg));
             let (q, w, _, _) = fly(&g, q0, Vector3::zeros(), 30.0);
             // Linearised, the closed loop has poles −1, −12.6 and −32.7 rad/s (docs/tuning.md);
             // the large-angle transient is slower, so the bound is set at e^{−6} ≈ 3e−3 of the
             // start after 30 s rather than the linear e^{−30}.
-            assert!(q.angle() < 3e-3 * f64::to_radians(deg.abs()), "{deg}° about {axis:?}: left {}°", q.angle().to_degrees());
+            assert!(
+                q.angle() < 3e-3 * f64::to_radians(deg.abs()),
+                "{deg}° about {axis:?}: left {}°",
+                q.angle().to_degrees()
+            );
             assert!(w.norm() < 1e-2);
         }
     }
@@ -93,16 +140,39 @@ mod tests {
     #[test]
     fn constant_disturbance_is_estimated_and_rejected() {
         let d = Vector3::new(0.02, -0.01, 0.005);
-        let (q, _, est, _) = fly(&IiAttitudeGains::default(), UnitQuaternion::identity(), d, 40.0);
-        assert!((est - d).norm() < 0.02 * d.norm(), "estimate {est:?} vs {d:?}");
+        let (q, _, est, _) = fly(
+            &IiAttitudeGains::default(),
+            UnitQuaternion::identity(),
+            d,
+            40.0,
+        );
+        assert!(
+            (est - d).norm() < 0.02 * d.norm(),
+            "estimate {est:?} vs {d:?}"
+        );
         assert!(q.angle() < 1e-3, "angle {}", q.angle());
     }
 
     #[test]
     fn zero_error_gives_gyroscopic_torque_only() {
-        let model = Model { mass: 0.65, inertia: Vector3::new(0.0075, 0.0075, 0.013), gravity: 9.81 };
+        let model = Model {
+            mass: 0.65,
+            inertia: Vector3::new(0.0075, 0.0075, 0.013),
+            gravity: 9.81,
+        };
         let mut law = IiAttitude::new(&IiAttitudeGains::default());
-        let out = law.step(&State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros() }, &UnitQuaternion::identity(), &Vector3::zeros(), &model, 1e-3);
+        let out = law.step(
+            &State {
+                p: Vector3::zeros(),
+                v: Vector3::zeros(),
+                q: UnitQuaternion::identity(),
+                omega: Vector3::zeros(),
+            },
+            &UnitQuaternion::identity(),
+            &Vector3::zeros(),
+            &model,
+            1e-3,
+        );
         assert_eq!(out.torque, Vector3::zeros());
     }
 }

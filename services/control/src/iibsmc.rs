@@ -41,7 +41,10 @@ pub struct IiBsmc {
 
 impl IiBsmc {
     pub fn new(gains: &IiPositionGains) -> Self {
-        Self { gains: gains.clone(), delta_hat: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            delta_hat: Vector3::zeros(),
+        }
     }
 
     /// Δ̂_eT = Δ̂_T + β_T (eq 26): the estimate of the lumped disturbance Δ_T once z_T → 0.
@@ -54,12 +57,14 @@ impl IiBsmc {
         let g = &self.gains;
         let rho = Vector3::from(g.rho);
         let gamma = Vector3::from(g.gamma);
-        let switching = Vector3::from(g.q1).component_mul(&e.s.map(|s| (s / g.boundary_layer).tanh()))
+        let switching = Vector3::from(g.q1)
+            .component_mul(&e.s.map(|s| (s / g.boundary_layer).tanh()))
             + Vector3::from(g.q2).component_mul(&e.s);
         let feedback = match g.law {
             // −(ρ² + I) e_1T − (γ − ρ) e_2T
             PositionLaw::Printed => {
-                (rho.component_mul(&rho) + Vector3::repeat(1.0)).component_mul(&e.e1) + (gamma - rho).component_mul(&e.e2)
+                (rho.component_mul(&rho) + Vector3::repeat(1.0)).component_mul(&e.e1)
+                    + (gamma - rho).component_mul(&e.e2)
             }
             // With ṡ = ë_1 + (ρ + γ) ė_1, V̇ = −(ρ+γ)‖e_1‖² − sᵀQ… needs u_eq ∋ −(ρ+γ) ė_1 − e_1.
             PositionLaw::Corrected => (rho + gamma).component_mul(&e.e1_dot) + e.e1,
@@ -68,7 +73,13 @@ impl IiBsmc {
     }
 
     /// Δ̂̇_T of eq 25 (printed: `− ρ ė_1T`; corrected: `+ ρ ė_1T`).
-    fn delta_hat_rate(&self, e: &TrackingErrors, u_p: &Vector3<f64>, r: &Reference, gravity: f64) -> Vector3<f64> {
+    fn delta_hat_rate(
+        &self,
+        e: &TrackingErrors,
+        u_p: &Vector3<f64>,
+        r: &Reference,
+        gravity: f64,
+    ) -> Vector3<f64> {
         let g = &self.gains;
         let lambda = Vector3::from(g.lambda);
         let rho_term = Vector3::from(g.rho).component_mul(&e.e1_dot);
@@ -76,7 +87,8 @@ impl IiBsmc {
             PositionLaw::Printed => -rho_term,
             PositionLaw::Corrected => rho_term,
         };
-        let predicted_e2_rate = -Vector3::z() * gravity + u_p + self.disturbance_estimate(e) - r.a + rho_term;
+        let predicted_e2_rate =
+            -Vector3::z() * gravity + u_p + self.disturbance_estimate(e) - r.a + rho_term;
         -lambda.component_mul(&predicted_e2_rate)
     }
 }
@@ -88,7 +100,14 @@ impl crate::PositionLaw for IiBsmc {
         let estimate = self.disturbance_estimate(&e);
         self.delta_hat += self.delta_hat_rate(&e, &u_p, r, model.gravity) * dt;
         let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: estimate, sliding_surface: e.s }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: estimate,
+            sliding_surface: e.s,
+        }
     }
 }
 
@@ -99,7 +118,12 @@ mod tests {
     use nalgebra::UnitQuaternion;
 
     fn hover_ref() -> Reference {
-        Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 }
+        Reference {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw: 0.0,
+        }
     }
 
     const G: f64 = 9.81;
@@ -109,15 +133,27 @@ mod tests {
     /// up to the O(dt) error of explicit Euler.
     #[test]
     fn estimate_converges_at_the_rate_of_eq15() {
-        let gains = IiPositionGains { law: PositionLaw::Corrected, ..Default::default() };
+        let gains = IiPositionGains {
+            law: PositionLaw::Corrected,
+            ..Default::default()
+        };
         let lambda = gains.lambda[0];
         let mut law = IiBsmc::new(&gains);
-        let model = Model { mass: 1.0, inertia: Vector3::repeat(0.01), gravity: G };
+        let model = Model {
+            mass: 1.0,
+            inertia: Vector3::repeat(0.01),
+            gravity: G,
+        };
         let delta = Vector3::new(0.8, -0.5, 1.5);
         let (mut p, mut v) = (Vector3::new(0.3, -0.2, 0.1), Vector3::zeros());
         let dt = 5e-4;
         let r = hover_ref();
-        let state = |p, v| State { p, v, q: UnitQuaternion::identity(), omega: Vector3::zeros() };
+        let state = |p, v| State {
+            p,
+            v,
+            q: UnitQuaternion::identity(),
+            omega: Vector3::zeros(),
+        };
         let z0 = {
             let e = TrackingErrors::new(&gains, &state(p, v), &r);
             law.disturbance_estimate(&e) - delta
@@ -135,7 +171,10 @@ mod tests {
                 // Explicit Euler on ż = −λz: relative error ≈ λ² t dt / 2, plus the O(dt) lag of
                 // evaluating z after the state update.
                 let tol = z0.norm() * (lambda * lambda * t * dt + 2.0 * lambda * dt) + 1e-9;
-                assert!((z - predicted).norm() < tol + 0.02 * z0.norm() * (-lambda * t).exp(), "t={t} z={z:?} pred={predicted:?}");
+                assert!(
+                    (z - predicted).norm() < tol + 0.02 * z0.norm() * (-lambda * t).exp(),
+                    "t={t} z={z:?} pred={predicted:?}"
+                );
             }
         }
         // And the tracking error vanishes: the disturbance is rejected.
@@ -148,14 +187,28 @@ mod tests {
     fn printed_law_is_stable_and_rejects_a_constant_disturbance() {
         let gains = IiPositionGains::default();
         let mut law = IiBsmc::new(&gains);
-        let model = Model { mass: 1.0, inertia: Vector3::repeat(0.01), gravity: G };
+        let model = Model {
+            mass: 1.0,
+            inertia: Vector3::repeat(0.01),
+            gravity: G,
+        };
         let delta = Vector3::new(-1.0, 0.5, 2.0);
         let (mut p, mut v) = (Vector3::new(1.0, 1.0, -1.0), Vector3::zeros());
         let dt = 1e-3;
         let r = hover_ref();
         let mut last_estimate = Vector3::zeros();
         for _ in 0..40_000 {
-            let out = law.step(&State { p, v, q: UnitQuaternion::identity(), omega: Vector3::zeros() }, &r, &model, dt);
+            let out = law.step(
+                &State {
+                    p,
+                    v,
+                    q: UnitQuaternion::identity(),
+                    omega: Vector3::zeros(),
+                },
+                &r,
+                &model,
+                dt,
+            );
             last_estimate = out.delta_hat;
             v += (out.accel_cmd - Vector3::z() * G + delta) * dt;
             p += v * dt;
@@ -167,8 +220,22 @@ mod tests {
     #[test]
     fn thrust_uses_the_mass_estimate() {
         let mut law = IiBsmc::new(&IiPositionGains::default());
-        let model = Model { mass: 0.52, inertia: Vector3::repeat(0.01), gravity: G };
-        let out = law.step(&State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros() }, &hover_ref(), &model, 1e-3);
+        let model = Model {
+            mass: 0.52,
+            inertia: Vector3::repeat(0.01),
+            gravity: G,
+        };
+        let out = law.step(
+            &State {
+                p: Vector3::zeros(),
+                v: Vector3::zeros(),
+                q: UnitQuaternion::identity(),
+                omega: Vector3::zeros(),
+            },
+            &hover_ref(),
+            &model,
+            1e-3,
+        );
         assert!((out.thrust - 0.52 * G).abs() < 1e-12);
         assert!(out.q_d.angle() < 1e-12);
     }

@@ -73,11 +73,24 @@ pub struct AttitudeOutput {
 }
 
 pub trait PositionLaw: Send {
-    fn step(&mut self, state: &State, reference: &Reference, model: &Model, dt: f64) -> PositionOutput;
+    fn step(
+        &mut self,
+        state: &State,
+        reference: &Reference,
+        model: &Model,
+        dt: f64,
+    ) -> PositionOutput;
 }
 
 pub trait AttitudeLaw: Send {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput;
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput;
 }
 
 /// A full controller: position law and attitude law.
@@ -89,19 +102,29 @@ pub struct Controller {
 /// Builds the controller `kind` with its gains from `gains`.
 pub fn build(kind: ControllerKind, gains: &Controllers) -> Controller {
     use baselines::*;
-    let ii_att = || Box::new(ii_attitude::IiAttitude::new(&gains.iibsmc.attitude)) as Box<dyn AttitudeLaw>;
+    let ii_att =
+        || Box::new(ii_attitude::IiAttitude::new(&gains.iibsmc.attitude)) as Box<dyn AttitudeLaw>;
     match kind {
-        ControllerKind::Iibsmc => Controller { position: Box::new(iibsmc::IiBsmc::new(&gains.iibsmc.position)), attitude: ii_att() },
-        ControllerKind::IibsmcPid => {
-            Controller { position: Box::new(pid::EquivalentPid::new(&gains.iibsmc.position)), attitude: ii_att() }
-        }
-        ControllerKind::Pid => Controller { position: Box::new(pid::PidPosition::new(&gains.pid)), attitude: Box::new(pid::PidAttitude::new(&gains.pid)) },
-        ControllerKind::Qism => {
-            Controller { position: Box::new(qism::QismPosition::new(&gains.qism)), attitude: Box::new(qism::QismAttitude::new(&gains.qism)) }
-        }
-        ControllerKind::Rabc => {
-            Controller { position: Box::new(rabc::RabcPosition::new(&gains.rabc)), attitude: Box::new(rabc::RabcAttitude::new(&gains.rabc)) }
-        }
+        ControllerKind::Iibsmc => Controller {
+            position: Box::new(iibsmc::IiBsmc::new(&gains.iibsmc.position)),
+            attitude: ii_att(),
+        },
+        ControllerKind::IibsmcPid => Controller {
+            position: Box::new(pid::EquivalentPid::new(&gains.iibsmc.position)),
+            attitude: ii_att(),
+        },
+        ControllerKind::Pid => Controller {
+            position: Box::new(pid::PidPosition::new(&gains.pid)),
+            attitude: Box::new(pid::PidAttitude::new(&gains.pid)),
+        },
+        ControllerKind::Qism => Controller {
+            position: Box::new(qism::QismPosition::new(&gains.qism)),
+            attitude: Box::new(qism::QismAttitude::new(&gains.qism)),
+        },
+        ControllerKind::Rabc => Controller {
+            position: Box::new(rabc::RabcPosition::new(&gains.rabc)),
+            attitude: Box::new(rabc::RabcAttitude::new(&gains.rabc)),
+        },
         ControllerKind::Geometric => Controller {
             position: Box::new(geometric::GeometricPosition::new(&gains.geometric)),
             attitude: Box::new(geometric::GeometricAttitude::new(&gains.geometric)),

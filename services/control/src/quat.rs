@@ -13,24 +13,38 @@ pub fn xi(q: &Quaternion<f64>) -> Matrix4x3<f64> {
     let qv = q.imag();
     let lower = Matrix3::identity() * q.w + skew(&qv);
     Matrix4x3::new(
-        -qv.x, -qv.y, -qv.z, //
-        lower[(0, 0)], lower[(0, 1)], lower[(0, 2)],
-        lower[(1, 0)], lower[(1, 1)], lower[(1, 2)],
-        lower[(2, 0)], lower[(2, 1)], lower[(2, 2)],
+        -qv.x,
+        -qv.y,
+        -qv.z, //
+        lower[(0, 0)],
+        lower[(0, 1)],
+        lower[(0, 2)],
+        lower[(1, 0)],
+        lower[(1, 1)],
+        lower[(1, 2)],
+        lower[(2, 0)],
+        lower[(2, 1)],
+        lower[(2, 2)],
     )
 }
 
 /// R(q) of eq 4: `(q0² − q_vᵀq_v) I + 2 q_v q_vᵀ + 2 q0 [q_v×]`.
 pub fn rotation(q: &Quaternion<f64>) -> Matrix3<f64> {
     let qv = q.imag();
-    Matrix3::identity() * (q.w * q.w - qv.dot(&qv)) + 2.0 * qv * qv.transpose() + 2.0 * q.w * skew(&qv)
+    Matrix3::identity() * (q.w * q.w - qv.dot(&qv))
+        + 2.0 * qv * qv.transpose()
+        + 2.0 * q.w * skew(&qv)
 }
 
 /// The attitude error of eq 5, `q̃ = q_d* ⊗ q`, flipped into the hemisphere `q̃0 ≥ 0`
 /// (NOTES.md (j)) so that the law never unwinds the long way round.
 pub fn error(q_d: &UnitQuaternion<f64>, q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
     let e = q_d.conjugate() * q;
-    if e.w < 0.0 { UnitQuaternion::new_unchecked(-e.into_inner()) } else { e }
+    if e.w < 0.0 {
+        UnitQuaternion::new_unchecked(-e.into_inner())
+    } else {
+        e
+    }
 }
 
 /// T(q̃) of eq 32: `½ (q̃0 I + [q̃_v×])`, so that `q̃̇_v = T(q̃) ω` for a constant q_d.
@@ -49,10 +63,20 @@ pub struct AngleError {
     pub theta_dot: Vector3<f64>,
 }
 
-pub fn angle_error(q_d: &UnitQuaternion<f64>, q: &UnitQuaternion<f64>, omega: &Vector3<f64>, omega_d: &Vector3<f64>) -> AngleError {
+pub fn angle_error(
+    q_d: &UnitQuaternion<f64>,
+    q: &UnitQuaternion<f64>,
+    omega: &Vector3<f64>,
+    omega_d: &Vector3<f64>,
+) -> AngleError {
     let q_err = error(q_d, q);
     let rate = omega - q_err.inverse() * omega_d;
-    AngleError { q: q_err, theta: 2.0 * q_err.imag(), rate, theta_dot: 2.0 * t_matrix(q_err.quaternion()) * rate }
+    AngleError {
+        q: q_err,
+        theta: 2.0 * q_err.imag(),
+        rate,
+        theta_dot: 2.0 * t_matrix(q_err.quaternion()) * rate,
+    }
 }
 
 /// Which branch of Shepperd's method converts a rotation matrix.
@@ -72,16 +96,48 @@ pub fn from_rotation_shepperd(r: &Matrix3<f64>) -> (UnitQuaternion<f64>, Shepper
     let (d0, d1, d2) = (r[(0, 0)], r[(1, 1)], r[(2, 2)]);
     let (q, branch) = if tr >= d0 && tr >= d1 && tr >= d2 {
         let s = 2.0 * (1.0 + tr).sqrt();
-        (Quaternion::new(0.25 * s, (r[(2, 1)] - r[(1, 2)]) / s, (r[(0, 2)] - r[(2, 0)]) / s, (r[(1, 0)] - r[(0, 1)]) / s), ShepperdBranch::Trace)
+        (
+            Quaternion::new(
+                0.25 * s,
+                (r[(2, 1)] - r[(1, 2)]) / s,
+                (r[(0, 2)] - r[(2, 0)]) / s,
+                (r[(1, 0)] - r[(0, 1)]) / s,
+            ),
+            ShepperdBranch::Trace,
+        )
     } else if d0 >= d1 && d0 >= d2 {
         let s = 2.0 * (1.0 + d0 - d1 - d2).sqrt();
-        (Quaternion::new((r[(2, 1)] - r[(1, 2)]) / s, 0.25 * s, (r[(0, 1)] + r[(1, 0)]) / s, (r[(0, 2)] + r[(2, 0)]) / s), ShepperdBranch::X)
+        (
+            Quaternion::new(
+                (r[(2, 1)] - r[(1, 2)]) / s,
+                0.25 * s,
+                (r[(0, 1)] + r[(1, 0)]) / s,
+                (r[(0, 2)] + r[(2, 0)]) / s,
+            ),
+            ShepperdBranch::X,
+        )
     } else if d1 >= d2 {
         let s = 2.0 * (1.0 - d0 + d1 - d2).sqrt();
-        (Quaternion::new((r[(0, 2)] - r[(2, 0)]) / s, (r[(0, 1)] + r[(1, 0)]) / s, 0.25 * s, (r[(1, 2)] + r[(2, 1)]) / s), ShepperdBranch::Y)
+        (
+            Quaternion::new(
+                (r[(0, 2)] - r[(2, 0)]) / s,
+                (r[(0, 1)] + r[(1, 0)]) / s,
+                0.25 * s,
+                (r[(1, 2)] + r[(2, 1)]) / s,
+            ),
+            ShepperdBranch::Y,
+        )
     } else {
         let s = 2.0 * (1.0 - d0 - d1 + d2).sqrt();
-        (Quaternion::new((r[(1, 0)] - r[(0, 1)]) / s, (r[(0, 2)] + r[(2, 0)]) / s, (r[(1, 2)] + r[(2, 1)]) / s, 0.25 * s), ShepperdBranch::Z)
+        (
+            Quaternion::new(
+                (r[(1, 0)] - r[(0, 1)]) / s,
+                (r[(0, 2)] + r[(2, 0)]) / s,
+                (r[(1, 2)] + r[(2, 1)]) / s,
+                0.25 * s,
+            ),
+            ShepperdBranch::Z,
+        )
     };
     (UnitQuaternion::from_quaternion(q), branch)
 }
@@ -93,7 +149,9 @@ mod tests {
 
     fn any_quat() -> impl Strategy<Value = UnitQuaternion<f64>> {
         (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64)
-            .prop_filter("non-degenerate", |(w, x, y, z)| w * w + x * x + y * y + z * z > 1e-3)
+            .prop_filter("non-degenerate", |(w, x, y, z)| {
+                w * w + x * x + y * y + z * z > 1e-3
+            })
             .prop_map(|(w, x, y, z)| UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)))
     }
 
@@ -150,13 +208,34 @@ mod tests {
     fn shepperd_every_branch() {
         use std::f64::consts::PI;
         let cases = [
-            (UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3), ShepperdBranch::Trace),
-            (UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI), ShepperdBranch::X),
-            (UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PI), ShepperdBranch::Y),
-            (UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI), ShepperdBranch::Z),
-            (UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 2.9), ShepperdBranch::X),
-            (UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -2.9), ShepperdBranch::Y),
-            (UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 3.1), ShepperdBranch::Z),
+            (
+                UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+                ShepperdBranch::Trace,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI),
+                ShepperdBranch::X,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), PI),
+                ShepperdBranch::Y,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), PI),
+                ShepperdBranch::Z,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 2.9),
+                ShepperdBranch::X,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -2.9),
+                ShepperdBranch::Y,
+            ),
+            (
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 3.1),
+                ShepperdBranch::Z,
+            ),
         ];
         for (q, want) in cases {
             let (back, branch) = from_rotation_shepperd(&rotation(q.quaternion()));

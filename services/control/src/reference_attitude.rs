@@ -46,7 +46,12 @@ mod tests {
 
     #[test]
     fn body_z_follows_the_commanded_acceleration_and_x_the_heading() {
-        for &(ax, ay, yaw) in &[(2.0, 0.0, 0.0), (-3.0, 1.0, 0.7), (0.5, -4.0, -2.5), (0.0, 0.0, 3.0)] {
+        for &(ax, ay, yaw) in &[
+            (2.0, 0.0, 0.0),
+            (-3.0, 1.0, 0.7),
+            (0.5, -4.0, -2.5),
+            (0.0, 0.0, 3.0),
+        ] {
             let a = Vector3::new(ax, ay, 9.81);
             let (q, u) = desired_attitude(&a, yaw, 1.0);
             let r = q.to_rotation_matrix();

@@ -14,7 +14,15 @@ const TICKS: u64 = 5_000;
 /// Seven topics every tick (as the graph's logger subscribes) plus a heartbeat every 100.
 const MESSAGES: u64 = TICKS * 7 + TICKS / 100;
 
-fn ticks() -> Vec<(VehicleState, Wind, Reference, AttitudeSetpoint, ControllerStatus, ControllerStatus, ActuatorCommand)> {
+fn ticks() -> Vec<(
+    VehicleState,
+    Wind,
+    Reference,
+    AttitudeSetpoint,
+    ControllerStatus,
+    ControllerStatus,
+    ActuatorCommand,
+)> {
     // Values with full mantissas, like a real run's (short decimal numbers would flatter JSON).
     let mut z = 0x1234_5678_u64;
     let mut f = move || {
@@ -26,25 +34,87 @@ fn ticks() -> Vec<(VehicleState, Wind, Reference, AttitudeSetpoint, ControllerSt
     };
     (0..TICKS)
         .map(|seq| {
-            let h = |source| Header { seq, t_sim_ns: seq * 1_000_000, t_pub_ns: 1_000_000_000 + seq * 33_000, source, flags: flags::VALID };
+            let h = |source| Header {
+                seq,
+                t_sim_ns: seq * 1_000_000,
+                t_pub_ns: 1_000_000_000 + seq * 33_000,
+                source,
+                flags: flags::VALID,
+            };
             (
-                VehicleState { header: h(source::PLANT), p: [f(), f(), f()], v: [f(), f(), f()], q: [f(), f(), f(), f()], omega: [f(), f(), f()] },
-                Wind { header: h(source::WIND), velocity: [f(), f(), f()], gust: [f(), f(), f()] },
-                Reference { header: h(source::MISSION), p: [f(), f(), f()], v: [f(), f(), f()], a: [f(), f(), f()], yaw: f() },
-                AttitudeSetpoint { header: h(source::POSITION), q_d: [f(), f(), f(), f()], thrust: f(), omega_d: [0.0; 3] },
-                ControllerStatus { header: h(source::POSITION), delta_t_hat: [f(), f(), f()], sliding_surface: [f(), f(), f()], position_error: [f(), f(), f()], ..Default::default() },
-                ControllerStatus { header: h(source::ATTITUDE), delta_r_hat: [f(), f(), f()], attitude_error: [f(), f(), f()], ..Default::default() },
-                ActuatorCommand { header: h(source::ATTITUDE), thrust: f(), torque: [f(), f(), f()], rotor_thrust: [0.0; 4] },
+                VehicleState {
+                    header: h(source::PLANT),
+                    p: [f(), f(), f()],
+                    v: [f(), f(), f()],
+                    q: [f(), f(), f(), f()],
+                    omega: [f(), f(), f()],
+                },
+                Wind {
+                    header: h(source::WIND),
+                    velocity: [f(), f(), f()],
+                    gust: [f(), f(), f()],
+                },
+                Reference {
+                    header: h(source::MISSION),
+                    p: [f(), f(), f()],
+                    v: [f(), f(), f()],
+                    a: [f(), f(), f()],
+                    yaw: f(),
+                },
+                AttitudeSetpoint {
+                    header: h(source::POSITION),
+                    q_d: [f(), f(), f(), f()],
+                    thrust: f(),
+                    omega_d: [0.0; 3],
+                },
+                ControllerStatus {
+                    header: h(source::POSITION),
+                    delta_t_hat: [f(), f(), f()],
+                    sliding_surface: [f(), f(), f()],
+                    position_error: [f(), f(), f()],
+                    ..Default::default()
+                },
+                ControllerStatus {
+                    header: h(source::ATTITUDE),
+                    delta_r_hat: [f(), f(), f()],
+                    attitude_error: [f(), f(), f()],
+                    ..Default::default()
+                },
+                ActuatorCommand {
+                    header: h(source::ATTITUDE),
+                    thrust: f(),
+                    torque: [f(), f(), f()],
+                    rotor_thrust: [0.0; 4],
+                },
             )
         })
         .collect()
 }
 
 fn meta() -> RunMetadata {
-    RunMetadata { vehicle: "uav1".into(), controller: "ii-bsmc".into(), seed: 1, mode: "lockstep".into(), scenario_toml: Config::default().to_toml(), ..Default::default() }
+    RunMetadata {
+        vehicle: "uav1".into(),
+        controller: "ii-bsmc".into(),
+        seed: 1,
+        mode: "lockstep".into(),
+        scenario_toml: Config::default().to_toml(),
+        ..Default::default()
+    }
 }
 
-fn write_all(path: &std::path::Path, opts: WriterOptions, data: &[(VehicleState, Wind, Reference, AttitudeSetpoint, ControllerStatus, ControllerStatus, ActuatorCommand)]) {
+fn write_all(
+    path: &std::path::Path,
+    opts: WriterOptions,
+    data: &[(
+        VehicleState,
+        Wind,
+        Reference,
+        AttitudeSetpoint,
+        ControllerStatus,
+        ControllerStatus,
+        ActuatorCommand,
+    )],
+) {
     let mut w = McapWriter::create_with(path, &meta(), opts).unwrap();
     for (s, wi, r, sp, ps, at, a) in data {
         w.write(STATE, &s.header, s).unwrap();
@@ -55,7 +125,12 @@ fn write_all(path: &std::path::Path, opts: WriterOptions, data: &[(VehicleState,
         w.write(ATTITUDE_STATUS, &at.header, at).unwrap();
         w.write(ACTUATOR, &a.header, a).unwrap();
         if s.header.seq % 100 == 0 {
-            let hb = Heartbeat { header: s.header, pid: 1, state: 1, ticks: s.header.seq };
+            let hb = Heartbeat {
+                header: s.header,
+                pid: 1,
+                state: 1,
+                ticks: s.header.seq,
+            };
             w.write(HEARTBEAT, &hb.header, &hb).unwrap();
         }
     }
@@ -73,13 +148,31 @@ fn bench(c: &mut Criterion) {
     g.sample_size(20);
     for (name, opts) in [
         ("default_chunks", WriterOptions::default()),
-        ("1MiB_chunks", WriterOptions { chunk_bytes: 1 << 20, max_chunk_span_ns: u64::MAX }),
-        ("16KiB_chunks", WriterOptions { chunk_bytes: 16 << 10, max_chunk_span_ns: u64::MAX }),
+        (
+            "1MiB_chunks",
+            WriterOptions {
+                chunk_bytes: 1 << 20,
+                max_chunk_span_ns: u64::MAX,
+            },
+        ),
+        (
+            "16KiB_chunks",
+            WriterOptions {
+                chunk_bytes: 16 << 10,
+                max_chunk_span_ns: u64::MAX,
+            },
+        ),
     ] {
-        g.bench_function(name, |b| b.iter(|| write_all(&path, opts, black_box(&data))));
+        g.bench_function(name, |b| {
+            b.iter(|| write_all(&path, opts, black_box(&data)))
+        });
         // (Absent when a filter skipped this bench.)
         if let Ok(m) = std::fs::metadata(&path) {
-            eprintln!("{name}: {} bytes for {MESSAGES} messages ({:.0} B/message)", m.len(), m.len() as f64 / MESSAGES as f64);
+            eprintln!(
+                "{name}: {} bytes for {MESSAGES} messages ({:.0} B/message)",
+                m.len(),
+                m.len() as f64 / MESSAGES as f64
+            );
             std::fs::remove_file(&path).ok();
         }
     }
@@ -106,7 +199,9 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(MESSAGES));
     g.sample_size(20);
     write_all(&path, WriterOptions::default(), &data);
-    g.bench_function("read_log", |b| b.iter(|| read_log(&path).unwrap().states.len()));
+    g.bench_function("read_log", |b| {
+        b.iter(|| read_log(&path).unwrap().states.len())
+    });
     g.finish();
     std::fs::remove_dir_all(&dir).ok();
 }

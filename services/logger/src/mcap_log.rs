@@ -85,7 +85,10 @@ impl RunMetadata {
             run.insert(k.to_string(), v);
         }
         BTreeMap::from([
-            (records::SCENARIO.to_string(), one("toml", &self.scenario_toml)),
+            (
+                records::SCENARIO.to_string(),
+                one("toml", &self.scenario_toml),
+            ),
             (records::LAUNCH.to_string(), one("toml", &self.launch_toml)),
             (records::BUILD.to_string(), build_info()),
             (records::RUN.to_string(), run),
@@ -94,7 +97,12 @@ impl RunMetadata {
 
     /// Rebuilds the metadata from a log's records (missing fields stay empty).
     pub fn from_records(r: &BTreeMap<String, BTreeMap<String, String>>) -> Self {
-        let get = |rec: &str, key: &str| r.get(rec).and_then(|m| m.get(key)).cloned().unwrap_or_default();
+        let get = |rec: &str, key: &str| {
+            r.get(rec)
+                .and_then(|m| m.get(key))
+                .cloned()
+                .unwrap_or_default()
+        };
         let mut extra = r.get(records::RUN).cloned().unwrap_or_default();
         for k in ["vehicle", "controller", "seed", "mode", "reading"] {
             extra.remove(k);
@@ -118,12 +126,24 @@ impl RunMetadata {
 fn build_info() -> BTreeMap<String, String> {
     let version = env!("CARGO_PKG_VERSION");
     let git = option_env!("SKYLOOP_GIT_DESCRIBE").unwrap_or("");
-    let described = if git.is_empty() { version.to_string() } else { format!("{version} ({git})") };
+    let described = if git.is_empty() {
+        version.to_string()
+    } else {
+        format!("{version} ({git})")
+    };
     BTreeMap::from([
         ("version".to_string(), version.to_string()),
         ("git".to_string(), git.to_string()),
         ("describe".to_string(), described),
-        ("profile".to_string(), if cfg!(debug_assertions) { "debug" } else { "release" }.to_string()),
+        (
+            "profile".to_string(),
+            if cfg!(debug_assertions) {
+                "debug"
+            } else {
+                "release"
+            }
+            .to_string(),
+        ),
         ("mcap".to_string(), mcap::LIBRARY_IDENTIFIER.to_string()),
     ])
 }
@@ -143,7 +163,10 @@ pub struct WriterOptions {
 
 impl Default for WriterOptions {
     fn default() -> Self {
-        Self { chunk_bytes: CHUNK_BYTES, max_chunk_span_ns: MAX_CHUNK_SPAN_NS }
+        Self {
+            chunk_bytes: CHUNK_BYTES,
+            max_chunk_span_ns: MAX_CHUNK_SPAN_NS,
+        }
     }
 }
 
@@ -170,7 +193,11 @@ impl McapWriter {
         Self::create_with(path, meta, WriterOptions::default())
     }
 
-    pub fn create_with(path: impl AsRef<Path>, meta: &RunMetadata, opts: WriterOptions) -> Result<Self> {
+    pub fn create_with(
+        path: impl AsRef<Path>,
+        meta: &RunMetadata,
+        opts: WriterOptions,
+    ) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
         let file = File::create(&path).map_err(LogError::io("creating", &path))?;
         // The chunk is assembled in memory by mcap (disable_seeking) and written in one go, so
@@ -180,11 +207,20 @@ impl McapWriter {
             .compression(None)
             .chunk_size(None)
             .disable_seeking(true)
-            .library(format!("skyloop-logger/{} {}", env!("CARGO_PKG_VERSION"), mcap::LIBRARY_IDENTIFIER));
+            .library(format!(
+                "skyloop-logger/{} {}",
+                env!("CARGO_PKG_VERSION"),
+                mcap::LIBRARY_IDENTIFIER
+            ));
         let sink = NoSeek::new(BufWriter::with_capacity(1 << 20, file));
         let mut inner = options.create(sink).map_err(LogError::mcap(&path))?;
         for (name, map) in meta.to_records() {
-            inner.write_metadata(&Metadata { name, metadata: map }).map_err(LogError::mcap(&path))?;
+            inner
+                .write_metadata(&Metadata {
+                    name,
+                    metadata: map,
+                })
+                .map_err(LogError::mcap(&path))?;
         }
         inner.flush().map_err(LogError::mcap(&path))?;
         Ok(Self {
@@ -203,27 +239,44 @@ impl McapWriter {
     /// Logs `sample` on `topic`: a short topic name (`topics::STATE`) becomes the channel
     /// `skyloop/<vehicle>/state`; a name starting with `skyloop/` is taken as it is. The
     /// channel and its schema are made on the topic's first sample, from `T::default()`.
-    pub fn write<T: Serialize + Default>(&mut self, topic: &str, header: &Header, sample: &T) -> Result<()> {
+    pub fn write<T: Serialize + Default>(
+        &mut self,
+        topic: &str,
+        header: &Header,
+        sample: &T,
+    ) -> Result<()> {
         self.write_at(topic, header.t_sim_ns, header, sample)
     }
 
     /// [`write`](Self::write) with an explicit `log_time`, for samples that carry no simulated
     /// time: heartbeats leave `t_sim_ns` 0, and would all sit at the start of the timeline
     /// (and widen every chunk's time range) unless the shell stamps them with the last tick's.
-    pub fn write_at<T: Serialize + Default>(&mut self, topic: &str, log_time_ns: u64, header: &Header, sample: &T) -> Result<()> {
+    pub fn write_at<T: Serialize + Default>(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        header: &Header,
+        sample: &T,
+    ) -> Result<()> {
         let channel_id = match self.channels.get(topic) {
             Some(&id) => id,
             None => self.add_channel::<T>(topic)?,
         };
         self.buf.clear();
-        serde_json::to_writer(&mut self.buf, sample).map_err(|source| LogError::Encode { topic: topic.to_string(), source })?;
+        serde_json::to_writer(&mut self.buf, sample).map_err(|source| LogError::Encode {
+            topic: topic.to_string(),
+            source,
+        })?;
 
         // Close the open chunk before this message would overfill it or stretch it too long.
         // A sample without simulated time (log time 0: unstamped heartbeats) does not count
         // for the span, or every heartbeat would cut a chunk short.
         let t = log_time_ns;
         let size = self.buf.len() as u64 + MESSAGE_RECORD_OVERHEAD;
-        let too_long = t != 0 && self.open_since_ns.is_some_and(|since| t.saturating_sub(since) >= self.opts.max_chunk_span_ns);
+        let too_long = t != 0
+            && self
+                .open_since_ns
+                .is_some_and(|since| t.saturating_sub(since) >= self.opts.max_chunk_span_ns);
         if self.open_bytes > 0 && (self.open_bytes + size > self.opts.chunk_bytes || too_long) {
             self.flush()?;
         }
@@ -236,9 +289,15 @@ impl McapWriter {
             channel_id,
             sequence: header.seq as u32,
             log_time: t,
-            publish_time: if header.t_pub_ns == 0 { t } else { header.t_pub_ns },
+            publish_time: if header.t_pub_ns == 0 {
+                t
+            } else {
+                header.t_pub_ns
+            },
         };
-        self.inner.write_to_known_channel(&mh, &self.buf).map_err(LogError::mcap(&self.path))?;
+        self.inner
+            .write_to_known_channel(&mh, &self.buf)
+            .map_err(LogError::mcap(&self.path))?;
         self.messages += 1;
         Ok(())
     }
@@ -264,14 +323,24 @@ impl McapWriter {
     }
 
     fn add_channel<T: Serialize + Default>(&mut self, topic: &str) -> Result<u16> {
-        let name = if topic.starts_with("skyloop/") { topic.to_string() } else { service_name(&self.vehicle, topic) };
+        let name = if topic.starts_with("skyloop/") {
+            topic.to_string()
+        } else {
+            service_name(&self.vehicle, topic)
+        };
         let type_name = schema_name::<T>();
         let schema = json_schema::<T>(&type_name);
         let data = serde_json::to_vec_pretty(&schema).expect("a JSON value serializes");
         let err = LogError::mcap(&self.path);
-        let schema_id = self.inner.add_schema(&type_name, "jsonschema", &data).map_err(err)?;
+        let schema_id = self
+            .inner
+            .add_schema(&type_name, "jsonschema", &data)
+            .map_err(err)?;
         let err = LogError::mcap(&self.path);
-        let id = self.inner.add_channel(schema_id, &name, "json", &BTreeMap::new()).map_err(err)?;
+        let id = self
+            .inner
+            .add_channel(schema_id, &name, "json", &BTreeMap::new())
+            .map_err(err)?;
         self.open_bytes += data.len() as u64 + name.len() as u64;
         self.channels.insert(topic.to_string(), id);
         Ok(id)
@@ -293,7 +362,10 @@ pub fn json_schema<T: Serialize + Default>(title: &str) -> Value {
     let value = serde_json::to_value(T::default()).expect("samples serialize to JSON");
     let mut schema = schema_of(&value);
     if let Value::Object(m) = &mut schema {
-        m.insert("$schema".into(), json!("http://json-schema.org/draft-07/schema#"));
+        m.insert(
+            "$schema".into(),
+            json!("http://json-schema.org/draft-07/schema#"),
+        );
         m.insert("title".into(), json!(title));
     }
     schema
@@ -302,7 +374,10 @@ pub fn json_schema<T: Serialize + Default>(title: &str) -> Value {
 fn schema_of(v: &Value) -> Value {
     match v {
         Value::Object(fields) => {
-            let properties: Map<String, Value> = fields.iter().map(|(k, v)| (k.clone(), schema_of(v))).collect();
+            let properties: Map<String, Value> = fields
+                .iter()
+                .map(|(k, v)| (k.clone(), schema_of(v)))
+                .collect();
             let required: Vec<&String> = fields.keys().collect();
             json!({ "type": "object", "properties": properties, "required": required })
         }

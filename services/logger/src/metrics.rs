@@ -27,7 +27,9 @@ impl SquareSums {
         for (sum, x) in self.e2.iter_mut().zip(e) {
             *sum += x * x;
         }
-        self.max_norm = self.max_norm.max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
+        self.max_norm = self
+            .max_norm
+            .max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
     }
 
     fn rms(&self) -> Rms {
@@ -36,7 +38,12 @@ impl SquareSums {
         }
         let n = self.n as f64;
         let [x, y, z] = self.e2.map(|s| (s / n).sqrt());
-        Rms { x, y, z, xyz: (x * x + y * y + z * z).sqrt() }
+        Rms {
+            x,
+            y,
+            z,
+            xyz: (x * x + y * y + z * z).sqrt(),
+        }
     }
 }
 
@@ -82,7 +89,10 @@ pub struct Summary {
 
 impl Metrics {
     pub fn new(window_start_s: f64) -> Self {
-        Self { window_start_s, ..Default::default() }
+        Self {
+            window_start_s,
+            ..Default::default()
+        }
     }
 
     /// Adds one tick at simulated time `t`.
@@ -110,12 +120,23 @@ impl Metrics {
 
     pub fn effort(&self) -> Effort {
         let n = self.all.n.max(1) as f64;
-        Effort { thrust_rms_n: (self.thrust2 / n).sqrt(), torque_rms_nm: (self.torque2 / n).sqrt() }
+        Effort {
+            thrust_rms_n: (self.thrust2 / n).sqrt(),
+            torque_rms_nm: (self.torque2 / n).sqrt(),
+        }
     }
 
     /// Finishes into a summary.
     #[allow(clippy::too_many_arguments)]
-    pub fn summary(&self, controller: &str, seed: u64, sim_s: f64, wall_s: f64, final_state: &VehicleState, reading: String) -> Summary {
+    pub fn summary(
+        &self,
+        controller: &str,
+        seed: u64,
+        sim_s: f64,
+        wall_s: f64,
+        final_state: &VehicleState,
+        reading: String,
+    ) -> Summary {
         Summary {
             controller: controller.to_string(),
             rms: self.all.rms(),

@@ -46,20 +46,31 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
     let winds = by_seq(&log.winds, |s| &s.header);
 
     let mut metrics = Metrics::new(window_start_s);
-    let mut trace = Trace { controller: controller.to_string(), rows: Vec::new() };
+    let mut trace = Trace {
+        controller: controller.to_string(),
+        rows: Vec::new(),
+    };
     let mut last_tick = None;
     for s in &states {
         let k = s.header.seq;
-        let (Some(r), Some(cmd)) = (references.get(&k), actuators.get(&k)) else { continue };
+        let (Some(r), Some(cmd)) = (references.get(&k), actuators.get(&k)) else {
+            continue;
+        };
         let t = k as f64 * dt; // the runner's tick_time
         metrics.add(t, s.p, r.p, cmd.thrust, cmd.torque);
         last_tick = Some(k);
         if k % trace_every != 0 {
             continue;
         }
-        let position = position_status.get(&k).copied().copied().unwrap_or_default();
+        let position = position_status
+            .get(&k)
+            .copied()
+            .copied()
+            .unwrap_or_default();
         // In the graph the attitude node publishes its half of the status on its own topic.
-        let delta_r_hat = attitude_status.get(&k).map_or(position.delta_r_hat, |a| a.delta_r_hat);
+        let delta_r_hat = attitude_status
+            .get(&k)
+            .map_or(position.delta_r_hat, |a| a.delta_r_hat);
         let q_d = setpoints.get(&k).map_or([1.0, 0.0, 0.0, 0.0], |sp| sp.q_d);
         trace.rows.push(TraceRow {
             t,
@@ -79,12 +90,24 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
 
     let final_state = states.last().copied().copied().unwrap_or_default();
     let sim_s = last_tick.map_or(0.0, |k| (k + 1) as f64 * dt);
-    let stamps = || log.states.iter().map(|s| s.header.t_pub_ns).filter(|&t| t != 0);
+    let stamps = || {
+        log.states
+            .iter()
+            .map(|s| s.header.t_pub_ns)
+            .filter(|&t| t != 0)
+    };
     let wall_s = match (stamps().min(), stamps().max()) {
         (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
         _ => 0.0,
     };
-    let summary = metrics.summary(controller, seed, sim_s, wall_s, &final_state, log.meta.reading.clone());
+    let summary = metrics.summary(
+        controller,
+        seed,
+        sim_s,
+        wall_s,
+        &final_state,
+        log.meta.reading.clone(),
+    );
     (summary, trace)
 }
 
@@ -97,8 +120,12 @@ pub fn tick_dt(log: &RunLog) -> f64 {
     let first = log.states.iter().min_by_key(|s| s.header.seq);
     let last = log.states.iter().max_by_key(|s| s.header.seq);
     match (first, last) {
-        (Some(a), Some(b)) if b.header.seq > a.header.seq && b.header.t_sim_ns > a.header.t_sim_ns => {
-            (b.header.t_sim_ns - a.header.t_sim_ns) as f64 / (b.header.seq - a.header.seq) as f64 / 1e9
+        (Some(a), Some(b))
+            if b.header.seq > a.header.seq && b.header.t_sim_ns > a.header.t_sim_ns =>
+        {
+            (b.header.t_sim_ns - a.header.t_sim_ns) as f64
+                / (b.header.seq - a.header.seq) as f64
+                / 1e9
         }
         _ => Scenario::default().dt_s,
     }

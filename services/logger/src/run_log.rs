@@ -16,7 +16,10 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use serde::de::{self, DeserializeOwned, DeserializeSeed, IntoDeserializer, Visitor};
 use serde_json::Value;
 use skyloop_types::topics;
-use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus, Reference, VehicleState, Wind};
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Heartbeat,
+    LinkStatus, Reference, VehicleState, Wind,
+};
 
 use crate::error::{LogError, Result};
 use crate::mcap_log::RunMetadata;
@@ -73,14 +76,20 @@ pub struct Recovery {
 impl Recovery {
     /// Bytes at the end of the file that were not recovered.
     pub fn truncated_bytes(&self) -> u64 {
-        if self.complete { 0 } else { self.file_bytes - self.bytes_read }
+        if self.complete {
+            0
+        } else {
+            self.file_bytes - self.bytes_read
+        }
     }
 }
 
 impl RunLog {
     /// The run's configuration, when the "scenario" record holds one that still parses.
     pub fn config(&self) -> Option<Config> {
-        (!self.meta.scenario_toml.is_empty()).then(|| Config::from_toml(&self.meta.scenario_toml, "log metadata").ok()).flatten()
+        (!self.meta.scenario_toml.is_empty())
+            .then(|| Config::from_toml(&self.meta.scenario_toml, "log metadata").ok())
+            .flatten()
     }
 }
 
@@ -164,7 +173,9 @@ impl Decoder {
     fn record(&mut self, rec: Record<'_>) {
         match rec {
             Record::Channel(c) => {
-                self.channels.entry(c.id).or_insert_with(|| Kind::of(&c.topic, &c.message_encoding));
+                self.channels
+                    .entry(c.id)
+                    .or_insert_with(|| Kind::of(&c.topic, &c.message_encoding));
             }
             Record::Metadata(m) => {
                 self.log.metadata.insert(m.name, m.metadata);
@@ -201,9 +212,17 @@ impl Decoder {
     }
 
     /// A complete chunk record: all of its messages or none of them.
-    fn chunk(&mut self, header: mcap::records::ChunkHeader, data: &[u8]) -> std::result::Result<(), mcap::McapError> {
+    fn chunk(
+        &mut self,
+        header: mcap::records::ChunkHeader,
+        data: &[u8],
+    ) -> std::result::Result<(), mcap::McapError> {
         let mark = self.log.mark();
-        let counts = (self.log.recovery.messages, self.log.recovery.undecodable, self.log.other_topics.clone());
+        let counts = (
+            self.log.recovery.messages,
+            self.log.recovery.undecodable,
+            self.log.other_topics.clone(),
+        );
         let result = mcap::read::ChunkReader::new(header, data).and_then(|records| {
             for rec in records {
                 self.record(rec?);
@@ -212,7 +231,11 @@ impl Decoder {
         });
         if result.is_err() {
             self.log.rewind(mark);
-            (self.log.recovery.messages, self.log.recovery.undecodable, self.log.other_topics) = counts;
+            (
+                self.log.recovery.messages,
+                self.log.recovery.undecodable,
+                self.log.other_topics,
+            ) = counts;
         }
         result
     }
@@ -238,7 +261,10 @@ pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Option<T> {
 pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
     let path = path.as_ref();
     let file = File::open(path).map_err(LogError::io("opening", path))?;
-    let file_bytes = file.metadata().map_err(LogError::io("reading the size of", path))?.len();
+    let file_bytes = file
+        .metadata()
+        .map_err(LogError::io("reading the size of", path))?
+        .len();
     let mut input = BufReader::with_capacity(1 << 20, file);
     // Chunks come whole (emit_chunks) so that a chunk is all or nothing; no end magic is
     // required (a crashed log has none); and no record may claim more bytes than the file has,
@@ -249,7 +275,10 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
             .with_emit_chunks(true)
             .with_record_length_limit(usize::try_from(file_bytes).unwrap_or(usize::MAX)),
     );
-    let mut dec = Decoder { log: RunLog::default(), channels: HashMap::new() };
+    let mut dec = Decoder {
+        log: RunLog::default(),
+        channels: HashMap::new(),
+    };
     let mut offset = mcap::MAGIC.len() as u64; // end of the last record read
     let mut saw_header = false;
     let mut saw_footer = false;
@@ -258,7 +287,8 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
     while let Some(event) = reader.next_event() {
         match event {
             Ok(LinearReadEvent::ReadRequest(n)) => {
-                let got = read_some(&mut input, reader.insert(n)).map_err(LogError::io("reading", path))?;
+                let got = read_some(&mut input, reader.insert(n))
+                    .map_err(LogError::io("reading", path))?;
                 reader.notify_read(got);
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
@@ -279,14 +309,19 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
                     },
                     Ok(rec) => dec.record(rec),
                     Err(e) => {
-                        problem.get_or_insert(format!("bad record (opcode {opcode:#04x}) at byte {at}: {e}"));
+                        problem.get_or_insert(format!(
+                            "bad record (opcode {opcode:#04x}) at byte {at}: {e}"
+                        ));
                         break;
                     }
                 }
             }
             Err(e) => {
                 if !saw_header {
-                    return Err(LogError::NotALog { path: path.to_path_buf(), reason: header_reason(&e, file_bytes) });
+                    return Err(LogError::NotALog {
+                        path: path.to_path_buf(),
+                        reason: header_reason(&e, file_bytes),
+                    });
                 }
                 problem.get_or_insert(format!("torn at byte {offset} of {file_bytes}: {e}"));
                 break;
@@ -294,10 +329,15 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<RunLog> {
         }
     }
     if !saw_header {
-        return Err(LogError::NotALog { path: path.to_path_buf(), reason: format!("it ends ({file_bytes} bytes) before its header record") });
+        return Err(LogError::NotALog {
+            path: path.to_path_buf(),
+            reason: format!("it ends ({file_bytes} bytes) before its header record"),
+        });
     }
     if !saw_footer && problem.is_none() {
-        problem = Some(format!("ends at byte {offset} without a footer (the logger did not finish)"));
+        problem = Some(format!(
+            "ends at byte {offset} without a footer (the logger did not finish)"
+        ));
     }
     let mut log = dec.log;
     log.meta = RunMetadata::from_records(&log.metadata);
@@ -335,7 +375,10 @@ impl<'de> de::Deserializer<'de> for NullAsNan<'_> {
     fn deserialize_any<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, Self::Error> {
         match self.0 {
             Value::Array(items) => visitor.visit_seq(Seq(items.iter())),
-            Value::Object(fields) => visitor.visit_map(Fields { iter: fields.iter(), value: None }),
+            Value::Object(fields) => visitor.visit_map(Fields {
+                iter: fields.iter(),
+                value: None,
+            }),
             scalar => scalar.clone().deserialize_any(visitor),
         }
     }
@@ -365,8 +408,14 @@ struct Seq<'a>(std::slice::Iter<'a, Value>);
 impl<'de> de::SeqAccess<'de> for Seq<'_> {
     type Error = serde_json::Error;
 
-    fn next_element_seed<T: DeserializeSeed<'de>>(&mut self, seed: T) -> Result<Option<T::Value>, Self::Error> {
-        self.0.next().map(|v| seed.deserialize(NullAsNan(v))).transpose()
+    fn next_element_seed<T: DeserializeSeed<'de>>(
+        &mut self,
+        seed: T,
+    ) -> Result<Option<T::Value>, Self::Error> {
+        self.0
+            .next()
+            .map(|v| seed.deserialize(NullAsNan(v)))
+            .transpose()
     }
 
     fn size_hint(&self) -> Option<usize> {
@@ -382,13 +431,26 @@ struct Fields<'a> {
 impl<'de> de::MapAccess<'de> for Fields<'_> {
     type Error = serde_json::Error;
 
-    fn next_key_seed<K: DeserializeSeed<'de>>(&mut self, seed: K) -> Result<Option<K::Value>, Self::Error> {
-        let Some((k, v)) = self.iter.next() else { return Ok(None) };
+    fn next_key_seed<K: DeserializeSeed<'de>>(
+        &mut self,
+        seed: K,
+    ) -> Result<Option<K::Value>, Self::Error> {
+        let Some((k, v)) = self.iter.next() else {
+            return Ok(None);
+        };
         self.value = Some(v);
-        seed.deserialize(IntoDeserializer::<serde_json::Error>::into_deserializer(k.as_str())).map(Some)
+        seed.deserialize(IntoDeserializer::<serde_json::Error>::into_deserializer(
+            k.as_str(),
+        ))
+        .map(Some)
     }
 
-    fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, Self::Error> {
-        seed.deserialize(NullAsNan(self.value.take().expect("a value follows its key")))
+    fn next_value_seed<V: DeserializeSeed<'de>>(
+        &mut self,
+        seed: V,
+    ) -> Result<V::Value, Self::Error> {
+        seed.deserialize(NullAsNan(
+            self.value.take().expect("a value follows its key"),
+        ))
     }
 }

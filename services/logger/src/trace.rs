@@ -40,7 +40,14 @@ impl TraceRow {
 
     pub fn csv(&self) -> String {
         let mut out = format!("{}", self.t);
-        for a in [self.p, self.p_ref, self.v, self.v_ref, self.euler, self.euler_ref] {
+        for a in [
+            self.p,
+            self.p_ref,
+            self.v,
+            self.v_ref,
+            self.euler,
+            self.euler_ref,
+        ] {
             for x in a {
                 out.push_str(&format!(",{x}"));
             }
@@ -76,6 +83,9 @@ mod tests {
     #[test]
     fn csv_columns_match_header() {
         let row = TraceRow::default().csv();
-        assert_eq!(row.split(',').count(), TraceRow::CSV_HEADER.split(',').count());
+        assert_eq!(
+            row.split(',').count(),
+            TraceRow::CSV_HEADER.split(',').count()
+        );
     }
 }

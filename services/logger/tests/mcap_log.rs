@@ -31,23 +31,49 @@ fn replay_agrees_with_the_runner_bit_for_bit() {
     // The default chunks, and chunks so small that ticks straddle chunk boundaries.
     for chunk_bytes in [skyloop_logger::mcap_log::CHUNK_BYTES, 4096] {
         let path = temp_path(&format!("replay-{chunk_bytes}"));
-        write_run(&path, &meta, WriterOptions { chunk_bytes, ..Default::default() }, &ticks, &last);
+        write_run(
+            &path,
+            &meta,
+            WriterOptions {
+                chunk_bytes,
+                ..Default::default()
+            },
+            &ticks,
+            &last,
+        );
         let log = read_log(&path).unwrap();
         assert!(log.recovery.complete, "{:?}", log.recovery);
         assert_eq!(log.recovery.undecodable, 0);
         // Every sample came back bit for bit (PartialEq on f64 is exact for these finite values).
         assert_eq!(log.states.len(), ticks.len() + 1);
         assert!(log.states.iter().zip(&ticks).all(|(s, k)| *s == k.state));
-        assert!(log.actuators.iter().zip(&ticks).all(|(s, k)| *s == k.actuator));
-        assert!(log.attitude_status.iter().zip(&ticks).all(|(s, k)| *s == k.attitude));
+        assert!(
+            log.actuators
+                .iter()
+                .zip(&ticks)
+                .all(|(s, k)| *s == k.actuator)
+        );
+        assert!(
+            log.attitude_status
+                .iter()
+                .zip(&ticks)
+                .all(|(s, k)| *s == k.attitude)
+        );
         assert_eq!(log.heartbeats.len(), 30);
 
         let (got, got_trace) = replay(&log, window, "ii-bsmc", 7);
         // wall_s is the span of the publication stamps, which the runner measures differently.
         assert!((got.wall_s - 3000.0 * 33e-6).abs() < 1e-9, "{}", got.wall_s);
-        assert_eq!(summary_sans_wall(got.clone()), want, "chunks of {chunk_bytes} B");
+        assert_eq!(
+            summary_sans_wall(got.clone()),
+            want,
+            "chunks of {chunk_bytes} B"
+        );
         assert_eq!(got.rms.xyz.to_bits(), want.rms.xyz.to_bits());
-        assert_eq!(got.rms_after_15s.x.to_bits(), want.rms_after_15s.x.to_bits());
+        assert_eq!(
+            got.rms_after_15s.x.to_bits(),
+            want.rms_after_15s.x.to_bits()
+        );
         assert_eq!(got_trace, want_trace);
         std::fs::remove_file(&path).ok();
     }
@@ -61,7 +87,10 @@ fn replay_without_a_scenario_reads_dt_off_the_times() {
     write_run(&path, &meta, WriterOptions::default(), &ticks, &last);
     let log = read_log(&path).unwrap();
     assert!(log.config().is_none());
-    assert_eq!(skyloop_logger::replay::tick_dt(&log).to_bits(), DT.to_bits());
+    assert_eq!(
+        skyloop_logger::replay::tick_dt(&log).to_bits(),
+        DT.to_bits()
+    );
     let (got, _) = replay(&log, 0.2, "ii-bsmc", 7);
     let (want, _) = runner_result(&ticks, &last, 0.2, &meta.reading);
     assert_eq!(summary_sans_wall(got), want);
@@ -89,13 +118,22 @@ fn metadata_records_say_what_ran() {
 fn conforms(schema: &Value, v: &Value) -> bool {
     match schema["type"].as_str() {
         Some("object") => {
-            let (Some(props), Some(obj)) = (schema["properties"].as_object(), v.as_object()) else { return false };
-            props.len() == obj.len() && props.iter().all(|(k, s)| obj.get(k).is_some_and(|x| conforms(s, x)))
+            let (Some(props), Some(obj)) = (schema["properties"].as_object(), v.as_object()) else {
+                return false;
+            };
+            props.len() == obj.len()
+                && props
+                    .iter()
+                    .all(|(k, s)| obj.get(k).is_some_and(|x| conforms(s, x)))
         }
         Some("array") => {
-            let Some(items) = v.as_array() else { return false };
+            let Some(items) = v.as_array() else {
+                return false;
+            };
             let n = items.len() as u64;
-            schema["minItems"].as_u64() == Some(n) && schema["maxItems"].as_u64() == Some(n) && items.iter().all(|x| conforms(&schema["items"], x))
+            schema["minItems"].as_u64() == Some(n)
+                && schema["maxItems"].as_u64() == Some(n)
+                && items.iter().all(|x| conforms(&schema["items"], x))
         }
         Some("number") => v.is_number(),
         Some("integer") => v.is_u64() || v.is_i64(),
@@ -107,20 +145,37 @@ fn conforms(schema: &Value, v: &Value) -> bool {
 fn every_channel_has_a_json_schema_that_describes_its_messages() {
     let (ticks, last) = run(50, 2);
     let path = temp_path("schemas");
-    write_run(&path, &metadata(String::new()), WriterOptions::default(), &ticks, &last);
+    write_run(
+        &path,
+        &metadata(String::new()),
+        WriterOptions::default(),
+        &ticks,
+        &last,
+    );
     let bytes = std::fs::read(&path).unwrap();
     let mut seen = BTreeMap::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        let schema = m.channel.schema.as_ref().expect("every channel has a schema");
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
         assert_eq!(schema.encoding, "jsonschema");
         assert_eq!(m.channel.message_encoding, "json");
         let schema: Value = serde_json::from_slice(&schema.data).expect("the schema is JSON");
         let msg: Value = serde_json::from_slice(&m.data).expect("the message is JSON");
-        assert!(conforms(&schema, &msg), "{} does not fit its schema:\n{msg}\n{schema:#}", m.channel.topic);
+        assert!(
+            conforms(&schema, &msg),
+            "{} does not fit its schema:\n{msg}\n{schema:#}",
+            m.channel.topic
+        );
         assert_eq!(m.log_time, msg["header"]["t_sim_ns"].as_u64().unwrap());
         assert_eq!(m.publish_time, msg["header"]["t_pub_ns"].as_u64().unwrap());
-        seen.insert(m.channel.topic.clone(), schema["title"].as_str().unwrap().to_string());
+        seen.insert(
+            m.channel.topic.clone(),
+            schema["title"].as_str().unwrap().to_string(),
+        );
     }
     let want: BTreeMap<String, String> = [
         (STATE, "VehicleState"),
@@ -145,7 +200,9 @@ fn every_channel_has_a_json_schema_that_describes_its_messages() {
 /// End offsets of the chunk records of a finished file, with the state messages each holds;
 /// and where the header record ends.
 fn layout(bytes: &[u8]) -> (Vec<(u64, usize)>, u64) {
-    let record_end = |at: u64| at + 9 + u64::from_le_bytes(bytes[at as usize + 1..at as usize + 9].try_into().unwrap());
+    let record_end = |at: u64| {
+        at + 9 + u64::from_le_bytes(bytes[at as usize + 1..at as usize + 9].try_into().unwrap())
+    };
     let header_end = record_end(mcap::MAGIC.len() as u64);
     let mut chunks = vec![];
     let mut offset = mcap::MAGIC.len() as u64;
@@ -169,8 +226,17 @@ fn a_truncated_log_yields_every_complete_chunk() {
     let (ticks, last) = run(150, 5);
     let path = temp_path("truncate-src");
     // Small chunks, so that the file has many cut points between and inside chunks.
-    let opts = WriterOptions { chunk_bytes: 16 * 1024, ..Default::default() };
-    write_run(&path, &metadata(Config::default().to_toml()), opts, &ticks, &last);
+    let opts = WriterOptions {
+        chunk_bytes: 16 * 1024,
+        ..Default::default()
+    };
+    write_run(
+        &path,
+        &metadata(Config::default().to_toml()),
+        opts,
+        &ticks,
+        &last,
+    );
     let bytes = std::fs::read(&path).unwrap();
     let (ends, header_end) = layout(&bytes);
     assert!(ends.len() > 10, "{} chunks", ends.len());
@@ -186,12 +252,26 @@ fn a_truncated_log_yields_every_complete_chunk() {
         let log = read_log(&cut_path).unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
         let complete: Vec<_> = ends.iter().filter(|&&(e, _)| e <= cut).collect();
         let states: usize = complete.iter().map(|&&(_, n)| n).sum();
-        assert_eq!(log.recovery.chunks, complete.len() as u64, "cut at {cut}: {:?}", log.recovery);
+        assert_eq!(
+            log.recovery.chunks,
+            complete.len() as u64,
+            "cut at {cut}: {:?}",
+            log.recovery
+        );
         assert_eq!(log.states.len(), states, "cut at {cut}");
-        assert!(log.states.iter().zip(&ticks).all(|(s, k)| *s == k.state), "cut at {cut}: not a prefix");
+        assert!(
+            log.states.iter().zip(&ticks).all(|(s, k)| *s == k.state),
+            "cut at {cut}: not a prefix"
+        );
         // Cut inside the end magic alone, the footer is whole and nothing is missing.
         let whole = cut >= (bytes.len() - mcap::MAGIC.len()) as u64;
-        assert_eq!(log.recovery.complete, whole, "cut at {cut} of {}: {:?}", bytes.len(), log.recovery);
+        assert_eq!(
+            log.recovery.complete,
+            whole,
+            "cut at {cut} of {}: {:?}",
+            bytes.len(),
+            log.recovery
+        );
         assert_eq!(log.recovery.problem.is_none(), whole);
         assert_eq!(log.recovery.undecodable, 0);
         assert!(log.recovery.bytes_read <= cut);
@@ -207,7 +287,13 @@ fn a_truncated_log_yields_every_complete_chunk() {
 fn a_log_torn_inside_its_header_is_refused_with_a_clear_reason() {
     let (ticks, last) = run(5, 5);
     let path = temp_path("torn-header-src");
-    write_run(&path, &metadata(String::new()), WriterOptions::default(), &ticks, &last);
+    write_run(
+        &path,
+        &metadata(String::new()),
+        WriterOptions::default(),
+        &ticks,
+        &last,
+    );
     let bytes = std::fs::read(&path).unwrap();
     let cut_path = temp_path("torn-header");
     for cut in [0usize, 3, 8, 12, 20, 30] {
@@ -215,7 +301,11 @@ fn a_log_torn_inside_its_header_is_refused_with_a_clear_reason() {
         match read_log(&cut_path) {
             Err(e @ LogError::NotALog { .. }) => {
                 let text = e.to_string();
-                assert!(text.contains("not a readable MCAP log") && (text.contains("header") || text.contains("magic")), "{text}");
+                assert!(
+                    text.contains("not a readable MCAP log")
+                        && (text.contains("header") || text.contains("magic")),
+                    "{text}"
+                );
             }
             other => panic!("cut at {cut}: expected NotALog, got {other:?}"),
         }
@@ -249,22 +339,37 @@ fn an_abandoned_writer_loses_at_most_the_open_chunk() {
 fn chunks_hold_at_most_a_tenth_of_a_second() {
     let (ticks, last) = run(2000, 6);
     let path = temp_path("chunk-span");
-    write_run(&path, &metadata(String::new()), WriterOptions::default(), &ticks, &last);
+    write_run(
+        &path,
+        &metadata(String::new()),
+        WriterOptions::default(),
+        &ticks,
+        &last,
+    );
     let bytes = std::fs::read(&path).unwrap();
     let mut chunks = 0;
     for rec in mcap::read::LinearReader::new(&bytes).unwrap() {
         if let mcap::records::Record::Chunk { header, data } = rec.unwrap() {
             chunks += 1;
-            assert!(header.uncompressed_size <= skyloop_logger::mcap_log::CHUNK_BYTES, "{}", header.uncompressed_size);
+            assert!(
+                header.uncompressed_size <= skyloop_logger::mcap_log::CHUNK_BYTES,
+                "{}",
+                header.uncompressed_size
+            );
             let times: Vec<u64> = mcap::read::ChunkReader::new(header, &data)
                 .unwrap()
                 .filter_map(|r| match r.unwrap() {
-                    mcap::records::Record::Message { header, .. } if header.log_time != 0 => Some(header.log_time),
+                    mcap::records::Record::Message { header, .. } if header.log_time != 0 => {
+                        Some(header.log_time)
+                    }
                     _ => None,
                 })
                 .collect();
             let span = times.iter().max().unwrap() - times.iter().min().unwrap();
-            assert!(span < skyloop_logger::mcap_log::MAX_CHUNK_SPAN_NS, "a chunk spans {span} ns");
+            assert!(
+                span < skyloop_logger::mcap_log::MAX_CHUNK_SPAN_NS,
+                "a chunk spans {span} ns"
+            );
         }
     }
     // 2 s at 1 kHz: about 20 chunks of 0.1 s, not a handful of large ones.
@@ -276,7 +381,9 @@ fn chunks_hold_at_most_a_tenth_of_a_second() {
 #[test]
 #[ignore = "a child of a_sigkilled_logger_leaves_a_readable_log"]
 fn child_logger_until_killed() {
-    let Ok(path) = std::env::var("SKYLOOP_LOGGER_CHILD_PATH") else { return };
+    let Ok(path) = std::env::var("SKYLOOP_LOGGER_CHILD_PATH") else {
+        return;
+    };
     let mut w = McapWriter::create(&path, &metadata(Config::default().to_toml())).unwrap();
     let mut rng = Rng::new(1);
     let started = Instant::now();
@@ -295,26 +402,46 @@ fn a_sigkilled_logger_leaves_a_readable_log() {
     let path = temp_path("sigkill");
     std::fs::remove_file(&path).ok();
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "child_logger_until_killed", "--include-ignored", "--test-threads=1"])
+        .args([
+            "--exact",
+            "child_logger_until_killed",
+            "--include-ignored",
+            "--test-threads=1",
+        ])
         .env("SKYLOOP_LOGGER_CHILD_PATH", &path)
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(15);
     while std::fs::metadata(&path).map_or(0, |m| m.len()) < 2_000_000 {
-        assert!(Instant::now() < deadline, "the child logger wrote too little");
+        assert!(
+            Instant::now() < deadline,
+            "the child logger wrote too little"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let log = read_log(&path).unwrap();
     let r = &log.recovery;
-    assert!(!r.complete && r.chunks > 5 && r.undecodable == 0 && r.bad_chunks == 0, "{r:?}");
+    assert!(
+        !r.complete && r.chunks > 5 && r.undecodable == 0 && r.bad_chunks == 0,
+        "{r:?}"
+    );
     assert_eq!(log.meta.vehicle, "uav1");
     // The ticks are whole up to the last complete chunk, and in order.
-    assert!(log.states.windows(2).all(|w| w[1].header.seq == w[0].header.seq + 1));
+    assert!(
+        log.states
+            .windows(2)
+            .all(|w| w[1].header.seq == w[0].header.seq + 1)
+    );
     let (summary, _) = replay(&log, 0.0, "ii-bsmc", 7);
-    assert!(summary.steps + 2 >= log.states.len() as u64, "{} of {}", summary.steps, log.states.len());
+    assert!(
+        summary.steps + 2 >= log.states.len() as u64,
+        "{} of {}",
+        summary.steps,
+        log.states.len()
+    );
     std::fs::remove_file(&path).ok();
 }
 
@@ -324,7 +451,13 @@ fn non_finite_floats_are_logged_as_null_and_read_back_as_nan() {
     last.p[1] = f64::NAN;
     last.v[0] = f64::INFINITY;
     let path = temp_path("nan");
-    write_run(&path, &metadata(String::new()), WriterOptions::default(), &ticks, &last);
+    write_run(
+        &path,
+        &metadata(String::new()),
+        WriterOptions::default(),
+        &ticks,
+        &last,
+    );
     let log = read_log(&path).unwrap();
     assert_eq!(log.recovery.undecodable, 0);
     let s = log.states.last().unwrap();

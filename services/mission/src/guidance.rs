@@ -32,9 +32,17 @@ impl Transfer {
         let yaw1 = from.yaw + wrap_angle(to.yaw - from.yaw);
         let axis = |i: usize| match i {
             3 => coefficients(duration, [from.yaw, 0.0, 0.0], [yaw1, 0.0, 0.0]),
-            i => coefficients(duration, [from.p[i], from.v[i], from.a[i]], [to.p[i], to.v[i], to.a[i]]),
+            i => coefficients(
+                duration,
+                [from.p[i], from.v[i], from.a[i]],
+                [to.p[i], to.v[i], to.a[i]],
+            ),
         };
-        Self { t0, duration, c: [axis(0), axis(1), axis(2), axis(3)] }
+        Self {
+            t0,
+            duration,
+            c: [axis(0), axis(1), axis(2), axis(3)],
+        }
     }
 
     pub fn end(&self) -> f64 {
@@ -71,21 +79,31 @@ fn coefficients(t: f64, [p0, v0, a0]: [f64; 3], [p1, v1, a1]: [f64; 3]) -> [f64;
 fn eval(c: &[f64; 6], tau: f64) -> [f64; 3] {
     let p = c.iter().rev().fold(0.0, |acc, k| acc * tau + k);
     let v = (1..6).rev().fold(0.0, |acc, i| acc * tau + i as f64 * c[i]);
-    let a = (2..6).rev().fold(0.0, |acc, i| acc * tau + (i * (i - 1)) as f64 * c[i]);
+    let a = (2..6)
+        .rev()
+        .fold(0.0, |acc, i| acc * tau + (i * (i - 1)) as f64 * c[i]);
     [p, v, a]
 }
 
 /// Angle in (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
-    if w > std::f64::consts::PI { w - std::f64::consts::TAU } else { w }
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
 }
 
 /// Where a plan ends up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Goal {
     /// Stay at a point; `landed` once a landing has ended there.
-    Point { p: Vector3<f64>, yaw: f64, landed: bool },
+    Point {
+        p: Vector3<f64>,
+        yaw: f64,
+        landed: bool,
+    },
     /// Follow the mission with mission time `t - offset`.
     Mission { offset: f64 },
 }
@@ -157,7 +175,12 @@ impl Guidance {
 
     fn goal_at(&self, goal: &Goal, t: f64) -> ReferencePoint {
         match *goal {
-            Goal::Point { p, yaw, .. } => ReferencePoint { p, v: Vector3::zeros(), a: Vector3::zeros(), yaw },
+            Goal::Point { p, yaw, .. } => ReferencePoint {
+                p,
+                v: Vector3::zeros(),
+                a: Vector3::zeros(),
+                yaw,
+            },
             Goal::Mission { offset } => self.mission.reference(t - offset),
         }
     }
@@ -186,14 +209,32 @@ impl Guidance {
     }
 
     /// A transfer from `from` (the reference at `t` before the change) to `target`, then `then`.
-    fn transfer_to(&mut self, t: f64, from: &ReferencePoint, target: &ReferencePoint, speed: f64, then: impl FnOnce(&Transfer) -> Goal) {
+    fn transfer_to(
+        &mut self,
+        t: f64,
+        from: &ReferencePoint,
+        target: &ReferencePoint,
+        speed: f64,
+        then: impl FnOnce(&Transfer) -> Goal,
+    ) {
         let distance = (target.p - from.p).norm();
         let duration = (PEAK_OVER_MEAN * distance / speed).max(self.limits.transfer_min_s);
         let transfer = Transfer::new(t, duration, from, target);
-        self.plan = Plan::Transfer { transfer, then: then(&transfer) };
+        self.plan = Plan::Transfer {
+            transfer,
+            then: then(&transfer),
+        };
     }
 
-    fn go_to(&mut self, t: f64, from: &ReferencePoint, p: Vector3<f64>, yaw: f64, landed: bool, speed: f64) {
+    fn go_to(
+        &mut self,
+        t: f64,
+        from: &ReferencePoint,
+        p: Vector3<f64>,
+        yaw: f64,
+        landed: bool,
+        speed: f64,
+    ) {
         let goal = Goal::Point { p, yaw, landed };
         self.transfer_to(t, from, &self.goal_at(&goal, t), speed, |_| goal);
     }
@@ -201,7 +242,11 @@ impl Guidance {
     /// Joins the mission at mission time `tau`: the transfer ends where the mission is then.
     fn join_mission(&mut self, t: f64, from: &ReferencePoint, tau: f64) {
         let target = self.mission.reference(tau);
-        self.transfer_to(t, from, &target, self.limits.transfer_speed_mps, |tr| Goal::Mission { offset: tr.end() - tau });
+        self.transfer_to(t, from, &target, self.limits.transfer_speed_mps, |tr| {
+            Goal::Mission {
+                offset: tr.end() - tau,
+            }
+        });
     }
 
     /// Flies an accepted command from time `t` on.
@@ -216,7 +261,8 @@ impl Guidance {
                 self.go_to(t, &here, Vector3::from(cmd.p), cmd.yaw, false, speed);
             }
             command_kind::TRAJECTORY => {
-                let trajectory = Trajectory::from_code(cmd.trajectory).ok_or(GuidanceError::UnknownTrajectory(cmd.trajectory))?;
+                let trajectory = Trajectory::from_code(cmd.trajectory)
+                    .ok_or(GuidanceError::UnknownTrajectory(cmd.trajectory))?;
                 self.mission = Mission::new(&switched_params(&self.params, trajectory, &here));
                 self.before_hold = None;
                 self.join_mission(t, &here, 0.0);
@@ -240,12 +286,27 @@ impl Guidance {
                 self.before_hold = None;
                 self.join_mission(t, &here, self.mission_tau);
             }
-            command_kind::RESUME => match self.before_hold.take().ok_or(GuidanceError::NothingToResume)? {
+            command_kind::RESUME => match self
+                .before_hold
+                .take()
+                .ok_or(GuidanceError::NothingToResume)?
+            {
                 Goal::Mission { .. } if on_mission => {}
                 Goal::Mission { .. } => self.join_mission(t, &here, self.mission_tau),
                 Goal::Point { p, yaw, landed } => {
                     self.leave(t);
-                    self.go_to(t, &here, p, yaw, landed, if landed { self.limits.land_speed_mps } else { speed });
+                    self.go_to(
+                        t,
+                        &here,
+                        p,
+                        yaw,
+                        landed,
+                        if landed {
+                            self.limits.land_speed_mps
+                        } else {
+                            speed
+                        },
+                    );
                 }
             },
             command_kind::ARM => self.armed = cmd.armed != 0,
@@ -253,13 +314,21 @@ impl Guidance {
         }
         Ok(())
     }
-
 }
 
 /// `params` switched to `trajectory`, starting at once from `here` (the gateway checks the
 /// same trajectory against the geofence before it is flown).
-pub fn switched_params(params: &MissionParams, trajectory: Trajectory, here: &ReferencePoint) -> MissionParams {
-    MissionParams { trajectory, hover_position_m: here.p.into(), start_s: 0.0, ..params.clone() }
+pub fn switched_params(
+    params: &MissionParams,
+    trajectory: Trajectory,
+    here: &ReferencePoint,
+) -> MissionParams {
+    MissionParams {
+        trajectory,
+        hover_position_m: here.p.into(),
+        start_s: 0.0,
+        ..params.clone()
+    }
 }
 
 #[cfg(test)]
@@ -267,11 +336,19 @@ mod tests {
     use super::*;
 
     fn cmd(kind: u32) -> GuidanceCommand {
-        GuidanceCommand { kind, ..Default::default() }
+        GuidanceCommand {
+            kind,
+            ..Default::default()
+        }
     }
 
     fn goto(p: [f64; 3], yaw: f64) -> GuidanceCommand {
-        GuidanceCommand { kind: command_kind::GOTO, p, yaw, ..Default::default() }
+        GuidanceCommand {
+            kind: command_kind::GOTO,
+            p,
+            yaw,
+            ..Default::default()
+        }
     }
 
     fn guidance() -> Guidance {
@@ -281,7 +358,11 @@ mod tests {
     /// The reference is C² across a change of plan at `t`: what was flown just before equals
     /// what is flown just after (to the change over one microsecond of the smooth parts).
     fn assert_continuous(before: &ReferencePoint, after: &ReferencePoint) {
-        for (a, b, what) in [(before.p, after.p, "p"), (before.v, after.v, "v"), (before.a, after.a, "a")] {
+        for (a, b, what) in [
+            (before.p, after.p, "p"),
+            (before.v, after.v, "v"),
+            (before.a, after.a, "a"),
+        ] {
             assert!((a - b).norm() < 1e-9, "{what} jumps from {a:?} to {b:?}");
         }
         assert!(wrap_angle(before.yaw - after.yaw).abs() < 1e-9);
@@ -289,11 +370,27 @@ mod tests {
 
     #[test]
     fn transfer_meets_both_ends() {
-        let from = ReferencePoint { p: Vector3::new(1.0, -2.0, 3.0), v: Vector3::new(0.5, 0.0, -0.2), a: Vector3::new(0.0, 0.1, 0.0), yaw: 3.0 };
-        let to = ReferencePoint { p: Vector3::new(4.0, 1.0, 2.0), v: Vector3::new(0.0, 0.3, 0.0), a: Vector3::zeros(), yaw: -3.0 };
+        let from = ReferencePoint {
+            p: Vector3::new(1.0, -2.0, 3.0),
+            v: Vector3::new(0.5, 0.0, -0.2),
+            a: Vector3::new(0.0, 0.1, 0.0),
+            yaw: 3.0,
+        };
+        let to = ReferencePoint {
+            p: Vector3::new(4.0, 1.0, 2.0),
+            v: Vector3::new(0.0, 0.3, 0.0),
+            a: Vector3::zeros(),
+            yaw: -3.0,
+        };
         let tr = Transfer::new(10.0, 4.0, &from, &to);
         assert_continuous(&tr.at(10.0), &from);
-        assert_continuous(&tr.at(14.0), &ReferencePoint { yaw: wrap_angle(to.yaw), ..to });
+        assert_continuous(
+            &tr.at(14.0),
+            &ReferencePoint {
+                yaw: wrap_angle(to.yaw),
+                ..to
+            },
+        );
         // The short way round from 3.0 to −3.0 passes through π, not through 0.
         assert!(tr.at(12.0).yaw.abs() > 3.0);
     }
@@ -321,9 +418,14 @@ mod tests {
         // From rest, a transfer never exceeds the cruise speed.
         let mut g = guidance();
         g.apply(&goto([5.0, 3.0, 6.0], 0.0), 1.0).unwrap();
-        let vmax = (0..4000).map(|i| g.reference(1.0 + i as f64 * 0.01).v.norm()).fold(0.0, f64::max);
+        let vmax = (0..4000)
+            .map(|i| g.reference(1.0 + i as f64 * 0.01).v.norm())
+            .fold(0.0, f64::max);
         let cruise = CommandLimits::default().transfer_speed_mps;
-        assert!(vmax <= cruise * (1.0 + 1e-9) && vmax > 0.99 * cruise, "{vmax}");
+        assert!(
+            vmax <= cruise * (1.0 + 1e-9) && vmax > 0.99 * cruise,
+            "{vmax}"
+        );
     }
 
     #[test]
@@ -334,16 +436,24 @@ mod tests {
         g.apply(&cmd(command_kind::HOLD), t_hold).unwrap();
         let held = g.reference(t_hold + 30.0);
         assert!(held.v.norm() < 1e-12, "it stops");
-        assert!((held.p - m.reference(t_hold).p).norm() < 2.0, "near where it was");
+        assert!(
+            (held.p - m.reference(t_hold).p).norm() < 2.0,
+            "near where it was"
+        );
         let t_resume = 100.0;
         let before = g.reference(t_resume);
         g.apply(&cmd(command_kind::RESUME), t_resume).unwrap();
         assert_continuous(&before, &g.reference(t_resume));
         // After the join the mission continues from its time at the hold.
-        let Plan::Transfer { transfer, .. } = g.plan else { panic!("a transfer first") };
+        let Plan::Transfer { transfer, .. } = g.plan else {
+            panic!("a transfer first")
+        };
         let later = transfer.end() + 5.0;
         assert_eq!(g.reference(later), m.reference(t_hold + 5.0));
-        assert_eq!(g.apply(&cmd(command_kind::RESUME), later), Err(GuidanceError::NothingToResume));
+        assert_eq!(
+            g.apply(&cmd(command_kind::RESUME), later),
+            Err(GuidanceError::NothingToResume)
+        );
     }
 
     #[test]
@@ -356,16 +466,35 @@ mod tests {
         assert!(g.landed());
         assert_eq!(r.p.z, CommandLimits::default().ground_z_m);
         assert_eq!((r.p.x, r.p.y), (1.0, -1.0));
-        g.apply(&GuidanceCommand { kind: command_kind::ARM, armed: 0, ..Default::default() }, 100.0).unwrap();
+        g.apply(
+            &GuidanceCommand {
+                kind: command_kind::ARM,
+                armed: 0,
+                ..Default::default()
+            },
+            100.0,
+        )
+        .unwrap();
         assert!(!g.armed());
-        g.apply(&GuidanceCommand { kind: command_kind::ARM, armed: 1, ..Default::default() }, 101.0).unwrap();
+        g.apply(
+            &GuidanceCommand {
+                kind: command_kind::ARM,
+                armed: 1,
+                ..Default::default()
+            },
+            101.0,
+        )
+        .unwrap();
         assert!(g.armed());
         let before = g.reference(102.0);
         g.apply(&cmd(command_kind::MISSION), 102.0).unwrap();
         assert_continuous(&before, &g.reference(102.0));
         // Rejoined at the mission time of the landing (10 s), after the transfer.
         let offset = 102.0 + transfer_len(&g) - 10.0;
-        assert_eq!(g.reference(200.0), Mission::new(&MissionParams::default()).reference(200.0 - offset));
+        assert_eq!(
+            g.reference(200.0),
+            Mission::new(&MissionParams::default()).reference(200.0 - offset)
+        );
     }
 
     fn transfer_len(g: &Guidance) -> f64 {
@@ -381,12 +510,34 @@ mod tests {
         let t = 45.0;
         let here = g.reference(t);
         let before = here;
-        g.apply(&GuidanceCommand { kind: command_kind::TRAJECTORY, trajectory: Trajectory::Circle.code(), ..Default::default() }, t).unwrap();
+        g.apply(
+            &GuidanceCommand {
+                kind: command_kind::TRAJECTORY,
+                trajectory: Trajectory::Circle.code(),
+                ..Default::default()
+            },
+            t,
+        )
+        .unwrap();
         assert_continuous(&before, &g.reference(t));
-        let circle = Mission::new(&switched_params(&MissionParams::default(), Trajectory::Circle, &here));
+        let circle = Mission::new(&switched_params(
+            &MissionParams::default(),
+            Trajectory::Circle,
+            &here,
+        ));
         let end = t + transfer_len(&g);
         assert_eq!(g.reference(end + 7.0), circle.reference(7.0));
-        assert_eq!(g.apply(&GuidanceCommand { kind: command_kind::TRAJECTORY, trajectory: 99, ..Default::default() }, end), Err(GuidanceError::UnknownTrajectory(99)));
+        assert_eq!(
+            g.apply(
+                &GuidanceCommand {
+                    kind: command_kind::TRAJECTORY,
+                    trajectory: 99,
+                    ..Default::default()
+                },
+                end
+            ),
+            Err(GuidanceError::UnknownTrajectory(99))
+        );
         assert_eq!(g.apply(&cmd(42), end), Err(GuidanceError::UnknownKind(42)));
     }
 }

@@ -15,9 +15,17 @@ fn bench(c: &mut Criterion) {
         ("ground_rest", Vehicle::default(), 0.05, false),
     ];
     for (name, veh, z, thrust_on) in cases {
-        let mut plant = Plant::new(&veh, &PlantState::at_rest(Vector3::new(0.0, 0.0, z)), 1e-3).unwrap();
-        let thrust = if thrust_on { veh.mass_kg * veh.gravity_mps2 } else { 0.0 };
-        let cmd = Command { thrust, torque: Vector3::zeros() };
+        let mut plant =
+            Plant::new(&veh, &PlantState::at_rest(Vector3::new(0.0, 0.0, z)), 1e-3).unwrap();
+        let thrust = if thrust_on {
+            veh.mass_kg * veh.gravity_mps2
+        } else {
+            0.0
+        };
+        let cmd = Command {
+            thrust,
+            torque: Vector3::zeros(),
+        };
         let wind = Vector3::zeros();
         // Settle first (the grounded case reaches its resting contact).
         for _ in 0..1000 {

@@ -61,7 +61,13 @@ pub struct PlantState {
 impl PlantState {
     /// At rest at `p`, level.
     pub fn at_rest(p: Vector3<f64>) -> Self {
-        Self { p, v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros(), on_ground: false }
+        Self {
+            p,
+            v: Vector3::zeros(),
+            q: UnitQuaternion::identity(),
+            omega: Vector3::zeros(),
+            on_ground: false,
+        }
     }
 }
 
@@ -83,15 +89,31 @@ pub struct PlantError {
 
 impl PlantError {
     fn new(field: &str, value: impl std::fmt::Debug, limit: &str) -> Self {
-        Self { field: field.to_string(), value: format!("{value:?}"), limit: limit.to_string() }
+        Self {
+            field: field.to_string(),
+            value: format!("{value:?}"),
+            limit: limit.to_string(),
+        }
     }
 }
 
 impl From<ConfigError> for PlantError {
     fn from(e: ConfigError) -> Self {
         match e {
-            ConfigError::OutOfRange { field, value, limit } => Self { field, value, limit },
-            other => Self { field: "vehicle".into(), value: "?".into(), limit: other.to_string() },
+            ConfigError::OutOfRange {
+                field,
+                value,
+                limit,
+            } => Self {
+                field,
+                value,
+                limit,
+            },
+            other => Self {
+                field: "vehicle".into(),
+                value: "?".into(),
+                limit: other.to_string(),
+            },
         }
     }
 }
@@ -185,7 +207,11 @@ impl Plant {
     ) -> Result<Plant, PlantError> {
         vehicle.validate("vehicle")?;
         if !(dt.is_finite() && (MIN_DT_S..=MAX_DT_S).contains(&dt)) {
-            return Err(PlantError::new("dt", dt, &format!("finite and in [{MIN_DT_S}, {MAX_DT_S}] s")));
+            return Err(PlantError::new(
+                "dt",
+                dt,
+                &format!("finite and in [{MIN_DT_S}, {MAX_DT_S}] s"),
+            ));
         }
         let r = &vehicle.rotors;
         if r.enabled && r.yaw_moment_per_thrust_m <= 0.0 {
@@ -197,13 +223,21 @@ impl Plant {
             ));
         }
         let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        for (name, v) in [("initial.p", &initial.p), ("initial.v", &initial.v), ("initial.omega", &initial.omega)] {
+        for (name, v) in [
+            ("initial.p", &initial.p),
+            ("initial.v", &initial.v),
+            ("initial.omega", &initial.omega),
+        ] {
             if !finite(v) {
                 return Err(PlantError::new(name, v, "finite in every component"));
             }
         }
         if !initial.q.coords.iter().all(|x| x.is_finite()) {
-            return Err(PlantError::new("initial.q", initial.q, "a finite unit quaternion"));
+            return Err(PlantError::new(
+                "initial.q",
+                initial.q,
+                "a finite unit quaternion",
+            ));
         }
         let half_extents = Vector3::from(vehicle.collision_half_extents_m);
         let lowest = lowest_point(&initial.p, &initial.q, &half_extents);
@@ -212,11 +246,17 @@ impl Plant {
             return Err(PlantError::new(
                 "initial.p",
                 initial.p,
-                &format!("such that the collision box is above the ground z = 0 (within {ALLOWED_PENETRATION_M} m)"),
+                &format!(
+                    "such that the collision box is above the ground z = 0 (within {ALLOWED_PENETRATION_M} m)"
+                ),
             ));
         }
 
-        let mut params = rp::IntegrationParameters { dt, num_solver_iterations: SUBSTEPS, ..Default::default() };
+        let mut params = rp::IntegrationParameters {
+            dt,
+            num_solver_iterations: SUBSTEPS,
+            ..Default::default()
+        };
         params.normalized_allowed_linear_error = ALLOWED_PENETRATION_M / params.length_unit;
         let substeps = SUBSTEPS as f64;
 
@@ -235,11 +275,18 @@ impl Plant {
         let inertia = Vector3::from(vehicle.inertia_kgm2);
         let body = bodies.insert(
             rp::RigidBodyBuilder::dynamic()
-                .pose(rp::Pose::from_parts(to_rp(&initial.p), rot_to_rp(&initial.q)))
+                .pose(rp::Pose::from_parts(
+                    to_rp(&initial.p),
+                    rot_to_rp(&initial.q),
+                ))
                 .linvel(to_rp(&initial.v))
                 .angvel(to_rp(&(initial.q * initial.omega)))
                 // Mass and inertia are the vehicle's, not the box's (its collider has no density).
-                .additional_mass_properties(rp::MassProperties::new(rp::Vector::ZERO, vehicle.mass_kg, to_rp(&inertia)))
+                .additional_mass_properties(rp::MassProperties::new(
+                    rp::Vector::ZERO,
+                    vehicle.mass_kg,
+                    to_rp(&inertia),
+                ))
                 .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
                 // A sleeping body would ignore a small thrust change; a plant never sleeps.
                 .can_sleep(false)
@@ -249,14 +296,21 @@ impl Plant {
         );
         let e = &half_extents;
         colliders.insert_with_parent(
-            rp::ColliderBuilder::cuboid(e.x, e.y, e.z).density(0.0).friction(FRICTION).build(),
+            rp::ColliderBuilder::cuboid(e.x, e.y, e.z)
+                .density(0.0)
+                .friction(FRICTION)
+                .build(),
             body,
             &mut bodies,
         );
 
         let rotors = r.enabled.then(|| {
             // Start at hover trim so a plant started in the air does not drop while the motors spin up.
-            RotorLayer::new(r, vehicle.arm_m, vehicle.mass_kg * vehicle.gravity_mps2 / 4.0)
+            RotorLayer::new(
+                r,
+                vehicle.arm_m,
+                vehicle.mass_kg * vehicle.gravity_mps2 / 4.0,
+            )
         });
         Ok(Plant {
             dt,
@@ -306,8 +360,16 @@ impl Plant {
     pub fn step(&mut self, cmd: &Command, wind: &Vector3<f64>) {
         let s = self.state();
         let finite = cmd.thrust.is_finite() && cmd.torque.iter().all(|x| x.is_finite());
-        let (thrust, torque) = if finite { (cmd.thrust, cmd.torque) } else { (0.0, Vector3::zeros()) };
-        let wind = if wind.iter().all(|x| x.is_finite()) { *wind } else { Vector3::zeros() };
+        let (thrust, torque) = if finite {
+            (cmd.thrust, cmd.torque)
+        } else {
+            (0.0, Vector3::zeros())
+        };
+        let wind = if wind.iter().all(|x| x.is_finite()) {
+            *wind
+        } else {
+            Vector3::zeros()
+        };
         let (thrust, torque) = match &mut self.rotors {
             Some(r) => r.step(thrust, &torque, self.dt),
             None => (thrust, torque),
@@ -318,16 +380,23 @@ impl Plant {
         let j = self.inertia;
         let body_torque = |w: &Vector3<f64>| torque + d_r - self.drag_r.component_mul(w);
         let (force_w, torque_w) = match self.gyro {
-            GyroScheme::None | GyroScheme::Rapier => {
-                (s.q * Vector3::z() * thrust + f_aero, s.q * body_torque(&s.omega))
-            }
+            GyroScheme::None | GyroScheme::Rapier => (
+                s.q * Vector3::z() * thrust + f_aero,
+                s.q * body_torque(&s.omega),
+            ),
             GyroScheme::Midpoint => {
                 let h = self.dt;
-                let accel = |w: &Vector3<f64>| (body_torque(w) - w.cross(&j.component_mul(w))).component_div(&j);
+                let accel = |w: &Vector3<f64>| {
+                    (body_torque(w) - w.cross(&j.component_mul(w))).component_div(&j)
+                };
                 let w_mid = s.omega + accel(&s.omega) * (0.5 * h);
-                let alpha = UnitQuaternion::from_scaled_axis(w_mid * (self.torque_lead * h)) * accel(&w_mid);
+                let alpha = UnitQuaternion::from_scaled_axis(w_mid * (self.torque_lead * h))
+                    * accel(&w_mid);
                 let q_mid = s.q * UnitQuaternion::from_scaled_axis(w_mid * (0.5 * h));
-                (q_mid * Vector3::z() * thrust + f_aero, s.q * j.component_mul(&alpha))
+                (
+                    q_mid * Vector3::z() * thrust + f_aero,
+                    s.q * j.component_mul(&alpha),
+                )
             }
         };
 

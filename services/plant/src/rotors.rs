@@ -34,7 +34,10 @@ impl Mixer {
     /// `arm_m` is the rotor-to-centre distance d; `yaw_moment_per_thrust_m` must be > 0 for the
     /// mixer to be invertible (checked by [`crate::Plant::new`]).
     pub fn new(arm_m: f64, yaw_moment_per_thrust_m: f64) -> Self {
-        Self { a: arm_m / std::f64::consts::SQRT_2, k: yaw_moment_per_thrust_m }
+        Self {
+            a: arm_m / std::f64::consts::SQRT_2,
+            k: yaw_moment_per_thrust_m,
+        }
     }
 
     /// Collective thrust (N) and body torque (N·m) of four rotor thrusts:
@@ -52,7 +55,12 @@ impl Mixer {
     /// The rotor thrusts that produce `thrust` and `torque` exactly (unbounded). The mixer's
     /// columns are orthogonal, so its inverse is its scaled transpose: no matrix solve.
     pub fn thrusts(&self, thrust: f64, torque: &Vector3<f64>) -> [f64; 4] {
-        let u = Vector4::new(thrust, torque.x / self.a, -torque.y / self.a, torque.z / self.k);
+        let u = Vector4::new(
+            thrust,
+            torque.x / self.a,
+            -torque.y / self.a,
+            torque.z / self.k,
+        );
         std::array::from_fn(|i| 0.25 * (u[0] + SY[i] * u[1] + SX[i] * u[2] + SPIN[i] * u[3]))
     }
 }
@@ -93,7 +101,12 @@ impl RotorLayer {
     /// without desaturation logic). The lag `τ ḟ = f_cmd − f` is integrated exactly for a
     /// set-point held over the step, and the force applied is the mean thrust over the step,
     /// so the impulse delivered is exact whatever dt/τ.
-    pub(crate) fn step(&mut self, thrust: f64, torque: &Vector3<f64>, dt: f64) -> (f64, Vector3<f64>) {
+    pub(crate) fn step(
+        &mut self,
+        thrust: f64,
+        torque: &Vector3<f64>,
+        dt: f64,
+    ) -> (f64, Vector3<f64>) {
         let cmd = self.mixer.thrusts(thrust, torque);
         let decay = (-dt / self.time_constant_s).exp();
         // ∫₀^dt e^{-t/τ} dt / dt, the weight of the initial offset in the step mean.
@@ -115,7 +128,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn params() -> RotorParams {
-        RotorParams { enabled: true, ..RotorParams::default() }
+        RotorParams {
+            enabled: true,
+            ..RotorParams::default()
+        }
     }
 
     proptest! {

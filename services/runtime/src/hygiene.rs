@@ -88,12 +88,20 @@ pub fn reclaim_stale_runs(tag: &str) -> Result<Vec<PathBuf>> {
         names.extend(entries(dir)?.into_iter().map(|e| e.file_name()));
     }
     for node_dir in entries(&nodes)?.into_iter().filter(is_dir) {
-        names.extend(entries(&node_dir.path())?.into_iter().map(|e| e.file_name()));
+        names.extend(
+            entries(&node_dir.path())?
+                .into_iter()
+                .map(|e| e.file_name()),
+        );
     }
     // A prefix ends at its only '_'.
     let prefixes: std::collections::BTreeSet<String> = names
         .iter()
-        .filter_map(|n| n.to_str()?.split_once('_').map(|(head, _)| format!("{head}_")))
+        .filter_map(|n| {
+            n.to_str()?
+                .split_once('_')
+                .map(|(head, _)| format!("{head}_"))
+        })
         .filter(|p| crate::names::is_unique_prefix_of(p, tag))
         .collect();
     let mut removed = Vec::new();

@@ -6,8 +6,8 @@ use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat, LinkStatus,
-    Probe, Reference, VehicleState, Wind,
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
+    LinkStatus, Probe, Reference, VehicleState, Wind,
 };
 
 /// Access to the leading [`Header`] of a sample.

@@ -107,7 +107,11 @@ pub fn unique_prefix(tag: &str) -> String {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let clock = (crate::clock::monotonic_ns() / 1_000) as u32;
-    format!("{}-{:x}-{n:x}-{clock:x}_", prefix_head(tag), std::process::id())
+    format!(
+        "{}-{:x}-{n:x}-{clock:x}_",
+        prefix_head(tag),
+        std::process::id()
+    )
 }
 
 /// `sl-<sanitised tag>`: what every [`unique_prefix`] of `tag` starts with.
@@ -133,8 +137,13 @@ pub fn is_unique_prefix_of(prefix: &str, tag: &str) -> bool {
         return false;
     };
     let mut parts = body.rsplitn(4, '-');
-    let hex = |p: Option<&str>| p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_hexdigit()));
-    hex(parts.next()) && hex(parts.next()) && hex(parts.next()) && parts.next() == Some(prefix_head(tag).as_str())
+    let hex = |p: Option<&str>| {
+        p.is_some_and(|p| !p.is_empty() && p.bytes().all(|b| b.is_ascii_hexdigit()))
+    };
+    hex(parts.next())
+        && hex(parts.next())
+        && hex(parts.next())
+        && parts.next() == Some(prefix_head(tag).as_str())
 }
 
 #[cfg(test)]
@@ -156,7 +165,10 @@ mod tests {
     #[test]
     fn a_unique_prefix_is_recognised_by_its_tag_alone() {
         assert!(is_unique_prefix_of(&unique_prefix("a"), "a"));
-        assert!(is_unique_prefix_of(&unique_prefix("my_test::name"), "my_test::name"));
+        assert!(is_unique_prefix_of(
+            &unique_prefix("my_test::name"),
+            "my_test::name"
+        ));
         assert!(!is_unique_prefix_of(&unique_prefix("a-b"), "a"));
         assert!(!is_unique_prefix_of(&unique_prefix("a"), "a-b"));
         assert!(!is_unique_prefix_of("sl-a-1-2_", "a"));

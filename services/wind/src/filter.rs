@@ -53,10 +53,23 @@ pub(crate) fn second_order(tau: f64, dt: f64) -> Shaping<2> {
 }
 
 impl<const N: usize> Shaping<N> {
-    pub(crate) fn new(a: SMatrix<f64, N, N>, b: SVector<f64, N>, c: SVector<f64, N>, dt: f64) -> Self {
+    pub(crate) fn new(
+        a: SMatrix<f64, N, N>,
+        b: SVector<f64, N>,
+        c: SVector<f64, N>,
+        dt: f64,
+    ) -> Self {
         let (phi, qd) = van_loan(&a, &(b * b.transpose() * INTENSITY), dt);
         let p_inf = discrete_stationary(&phi, &qd);
-        Self { phi, noise: sqrt_psd(&qd), stationary: sqrt_psd(&p_inf), c, qd, p_inf, x: SVector::zeros() }
+        Self {
+            phi,
+            noise: sqrt_psd(&qd),
+            stationary: sqrt_psd(&p_inf),
+            c,
+            qd,
+            p_inf,
+            x: SVector::zeros(),
+        }
     }
 
     /// Draws the state from P∞ and returns its output.
@@ -79,7 +92,11 @@ fn normal<const N: usize>(rng: &mut impl Rng) -> SVector<f64, N> {
 /// Φ_h = F₂₂ᵀ and Q_h = F₂₂ᵀ F₁₂. The block e^{−Ah} grows like e^{h/τ} and overflows for
 /// h ≫ τ, so h is T/2^k with ‖A‖h ≤ 1 and the pair is doubled back up to T:
 /// Q_{2h} = Q_h + Φ_h Q_h Φ_hᵀ, Φ_{2h} = Φ_h² (sums of covariances, no cancellation).
-pub(crate) fn van_loan<const N: usize>(a: &SMatrix<f64, N, N>, qc: &SMatrix<f64, N, N>, dt: f64) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
+pub(crate) fn van_loan<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    qc: &SMatrix<f64, N, N>,
+    dt: f64,
+) -> (SMatrix<f64, N, N>, SMatrix<f64, N, N>) {
     let k = (a.norm() * dt).log2().ceil().max(0.0) as i32;
     let h = dt / 2f64.powi(k);
     let mut m = DMatrix::<f64>::zeros(2 * N, 2 * N);
@@ -100,7 +117,10 @@ pub(crate) fn van_loan<const N: usize>(a: &SMatrix<f64, N, N>, qc: &SMatrix<f64,
 /// Stationary covariance of x⁺ = Φx + q, P = Σₖ Φᵏ Q_d Φᵏᵀ, by doubling (Smith's method).
 /// Being the fixed point of the discrete recursion itself, starting from it leaves no
 /// transient even to rounding; its agreement with the continuous P∞ is tested.
-pub(crate) fn discrete_stationary<const N: usize>(phi: &SMatrix<f64, N, N>, qd: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+pub(crate) fn discrete_stationary<const N: usize>(
+    phi: &SMatrix<f64, N, N>,
+    qd: &SMatrix<f64, N, N>,
+) -> SMatrix<f64, N, N> {
     let (mut f, mut p) = (*phi, *qd);
     // ‖Φ^{2^k}‖ ≤ 1e-10 leaves a remainder below 1e-20 · ‖P‖; 80 doublings cover T/τ ≥ 1e-20.
     for _ in 0..80 {
@@ -120,7 +140,8 @@ fn sqrt_psd<const N: usize>(m: &SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
         Some(c) => c.l(),
         None => {
             let e = DMatrix::from_fn(N, N, |i, j| m[(i, j)]).symmetric_eigen();
-            let s = &e.eigenvectors * DMatrix::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0).sqrt()));
+            let s =
+                &e.eigenvectors * DMatrix::from_diagonal(&e.eigenvalues.map(|l| l.max(0.0).sqrt()));
             SMatrix::from_fn(|i, j| s[(i, j)])
         }
     }
@@ -146,12 +167,23 @@ mod tests {
                 let f = first_order(tau, dt);
                 let a = (-dt / tau).exp();
                 let p = PI * tau / 2.0;
-                assert!((f.phi[0] - a).abs() <= 1e-13 * a.max(1e-300), "Φ τ={tau} T={dt}");
+                assert!(
+                    (f.phi[0] - a).abs() <= 1e-13 * a.max(1e-300),
+                    "Φ τ={tau} T={dt}"
+                );
                 let qd = p * -(-2.0 * dt / tau).exp_m1(); // p(1 − a²) without cancellation
-                assert!((f.qd[0] - qd).abs() <= 1e-9 * qd, "Q_d τ={tau} T={dt}: {} vs {qd}", f.qd[0]);
+                assert!(
+                    (f.qd[0] - qd).abs() <= 1e-9 * qd,
+                    "Q_d τ={tau} T={dt}: {} vs {qd}",
+                    f.qd[0]
+                );
                 // Φ = 1 − r holds r only to ε/r, and P∞ = Q_d/(1 − Φ²) inherits that.
                 let tol = 1e-10 + 4.0 * f64::EPSILON * tau / dt;
-                assert!((f.p_inf[0] - p).abs() <= tol * p, "P∞ τ={tau} T={dt}: {} vs {p}", f.p_inf[0]);
+                assert!(
+                    (f.p_inf[0] - p).abs() <= tol * p,
+                    "P∞ τ={tau} T={dt}: {} vs {p}",
+                    f.p_inf[0]
+                );
                 // Unit output variance: the π normalisation.
                 assert!((f.c[0].powi(2) * f.p_inf[0] - 1.0).abs() < tol);
             }
@@ -167,32 +199,56 @@ mod tests {
             for dt in DTS {
                 let f = second_order(tau, dt);
                 let r = dt / tau;
-                let phi = (Matrix2::identity() + Matrix2::new(1.0, 1.0, -1.0, -1.0) * r) * (-r).exp();
+                let phi =
+                    (Matrix2::identity() + Matrix2::new(1.0, 1.0, -1.0, -1.0) * r) * (-r).exp();
                 let p = Matrix2::identity() * (PI * tau / 4.0);
                 let a = Matrix2::new(0.0, 1.0, -1.0, -2.0) / tau;
                 let lyap = a * p + p * a.transpose() + Matrix2::new(0.0, 0.0, 0.0, PI);
                 assert!(lyap.norm() < 1e-14 * p.norm() / tau, "Lyapunov");
                 // Doubling from the sub-step compounds rounding by about the number of sub-steps.
                 if phi.norm() > 1e-250 {
-                    assert!(rel_norm(&f.phi, &phi) < 1e-12 * (1.0 + r), "Φ τ={tau} T={dt}: {} vs {phi}", f.phi);
+                    assert!(
+                        rel_norm(&f.phi, &phi) < 1e-12 * (1.0 + r),
+                        "Φ τ={tau} T={dt}: {} vs {phi}",
+                        f.phi
+                    );
                 }
-                assert!(rel_norm(&f.p_inf, &p) < 1e-10 + 4.0 * f64::EPSILON / r, "P∞ τ={tau} T={dt}: {} vs {p}", f.p_inf);
+                assert!(
+                    rel_norm(&f.p_inf, &p) < 1e-10 + 4.0 * f64::EPSILON / r,
+                    "P∞ τ={tau} T={dt}: {} vs {p}",
+                    f.p_inf
+                );
                 // Closed-form Q_d cancels for r ≪ 1; compare where it does not.
                 if r > 1e-3 {
                     let qd = p - phi * p * phi.transpose();
-                    assert!(rel_norm(&f.qd, &qd) < 1e-9, "Q_d τ={tau} T={dt}: {} vs {qd}", f.qd);
+                    assert!(
+                        rel_norm(&f.qd, &qd) < 1e-9,
+                        "Q_d τ={tau} T={dt}: {} vs {qd}",
+                        f.qd
+                    );
                 }
                 // For r ≪ 1 the leading terms are Q₂₂ ≈ πT, Q₁₂ ≈ πT²/(2τ), Q₁₁ ≈ πT³/(3τ²): the
                 // smallest entry must still be accurate or the Cholesky factor is wrong.
                 if r < 1e-3 {
                     let lead = Matrix2::new(r * r / 3.0, r / 2.0, r / 2.0, 1.0) * (PI * dt);
                     for (got, want) in f.qd.iter().zip(lead.iter()) {
-                        assert!((got - want).abs() < 4.0 * r * want.abs(), "Q_d entry τ={tau} T={dt}: {} vs {lead}", f.qd);
+                        assert!(
+                            (got - want).abs() < 4.0 * r * want.abs(),
+                            "Q_d entry τ={tau} T={dt}: {} vs {lead}",
+                            f.qd
+                        );
                     }
                 }
-                assert!((f.c.dot(&(f.p_inf * f.c)) - 1.0).abs() < 1e-10 + 4.0 * f64::EPSILON / r, "unit variance");
+                assert!(
+                    (f.c.dot(&(f.p_inf * f.c)) - 1.0).abs() < 1e-10 + 4.0 * f64::EPSILON / r,
+                    "unit variance"
+                );
                 assert!(((f.noise * f.noise.transpose()) - f.qd).norm() <= 1e-12 * f.qd.norm());
-                assert_eq!(f.noise[(0, 1)], 0.0, "Cholesky, not the eigen fallback, τ={tau} T={dt}");
+                assert_eq!(
+                    f.noise[(0, 1)],
+                    0.0,
+                    "Cholesky, not the eigen fallback, τ={tau} T={dt}"
+                );
             }
         }
     }
@@ -212,11 +268,15 @@ mod tests {
             assert!((got_u - h_u).norm() < 1e-12 * h_u.norm());
 
             let one = Complex::from(1.0);
-            let h_v = Complex::from((tau / PI).sqrt()) * (one + s * (3f64.sqrt() * tau)) / (one + s * tau).powi(2);
+            let h_v = Complex::from((tau / PI).sqrt()) * (one + s * (3f64.sqrt() * tau))
+                / (one + s * tau).powi(2);
             let si_a = Matrix2::from_diagonal_element(s) - a_v.map(Complex::from);
             let x = si_a.try_inverse().unwrap() * nalgebra::Vector2::new(Complex::from(0.0), one);
             let got_v = x[0] * v.c[0] + x[1] * v.c[1];
-            assert!((got_v - h_v).norm() < 1e-12 * h_v.norm(), "ω={w}: {got_v} vs {h_v}");
+            assert!(
+                (got_v - h_v).norm() < 1e-12 * h_v.norm(),
+                "ω={w}: {got_v} vs {h_v}"
+            );
         }
     }
 
@@ -236,7 +296,10 @@ mod tests {
             iu += 2.0 * tau / PI / (1.0 + u * u) * dw;
             iv += tau / PI * (1.0 + 3.0 * u * u) / (1.0 + u * u).powi(2) * dw;
         }
-        assert!((iu - 1.0).abs() < 1e-9 && (iv - 1.0).abs() < 1e-9, "{iu} {iv}");
+        assert!(
+            (iu - 1.0).abs() < 1e-9 && (iv - 1.0).abs() < 1e-9,
+            "{iu} {iv}"
+        );
     }
 
     #[test]

@@ -49,7 +49,10 @@ impl Dryden {
     /// Panics if `dt` is not positive and finite, or if `τ = L/V` is not (a validated
     /// [`WindParams`] has a positive airspeed floor and an altitude floor of at least 1 ft).
     pub fn new(params: &WindParams, dt: f64, altitude_m: f64, seed: u64) -> Self {
-        assert!(dt > 0.0 && dt.is_finite(), "Dryden: dt must be positive and finite, got {dt}");
+        assert!(
+            dt > 0.0 && dt.is_finite(),
+            "Dryden: dt must be positive and finite, got {dt}"
+        );
         let scales = Scales::low_altitude(params, altitude_m);
         assert!(
             scales.airspeed_mps > 0.0 && scales.airspeed_mps.is_finite(),
@@ -57,7 +60,10 @@ impl Dryden {
             params.airspeed_floor_mps
         );
         let [tu, tv, tw] = [Axis::U, Axis::V, Axis::W].map(|a| scales.tau_s(a));
-        assert!([tu, tv, tw].iter().all(|t| *t > 0.0 && t.is_finite()), "Dryden: tau = L/V must be positive and finite, got {tu}, {tv}, {tw} s");
+        assert!(
+            [tu, tv, tw].iter().all(|t| *t > 0.0 && t.is_finite()),
+            "Dryden: tau = L/V must be positive and finite, got {tu}, {tv}, {tw} s"
+        );
         Self {
             scales,
             mean: Vector3::from(params.mean_mps),
@@ -81,12 +87,23 @@ impl Dryden {
         }
         let unit = if k == self.on_tick {
             // Stationary start: no transient at switch-on.
-            Vector3::new(self.u.start(&mut self.rng), self.v.start(&mut self.rng), self.w.start(&mut self.rng))
+            Vector3::new(
+                self.u.start(&mut self.rng),
+                self.v.start(&mut self.rng),
+                self.w.start(&mut self.rng),
+            )
         } else {
-            Vector3::new(self.u.advance(&mut self.rng), self.v.advance(&mut self.rng), self.w.advance(&mut self.rng))
+            Vector3::new(
+                self.u.advance(&mut self.rng),
+                self.v.advance(&mut self.rng),
+                self.w.advance(&mut self.rng),
+            )
         };
         let gust = self.scales.axes * unit.component_mul(&Vector3::from(self.scales.sigma_mps));
-        WindSample { velocity: self.mean + gust, gust }
+        WindSample {
+            velocity: self.mean + gust,
+            gust,
+        }
     }
 
     /// σ, L, V and the (u, v, w) axes this generator uses.
@@ -110,7 +127,11 @@ impl Dryden {
 fn first_tick_at(t_on: f64, dt: f64) -> u64 {
     let x = (t_on / dt).max(0.0);
     let r = x.round();
-    (if (x - r).abs() <= 1e-9 * r.max(1.0) { r } else { x.ceil() }) as u64
+    (if (x - r).abs() <= 1e-9 * r.max(1.0) {
+        r
+    } else {
+        x.ceil()
+    }) as u64
 }
 
 #[cfg(test)]

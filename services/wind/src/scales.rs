@@ -39,7 +39,9 @@ impl Scales {
     pub fn low_altitude(params: &WindParams, altitude_m: f64) -> Self {
         // `max` before `min` so that a NaN altitude takes the floor and a floor above the
         // ceiling cannot panic as `clamp` would.
-        let h = (altitude_m / M_PER_FT).max(params.altitude_floor_ft).min(LOW_ALTITUDE_CEILING_FT);
+        let h = (altitude_m / M_PER_FT)
+            .max(params.altitude_floor_ft)
+            .min(LOW_ALTITUDE_CEILING_FT);
         let s = 0.177 + 0.000823 * h;
         let sigma_w = 0.1 * params.w20_kt * MPS_PER_KT;
         let sigma_uv = sigma_w / s.powf(0.4);
@@ -49,7 +51,11 @@ impl Scales {
         let mean = Vector3::from(params.mean_mps);
         let horizontal = Vector3::new(mean.x, mean.y, 0.0);
         // Below a micrometre per second the mean has no meaningful heading.
-        let e_u = if horizontal.norm() > 1e-6 { horizontal.normalize() } else { Vector3::x() };
+        let e_u = if horizontal.norm() > 1e-6 {
+            horizontal.normalize()
+        } else {
+            Vector3::x()
+        };
         let e_w = Vector3::z();
         let e_v = e_w.cross(&e_u);
 
@@ -74,7 +80,9 @@ impl Scales {
         let x2 = (l * omega / v).powi(2);
         match axis {
             Axis::U => sigma * sigma * 2.0 * l / (PI * v) / (1.0 + x2),
-            Axis::V | Axis::W => sigma * sigma * l / (PI * v) * (1.0 + 3.0 * x2) / (1.0 + x2).powi(2),
+            Axis::V | Axis::W => {
+                sigma * sigma * l / (PI * v) * (1.0 + 3.0 * x2) / (1.0 + x2).powi(2)
+            }
         }
     }
 
@@ -127,15 +135,24 @@ mod tests {
 
     #[test]
     fn airspeed_is_mean_speed_with_floor() {
-        let mut p = WindParams { mean_mps: [3.0, 4.0, 12.0], ..WindParams::default() };
+        let mut p = WindParams {
+            mean_mps: [3.0, 4.0, 12.0],
+            ..WindParams::default()
+        };
         assert_eq!(Scales::low_altitude(&p, 2.0).airspeed_mps, 13.0);
         p.mean_mps = [0.0, 0.3, 0.0];
-        assert_eq!(Scales::low_altitude(&p, 2.0).airspeed_mps, p.airspeed_floor_mps);
+        assert_eq!(
+            Scales::low_altitude(&p, 2.0).airspeed_mps,
+            p.airspeed_floor_mps
+        );
     }
 
     #[test]
     fn axes_follow_the_horizontal_mean_wind() {
-        let mut p = WindParams { mean_mps: [3.0, 4.0, 5.0], ..WindParams::default() };
+        let mut p = WindParams {
+            mean_mps: [3.0, 4.0, 5.0],
+            ..WindParams::default()
+        };
         let a = Scales::low_altitude(&p, 2.0).axes;
         assert!((a.column(0) - Vector3::new(0.6, 0.8, 0.0)).norm() < 1e-15);
         assert!((a.column(1) - Vector3::new(-0.8, 0.6, 0.0)).norm() < 1e-15);
@@ -166,7 +183,10 @@ mod tests {
                     .sum::<f64>()
                     * h;
                 let expect = s.autocovariance(axis, lag);
-                assert!((integral - expect).abs() < 2e-4 * s.sigma_mps[axis as usize].powi(2), "{axis:?} lag {lag}: {integral} vs {expect}");
+                assert!(
+                    (integral - expect).abs() < 2e-4 * s.sigma_mps[axis as usize].powi(2),
+                    "{axis:?} lag {lag}: {integral} vs {expect}"
+                );
             }
         }
     }

@@ -21,7 +21,10 @@ const N: usize = 1 << 22;
 const SEED: u64 = 0x5eed_d1de;
 
 fn params() -> WindParams {
-    WindParams { on_at_s: 0.0, ..WindParams::default() }
+    WindParams {
+        on_at_s: 0.0,
+        ..WindParams::default()
+    }
 }
 
 fn series() -> &'static Series {
@@ -36,9 +39,19 @@ fn variance_check(s: &Series, axis: Axis, max_rel_tol: f64) {
     let sigma2 = s.scales.sigma_mps[axis as usize].powi(2);
     let est = x.iter().map(|v| v * v).sum::<f64>() / n as f64;
     let se = sigma2 * (2.0 * sum_rho_pow(&s.scales, axis, s.dt, 2) / n as f64).sqrt();
-    println!("{axis:?}: σ² = {sigma2:.5}, estimate {est:.5}, z = {:+.2}, tol ±{:.2} %", (est - sigma2) / se, 100.0 * Z * se / sigma2);
-    assert!((est - sigma2).abs() <= Z * se, "{axis:?}: variance {est} vs σ² {sigma2} (se {se})");
-    assert!(Z * se <= max_rel_tol * sigma2, "{axis:?}: tolerance too loose to mean anything");
+    println!(
+        "{axis:?}: σ² = {sigma2:.5}, estimate {est:.5}, z = {:+.2}, tol ±{:.2} %",
+        (est - sigma2) / se,
+        100.0 * Z * se / sigma2
+    );
+    assert!(
+        (est - sigma2).abs() <= Z * se,
+        "{axis:?}: variance {est} vs σ² {sigma2} (se {se})"
+    );
+    assert!(
+        Z * se <= max_rel_tol * sigma2,
+        "{axis:?}: tolerance too loose to mean anything"
+    );
 }
 
 #[test]
@@ -78,18 +91,31 @@ fn autocorrelation_matches_dryden() {
             let got = sample_autocorrelation(x, k as usize);
             let want = rho(&s.scales, axis, s.dt, k);
             let tol = Z * bartlett_var(&s.scales, axis, s.dt, k, x.len()).sqrt();
-            println!("{axis:?} ξ/L = {:.3}: r = {got:.4}, ρ = {want:.4}, tol ±{tol:.4}", k as f64 * s.dt / tau);
-            assert!((got - want).abs() <= tol, "{axis:?} lag {k}: r = {got}, ρ = {want}, tol {tol}");
+            println!(
+                "{axis:?} ξ/L = {:.3}: r = {got:.4}, ρ = {want:.4}, tol ±{tol:.4}",
+                k as f64 * s.dt / tau
+            );
+            assert!(
+                (got - want).abs() <= tol,
+                "{axis:?} lag {k}: r = {got}, ρ = {want}, tol {tol}"
+            );
 
             // Would the test notice the wrong spectral form, or a 10 % error in L?
             let r = k as f64 * s.dt / tau;
-            let other = if axis == Axis::U { second_form(r) } else { exp_form(r) };
+            let other = if axis == Axis::U {
+                second_form(r)
+            } else {
+                exp_form(r)
+            };
             rejects_other_form |= (got - other).abs() > tol;
             let mut longer = s.scales.clone();
             longer.length_m[axis as usize] *= 1.1;
             rejects_longer_l |= (got - rho(&longer, axis, s.dt, k)).abs() > tol;
         }
-        assert!(rejects_other_form && rejects_longer_l, "{axis:?}: the check cannot tell a wrong model");
+        assert!(
+            rejects_other_form && rejects_longer_l,
+            "{axis:?}: the check cannot tell a wrong model"
+        );
     }
 }
 
@@ -110,28 +136,56 @@ fn psd_matches_dryden_across_the_band() {
         let (mut bands, mut rejects_unaliased, mut rejects_longer_l) = (0, false, false);
         let mut centre = 0.1 / tau;
         while centre * std::f64::consts::SQRT_2 <= nyquist / 2.0 {
-            let (lo, hi) = (centre / std::f64::consts::SQRT_2, centre * std::f64::consts::SQRT_2);
-            let bins: Vec<usize> = (1..=m / 2).filter(|&j| (lo..hi).contains(&(j as f64 * bin))).collect();
-            let expect: Vec<f64> = bins.iter().map(|&j| aliased_psd(&s.scales, axis, j as f64 * bin, s.dt)).collect();
+            let (lo, hi) = (
+                centre / std::f64::consts::SQRT_2,
+                centre * std::f64::consts::SQRT_2,
+            );
+            let bins: Vec<usize> = (1..=m / 2)
+                .filter(|&j| (lo..hi).contains(&(j as f64 * bin)))
+                .collect();
+            let expect: Vec<f64> = bins
+                .iter()
+                .map(|&j| aliased_psd(&s.scales, axis, j as f64 * bin, s.dt))
+                .collect();
             let got = bins.iter().map(|&j| est[j]).sum::<f64>() / bins.len() as f64;
             let want = expect.iter().sum::<f64>() / bins.len() as f64;
             let rel_tol = Z * band_relative_se(&expect, segments);
-            println!("{axis:?} ωτ = {:7.2}: {} bins, Φ̂/Φ = {:.4}, tol ±{:.2} %", centre * tau, bins.len(), got / want, 100.0 * rel_tol);
+            println!(
+                "{axis:?} ωτ = {:7.2}: {} bins, Φ̂/Φ = {:.4}, tol ±{:.2} %",
+                centre * tau,
+                bins.len(),
+                got / want,
+                100.0 * rel_tol
+            );
             assert!(bins.len() >= 3, "band too narrow for the segment length");
-            assert!((got / want - 1.0).abs() <= rel_tol, "{axis:?} at ω = {centre}: Φ̂ = {got}, Φ = {want}, tol {rel_tol}");
+            assert!(
+                (got / want - 1.0).abs() <= rel_tol,
+                "{axis:?} at ω = {centre}: Φ̂ = {got}, Φ = {want}, tol {rel_tol}"
+            );
             assert!(rel_tol < 0.3);
 
-            let unaliased = bins.iter().map(|&j| s.scales.psd(axis, j as f64 * bin)).sum::<f64>() / bins.len() as f64;
+            let unaliased = bins
+                .iter()
+                .map(|&j| s.scales.psd(axis, j as f64 * bin))
+                .sum::<f64>()
+                / bins.len() as f64;
             rejects_unaliased |= (got / unaliased - 1.0).abs() > rel_tol;
             let mut longer = s.scales.clone();
             longer.length_m[axis as usize] *= 1.1;
-            let l = bins.iter().map(|&j| aliased_psd(&longer, axis, j as f64 * bin, s.dt)).sum::<f64>() / bins.len() as f64;
+            let l = bins
+                .iter()
+                .map(|&j| aliased_psd(&longer, axis, j as f64 * bin, s.dt))
+                .sum::<f64>()
+                / bins.len() as f64;
             rejects_longer_l |= (got / l - 1.0).abs() > rel_tol;
             bands += 1;
             centre *= 2.0;
         }
         assert!(bands >= 6, "{axis:?}: only {bands} bands");
-        assert!(rejects_unaliased && rejects_longer_l, "{axis:?}: the check cannot tell a wrong spectrum");
+        assert!(
+            rejects_unaliased && rejects_longer_l,
+            "{axis:?}: the check cannot tell a wrong spectrum"
+        );
     }
 }
 
@@ -139,7 +193,12 @@ fn psd_matches_dryden_across_the_band() {
 /// (τ_u/T ≈ 1150, so the u tolerance is ±12 %: still far below any dt-scaling error), other σ.
 #[test]
 fn kilohertz_variance_and_correlation() {
-    let p = WindParams { on_at_s: 0.0, mean_mps: [12.0, -16.0, 0.0], w20_kt: 30.0, ..WindParams::default() };
+    let p = WindParams {
+        on_at_s: 0.0,
+        mean_mps: [12.0, -16.0, 0.0],
+        w20_kt: 30.0,
+        ..WindParams::default()
+    };
     let s = generate(&p, 0.001, ALTITUDE_M, 7, N);
     for axis in AXES {
         variance_check(&s, axis, 0.15);
@@ -158,7 +217,10 @@ fn kilohertz_variance_and_correlation() {
 /// For M independent zero-mean Gaussian pairs: var(⟨y²⟩) = 2σ⁴/M, var(⟨y₀y_k⟩) = σ⁴(1 + ρ²)/M.
 #[test]
 fn no_start_transient() {
-    let p = WindParams { on_at_s: 15.0, ..WindParams::default() };
+    let p = WindParams {
+        on_at_s: 15.0,
+        ..WindParams::default()
+    };
     let dt = 0.001;
     let on = 15_000;
     let lag = 500; // 0.5 s, a third of τ_w
@@ -192,7 +254,11 @@ fn no_start_transient() {
         let r = s.autocovariance(axis, lag as f64 * dt);
         let cov = sum01[i] / m as f64;
         let se1 = sigma2 * ((1.0 + (r / sigma2).powi(2)) / m as f64).sqrt();
-        println!("{axis:?}: var at switch-on {var0:.4} vs {sigma2:.4} (z {:+.2}); cov {cov:.4} vs {r:.4} (z {:+.2})", (var0 - sigma2) / se0, (cov - r) / se1);
+        println!(
+            "{axis:?}: var at switch-on {var0:.4} vs {sigma2:.4} (z {:+.2}); cov {cov:.4} vs {r:.4} (z {:+.2})",
+            (var0 - sigma2) / se0,
+            (cov - r) / se1
+        );
         assert!((var0 - sigma2).abs() <= Z * se0);
         assert!((cov - r).abs() <= Z * se1);
     }

@@ -207,7 +207,11 @@ impl Cubic {
         let (mut lo, mut hi) = (-bound, bound);
         for _ in 0..200 {
             let mid = 0.5 * (lo + hi);
-            if self.eval(mid) < 0.0 { lo = mid } else { hi = mid }
+            if self.eval(mid) < 0.0 {
+                lo = mid
+            } else {
+                hi = mid
+            }
         }
         let r = 0.5 * (lo + hi);
         // s³ + a2 s² + a1 s + a0 = (s − r)(s² + b s + c)
@@ -258,17 +262,29 @@ pub fn iibsmc_equivalent_pid(g: &IiPositionGains) -> EquivalentPidGains {
             PositionLaw::Printed => (1.0 + gamma * rho + k * (rho + gamma), gamma - rho + k),
             PositionLaw::Corrected => (1.0 + k * (rho + gamma), rho + gamma + k),
         };
-        (lambda * rho + c0 + lambda * (gamma + k), lambda + c1, lambda * c0)
+        (
+            lambda * rho + c0 + lambda * (gamma + k),
+            lambda + c1,
+            lambda * c0,
+        )
     };
     let a: [(f64, f64, f64); 3] = std::array::from_fn(axis);
-    EquivalentPidGains { kp: a.map(|x| x.0), kd: a.map(|x| x.1), ki: a.map(|x| x.2) }
+    EquivalentPidGains {
+        kp: a.map(|x| x.0),
+        kd: a.map(|x| x.1),
+        ki: a.map(|x| x.2),
+    }
 }
 
 /// I&I-BSMC's linearised position loop per axis: `s³ + kd s² + kp s + ki`, the target of every
 /// baseline's position law. Table I: s³ + 5.7 s² + 11.18 s + 6.648, poles −1.064, −2.318 ± 0.935j.
 pub fn position_targets(g: &IiPositionGains) -> [Cubic; 3] {
     let p = iibsmc_equivalent_pid(g);
-    std::array::from_fn(|i| Cubic { a2: p.kd[i], a1: p.kp[i], a0: p.ki[i] })
+    std::array::from_fn(|i| Cubic {
+        a2: p.kd[i],
+        a1: p.kp[i],
+        a0: p.ki[i],
+    })
 }
 
 /// The I&I attitude law (eqs 47–49) linearised about q̃ = 1 per axis, in θ ≈ 2 q̃_v.
@@ -288,7 +304,11 @@ pub fn attitude_targets(g: &IiAttitudeGains, inertia: &[f64; 3]) -> [Cubic; 3] {
             super::AlphaTerm::Printed => 1.0 / j,
         };
         let b0 = k2 * alpha / 2.0 + g.k1 / (2.0 * j);
-        Cubic { a2: lambda + alpha / 2.0 + k2, a1: lambda * (alpha / 2.0 + k2) + b0 + lambda * alpha * (1.0 - a_over_j) / 2.0, a0: lambda * b0 }
+        Cubic {
+            a2: lambda + alpha / 2.0 + k2,
+            a1: lambda * (alpha / 2.0 + k2) + b0 + lambda * alpha * (1.0 - a_over_j) / 2.0,
+            a0: lambda * b0,
+        }
     })
 }
 
@@ -326,18 +346,25 @@ pub fn attitude_numerators(g: &IiAttitudeGains, inertia: &[f64; 3]) -> [f64; 3] 
 fn cascade(t: &Cubic, n0: f64) -> (f64, f64, f64) {
     let a1 = t.a1.max(2.0 * (t.a2 * t.a0).sqrt());
     let disc = (a1 * a1 - 4.0 * t.a2 * t.a0).max(0.0);
-    let k = [(a1 + disc.sqrt()) / (2.0 * t.a2), (a1 - disc.sqrt()) / (2.0 * t.a2)]
-        .into_iter()
-        .min_by(|a, b| (t.a0 / a - n0).abs().total_cmp(&(t.a0 / b - n0).abs()))
-        .expect("two candidates");
+    let k = [
+        (a1 + disc.sqrt()) / (2.0 * t.a2),
+        (a1 - disc.sqrt()) / (2.0 * t.a2),
+    ]
+    .into_iter()
+    .min_by(|a, b| (t.a0 / a - n0).abs().total_cmp(&(t.a0 / b - n0).abs()))
+    .expect("two candidates");
     (k, t.a2, t.a0 / k)
 }
 
 /// PID cascade: see [`cascade`]; no D terms (the rule needs none).
 pub fn tuned_pid(ii: &IiBsmcGains, inertia: &[f64; 3]) -> PidGains {
-    let (pn, an) = (position_numerators(&ii.position), attitude_numerators(&ii.attitude, inertia));
+    let (pn, an) = (
+        position_numerators(&ii.position),
+        attitude_numerators(&ii.attitude, inertia),
+    );
     let pos: [_; 3] = std::array::from_fn(|i| cascade(&position_targets(&ii.position)[i], pn[i]));
-    let att: [_; 3] = std::array::from_fn(|i| cascade(&attitude_targets(&ii.attitude, inertia)[i], an[i]));
+    let att: [_; 3] =
+        std::array::from_fn(|i| cascade(&attitude_targets(&ii.attitude, inertia)[i], an[i]));
     PidGains {
         position_p: pos.map(|c| c.0),
         velocity_p: pos.map(|c| c.1),
@@ -364,9 +391,19 @@ pub fn tuned_pid(ii: &IiBsmcGains, inertia: &[f64; 3]) -> PidGains {
 pub fn tuned_qism(ii: &IiBsmcGains, inertia: &[f64; 3]) -> QismGains {
     let p = &ii.position;
     let split = |t: Cubic, lambda: f64, i: usize| {
-        let k_reach = -t.real_roots().into_iter().min_by(|a, b| (a + lambda).abs().total_cmp(&(b + lambda).abs())).expect("a cubic has a real root");
+        let k_reach = -t
+            .real_roots()
+            .into_iter()
+            .min_by(|a, b| (a + lambda).abs().total_cmp(&(b + lambda).abs()))
+            .expect("a cubic has a real root");
         let k_ii = p.q1[i] / p.boundary_layer + p.q2[i];
-        (t.a2 - k_reach, t.a0 / k_reach, p.q1[i], p.q2[i] * k_reach / k_ii, p.boundary_layer * k_ii / k_reach)
+        (
+            t.a2 - k_reach,
+            t.a0 / k_reach,
+            p.q1[i],
+            p.q2[i] * k_reach / k_ii,
+            p.boundary_layer * k_ii / k_reach,
+        )
     };
     let pos_t = position_targets(p);
     let att_t = attitude_targets(&ii.attitude, inertia);
@@ -399,17 +436,24 @@ pub fn tuned_qism(ii: &IiBsmcGains, inertia: &[f64; 3]) -> QismGains {
 /// settles at I&I's switching amplitude Q1 while |z2| = w).
 pub fn tuned_rabc(ii: &IiBsmcGains, inertia: &[f64; 3]) -> RabcGains {
     let solve = |t: Cubic, n0: f64| {
-        let c1 = Cubic { a2: -t.a2, a1: t.a1 - 1.0, a0: -t.a0 }
-            .real_roots()
-            .into_iter()
-            .filter(|&c| c > 0.0 && c < t.a2)
-            .min_by(|a, b| (t.a0 / a - n0).abs().total_cmp(&(t.a0 / b - n0).abs()))
-            .expect("the target is realisable by backstepping (a2(a1 − 1) > a0)");
+        let c1 = Cubic {
+            a2: -t.a2,
+            a1: t.a1 - 1.0,
+            a0: -t.a0,
+        }
+        .real_roots()
+        .into_iter()
+        .filter(|&c| c > 0.0 && c < t.a2)
+        .min_by(|a, b| (t.a0 / a - n0).abs().total_cmp(&(t.a0 / b - n0).abs()))
+        .expect("the target is realisable by backstepping (a2(a1 − 1) > a0)");
         (c1, t.a2 - c1, t.a0 / c1)
     };
     let p = &ii.position;
     let (pt, pn) = (position_targets(p), position_numerators(p));
-    let (at, an) = (attitude_targets(&ii.attitude, inertia), attitude_numerators(&ii.attitude, inertia));
+    let (at, an) = (
+        attitude_targets(&ii.attitude, inertia),
+        attitude_numerators(&ii.attitude, inertia),
+    );
     let pos: [_; 3] = std::array::from_fn(|i| solve(pt[i], pn[i]));
     let att: [_; 3] = std::array::from_fn(|i| solve(at[i], an[i]));
     RabcGains {
@@ -478,8 +522,16 @@ impl Validate for QismGains {
         ] {
             check::all_non_negative(path, name, v)?;
         }
-        check::all_positive(path, "position_boundary_layer", &self.position_boundary_layer)?;
-        check::all_positive(path, "attitude_boundary_layer", &self.attitude_boundary_layer)
+        check::all_positive(
+            path,
+            "position_boundary_layer",
+            &self.position_boundary_layer,
+        )?;
+        check::all_positive(
+            path,
+            "attitude_boundary_layer",
+            &self.attitude_boundary_layer,
+        )
     }
 }
 
@@ -504,7 +556,14 @@ impl Validate for RabcGains {
 
 impl Validate for GeometricGains {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        for (name, v) in [("kx", &self.kx), ("kv", &self.kv), ("ki", &self.ki), ("kr", &self.kr), ("kw", &self.kw), ("ki_r", &self.ki_r)] {
+        for (name, v) in [
+            ("kx", &self.kx),
+            ("kv", &self.kv),
+            ("ki", &self.ki),
+            ("kr", &self.kr),
+            ("kw", &self.kw),
+            ("ki_r", &self.ki_r),
+        ] {
             check::all_non_negative(path, name, v)?;
         }
         Ok(())
@@ -533,7 +592,11 @@ mod tests {
             let mut out = Vec::new();
             for (k, x) in v {
                 match x {
-                    toml::Value::Array(a) => out.extend(a.iter().enumerate().map(|(i, y)| (format!("{k}[{i}]"), y.as_float().unwrap()))),
+                    toml::Value::Array(a) => out.extend(
+                        a.iter()
+                            .enumerate()
+                            .map(|(i, y)| (format!("{k}[{i}]"), y.as_float().unwrap())),
+                    ),
                     toml::Value::Float(f) => out.push((k, f)),
                     toml::Value::Boolean(b) => out.push((k, b as u8 as f64)),
                     other => panic!("{k}: unexpected {other:?}"),
@@ -549,7 +612,11 @@ mod tests {
         same("pid", &PidGains::default(), &tuned_pid(&ii, &j));
         same("qism", &QismGains::default(), &tuned_qism(&ii, &j));
         same("rabc", &RabcGains::default(), &tuned_rabc(&ii, &j));
-        same("geometric", &GeometricGains::default(), &tuned_geometric(&ii, &j));
+        same(
+            "geometric",
+            &GeometricGains::default(),
+            &tuned_geometric(&ii, &j),
+        );
     }
 
     /// The lead's closed form, and Table I's numbers.
@@ -559,11 +626,17 @@ mod tests {
         let (l, r, y, k) = (1.2, 0.1, 1.2, 1.6 / 0.5 + 0.2);
         let p = iibsmc_equivalent_pid(&g);
         assert!(close(p.kd[0], l + y - r + k) && close(p.kd[0], 5.7));
-        assert!(close(p.kp[0], l * r + 1.0 + y * r + k * (r + y) + l * (y + k)) && close(p.kp[0], 11.18));
+        assert!(
+            close(p.kp[0], l * r + 1.0 + y * r + k * (r + y) + l * (y + k))
+                && close(p.kp[0], 11.18)
+        );
         assert!(close(p.ki[0], l * (1.0 + y * r + k * (r + y))) && close(p.ki[0], 6.648));
         assert!(close(position_numerators(&g)[0], 5.52));
         // Corrected, eq 15 holds exactly, so the loop factors as (s + λ)(s² + c1 s + c0).
-        let corrected = IiPositionGains { law: PositionLaw::Corrected, ..g };
+        let corrected = IiPositionGains {
+            law: PositionLaw::Corrected,
+            ..g
+        };
         let t = position_targets(&corrected)[0];
         assert!(t.eval(-l).abs() < 1e-12, "{t:?}");
     }
@@ -577,7 +650,11 @@ mod tests {
             let t = attitude_targets(&ii.attitude, &j)[i];
             assert!(t.eval(-1.0).abs() < 1e-9);
             let b0 = t.a0 / ii.attitude.lambda[i];
-            assert!((b0.sqrt() - wn).abs() < 0.01, "axis {i}: ωn = {}", b0.sqrt());
+            assert!(
+                (b0.sqrt() - wn).abs() < 0.01,
+                "axis {i}: ωn = {}",
+                b0.sqrt()
+            );
         }
         assert_eq!(attitude_numerators(&ii.attitude, &j), [45.0, 45.0, 33.0]);
     }
@@ -587,40 +664,142 @@ mod tests {
     #[test]
     fn tuned_loops_have_the_target_polynomials() {
         let (ii, j) = table_i();
-        let (pt, at) = (position_targets(&ii.position), attitude_targets(&ii.attitude, &j));
-        let (pid, qism, rabc, geo) = (tuned_pid(&ii, &j), tuned_qism(&ii, &j), tuned_rabc(&ii, &j), tuned_geometric(&ii, &j));
-        let cascade_loop = |k: f64, kvp: f64, kvi: f64| Cubic { a2: kvp, a1: kvp * k + kvi, a0: kvi * k };
-        let sliding_loop = |c1: f64, c0: f64, reach: f64| Cubic { a2: c1 + reach, a1: c0 + reach * c1, a0: reach * c0 };
-        let backstepping_loop = |c1: f64, c2: f64, eta: f64| Cubic { a2: c1 + c2, a1: 1.0 + c1 * c2 + eta, a0: eta * c1 };
+        let (pt, at) = (
+            position_targets(&ii.position),
+            attitude_targets(&ii.attitude, &j),
+        );
+        let (pid, qism, rabc, geo) = (
+            tuned_pid(&ii, &j),
+            tuned_qism(&ii, &j),
+            tuned_rabc(&ii, &j),
+            tuned_geometric(&ii, &j),
+        );
+        let cascade_loop = |k: f64, kvp: f64, kvi: f64| Cubic {
+            a2: kvp,
+            a1: kvp * k + kvi,
+            a0: kvi * k,
+        };
+        let sliding_loop = |c1: f64, c0: f64, reach: f64| Cubic {
+            a2: c1 + reach,
+            a1: c0 + reach * c1,
+            a0: reach * c0,
+        };
+        let backstepping_loop = |c1: f64, c2: f64, eta: f64| Cubic {
+            a2: c1 + c2,
+            a1: 1.0 + c1 * c2 + eta,
+            a0: eta * c1,
+        };
         for i in 0..3 {
             let (p, a) = (pt[i], at[i]);
             // PID position: same a2 and a0, a1 raised to 2√(a2 a0) because a1 < 2√(a2 a0).
             assert!(p.a1 < 2.0 * (p.a2 * p.a0).sqrt());
             let pid_pos = cascade_loop(pid.position_p[i], pid.velocity_p[i], pid.velocity_i[i]);
-            assert!(cubic_close(&pid_pos, &Cubic { a1: 2.0 * (p.a2 * p.a0).sqrt(), ..p }), "{pid_pos:?}");
-            assert!(cubic_close(&cascade_loop(pid.attitude_p[i], pid.rate_p[i], pid.rate_i[i]), &a));
+            assert!(
+                cubic_close(
+                    &pid_pos,
+                    &Cubic {
+                        a1: 2.0 * (p.a2 * p.a0).sqrt(),
+                        ..p
+                    }
+                ),
+                "{pid_pos:?}"
+            );
+            assert!(cubic_close(
+                &cascade_loop(pid.attitude_p[i], pid.rate_p[i], pid.rate_i[i]),
+                &a
+            ));
             let reach = |q: f64, k: f64, w: f64| q / w + k;
-            let q_pos = sliding_loop(qism.position_slope[i], qism.position_integral[i], reach(qism.position_switch[i], qism.position_linear[i], qism.position_boundary_layer[i]));
+            let q_pos = sliding_loop(
+                qism.position_slope[i],
+                qism.position_integral[i],
+                reach(
+                    qism.position_switch[i],
+                    qism.position_linear[i],
+                    qism.position_boundary_layer[i],
+                ),
+            );
             assert!(cubic_close(&q_pos, &p), "{q_pos:?}");
-            let q_att = sliding_loop(qism.attitude_slope[i], qism.attitude_integral[i], reach(qism.attitude_switch[i], qism.attitude_linear[i], qism.attitude_boundary_layer[i]));
+            let q_att = sliding_loop(
+                qism.attitude_slope[i],
+                qism.attitude_integral[i],
+                reach(
+                    qism.attitude_switch[i],
+                    qism.attitude_linear[i],
+                    qism.attitude_boundary_layer[i],
+                ),
+            );
             assert!(cubic_close(&q_att, &a), "{q_att:?}");
-            assert!(cubic_close(&backstepping_loop(rabc.position_c1[i], rabc.position_c2[i], rabc.position_adaptation[i]), &p));
-            assert!(cubic_close(&backstepping_loop(rabc.attitude_c1[i], rabc.attitude_c2[i], rabc.attitude_adaptation[i]), &a));
-            assert!(cubic_close(&Cubic { a2: geo.kv[i], a1: geo.kx[i], a0: geo.ki[i] }, &p));
-            assert!(cubic_close(&Cubic { a2: geo.kw[i], a1: geo.kr[i], a0: geo.ki_r[i] }, &a));
+            assert!(cubic_close(
+                &backstepping_loop(
+                    rabc.position_c1[i],
+                    rabc.position_c2[i],
+                    rabc.position_adaptation[i]
+                ),
+                &p
+            ));
+            assert!(cubic_close(
+                &backstepping_loop(
+                    rabc.attitude_c1[i],
+                    rabc.attitude_c2[i],
+                    rabc.attitude_adaptation[i]
+                ),
+                &a
+            ));
+            assert!(cubic_close(
+                &Cubic {
+                    a2: geo.kv[i],
+                    a1: geo.kx[i],
+                    a0: geo.ki[i]
+                },
+                &p
+            ));
+            assert!(cubic_close(
+                &Cubic {
+                    a2: geo.kw[i],
+                    a1: geo.kr[i],
+                    a0: geo.ki_r[i]
+                },
+                &a
+            ));
         }
         // Every gain of the sub-rules is positive (a realisable, stable design).
-        assert!(rabc.position_c2.iter().chain(&rabc.attitude_c2).all(|&c| c > 0.0));
-        assert!(qism.position_slope.iter().chain(&qism.position_integral).all(|&c| c > 0.0));
+        assert!(
+            rabc.position_c2
+                .iter()
+                .chain(&rabc.attitude_c2)
+                .all(|&c| c > 0.0)
+        );
+        assert!(
+            qism.position_slope
+                .iter()
+                .chain(&qism.position_integral)
+                .all(|&c| c > 0.0)
+        );
     }
 
     #[test]
     fn cubic_roots() {
         // (s + 1)(s + 2)(s + 3) = s³ + 6 s² + 11 s + 6
-        let r = Cubic { a2: 6.0, a1: 11.0, a0: 6.0 }.real_roots();
-        assert!(r.len() == 3 && (r[0] + 3.0).abs() < 1e-14 && (r[1] + 2.0).abs() < 1e-14 && (r[2] + 1.0).abs() < 1e-14, "{r:?}");
+        let r = Cubic {
+            a2: 6.0,
+            a1: 11.0,
+            a0: 6.0,
+        }
+        .real_roots();
+        assert!(
+            r.len() == 3
+                && (r[0] + 3.0).abs() < 1e-14
+                && (r[1] + 2.0).abs() < 1e-14
+                && (r[2] + 1.0).abs() < 1e-14,
+            "{r:?}"
+        );
         // (s + 1)(s² + 2s + 5): one real root.
-        let r = Cubic { a2: 3.0, a1: 7.0, a0: 5.0 }.real_roots();
+        let r = Cubic {
+            a2: 3.0,
+            a1: 7.0,
+            a0: 5.0,
+        }
+        .real_roots();
         assert!(r.len() == 1 && (r[0] + 1.0).abs() < 1e-14, "{r:?}");
     }
 
@@ -630,15 +809,35 @@ mod tests {
         assert!(QismGains::default().validate("q").is_ok());
         assert!(RabcGains::default().validate("r").is_ok());
         assert!(GeometricGains::default().validate("g").is_ok());
-        let bad = QismGains { position_boundary_layer: [0.5, 0.0, 0.5], ..Default::default() };
-        assert!(bad.validate("q").unwrap_err().to_string().contains("q.position_boundary_layer"));
-        let bad = RabcGains { attitude_c2: [1.0, -1.0, 1.0], ..Default::default() };
+        let bad = QismGains {
+            position_boundary_layer: [0.5, 0.0, 0.5],
+            ..Default::default()
+        };
+        assert!(
+            bad.validate("q")
+                .unwrap_err()
+                .to_string()
+                .contains("q.position_boundary_layer")
+        );
+        let bad = RabcGains {
+            attitude_c2: [1.0, -1.0, 1.0],
+            ..Default::default()
+        };
         assert!(bad.validate("r").is_err());
-        let bad = GeometricGains { kx: [f64::NAN; 3], ..Default::default() };
+        let bad = GeometricGains {
+            kx: [f64::NAN; 3],
+            ..Default::default()
+        };
         assert!(bad.validate("g").is_err());
         // Missing fields take their defaults; unknown fields are refused.
         let p: PidGains = toml::from_str("rate_d = [0.1, 0.1, 0.1]").unwrap();
-        assert_eq!(PidGains { rate_d: [0.1; 3], ..Default::default() }, p);
+        assert_eq!(
+            PidGains {
+                rate_d: [0.1; 3],
+                ..Default::default()
+            },
+            p
+        );
         assert!(toml::from_str::<RabcGains>("sigma = 1.0").is_err());
     }
 }

@@ -75,9 +75,21 @@ impl Validate for CommandLimits {
         check::all_finite(path, "geofence_min_m", &self.geofence_min_m)?;
         check::all_finite(path, "geofence_max_m", &self.geofence_max_m)?;
         for i in 0..3 {
-            check::in_range(path, &format!("geofence_max_m[{i}]"), self.geofence_max_m[i], self.geofence_min_m[i], f64::MAX)?;
+            check::in_range(
+                path,
+                &format!("geofence_max_m[{i}]"),
+                self.geofence_max_m[i],
+                self.geofence_min_m[i],
+                f64::MAX,
+            )?;
         }
-        check::in_range(path, "min_altitude_m", self.min_altitude_m, self.geofence_min_m[2], self.geofence_max_m[2])?;
+        check::in_range(
+            path,
+            "min_altitude_m",
+            self.min_altitude_m,
+            self.geofence_min_m[2],
+            self.geofence_max_m[2],
+        )?;
         check::positive(path, "max_step_m", self.max_step_m)?;
         check::non_negative(path, "min_interval_s", self.min_interval_s)?;
         check::positive(path, "max_ttl_s", self.max_ttl_s)?;

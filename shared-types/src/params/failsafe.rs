@@ -21,7 +21,12 @@ pub struct Failsafe {
 
 impl Default for Failsafe {
     fn default() -> Self {
-        Self { setpoint_timeout_s: 0.05, command_timeout_s: 0.02, descent_rate_mps: 0.5, vertical_speed_gain: 2.0 }
+        Self {
+            setpoint_timeout_s: 0.05,
+            command_timeout_s: 0.02,
+            descent_rate_mps: 0.5,
+            vertical_speed_gain: 2.0,
+        }
     }
 }
 

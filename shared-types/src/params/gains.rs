@@ -1,6 +1,6 @@
 use serde::{Deserialize, Serialize};
 
-use super::{PidGains, QismGains, RabcGains, GeometricGains, Validate, check};
+use super::{GeometricGains, PidGains, QismGains, RabcGains, Validate, check};
 use crate::ConfigError;
 
 /// The controllers skyloop can fly, by the names the command line and the reports use.
@@ -23,7 +23,14 @@ pub enum ControllerKind {
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 6] = [Self::Iibsmc, Self::Pid, Self::Qism, Self::Rabc, Self::Geometric, Self::IibsmcPid];
+    pub const ALL: [ControllerKind; 6] = [
+        Self::Iibsmc,
+        Self::Pid,
+        Self::Qism,
+        Self::Rabc,
+        Self::Geometric,
+        Self::IibsmcPid,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -46,11 +53,14 @@ impl std::fmt::Display for ControllerKind {
 impl std::str::FromStr for ControllerKind {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, ConfigError> {
-        Self::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| ConfigError::OutOfRange {
-            field: "controller".into(),
-            value: format!("{s:?}"),
-            limit: format!("one of {}", Self::ALL.map(|k| k.name()).join(", ")),
-        })
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| ConfigError::OutOfRange {
+                field: "controller".into(),
+                value: format!("{s:?}"),
+                limit: format!("one of {}", Self::ALL.map(|k| k.name()).join(", ")),
+            })
     }
 }
 
@@ -96,7 +106,15 @@ pub struct IiPositionGains {
 
 impl Default for IiPositionGains {
     fn default() -> Self {
-        Self { lambda: [1.2; 3], rho: [0.1; 3], gamma: [1.2; 3], q1: [1.6; 3], q2: [0.2; 3], boundary_layer: 0.5, law: PositionLaw::Printed }
+        Self {
+            lambda: [1.2; 3],
+            rho: [0.1; 3],
+            gamma: [1.2; 3],
+            q1: [1.6; 3],
+            q2: [0.2; 3],
+            boundary_layer: 0.5,
+            law: PositionLaw::Printed,
+        }
     }
 }
 
@@ -118,7 +136,13 @@ pub struct IiAttitudeGains {
 
 impl Default for IiAttitudeGains {
     fn default() -> Self {
-        Self { lambda: [1.0; 3], alpha: 0.5, k1: 6.0, k2: [45.0, 45.0, 33.0], alpha_term: AlphaTerm::WithInertia }
+        Self {
+            lambda: [1.0; 3],
+            alpha: 0.5,
+            k1: 6.0,
+            k2: [45.0, 45.0, 33.0],
+            alpha_term: AlphaTerm::WithInertia,
+        }
     }
 }
 

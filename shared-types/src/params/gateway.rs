@@ -20,7 +20,15 @@ pub struct TelemetryRates {
 
 impl Default for TelemetryRates {
     fn default() -> Self {
-        Self { state: 50.0, reference: 10.0, attitude_setpoint: 50.0, actuator: 50.0, wind: 10.0, controller_status: 20.0, health: 2.0 }
+        Self {
+            state: 50.0,
+            reference: 10.0,
+            attitude_setpoint: 50.0,
+            actuator: 50.0,
+            wind: 10.0,
+            controller_status: 20.0,
+            health: 2.0,
+        }
     }
 }
 
@@ -74,8 +82,14 @@ impl Default for GatewayParams {
 pub fn is_loopback_endpoint(endpoint: &str) -> bool {
     let address = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
     let address = address.split(['#', '?']).next().unwrap_or("");
-    let host = address.rsplit_once(':').map_or(address, |(h, _)| h).trim_matches(['[', ']']);
-    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
+    let host = address
+        .rsplit_once(':')
+        .map_or(address, |(h, _)| h)
+        .trim_matches(['[', ']']);
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
 }
 
 impl Validate for GatewayParams {
@@ -113,22 +127,40 @@ mod tests {
 
     #[test]
     fn loopback_endpoints_are_recognised() {
-        for e in ["tcp/127.0.0.1:7447", "udp/localhost:1", "tcp/[::1]:7447#iface=lo", "tls/127.0.0.2:9"] {
+        for e in [
+            "tcp/127.0.0.1:7447",
+            "udp/localhost:1",
+            "tcp/[::1]:7447#iface=lo",
+            "tls/127.0.0.2:9",
+        ] {
             assert!(is_loopback_endpoint(e), "{e}");
         }
-        for e in ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "tcp/192.168.1.2:7447", "tls/example.com:7447"] {
+        for e in [
+            "tcp/0.0.0.0:7447",
+            "tcp/[::]:7447",
+            "tcp/192.168.1.2:7447",
+            "tls/example.com:7447",
+        ] {
             assert!(!is_loopback_endpoint(e), "{e}");
         }
     }
 
     #[test]
     fn remote_listening_needs_tls() {
-        let mut g = GatewayParams { listen: vec!["tcp/0.0.0.0:7447".into()], ..Default::default() };
+        let mut g = GatewayParams {
+            listen: vec!["tcp/0.0.0.0:7447".into()],
+            ..Default::default()
+        };
         let e = g.validate("gateway").unwrap_err().to_string();
         assert!(e.contains("gateway.listen[0]") && e.contains("tls/"), "{e}");
         g.listen = vec!["tls/0.0.0.0:7447".into()];
         g.validate("gateway").unwrap();
         g.json = vec!["nope".into()];
-        assert!(g.validate("gateway").unwrap_err().to_string().contains("gateway.json[0]"));
+        assert!(
+            g.validate("gateway")
+                .unwrap_err()
+                .to_string()
+                .contains("gateway.json[0]")
+        );
     }
 }

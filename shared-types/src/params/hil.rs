@@ -103,7 +103,12 @@ pub struct LineFaults {
 
 impl Validate for LineFaults {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
-        for (field, p) in [("drop", self.drop), ("flip", self.flip), ("duplicate", self.duplicate), ("truncate", self.truncate)] {
+        for (field, p) in [
+            ("drop", self.drop),
+            ("flip", self.flip),
+            ("duplicate", self.duplicate),
+            ("truncate", self.truncate),
+        ] {
             check::in_range(path, field, p, 0.0, 1.0)?;
         }
         check::in_range(path, "delay_ms", self.delay_ms, 0.0, 10_000.0)?;
@@ -137,23 +142,45 @@ pub const LINK_OVERHEAD_BYTES: f64 = 24.0;
 impl Validate for HilParams {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
         if self.listen.is_empty() || self.connect.is_empty() {
-            let field = if self.listen.is_empty() { "listen" } else { "connect" };
-            return Err(ConfigError::OutOfRange { field: format!("{path}.{field}"), value: "\"\"".into(), limit: "a Zenoh endpoint or \"pty\"".into() });
+            let field = if self.listen.is_empty() {
+                "listen"
+            } else {
+                "connect"
+            };
+            return Err(ConfigError::OutOfRange {
+                field: format!("{path}.{field}"),
+                value: "\"\"".into(),
+                limit: "a Zenoh endpoint or \"pty\"".into(),
+            });
         }
         if (self.listen == PTY_ENDPOINT) != (self.connect == PTY_ENDPOINT) {
             return Err(ConfigError::OutOfRange {
                 field: format!("{path}.connect"),
                 value: format!("{:?}", self.connect),
-                limit: format!("\"pty\" exactly when {path}.listen is \"pty\" (both ends of the emulated line)"),
+                limit: format!(
+                    "\"pty\" exactly when {path}.listen is \"pty\" (both ends of the emulated line)"
+                ),
             });
         }
         check::in_range(path, "baud", self.baud as f64, 1200.0, 12_000_000.0)?;
         check::in_range(path, "state_rate_hz", self.state_rate_hz, 1.0, 10_000.0)?;
         check::in_range(path, "max_line_load", self.max_line_load, 0.01, 1.0)?;
         check::in_range(path, "hold_s", self.hold_s, 0.0, 60.0)?;
-        check::in_range(path, "onboard_timeout_s", self.onboard_timeout_s, 0.001, 60.0)?;
+        check::in_range(
+            path,
+            "onboard_timeout_s",
+            self.onboard_timeout_s,
+            0.001,
+            60.0,
+        )?;
         check::in_range(path, "lease_ms", self.lease_ms as f64, 100.0, 600_000.0)?;
-        check::in_range(path, "open_timeout_ms", self.open_timeout_ms as f64, 10.0, 600_000.0)?;
+        check::in_range(
+            path,
+            "open_timeout_ms",
+            self.open_timeout_ms as f64,
+            10.0,
+            600_000.0,
+        )?;
         check::in_range(path, "retry_ms", self.retry_ms as f64, 1.0, 60_000.0)?;
         self.faults.validate(&format!("{path}.faults"))
     }

@@ -18,7 +18,12 @@ pub enum Trajectory {
 }
 
 impl Trajectory {
-    pub const ALL: [Trajectory; 4] = [Trajectory::Hover, Trajectory::Square, Trajectory::Circle, Trajectory::FigureEight];
+    pub const ALL: [Trajectory; 4] = [
+        Trajectory::Hover,
+        Trajectory::Square,
+        Trajectory::Circle,
+        Trajectory::FigureEight,
+    ];
 
     /// The name used in TOML and on the command line.
     pub fn name(self) -> &'static str {
@@ -43,9 +48,15 @@ impl Trajectory {
 impl std::str::FromStr for Trajectory {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Self::ALL.into_iter().find(|t| t.name() == s).ok_or_else(|| {
-            format!("unknown trajectory `{s}`: expected one of {}", Self::ALL.map(Trajectory::name).join(", "))
-        })
+        Self::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown trajectory `{s}`: expected one of {}",
+                    Self::ALL.map(Trajectory::name).join(", ")
+                )
+            })
     }
 }
 
@@ -80,7 +91,12 @@ impl Default for MissionParams {
             start_s: 30.0,
             yaw_rad: 0.0,
             leg_s: 20.0,
-            vertices_m: [[1.0, -1.0, 2.0], [5.0, -1.0, 4.0], [5.0, 3.0, 2.0], [1.0, 3.0, 4.0]],
+            vertices_m: [
+                [1.0, -1.0, 2.0],
+                [5.0, -1.0, 4.0],
+                [5.0, 3.0, 2.0],
+                [1.0, 3.0, 4.0],
+            ],
             center_m: [3.0, 1.0, 3.0],
             radius_m: 2.0,
             period_s: 20.0,

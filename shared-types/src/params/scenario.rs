@@ -54,7 +54,11 @@ pub struct ModelError {
 
 impl Default for ModelError {
     fn default() -> Self {
-        Self { at_s: 15.0, mass_factor: 0.8, inertia_factor: 1.2 }
+        Self {
+            at_s: 15.0,
+            mass_factor: 0.8,
+            inertia_factor: 1.2,
+        }
     }
 }
 

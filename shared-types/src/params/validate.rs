@@ -14,22 +14,38 @@ pub mod check {
 
     fn fail(path: &str, field: &str, value: impl std::fmt::Debug, limit: &str) -> ConfigError {
         ConfigError::OutOfRange {
-            field: if path.is_empty() { field.to_string() } else { format!("{path}.{field}") },
+            field: if path.is_empty() {
+                field.to_string()
+            } else {
+                format!("{path}.{field}")
+            },
             value: format!("{value:?}"),
             limit: limit.to_string(),
         }
     }
 
     pub fn finite(path: &str, field: &str, v: f64) -> Result<(), ConfigError> {
-        if v.is_finite() { Ok(()) } else { Err(fail(path, field, v, "a finite number")) }
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(fail(path, field, v, "a finite number"))
+        }
     }
 
     pub fn positive(path: &str, field: &str, v: f64) -> Result<(), ConfigError> {
-        if v.is_finite() && v > 0.0 { Ok(()) } else { Err(fail(path, field, v, "finite and > 0")) }
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(fail(path, field, v, "finite and > 0"))
+        }
     }
 
     pub fn non_negative(path: &str, field: &str, v: f64) -> Result<(), ConfigError> {
-        if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(fail(path, field, v, "finite and >= 0")) }
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(fail(path, field, v, "finite and >= 0"))
+        }
     }
 
     pub fn in_range(path: &str, field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
@@ -40,11 +56,23 @@ pub mod check {
         }
     }
 
-    pub fn all_finite<const N: usize>(path: &str, field: &str, v: &[f64; N]) -> Result<(), ConfigError> {
-        if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(fail(path, field, v, "finite in every component")) }
+    pub fn all_finite<const N: usize>(
+        path: &str,
+        field: &str,
+        v: &[f64; N],
+    ) -> Result<(), ConfigError> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(())
+        } else {
+            Err(fail(path, field, v, "finite in every component"))
+        }
     }
 
-    pub fn all_positive<const N: usize>(path: &str, field: &str, v: &[f64; N]) -> Result<(), ConfigError> {
+    pub fn all_positive<const N: usize>(
+        path: &str,
+        field: &str,
+        v: &[f64; N],
+    ) -> Result<(), ConfigError> {
         if v.iter().all(|x| x.is_finite() && *x > 0.0) {
             Ok(())
         } else {
@@ -52,7 +80,11 @@ pub mod check {
         }
     }
 
-    pub fn all_non_negative<const N: usize>(path: &str, field: &str, v: &[f64; N]) -> Result<(), ConfigError> {
+    pub fn all_non_negative<const N: usize>(
+        path: &str,
+        field: &str,
+        v: &[f64; N],
+    ) -> Result<(), ConfigError> {
         if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
             Ok(())
         } else {
@@ -61,11 +93,24 @@ pub mod check {
     }
 
     /// A rate in Hz that is > 0 and divides the physics rate `1/dt` exactly.
-    pub fn rate_dividing(path: &str, field: &str, rate_hz: f64, dt_s: f64) -> Result<(), ConfigError> {
+    pub fn rate_dividing(
+        path: &str,
+        field: &str,
+        rate_hz: f64,
+        dt_s: f64,
+    ) -> Result<(), ConfigError> {
         positive(path, field, rate_hz)?;
         let ticks = 1.0 / (rate_hz * dt_s);
         if ticks < 1.0 - 1e-9 || (ticks - ticks.round()).abs() > 1e-6 {
-            return Err(fail(path, field, rate_hz, &format!("> 0, at most 1/dt_s = {} Hz, and dividing it exactly", 1.0 / dt_s)));
+            return Err(fail(
+                path,
+                field,
+                rate_hz,
+                &format!(
+                    "> 0, at most 1/dt_s = {} Hz, and dividing it exactly",
+                    1.0 / dt_s
+                ),
+            ));
         }
         Ok(())
     }

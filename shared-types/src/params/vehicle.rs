@@ -67,7 +67,13 @@ pub struct Rotors {
 
 impl Default for Rotors {
     fn default() -> Self {
-        Self { enabled: false, time_constant_s: 0.02, thrust_min_n: 0.0, thrust_max_n: 4.0, yaw_moment_per_thrust_m: 0.016 }
+        Self {
+            enabled: false,
+            time_constant_s: 0.02,
+            thrust_min_n: 0.0,
+            thrust_max_n: 4.0,
+            yaw_moment_per_thrust_m: 0.016,
+        }
     }
 }
 
@@ -81,7 +87,11 @@ impl Validate for Vehicle {
         check::all_non_negative(path, "drag_rotational", &self.drag_rotational)?;
         check::non_negative(path, "drag_radius_m", self.drag_radius_m)?;
         check::finite(path, "center_of_pressure_m", self.center_of_pressure_m)?;
-        check::all_positive(path, "collision_half_extents_m", &self.collision_half_extents_m)?;
+        check::all_positive(
+            path,
+            "collision_half_extents_m",
+            &self.collision_half_extents_m,
+        )?;
         let r = &self.rotors;
         let rp = format!("{path}.rotors");
         check::positive(&rp, "time_constant_s", r.time_constant_s)?;

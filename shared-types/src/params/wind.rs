@@ -23,7 +23,14 @@ pub struct WindParams {
 
 impl Default for WindParams {
     fn default() -> Self {
-        Self { enabled: true, on_at_s: 15.0, mean_mps: [2.0, 0.0, 0.0], w20_kt: 15.0, airspeed_floor_mps: 1.0, altitude_floor_ft: 10.0 }
+        Self {
+            enabled: true,
+            on_at_s: 15.0,
+            mean_mps: [2.0, 0.0, 0.0],
+            w20_kt: 15.0,
+            airspeed_floor_mps: 1.0,
+            altitude_floor_ft: 10.0,
+        }
     }
 }
 
@@ -38,6 +45,12 @@ impl Validate for WindParams {
         check::all_finite(path, "mean_mps", &self.mean_mps)?;
         check::in_range(path, "w20_kt", self.w20_kt, 0.0, 100.0)?;
         check::positive(path, "airspeed_floor_mps", self.airspeed_floor_mps)?;
-        check::in_range(path, "altitude_floor_ft", self.altitude_floor_ft, 1.0, 1000.0)
+        check::in_range(
+            path,
+            "altitude_floor_ft",
+            self.altitude_floor_ft,
+            1.0,
+            1000.0,
+        )
     }
 }

@@ -20,7 +20,10 @@ pub struct GeometricPosition {
 
 impl GeometricPosition {
     pub fn new(gains: &GeometricGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+        }
     }
 }
 
@@ -30,13 +33,23 @@ impl crate::PositionLaw for GeometricPosition {
         let e_x = state.p - r.p;
         let e_v = state.v - r.v;
         let integral_term = Vector3::from(g.ki).component_mul(&self.integral);
-        let u_p = Vector3::z() * model.gravity + r.a - Vector3::from(g.kx).component_mul(&e_x) - Vector3::from(g.kv).component_mul(&e_v) - integral_term;
+        let u_p = Vector3::z() * model.gravity + r.a
+            - Vector3::from(g.kx).component_mul(&e_x)
+            - Vector3::from(g.kv).component_mul(&e_v)
+            - integral_term;
         self.integral += e_x * dt;
         let (q_d, _) = desired_attitude(&u_p, r.yaw, model.mass);
         // Lee's thrust is the projection on the current body axis, not ‖u_p‖: a tilted vehicle
         // gets less thrust until it has turned. Rotors cannot pull, hence the floor at 0.
         let thrust = (model.mass * u_p.dot(&(state.q * Vector3::z()))).max(0.0);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: integral_term, sliding_surface: Vector3::zeros() }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: integral_term,
+            sliding_surface: Vector3::zeros(),
+        }
     }
 }
 
@@ -49,12 +62,22 @@ pub struct GeometricAttitude {
 
 impl GeometricAttitude {
     pub fn new(gains: &GeometricGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+        }
     }
 }
 
 impl crate::AttitudeLaw for GeometricAttitude {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
         let g = &self.gains;
         let j = model.inertia;
         let w = state.omega;
@@ -66,9 +89,16 @@ impl crate::AttitudeLaw for GeometricAttitude {
         let w_d = rt.transpose() * omega_d;
         let e_w = w - w_d;
         let integral_term = Vector3::from(g.ki_r).component_mul(&self.integral);
-        let accel = -Vector3::from(g.kr).component_mul(&e_r) - Vector3::from(g.kw).component_mul(&e_w) - integral_term - w.cross(&w_d);
+        let accel = -Vector3::from(g.kr).component_mul(&e_r)
+            - Vector3::from(g.kw).component_mul(&e_w)
+            - integral_term
+            - w.cross(&w_d);
         self.integral += e_r * dt;
-        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&integral_term), error: q_err.imag() }
+        AttitudeOutput {
+            torque: super::torque_for(&w, &j, &accel),
+            delta_hat: j.component_mul(&integral_term),
+            error: q_err.imag(),
+        }
     }
 }
 
@@ -83,8 +113,18 @@ mod tests {
     fn geometric_poles_are_the_targets() {
         let (ii, j) = tuning();
         let g = tuned_geometric(&ii, &j);
-        assert_poles(&position_poles(|| Box::new(GeometricPosition::new(&g)), 3), &cubic_poles(&position_targets(&ii.position)[0]), pole_tol, "geometric position");
-        assert_poles(&attitude_poles(|| Box::new(GeometricAttitude::new(&g)), 3), &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]), pole_tol, "geometric attitude");
+        assert_poles(
+            &position_poles(|| Box::new(GeometricPosition::new(&g)), 3),
+            &cubic_poles(&position_targets(&ii.position)[0]),
+            pole_tol,
+            "geometric position",
+        );
+        assert_poles(
+            &attitude_poles(|| Box::new(GeometricAttitude::new(&g)), 3),
+            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
+            pole_tol,
+            "geometric attitude",
+        );
     }
 
     /// From e(0) = 1 with the integral empty, E(s) = s(s + kv)/P(s).
@@ -92,11 +132,20 @@ mod tests {
     fn geometric_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
         let (ii, j) = tuning();
         let g = tuned_geometric(&ii, &j);
-        let bound = settling_bound(&cubic_poles(&position_targets(&ii.position)[0]), g.kv[0], 0.0, 0.01);
+        let bound = settling_bound(
+            &cubic_poles(&position_targets(&ii.position)[0]),
+            g.kv[0],
+            0.0,
+            0.01,
+        );
         let delta = DELTA;
-        let (settled, est, err) = step_and_disturbance(|| Box::new(GeometricPosition::new(&g)), delta, 6.0 * bound);
+        let (settled, est, err) =
+            step_and_disturbance(|| Box::new(GeometricPosition::new(&g)), delta, 6.0 * bound);
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+        assert!(
+            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
+            "err {err:?} est {est:?}"
+        );
     }
 
     #[test]
@@ -106,9 +155,17 @@ mod tests {
         let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
         let bound = settling_bound(&poles, g.kw[0], 0.0, ONE_DEGREE_OF_90);
         let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(GeometricAttitude::new(&g)), d, 6.0 * bound, 6.0 * bound);
+        let (settled, est, angle) = attitude_from_90_deg(
+            || Box::new(GeometricAttitude::new(&g)),
+            d,
+            6.0 * bound,
+            6.0 * bound,
+        );
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+        assert!(
+            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
+            "angle {angle} est {est:?}"
+        );
     }
 
     /// Tilted away from the commanded direction, Lee's thrust is its projection.
@@ -116,8 +173,18 @@ mod tests {
     fn thrust_is_projected_on_the_body_axis() {
         let m = model();
         let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.3);
-        let s = State { p: Vector3::zeros(), v: Vector3::zeros(), q: tilt, omega: Vector3::zeros() };
-        let r = Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+        let s = State {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            q: tilt,
+            omega: Vector3::zeros(),
+        };
+        let r = Reference {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw: 0.0,
+        };
         let out = GeometricPosition::new(&GeometricGains::default()).step(&s, &r, &m, 1e-3);
         assert!((out.thrust - m.mass * G * 0.3f64.cos()).abs() < 1e-12);
         assert!(out.q_d.angle() < 1e-12);

@@ -34,7 +34,11 @@ pub struct PidPosition {
 
 impl PidPosition {
     pub fn new(gains: &PidGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros(), derivative: Derivative::default() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+            derivative: Derivative::default(),
+        }
     }
 }
 
@@ -54,7 +58,14 @@ impl crate::PositionLaw for PidPosition {
             - Vector3::from(g.velocity_d).component_mul(&e_v_dot);
         self.integral += e_v * dt;
         let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: integral_term, sliding_surface: Vector3::zeros() }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: integral_term,
+            sliding_surface: Vector3::zeros(),
+        }
     }
 }
 
@@ -68,12 +79,23 @@ pub struct PidAttitude {
 
 impl PidAttitude {
     pub fn new(gains: &PidGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros(), derivative: Derivative::default() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+            derivative: Derivative::default(),
+        }
     }
 }
 
 impl crate::AttitudeLaw for PidAttitude {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
         let g = &self.gains;
         let j = model.inertia;
         let w = state.omega;
@@ -84,10 +106,20 @@ impl crate::AttitudeLaw for PidAttitude {
         let e_w = w - w_cmd;
         let e_w_dot = self.derivative.update(e_w, dt);
         let integral_term = Vector3::from(g.rate_i).component_mul(&self.integral);
-        let accel = -Vector3::from(g.rate_p).component_mul(&e_w) - integral_term - Vector3::from(g.rate_d).component_mul(&e_w_dot);
-        let gyro = if g.gyroscopic_compensation { w.cross(&j.component_mul(&w)) } else { Vector3::zeros() };
+        let accel = -Vector3::from(g.rate_p).component_mul(&e_w)
+            - integral_term
+            - Vector3::from(g.rate_d).component_mul(&e_w_dot);
+        let gyro = if g.gyroscopic_compensation {
+            w.cross(&j.component_mul(&w))
+        } else {
+            Vector3::zeros()
+        };
         self.integral += e_w * dt;
-        AttitudeOutput { torque: j.component_mul(&accel) + gyro, delta_hat: j.component_mul(&integral_term), error: q_err.imag() }
+        AttitudeOutput {
+            torque: j.component_mul(&accel) + gyro,
+            delta_hat: j.component_mul(&integral_term),
+            error: q_err.imag(),
+        }
     }
 }
 
@@ -109,7 +141,13 @@ impl EquivalentPid {
     pub fn new(gains: &IiPositionGains) -> Self {
         let k = Vector3::from(gains.q1) / gains.boundary_layer + Vector3::from(gains.q2);
         let slope = Vector3::from(gains.rho) + Vector3::from(gains.gamma);
-        Self { pid: iibsmc_equivalent_pid(gains), lambda: Vector3::from(gains.lambda), e_gain: slope + k, slope, integral: Vector3::zeros() }
+        Self {
+            pid: iibsmc_equivalent_pid(gains),
+            lambda: Vector3::from(gains.lambda),
+            e_gain: slope + k,
+            slope,
+            integral: Vector3::zeros(),
+        }
     }
 }
 
@@ -123,10 +161,20 @@ impl crate::PositionLaw for EquivalentPid {
             - Vector3::from(self.pid.kd).component_mul(&e_dot)
             - integral_term;
         // Δ̂_e = λ(ė + (ρ + γ + K) e) + λ c0 ∫e, with λ c0 = ki.
-        let estimate = self.lambda.component_mul(&(e_dot + self.e_gain.component_mul(&e))) + integral_term;
+        let estimate = self
+            .lambda
+            .component_mul(&(e_dot + self.e_gain.component_mul(&e)))
+            + integral_term;
         self.integral += e * dt;
         let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: estimate, sliding_surface: e_dot + self.slope.component_mul(&e) }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: estimate,
+            sliding_surface: e_dot + self.slope.component_mul(&e),
+        }
     }
 }
 
@@ -137,7 +185,9 @@ pub(crate) mod rig {
     use nalgebra::{Complex, DMatrix, DVector, UnitQuaternion, Vector3};
     use skyloop_types::{Cubic, IiBsmcGains};
 
-    use crate::{AttitudeLaw, AttitudeOutput, Model, PositionLaw, PositionOutput, Reference, State};
+    use crate::{
+        AttitudeLaw, AttitudeOutput, Model, PositionLaw, PositionOutput, Reference, State,
+    };
 
     pub const G: f64 = 9.81;
     /// The constant disturbances of the rejection tests: within every law's reach, including
@@ -149,7 +199,11 @@ pub(crate) mod rig {
 
     /// Table I's vehicle, as a correct model.
     pub fn model() -> Model {
-        Model { mass: 0.65, inertia: Vector3::new(0.0075, 0.0075, 0.013), gravity: G }
+        Model {
+            mass: 0.65,
+            inertia: Vector3::new(0.0075, 0.0075, 0.013),
+            gravity: G,
+        }
     }
 
     pub fn tuning() -> (IiBsmcGains, [f64; 3]) {
@@ -158,11 +212,33 @@ pub(crate) mod rig {
 
     /// Point mass `ë = u_p − g e3 + Δ` tracking a reference at rest at the origin; `each`
     /// sees (t, p, v, output) after every step.
-    pub fn fly_position(law: &mut dyn PositionLaw, p0: Vector3<f64>, delta: Vector3<f64>, seconds: f64, dt: f64, mut each: impl FnMut(f64, &Vector3<f64>, &Vector3<f64>, &PositionOutput)) {
-        let r = Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+    pub fn fly_position(
+        law: &mut dyn PositionLaw,
+        p0: Vector3<f64>,
+        delta: Vector3<f64>,
+        seconds: f64,
+        dt: f64,
+        mut each: impl FnMut(f64, &Vector3<f64>, &Vector3<f64>, &PositionOutput),
+    ) {
+        let r = Reference {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw: 0.0,
+        };
         let (mut p, mut v) = (p0, Vector3::zeros());
         for k in 0..(seconds / dt).round() as usize {
-            let out = law.step(&State { p, v, q: UnitQuaternion::identity(), omega: Vector3::zeros() }, &r, &model(), dt);
+            let out = law.step(
+                &State {
+                    p,
+                    v,
+                    q: UnitQuaternion::identity(),
+                    omega: Vector3::zeros(),
+                },
+                &r,
+                &model(),
+                dt,
+            );
             v += (out.accel_cmd - Vector3::z() * G + delta) * dt;
             p += v * dt;
             each((k + 1) as f64 * dt, &p, &v, &out);
@@ -171,12 +247,30 @@ pub(crate) mod rig {
 
     /// Rigid body `J ω̇ = −ω × Jω + Γ + d`, `q̇ = ½ q ⊗ ω` (exact exponential map per step),
     /// holding q_d = identity; `each` sees (t, q, ω, output) after every step.
-    pub fn fly_attitude(law: &mut dyn AttitudeLaw, q0: UnitQuaternion<f64>, d: Vector3<f64>, seconds: f64, dt: f64, mut each: impl FnMut(f64, &UnitQuaternion<f64>, &Vector3<f64>, &AttitudeOutput)) {
+    pub fn fly_attitude(
+        law: &mut dyn AttitudeLaw,
+        q0: UnitQuaternion<f64>,
+        d: Vector3<f64>,
+        seconds: f64,
+        dt: f64,
+        mut each: impl FnMut(f64, &UnitQuaternion<f64>, &Vector3<f64>, &AttitudeOutput),
+    ) {
         let m = model();
         let j = m.inertia;
         let (mut q, mut w) = (q0, Vector3::zeros());
         for k in 0..(seconds / dt).round() as usize {
-            let out = law.step(&State { p: Vector3::zeros(), v: Vector3::zeros(), q, omega: w }, &UnitQuaternion::identity(), &Vector3::zeros(), &m, dt);
+            let out = law.step(
+                &State {
+                    p: Vector3::zeros(),
+                    v: Vector3::zeros(),
+                    q,
+                    omega: w,
+                },
+                &UnitQuaternion::identity(),
+                &Vector3::zeros(),
+                &m,
+                dt,
+            );
             let w_dot = (out.torque + d - w.cross(&j.component_mul(&w))).component_div(&j);
             q *= UnitQuaternion::from_scaled_axis(w * dt);
             w += w_dot * dt;
@@ -216,12 +310,25 @@ pub(crate) mod rig {
     }
 
     /// Each claimed pole has a found one within `tol(claimed)`.
-    pub fn assert_poles(found: &[Complex<f64>], claimed: &[Complex<f64>], tol: impl Fn(Complex<f64>) -> f64, what: &str) {
+    pub fn assert_poles(
+        found: &[Complex<f64>],
+        claimed: &[Complex<f64>],
+        tol: impl Fn(Complex<f64>) -> f64,
+        what: &str,
+    ) {
         assert_eq!(found.len(), claimed.len());
         let mut left = found.to_vec();
         for c in claimed {
-            let (i, d) = left.iter().enumerate().map(|(i, f)| (i, (f - c).norm())).min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-            assert!(d <= tol(*c), "{what}: claimed pole {c} is {d:.2e} from the nearest found; found {found:?}");
+            let (i, d) = left
+                .iter()
+                .enumerate()
+                .map(|(i, f)| (i, (f - c).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .unwrap();
+            assert!(
+                d <= tol(*c),
+                "{what}: claimed pole {c} is {d:.2e} from the nearest found; found {found:?}"
+            );
             left.remove(i);
         }
     }
@@ -234,7 +341,10 @@ pub(crate) mod rig {
         let (coarse, fine) = (identify(dt), identify(dt / 2.0));
         fine.iter()
             .map(|f| {
-                let c = coarse.iter().min_by(|a, b| (*a - f).norm().total_cmp(&(*b - f).norm())).unwrap();
+                let c = coarse
+                    .iter()
+                    .min_by(|a, b| (*a - f).norm().total_cmp(&(*b - f).norm()))
+                    .unwrap();
                 2.0 * f - c
             })
             .collect()
@@ -247,18 +357,28 @@ pub(crate) mod rig {
     /// Poles of a position law, identified on the x axis from a 1e-6 m initial error plus a
     /// 1e-6 m/s² disturbance step (small: tanh and |z| are linear there; both excite every
     /// mode, the integral one included).
-    pub fn position_poles(make: impl Fn() -> Box<dyn PositionLaw>, order: usize) -> Vec<Complex<f64>> {
+    pub fn position_poles(
+        make: impl Fn() -> Box<dyn PositionLaw>,
+        order: usize,
+    ) -> Vec<Complex<f64>> {
         let (period, seconds) = (0.05, 12.0);
         richardson(
             |dt| {
                 let every = (period / dt).round() as usize;
                 let (mut y, mut k) = (vec![1e-6], 0);
-                fly_position(make().as_mut(), Vector3::new(1e-6, 0.0, 0.0), Vector3::new(1e-6, 0.0, 0.0), seconds, dt, |_, p, _, _| {
-                    k += 1;
-                    if k % every == 0 {
-                        y.push(p.x);
-                    }
-                });
+                fly_position(
+                    make().as_mut(),
+                    Vector3::new(1e-6, 0.0, 0.0),
+                    Vector3::new(1e-6, 0.0, 0.0),
+                    seconds,
+                    dt,
+                    |_, p, _, _| {
+                        k += 1;
+                        if k % every == 0 {
+                            y.push(p.x);
+                        }
+                    },
+                );
                 identified_poles(&y, order, period)
             },
             2e-4,
@@ -268,19 +388,29 @@ pub(crate) mod rig {
     /// The same for an attitude law about the body x axis (θ = 2 q_x). The torque step,
     /// 3e-6 N·m ≈ 1e-6 rad × J b0, excites the slow integral/estimator mode (−1) as much as
     /// the 1e-6 rad initial error excites the fast pair.
-    pub fn attitude_poles(make: impl Fn() -> Box<dyn AttitudeLaw>, order: usize) -> Vec<Complex<f64>> {
+    pub fn attitude_poles(
+        make: impl Fn() -> Box<dyn AttitudeLaw>,
+        order: usize,
+    ) -> Vec<Complex<f64>> {
         let (period, seconds) = (0.004, 6.0);
         richardson(
             |dt| {
                 let every = (period / dt).round() as usize;
                 let q0 = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 1e-6);
                 let (mut y, mut k) = (vec![2.0 * q0.i], 0);
-                fly_attitude(make().as_mut(), q0, Vector3::new(3e-6, 0.0, 0.0), seconds, dt, |_, q, _, _| {
-                    k += 1;
-                    if k % every == 0 {
-                        y.push(2.0 * q.i);
-                    }
-                });
+                fly_attitude(
+                    make().as_mut(),
+                    q0,
+                    Vector3::new(3e-6, 0.0, 0.0),
+                    seconds,
+                    dt,
+                    |_, q, _, _| {
+                        k += 1;
+                        if k % every == 0 {
+                            y.push(2.0 * q.i);
+                        }
+                    },
+                );
                 identified_poles(&y, order, period)
             },
             1e-4,
@@ -296,7 +426,12 @@ pub(crate) mod rig {
             .iter()
             .enumerate()
             .map(|(i, &p)| {
-                let dp: Complex<f64> = poles.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &q)| p - q).product();
+                let dp: Complex<f64> = poles
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(_, &q)| p - q)
+                    .product();
                 ((p * p + p * n1 + n0) / dp).norm()
             })
             .sum();
@@ -306,39 +441,76 @@ pub(crate) mod rig {
 
     /// Runs a position law from a 1 m error on every axis for `seconds`; returns the time after
     /// which |e| stays below 1 cm, and the estimate and error after `seconds` under `delta`.
-    pub fn step_and_disturbance(mut make: impl FnMut() -> Box<dyn PositionLaw>, delta: Vector3<f64>, seconds: f64) -> (f64, Vector3<f64>, Vector3<f64>) {
+    pub fn step_and_disturbance(
+        mut make: impl FnMut() -> Box<dyn PositionLaw>,
+        delta: Vector3<f64>,
+        seconds: f64,
+    ) -> (f64, Vector3<f64>, Vector3<f64>) {
         let dt = 1e-3;
         let mut last_out = 0.0;
-        fly_position(make().as_mut(), Vector3::new(1.0, -1.0, 1.0), Vector3::zeros(), seconds, dt, |t, p, _, _| {
-            if p.amax() >= 0.01 {
-                last_out = t;
-            }
-        });
+        fly_position(
+            make().as_mut(),
+            Vector3::new(1.0, -1.0, 1.0),
+            Vector3::zeros(),
+            seconds,
+            dt,
+            |t, p, _, _| {
+                if p.amax() >= 0.01 {
+                    last_out = t;
+                }
+            },
+        );
         let (mut est, mut err) = (Vector3::zeros(), Vector3::zeros());
-        fly_position(make().as_mut(), Vector3::zeros(), delta, seconds, dt, |_, p, _, out| {
-            est = out.delta_hat;
-            err = *p;
-        });
+        fly_position(
+            make().as_mut(),
+            Vector3::zeros(),
+            delta,
+            seconds,
+            dt,
+            |_, p, _, out| {
+                est = out.delta_hat;
+                err = *p;
+            },
+        );
         (last_out, est, err)
     }
 
     /// Runs an attitude law from 90° about a tilted axis for `seconds`; returns the time after
     /// which the angle stays below 1°, and the estimate and angle after `reject_seconds` under a
     /// torque `d`.
-    pub fn attitude_from_90_deg(mut make: impl FnMut() -> Box<dyn AttitudeLaw>, d: Vector3<f64>, seconds: f64, reject_seconds: f64) -> (f64, Vector3<f64>, f64) {
+    pub fn attitude_from_90_deg(
+        mut make: impl FnMut() -> Box<dyn AttitudeLaw>,
+        d: Vector3<f64>,
+        seconds: f64,
+        reject_seconds: f64,
+    ) -> (f64, Vector3<f64>, f64) {
         let dt = 1e-3;
         let axis = nalgebra::Unit::new_normalize(Vector3::new(1.0, -1.0, 0.5));
         let mut last_out = 0.0;
-        fly_attitude(make().as_mut(), UnitQuaternion::from_axis_angle(&axis, std::f64::consts::FRAC_PI_2), Vector3::zeros(), seconds, dt, |t, q, _, _| {
-            if q.angle() >= 1f64.to_radians() {
-                last_out = t;
-            }
-        });
+        fly_attitude(
+            make().as_mut(),
+            UnitQuaternion::from_axis_angle(&axis, std::f64::consts::FRAC_PI_2),
+            Vector3::zeros(),
+            seconds,
+            dt,
+            |t, q, _, _| {
+                if q.angle() >= 1f64.to_radians() {
+                    last_out = t;
+                }
+            },
+        );
         let (mut est, mut angle) = (Vector3::zeros(), 0.0);
-        fly_attitude(make().as_mut(), UnitQuaternion::identity(), d, reject_seconds, dt, |_, q, _, out| {
-            est = out.delta_hat;
-            angle = q.angle();
-        });
+        fly_attitude(
+            make().as_mut(),
+            UnitQuaternion::identity(),
+            d,
+            reject_seconds,
+            dt,
+            |_, q, _, out| {
+                est = out.delta_hat;
+                angle = q.angle();
+            },
+        );
         (last_out, est, angle)
     }
 }
@@ -360,7 +532,10 @@ mod tests {
     #[test]
     fn equivalent_pid_is_iibsmc_inside_the_boundary_layer() {
         for law in [Law::Printed, Law::Corrected] {
-            let gains = IiPositionGains { law, ..Default::default() };
+            let gains = IiPositionGains {
+                law,
+                ..Default::default()
+            };
             let (q1, w, lambda) = (gains.q1[0], gains.boundary_layer, gains.lambda[0]);
             let (slope, k) = (gains.rho[0] + gains.gamma[0], q1 / w + gains.q2[0]);
             let (mut ii, mut pid) = (IiBsmc::new(&gains), EquivalentPid::new(&gains));
@@ -369,7 +544,11 @@ mod tests {
             // e(t) = A (1 − cos ωt) per axis, so e(0) = ė(0) = 0; |s| ≤ A(ω + 2 slope) < w.
             let amp = Vector3::new(0.05, -0.04, 0.03);
             let omega = Vector3::new(1.0, 1.7, 0.6);
-            let x_max = amp.abs().component_mul(&(omega + Vector3::repeat(2.0 * slope))).max() / w;
+            let x_max = amp
+                .abs()
+                .component_mul(&(omega + Vector3::repeat(2.0 * slope)))
+                .max()
+                / w;
             assert!(x_max < 0.5);
             let mut cubic_integral = Vector3::zeros();
             let mut largest: f64 = 0.0;
@@ -378,8 +557,18 @@ mod tests {
                 let e = amp.component_mul(&omega.map(|o| 1.0 - (o * t).cos()));
                 let e_dot = amp.component_mul(&omega.map(|o| o * (o * t).sin()));
                 // The reference moves (so a_d matters too); the vehicle is off it by e.
-                let r = Reference { p: Vector3::new(t, 0.5 * t, 2.0), v: Vector3::new(1.0, 0.5, 0.0), a: Vector3::new(0.0, 0.0, 0.3 * t.sin()), yaw: 0.2 };
-                let s = State { p: r.p + e, v: r.v + e_dot, q: UnitQuaternion::identity(), omega: Vector3::zeros() };
+                let r = Reference {
+                    p: Vector3::new(t, 0.5 * t, 2.0),
+                    v: Vector3::new(1.0, 0.5, 0.0),
+                    a: Vector3::new(0.0, 0.0, 0.3 * t.sin()),
+                    yaw: 0.2,
+                };
+                let s = State {
+                    p: r.p + e,
+                    v: r.v + e_dot,
+                    q: UnitQuaternion::identity(),
+                    omega: Vector3::zeros(),
+                };
                 let (a, b) = (ii.step(&s, &r, &m, dt), pid.step(&s, &r, &m, dt));
                 let x = (e_dot + e * slope) / w;
                 let cubic = x.map(|x| q1 * x.powi(3) / 3.0);
@@ -388,18 +577,39 @@ mod tests {
                 let quintic = 2.0 / 15.0 * q1 * x_max.powi(5) * (1.0 + lambda * t);
                 // Euler: Δ̂ sums ė_k dt where the PID holds e, |Σ ė_k dt − e| ≤ t dt |ë|max / 2,
                 // weighted by λ(γ + K).
-                let euler = lambda * (gains.gamma[0] + k) * t * dt * amp.abs().component_mul(&omega.component_mul(&omega)).max() / 2.0;
-                assert!(diff.amax() <= bound + euler, "{law:?} t={t}: |Δu| = {:.3e} > {:.3e}", diff.amax(), bound + euler);
+                let euler = lambda
+                    * (gains.gamma[0] + k)
+                    * t
+                    * dt
+                    * amp.abs().component_mul(&omega.component_mul(&omega)).max()
+                    / 2.0;
+                assert!(
+                    diff.amax() <= bound + euler,
+                    "{law:?} t={t}: |Δu| = {:.3e} > {:.3e}",
+                    diff.amax(),
+                    bound + euler
+                );
                 let predicted = cubic + cubic_integral * lambda;
-                assert!((diff - predicted).amax() <= quintic + euler, "{law:?} t={t}: Δu − cubic = {:.3e} > {:.3e}", (diff - predicted).amax(), quintic + euler);
+                assert!(
+                    (diff - predicted).amax() <= quintic + euler,
+                    "{law:?} t={t}: Δu − cubic = {:.3e} > {:.3e}",
+                    (diff - predicted).amax(),
+                    quintic + euler
+                );
                 // The PID also reports the Δ̂_e I&I-BSMC holds, to the same order.
-                assert!((a.delta_hat - b.delta_hat).amax() <= lambda * t * q1 * x_max.powi(3) / 3.0 + euler);
+                assert!(
+                    (a.delta_hat - b.delta_hat).amax()
+                        <= lambda * t * q1 * x_max.powi(3) / 3.0 + euler
+                );
                 assert!((a.sliding_surface - b.sliding_surface).amax() < 1e-15);
                 cubic_integral += cubic * dt;
                 largest = largest.max(diff.amax());
             }
             // The tolerance is not vacuous: the cubic term is really there.
-            assert!(largest > 0.05 * q1 * x_max.powi(3) / 3.0, "{law:?}: largest Δu {largest:.3e}");
+            assert!(
+                largest > 0.05 * q1 * x_max.powi(3) / 3.0,
+                "{law:?}: largest Δu {largest:.3e}"
+            );
         }
     }
 
@@ -409,11 +619,29 @@ mod tests {
     fn iibsmc_and_its_pid_have_the_target_poles() {
         let gains = IiPositionGains::default();
         let claimed = cubic_poles(&position_targets(&gains)[0]);
-        assert_poles(&position_poles(|| Box::new(IiBsmc::new(&gains)), 3), &claimed, pole_tol, "iibsmc");
-        assert_poles(&position_poles(|| Box::new(EquivalentPid::new(&gains)), 3), &claimed, pole_tol, "equivalent pid");
+        assert_poles(
+            &position_poles(|| Box::new(IiBsmc::new(&gains)), 3),
+            &claimed,
+            pole_tol,
+            "iibsmc",
+        );
+        assert_poles(
+            &position_poles(|| Box::new(EquivalentPid::new(&gains)), 3),
+            &claimed,
+            pole_tol,
+            "equivalent pid",
+        );
         let (ii, j) = tuning();
         let claimed = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        assert_poles(&attitude_poles(|| Box::new(crate::ii_attitude::IiAttitude::new(&ii.attitude)), 3), &claimed, pole_tol, "ii attitude");
+        assert_poles(
+            &attitude_poles(
+                || Box::new(crate::ii_attitude::IiAttitude::new(&ii.attitude)),
+                3,
+            ),
+            &claimed,
+            pole_tol,
+            "ii attitude",
+        );
     }
 
     /// The cascade cannot realise I&I-BSMC's a1 (its zeros are real): the tuned loop is
@@ -424,16 +652,31 @@ mod tests {
         let (ii, j) = tuning();
         let g = tuned_pid(&ii, &j);
         let claimed = pid_position_poles();
-        assert_poles(&position_poles(|| Box::new(PidPosition::new(&g)), 3), &claimed, pole_tol, "pid position");
-        assert!((claimed.iter().map(|p| -p.re).fold(f64::INFINITY, f64::min) - 0.7873).abs() < 1e-3);
+        assert_poles(
+            &position_poles(|| Box::new(PidPosition::new(&g)), 3),
+            &claimed,
+            pole_tol,
+            "pid position",
+        );
+        assert!(
+            (claimed.iter().map(|p| -p.re).fold(f64::INFINITY, f64::min) - 0.7873).abs() < 1e-3
+        );
         let claimed = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        assert_poles(&attitude_poles(|| Box::new(PidAttitude::new(&g)), 3), &claimed, pole_tol, "pid attitude");
+        assert_poles(
+            &attitude_poles(|| Box::new(PidAttitude::new(&g)), 3),
+            &claimed,
+            pole_tol,
+            "pid attitude",
+        );
     }
 
     /// The tuned cascade's loop: I&I's with a1 raised to 2√(a2 a0).
     fn pid_position_poles() -> Vec<nalgebra::Complex<f64>> {
         let t = position_targets(&tuning().0.position)[0];
-        cubic_poles(&skyloop_types::Cubic { a1: 2.0 * (t.a2 * t.a0).sqrt(), ..t })
+        cubic_poles(&skyloop_types::Cubic {
+            a1: 2.0 * (t.a2 * t.a0).sqrt(),
+            ..t
+        })
     }
 
     /// From e(0) = 1: ∫e_v = e − e(0) + k∫e gives E(s) = (s² + kvp s + kvi)/P(s).
@@ -441,11 +684,20 @@ mod tests {
     fn pid_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
         let (ii, j) = tuning();
         let g = tuned_pid(&ii, &j);
-        let bound = settling_bound(&pid_position_poles(), g.velocity_p[0], g.velocity_i[0], 0.01);
+        let bound = settling_bound(
+            &pid_position_poles(),
+            g.velocity_p[0],
+            g.velocity_i[0],
+            0.01,
+        );
         let delta = DELTA;
-        let (settled, est, err) = step_and_disturbance(|| Box::new(PidPosition::new(&g)), delta, 6.0 * bound);
+        let (settled, est, err) =
+            step_and_disturbance(|| Box::new(PidPosition::new(&g)), delta, 6.0 * bound);
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+        assert!(
+            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
+            "err {err:?} est {est:?}"
+        );
     }
 
     #[test]
@@ -455,20 +707,39 @@ mod tests {
         let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
         let bound = settling_bound(&poles, g.rate_p[0], g.rate_i[0], ONE_DEGREE_OF_90);
         let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(PidAttitude::new(&g)), d, 6.0 * bound, 6.0 * bound);
+        let (settled, est, angle) = attitude_from_90_deg(
+            || Box::new(PidAttitude::new(&g)),
+            d,
+            6.0 * bound,
+            6.0 * bound,
+        );
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+        assert!(
+            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
+            "angle {angle} est {est:?}"
+        );
     }
 
     #[test]
     fn hover_gives_weight_thrust_and_no_torque() {
         let g = PidGains::default();
         let m = model();
-        let s = State { p: Vector3::zeros(), v: Vector3::zeros(), q: UnitQuaternion::identity(), omega: Vector3::zeros() };
-        let r = Reference { p: Vector3::zeros(), v: Vector3::zeros(), a: Vector3::zeros(), yaw: 0.0 };
+        let s = State {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            q: UnitQuaternion::identity(),
+            omega: Vector3::zeros(),
+        };
+        let r = Reference {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw: 0.0,
+        };
         let out = PidPosition::new(&g).step(&s, &r, &m, 1e-3);
         assert!((out.thrust - m.mass * G).abs() < 1e-12 && out.q_d.angle() < 1e-12);
-        let out = PidAttitude::new(&g).step(&s, &UnitQuaternion::identity(), &Vector3::zeros(), &m, 1e-3);
+        let out =
+            PidAttitude::new(&g).step(&s, &UnitQuaternion::identity(), &Vector3::zeros(), &m, 1e-3);
         assert_eq!(out.torque, Vector3::zeros());
     }
 
@@ -484,13 +755,22 @@ mod tests {
         use skyloop_types::{ControllerKind, Controllers};
         let truth = model();
         let (m, j) = (truth.mass, truth.inertia);
-        let wrong = Model { mass: 0.8 * m, inertia: 1.2 * j, ..truth };
+        let wrong = Model {
+            mass: 0.8 * m,
+            inertia: 1.2 * j,
+            ..truth
+        };
         let delta = Vector3::new(0.77, 0.0, 0.0);
         let d = Vector3::new(0.0, 0.01, 0.0);
         for kind in ControllerKind::ALL {
             let mut c = crate::build(kind, &Controllers::default());
             let dt = 1e-3;
-            let (mut p, mut v, mut q, mut w) = (Vector3::new(2.0, 0.0, 0.0), Vector3::zeros(), UnitQuaternion::identity(), Vector3::zeros());
+            let (mut p, mut v, mut q, mut w) = (
+                Vector3::new(2.0, 0.0, 0.0),
+                Vector3::zeros(),
+                UnitQuaternion::identity(),
+                Vector3::zeros(),
+            );
             let (mut worst, mut worst_late) = (0.0f64, 0.0f64);
             for k in 0..60_000 {
                 let t = k as f64 * dt;
@@ -498,7 +778,11 @@ mod tests {
                 let r = Reference {
                     p: Vector3::new(2.0 * (om * t).cos(), 2.0 * (om * t).sin(), 0.0),
                     v: Vector3::new(-2.0 * om * (om * t).sin(), 2.0 * om * (om * t).cos(), 0.0),
-                    a: Vector3::new(-2.0 * om * om * (om * t).cos(), -2.0 * om * om * (om * t).sin(), 0.0),
+                    a: Vector3::new(
+                        -2.0 * om * om * (om * t).cos(),
+                        -2.0 * om * om * (om * t).sin(),
+                        0.0,
+                    ),
                     yaw: 0.0,
                 };
                 let belief = if t < 5.0 { truth } else { wrong };
@@ -520,7 +804,10 @@ mod tests {
                     worst_late = worst_late.max(e);
                 }
             }
-            assert!(worst < 0.3 && worst_late < 0.02, "{kind}: worst {worst} m after 5 s, {worst_late} m after 40 s");
+            assert!(
+                worst < 0.3 && worst_late < 0.02,
+                "{kind}: worst {worst} m after 5 s, {worst_late} m after 40 s"
+            );
         }
     }
 }

@@ -22,23 +22,44 @@ pub struct QismPosition {
 
 impl QismPosition {
     pub fn new(gains: &QismGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+        }
     }
 }
 
 impl crate::PositionLaw for QismPosition {
     fn step(&mut self, state: &State, r: &Reference, model: &Model, dt: f64) -> PositionOutput {
         let g = &self.gains;
-        let (c1, c0) = (Vector3::from(g.position_slope), Vector3::from(g.position_integral));
+        let (c1, c0) = (
+            Vector3::from(g.position_slope),
+            Vector3::from(g.position_integral),
+        );
         let e = state.p - r.p;
         let e_dot = state.v - r.v;
         let s = e_dot + c1.component_mul(&e) + c0.component_mul(&self.integral);
-        let reach = reaching(&s, g.position_switch, g.position_linear, g.position_boundary_layer);
+        let reach = reaching(
+            &s,
+            g.position_switch,
+            g.position_linear,
+            g.position_boundary_layer,
+        );
         // ṡ = ë + c1 ė + c0 e = (u_p − g e3 − a_d + Δ) + c1 ė + c0 e = −reach + Δ.
-        let u_p = Vector3::z() * model.gravity + r.a - c1.component_mul(&e_dot) - c0.component_mul(&e) - reach;
+        let u_p = Vector3::z() * model.gravity + r.a
+            - c1.component_mul(&e_dot)
+            - c0.component_mul(&e)
+            - reach;
         self.integral += e * dt;
         let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: reach, sliding_surface: s }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: reach,
+            sliding_surface: s,
+        }
     }
 }
 
@@ -51,22 +72,49 @@ pub struct QismAttitude {
 
 impl QismAttitude {
     pub fn new(gains: &QismGains) -> Self {
-        Self { gains: gains.clone(), integral: Vector3::zeros() }
+        Self {
+            gains: gains.clone(),
+            integral: Vector3::zeros(),
+        }
     }
 }
 
 impl crate::AttitudeLaw for QismAttitude {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
         let g = &self.gains;
-        let (c1, c0) = (Vector3::from(g.attitude_slope), Vector3::from(g.attitude_integral));
+        let (c1, c0) = (
+            Vector3::from(g.attitude_slope),
+            Vector3::from(g.attitude_integral),
+        );
         let j = model.inertia;
         let w = state.omega;
-        let AngleError { q: q_err, theta, rate: w_e, theta_dot } = angle_error(q_d, &state.q, &w, omega_d);
+        let AngleError {
+            q: q_err,
+            theta,
+            rate: w_e,
+            theta_dot,
+        } = angle_error(q_d, &state.q, &w, omega_d);
         let s = w_e + c1.component_mul(&theta) + c0.component_mul(&self.integral);
-        let reach = reaching(&s, g.attitude_switch, g.attitude_linear, g.attitude_boundary_layer);
+        let reach = reaching(
+            &s,
+            g.attitude_switch,
+            g.attitude_linear,
+            g.attitude_boundary_layer,
+        );
         let accel = -c1.component_mul(&theta_dot) - c0.component_mul(&theta) - reach;
         self.integral += theta * dt;
-        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&reach), error: q_err.imag() }
+        AttitudeOutput {
+            torque: super::torque_for(&w, &j, &accel),
+            delta_hat: j.component_mul(&reach),
+            error: q_err.imag(),
+        }
     }
 }
 
@@ -80,8 +128,18 @@ mod tests {
     fn qism_poles_are_the_targets() {
         let (ii, j) = tuning();
         let g = tuned_qism(&ii, &j);
-        assert_poles(&position_poles(|| Box::new(QismPosition::new(&g)), 3), &cubic_poles(&position_targets(&ii.position)[0]), pole_tol, "qism position");
-        assert_poles(&attitude_poles(|| Box::new(QismAttitude::new(&g)), 3), &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]), pole_tol, "qism attitude");
+        assert_poles(
+            &position_poles(|| Box::new(QismPosition::new(&g)), 3),
+            &cubic_poles(&position_targets(&ii.position)[0]),
+            pole_tol,
+            "qism position",
+        );
+        assert_poles(
+            &attitude_poles(|| Box::new(QismAttitude::new(&g)), 3),
+            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
+            pole_tol,
+            "qism attitude",
+        );
     }
 
     fn f_position(g: &QismGains, s: f64) -> f64 {
@@ -95,7 +153,11 @@ mod tests {
     fn step_bound(g: &QismGains) -> f64 {
         let (c1, c0) = (g.position_slope[0], g.position_integral[0]);
         let kappa = f_position(g, c1) / c1;
-        let poles = cubic_poles(&skyloop_types::Cubic { a2: c1 + kappa, a1: c0 + kappa * c1, a0: kappa * c0 });
+        let poles = cubic_poles(&skyloop_types::Cubic {
+            a2: c1 + kappa,
+            a1: c0 + kappa * c1,
+            a0: kappa * c0,
+        });
         settling_bound(&poles, kappa + c1, 0.0, 0.01)
     }
 
@@ -105,9 +167,13 @@ mod tests {
         let g = tuned_qism(&ii, &j);
         let bound = step_bound(&g);
         let delta = DELTA;
-        let (settled, est, err) = step_and_disturbance(|| Box::new(QismPosition::new(&g)), delta, 6.0 * bound);
+        let (settled, est, err) =
+            step_and_disturbance(|| Box::new(QismPosition::new(&g)), delta, 6.0 * bound);
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+        assert!(
+            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
+            "err {err:?} est {est:?}"
+        );
     }
 
     /// From 90° the surface starts far outside its layer (s(0) = c1 θ0 = 64 rad/s ≫ w = 1.7)
@@ -123,16 +189,22 @@ mod tests {
         let (c1, c0) = (g.attitude_slope[0], g.attitude_integral[0]);
         let theta0 = 2.0 * 45f64.to_radians().sin();
         let s0 = c1 * theta0;
-        let forced = (g.attitude_switch[0] * (s0 / g.attitude_boundary_layer[0]).tanh() + g.attitude_linear[0] * s0) / c0;
+        let forced = (g.attitude_switch[0] * (s0 / g.attitude_boundary_layer[0]).tanh()
+            + g.attitude_linear[0] * s0)
+            / c0;
         let disc = (c1 * c1 - 4.0 * c0).sqrt();
         let (p1, p2) = ((-c1 + disc) / 2.0, (-c1 - disc) / 2.0);
         let one_degree = 1f64.to_radians();
         assert!(forced < one_degree);
         let bound = (theta0 * p2 / (p2 - p1) / (one_degree - forced)).ln() / -p1;
         let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(QismAttitude::new(&g)), d, 6.0 * bound, 40.0);
+        let (settled, est, angle) =
+            attitude_from_90_deg(|| Box::new(QismAttitude::new(&g)), d, 6.0 * bound, 40.0);
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+        assert!(
+            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
+            "angle {angle} est {est:?}"
+        );
     }
 
     /// QISM's weakness, by design of the rule: a disturbance beyond the switching amplitude Q
@@ -143,20 +215,31 @@ mod tests {
     fn a_disturbance_beyond_the_switching_amplitude_is_rejected_at_the_linear_rate() {
         let (ii, j) = tuning();
         let g = tuned_qism(&ii, &j);
-        let (k, c0, q) = (g.position_linear[2], g.position_integral[2], g.position_switch[2]);
+        let (k, c0, q) = (
+            g.position_linear[2],
+            g.position_integral[2],
+            g.position_switch[2],
+        );
         let k_reach = q / g.position_boundary_layer[2] + k;
         let delta = -0.2 * G / 0.8;
         let (t1, t2) = (1.0 / k, 2.0 / k);
         let (mut e1, mut e2, mut e_linear_settled) = (0.0, 0.0, 0.0);
-        fly_position(&mut QismPosition::new(&g), Vector3::zeros(), Vector3::new(0.0, 0.0, delta), t2, 1e-3, |t, p, _, _| {
-            if (t - 5.0 / k_reach).abs() < 5e-4 {
-                e_linear_settled = p.z;
-            }
-            if (t - t1).abs() < 5e-4 {
-                e1 = p.z;
-            }
-            e2 = p.z;
-        });
+        fly_position(
+            &mut QismPosition::new(&g),
+            Vector3::zeros(),
+            Vector3::new(0.0, 0.0, delta),
+            t2,
+            1e-3,
+            |t, p, _, _| {
+                if (t - 5.0 / k_reach).abs() < 5e-4 {
+                    e_linear_settled = p.z;
+                }
+                if (t - t1).abs() < 5e-4 {
+                    e1 = p.z;
+                }
+                e2 = p.z;
+            },
+        );
         // Where the linear loop would be within e^{−5} of rest, the error is still centimetres.
         assert!(e_linear_settled.abs() > 0.05, "{e_linear_settled}");
         // Decay rate k between 1/k and 2/k (the entry into saturation shifts the origin only).
@@ -164,6 +247,9 @@ mod tests {
         assert!((rate - k).abs() < 0.01 * k, "rate {rate} vs k {k}");
         // And the size: e ≈ (Δ + Q) e^{−k t}/c0, up to that shift (e^{k δt} for δt of a few s).
         let predicted = (delta + q) / c0 * (-k * t1).exp();
-        assert!((e1 / predicted - 1.0).abs() < 0.1, "e(1/k) = {e1}, predicted {predicted}");
+        assert!(
+            (e1 / predicted - 1.0).abs() < 0.1,
+            "e(1/k) = {e1}, predicted {predicted}"
+        );
     }
 }

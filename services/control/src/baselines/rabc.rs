@@ -24,9 +24,17 @@ impl Adaptation {
         Vector3::from_fn(|i, _| self.bound[i] * (z2[i] / w[i]).tanh())
     }
 
-    fn update(&mut self, z2: &Vector3<f64>, eta: [f64; 3], eta_bound: [f64; 3], sigma: [f64; 3], dt: f64) {
+    fn update(
+        &mut self,
+        z2: &Vector3<f64>,
+        eta: [f64; 3],
+        eta_bound: [f64; 3],
+        sigma: [f64; 3],
+        dt: f64,
+    ) {
         self.estimate += Vector3::from(eta).component_mul(z2) * dt;
-        self.bound += Vector3::from_fn(|i, _| eta_bound[i] * (z2[i].abs() - sigma[i] * self.bound[i])) * dt;
+        self.bound +=
+            Vector3::from_fn(|i, _| eta_bound[i] * (z2[i].abs() - sigma[i] * self.bound[i])) * dt;
     }
 }
 
@@ -37,7 +45,10 @@ pub struct RabcPosition {
 
 impl RabcPosition {
     pub fn new(gains: &RabcGains) -> Self {
-        Self { gains: gains.clone(), adapt: Adaptation::default() }
+        Self {
+            gains: gains.clone(),
+            adapt: Adaptation::default(),
+        }
     }
 }
 
@@ -50,10 +61,27 @@ impl crate::PositionLaw for RabcPosition {
         let z2 = e_dot + c1.component_mul(&e);
         let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
         // ż2 = ë + c1 ė = u_p − g e3 − a_d + Δ + c1 ė; −e cancels step 1's cross term e·z2.
-        let u_p = Vector3::z() * model.gravity + r.a - c1.component_mul(&e_dot) - e - c2.component_mul(&z2) - compensation;
-        self.adapt.update(&z2, g.position_adaptation, g.position_bound_adaptation, g.leakage, dt);
+        let u_p = Vector3::z() * model.gravity + r.a
+            - c1.component_mul(&e_dot)
+            - e
+            - c2.component_mul(&z2)
+            - compensation;
+        self.adapt.update(
+            &z2,
+            g.position_adaptation,
+            g.position_bound_adaptation,
+            g.leakage,
+            dt,
+        );
         let (q_d, thrust) = desired_attitude(&u_p, r.yaw, model.mass);
-        PositionOutput { thrust, q_d, omega_d: Vector3::zeros(), accel_cmd: u_p, delta_hat: compensation, sliding_surface: z2 }
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u_p,
+            delta_hat: compensation,
+            sliding_surface: z2,
+        }
     }
 }
 
@@ -66,22 +94,47 @@ pub struct RabcAttitude {
 
 impl RabcAttitude {
     pub fn new(gains: &RabcGains) -> Self {
-        Self { gains: gains.clone(), adapt: Adaptation::default() }
+        Self {
+            gains: gains.clone(),
+            adapt: Adaptation::default(),
+        }
     }
 }
 
 impl crate::AttitudeLaw for RabcAttitude {
-    fn step(&mut self, state: &State, q_d: &UnitQuaternion<f64>, omega_d: &Vector3<f64>, model: &Model, dt: f64) -> AttitudeOutput {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
         let g = &self.gains;
         let (c1, c2) = (Vector3::from(g.attitude_c1), Vector3::from(g.attitude_c2));
         let j = model.inertia;
         let w = state.omega;
-        let AngleError { q: q_err, theta, rate: w_e, theta_dot } = angle_error(q_d, &state.q, &w, omega_d);
+        let AngleError {
+            q: q_err,
+            theta,
+            rate: w_e,
+            theta_dot,
+        } = angle_error(q_d, &state.q, &w, omega_d);
         let z2 = w_e + c1.component_mul(&theta);
         let compensation = self.adapt.estimate + self.adapt.robust(&z2, g.boundary_layer);
         let accel = -c1.component_mul(&theta_dot) - theta - c2.component_mul(&z2) - compensation;
-        self.adapt.update(&z2, g.attitude_adaptation, g.attitude_bound_adaptation, g.leakage, dt);
-        AttitudeOutput { torque: super::torque_for(&w, &j, &accel), delta_hat: j.component_mul(&compensation), error: q_err.imag() }
+        self.adapt.update(
+            &z2,
+            g.attitude_adaptation,
+            g.attitude_bound_adaptation,
+            g.leakage,
+            dt,
+        );
+        AttitudeOutput {
+            torque: super::torque_for(&w, &j, &accel),
+            delta_hat: j.component_mul(&compensation),
+            error: q_err.imag(),
+        }
     }
 }
 
@@ -97,8 +150,18 @@ mod tests {
     fn rabc_poles_are_the_targets() {
         let (ii, j) = tuning();
         let g = tuned_rabc(&ii, &j);
-        assert_poles(&position_poles(|| Box::new(RabcPosition::new(&g)), 3), &cubic_poles(&position_targets(&ii.position)[0]), pole_tol, "rabc position");
-        assert_poles(&attitude_poles(|| Box::new(RabcAttitude::new(&g)), 3), &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]), pole_tol, "rabc attitude");
+        assert_poles(
+            &position_poles(|| Box::new(RabcPosition::new(&g)), 3),
+            &cubic_poles(&position_targets(&ii.position)[0]),
+            pole_tol,
+            "rabc position",
+        );
+        assert_poles(
+            &attitude_poles(|| Box::new(RabcAttitude::new(&g)), 3),
+            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
+            pole_tol,
+            "rabc attitude",
+        );
     }
 
     /// From e(0) = 1: Δ̂ = η(e − e(0)) + η c1 ∫e, so E(s) = (s² + (c1 + c2) s + η)/P(s).
@@ -106,11 +169,20 @@ mod tests {
     fn rabc_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
         let (ii, j) = tuning();
         let g = tuned_rabc(&ii, &j);
-        let bound = settling_bound(&cubic_poles(&position_targets(&ii.position)[0]), g.position_c1[0] + g.position_c2[0], g.position_adaptation[0], 0.01);
+        let bound = settling_bound(
+            &cubic_poles(&position_targets(&ii.position)[0]),
+            g.position_c1[0] + g.position_c2[0],
+            g.position_adaptation[0],
+            0.01,
+        );
         let delta = DELTA;
-        let (settled, est, err) = step_and_disturbance(|| Box::new(RabcPosition::new(&g)), delta, 6.0 * bound);
+        let (settled, est, err) =
+            step_and_disturbance(|| Box::new(RabcPosition::new(&g)), delta, 6.0 * bound);
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(err.amax() < 1e-4 && (est - delta).amax() < 1e-3, "err {err:?} est {est:?}");
+        assert!(
+            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
+            "err {err:?} est {est:?}"
+        );
     }
 
     #[test]
@@ -118,10 +190,23 @@ mod tests {
         let (ii, j) = tuning();
         let g = tuned_rabc(&ii, &j);
         let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        let bound = settling_bound(&poles, g.attitude_c1[0] + g.attitude_c2[0], g.attitude_adaptation[0], ONE_DEGREE_OF_90);
+        let bound = settling_bound(
+            &poles,
+            g.attitude_c1[0] + g.attitude_c2[0],
+            g.attitude_adaptation[0],
+            ONE_DEGREE_OF_90,
+        );
         let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(|| Box::new(RabcAttitude::new(&g)), d, 6.0 * bound, 6.0 * bound);
+        let (settled, est, angle) = attitude_from_90_deg(
+            || Box::new(RabcAttitude::new(&g)),
+            d,
+            6.0 * bound,
+            6.0 * bound,
+        );
         assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6, "angle {angle} est {est:?}");
+        assert!(
+            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
+            "angle {angle} est {est:?}"
+        );
     }
 }

@@ -63,7 +63,11 @@ pub fn state(rng: &mut Rng, seq: u64) -> VehicleState {
     let q = quat([1.0, rng.f() * 0.1, rng.f() * 0.1, rng.f() * 0.3]);
     VehicleState {
         header: header(seq, source::PLANT),
-        p: [t.sin() + rng.f() * 1e-3, (0.7 * t).cos() + rng.f() * 1e-3, 1.0 + 0.1 * t + rng.f() * 1e-3],
+        p: [
+            t.sin() + rng.f() * 1e-3,
+            (0.7 * t).cos() + rng.f() * 1e-3,
+            1.0 + 0.1 * t + rng.f() * 1e-3,
+        ],
         v: rng.v3(2.0),
         q: [q.w, q.i, q.j, q.k],
         omega: rng.v3(0.5),
@@ -75,9 +79,24 @@ pub fn tick(rng: &mut Rng, seq: u64) -> Tick {
     let qd = quat([1.0, rng.f() * 0.1, rng.f() * 0.1, rng.f() * 0.3]);
     Tick {
         state: state(rng, seq),
-        wind: Wind { header: header(seq, source::WIND), velocity: rng.v3(3.0), gust: rng.v3(1.0) },
-        reference: Reference { header: header(seq, source::MISSION), p: [t.sin(), (0.7 * t).cos(), 1.0 + 0.1 * t], v: rng.v3(1.0), a: rng.v3(1.0), yaw: rng.f() },
-        setpoint: AttitudeSetpoint { header: header(seq, source::POSITION), q_d: [qd.w, qd.i, qd.j, qd.k], thrust: 6.4 + rng.f(), omega_d: [0.0; 3] },
+        wind: Wind {
+            header: header(seq, source::WIND),
+            velocity: rng.v3(3.0),
+            gust: rng.v3(1.0),
+        },
+        reference: Reference {
+            header: header(seq, source::MISSION),
+            p: [t.sin(), (0.7 * t).cos(), 1.0 + 0.1 * t],
+            v: rng.v3(1.0),
+            a: rng.v3(1.0),
+            yaw: rng.f(),
+        },
+        setpoint: AttitudeSetpoint {
+            header: header(seq, source::POSITION),
+            q_d: [qd.w, qd.i, qd.j, qd.k],
+            thrust: 6.4 + rng.f(),
+            omega_d: [0.0; 3],
+        },
         position: ControllerStatus {
             header: header(seq, source::POSITION),
             delta_t_hat: rng.v3(0.3),
@@ -85,8 +104,18 @@ pub fn tick(rng: &mut Rng, seq: u64) -> Tick {
             position_error: rng.v3(0.1),
             ..Default::default()
         },
-        attitude: ControllerStatus { header: header(seq, source::ATTITUDE), delta_r_hat: rng.v3(0.01), attitude_error: rng.v3(0.05), ..Default::default() },
-        actuator: ActuatorCommand { header: header(seq, source::ATTITUDE), thrust: 6.4 + rng.f(), torque: rng.v3(0.02), rotor_thrust: [0.0; 4] },
+        attitude: ControllerStatus {
+            header: header(seq, source::ATTITUDE),
+            delta_r_hat: rng.v3(0.01),
+            attitude_error: rng.v3(0.05),
+            ..Default::default()
+        },
+        actuator: ActuatorCommand {
+            header: header(seq, source::ATTITUDE),
+            thrust: 6.4 + rng.f(),
+            torque: rng.v3(0.02),
+            rotor_thrust: [0.0; 4],
+        },
     }
 }
 
@@ -115,21 +144,41 @@ pub fn write_ticks(w: &mut McapWriter, ticks: &[Tick]) {
     for k in ticks {
         w.write(STATE, &k.state.header, &k.state).unwrap();
         w.write(WIND, &k.wind.header, &k.wind).unwrap();
-        w.write(REFERENCE, &k.reference.header, &k.reference).unwrap();
-        w.write(ATTITUDE_SETPOINT, &k.setpoint.header, &k.setpoint).unwrap();
-        w.write(CONTROLLER_STATUS, &k.position.header, &k.position).unwrap();
-        w.write(ATTITUDE_STATUS, &k.attitude.header, &k.attitude).unwrap();
+        w.write(REFERENCE, &k.reference.header, &k.reference)
+            .unwrap();
+        w.write(ATTITUDE_SETPOINT, &k.setpoint.header, &k.setpoint)
+            .unwrap();
+        w.write(CONTROLLER_STATUS, &k.position.header, &k.position)
+            .unwrap();
+        w.write(ATTITUDE_STATUS, &k.attitude.header, &k.attitude)
+            .unwrap();
         w.write(ACTUATOR, &k.actuator.header, &k.actuator).unwrap();
         if k.state.header.seq % 100 == 0 {
             // As the runtime publishes them: no simulated time, no publication stamp.
-            let h = Header { seq: k.state.header.seq / 100, source: source::LOGGER, flags: flags::VALID, ..Header::default() };
-            let hb = Heartbeat { header: h, pid: 42, state: 1, ticks: k.state.header.seq };
+            let h = Header {
+                seq: k.state.header.seq / 100,
+                source: source::LOGGER,
+                flags: flags::VALID,
+                ..Header::default()
+            };
+            let hb = Heartbeat {
+                header: h,
+                pid: 42,
+                state: 1,
+                ticks: k.state.header.seq,
+            };
             w.write(HEARTBEAT, &hb.header, &hb).unwrap();
         }
     }
 }
 
-pub fn write_run(path: &PathBuf, meta: &RunMetadata, opts: WriterOptions, ticks: &[Tick], last: &VehicleState) {
+pub fn write_run(
+    path: &PathBuf,
+    meta: &RunMetadata,
+    opts: WriterOptions,
+    ticks: &[Tick],
+    last: &VehicleState,
+) {
     let mut w = McapWriter::create_with(path, meta, opts).unwrap();
     write_ticks(&mut w, ticks);
     w.write(STATE, &last.header, last).unwrap();
@@ -137,14 +186,28 @@ pub fn write_run(path: &PathBuf, meta: &RunMetadata, opts: WriterOptions, ticks:
 }
 
 /// What the in-process runner computes for these samples (launch/src/sim.rs).
-pub fn runner_result(ticks: &[Tick], last: &VehicleState, window_start_s: f64, reading: &str) -> (Summary, Trace) {
+pub fn runner_result(
+    ticks: &[Tick],
+    last: &VehicleState,
+    window_start_s: f64,
+    reading: &str,
+) -> (Summary, Trace) {
     let trace_every = ((1.0 / (100.0 * DT)).round() as u64).max(1);
     let mut metrics = Metrics::new(window_start_s);
-    let mut trace = Trace { controller: "ii-bsmc".into(), rows: vec![] };
+    let mut trace = Trace {
+        controller: "ii-bsmc".into(),
+        rows: vec![],
+    };
     for (seq, k) in ticks.iter().enumerate() {
         let seq = seq as u64;
         let t = seq as f64 * DT;
-        metrics.add(t, k.state.p, k.reference.p, k.actuator.thrust, k.actuator.torque);
+        metrics.add(
+            t,
+            k.state.p,
+            k.reference.p,
+            k.actuator.thrust,
+            k.actuator.torque,
+        );
         if seq.is_multiple_of(trace_every) {
             trace.rows.push(TraceRow {
                 t,
@@ -162,11 +225,21 @@ pub fn runner_result(ticks: &[Tick], last: &VehicleState, window_start_s: f64, r
             });
         }
     }
-    let summary = metrics.summary("ii-bsmc", 7, ticks.len() as f64 * DT, 0.0, last, reading.to_string());
+    let summary = metrics.summary(
+        "ii-bsmc",
+        7,
+        ticks.len() as f64 * DT,
+        0.0,
+        last,
+        reading.to_string(),
+    );
     (summary, trace)
 }
 
 /// A path in the system temp dir, unique per process and name (each test removes its files).
 pub fn temp_path(name: &str) -> PathBuf {
-    std::env::temp_dir().join(format!("skyloop-logger-test-{}-{name}.mcap", std::process::id()))
+    std::env::temp_dir().join(format!(
+        "skyloop-logger-test-{}-{name}.mcap",
+        std::process::id()
+    ))
 }

@@ -26,7 +26,11 @@ pub struct Series {
 pub fn generate(params: &WindParams, dt: f64, altitude_m: f64, seed: u64, n: usize) -> Series {
     let mut wind = Dryden::new(params, dt, altitude_m, seed);
     let axes = *wind.axes();
-    let mut x = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
+    let mut x = [
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    ];
     let first = (params.on_at_s / dt).ceil() as usize;
     for _ in 0..first {
         wind.step();
@@ -37,7 +41,11 @@ pub fn generate(params: &WindParams, dt: f64, altitude_m: f64, seed: u64, n: usi
             x[i].push(g[i]);
         }
     }
-    Series { scales: wind.scales().clone(), dt, x }
+    Series {
+        scales: wind.scales().clone(),
+        dt,
+        x,
+    }
 }
 
 /// ρ(k·dt), the analytical autocorrelation at lag k ticks.
@@ -62,7 +70,12 @@ pub fn bartlett_var(s: &Scales, axis: Axis, dt: f64, k: i64, n: usize) -> f64 {
     let r = |j: i64| rho(s, axis, dt, j);
     let h = horizon(s, axis, dt) + k;
     let rk = r(k);
-    let sum: f64 = (-h..=h).map(|v| r(v).powi(2) + r(v + k) * r(v - k) - 4.0 * rk * r(v) * r(v - k) + 2.0 * r(v).powi(2) * rk * rk).sum();
+    let sum: f64 = (-h..=h)
+        .map(|v| {
+            r(v).powi(2) + r(v + k) * r(v - k) - 4.0 * rk * r(v) * r(v - k)
+                + 2.0 * r(v).powi(2) * rk * rk
+        })
+        .sum();
     sum / n as f64
 }
 
@@ -70,7 +83,12 @@ pub fn bartlett_var(s: &Scales, axis: Axis, dt: f64, k: i64, n: usize) -> f64 {
 pub fn sample_autocorrelation(x: &[f64], k: usize) -> f64 {
     let n = x.len();
     let c0 = x.iter().map(|a| a * a).sum::<f64>() / n as f64;
-    let ck = x[..n - k].iter().zip(&x[k..]).map(|(a, b)| a * b).sum::<f64>() / (n - k) as f64;
+    let ck = x[..n - k]
+        .iter()
+        .zip(&x[k..])
+        .map(|(a, b)| a * b)
+        .sum::<f64>()
+        / (n - k) as f64;
     ck / c0
 }
 
@@ -113,7 +131,9 @@ pub fn fft(a: &mut [Complex<f64>]) {
 /// so the one-sided density in ω = θ/dt is Φ_d(ω) = (dt/π) P(ω dt); E|Σ w_n x_n e^{−iθn}|² ≈
 /// P(θ) Σ w_n².
 pub fn welch(x: &[f64], m: usize, dt: f64) -> Vec<f64> {
-    let w: Vec<f64> = (0..m).map(|n| 0.5 * (1.0 - (2.0 * PI * n as f64 / m as f64).cos())).collect();
+    let w: Vec<f64> = (0..m)
+        .map(|n| 0.5 * (1.0 - (2.0 * PI * n as f64 / m as f64).cos()))
+        .collect();
     let w2: f64 = w.iter().map(|v| v * v).sum();
     let segments = x.len() / m;
     let mut acc = vec![0.0; m / 2 + 1];
@@ -127,7 +147,9 @@ pub fn welch(x: &[f64], m: usize, dt: f64) -> Vec<f64> {
             *a += b.norm_sqr();
         }
     }
-    acc.iter().map(|a| a / segments as f64 / w2 * dt / PI).collect()
+    acc.iter()
+        .map(|a| a / segments as f64 / w2 * dt / PI)
+        .collect()
 }
 
 /// Correlation of the periodograms of bins j and j+d of one Hann-windowed segment. The periodic
@@ -164,7 +186,9 @@ pub fn band_relative_se(e: &[f64], segments: usize) -> f64 {
 pub fn aliased_psd(s: &Scales, axis: Axis, omega: f64, dt: f64) -> f64 {
     let ws = 2.0 * PI / dt;
     let m_max = 100;
-    let sum: f64 = (-m_max..=m_max).map(|m| s.psd(axis, (omega + m as f64 * ws).abs())).sum();
+    let sum: f64 = (-m_max..=m_max)
+        .map(|m| s.psd(axis, (omega + m as f64 * ws).abs()))
+        .sum();
     let big = 1e6 * ws;
     let c = s.psd(axis, big) * big * big;
     let edge = (m_max as f64 + 0.5) * ws;
