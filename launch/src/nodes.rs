@@ -27,7 +27,7 @@ fn header(seq: u64, dt: f64, source: u32) -> Header {
 }
 
 /// What the controllers believe about the vehicle at time `t`: the truth until the scenario's
-/// model error sets in, then the wrong mass and inertia (NOTES.md (m)).
+/// model error sets in, then the wrong mass and inertia (docs/paper-notes.md (m)).
 pub fn believed_model(vehicle: &Vehicle, error: &ModelError, t: f64) -> Model {
     let (mf, jf) = if t >= error.at_s {
         (error.mass_factor, error.inertia_factor)

@@ -17,7 +17,7 @@ pub struct SimResult {
     pub trace: Trace,
 }
 
-/// Which readings of NOTES.md a configuration flies, for every reported number.
+/// Which readings of docs/paper-notes.md a configuration flies, for every reported number.
 pub fn reading(cfg: &Config) -> String {
     let p = &cfg.controllers.iibsmc.position;
     let law = match p.law {

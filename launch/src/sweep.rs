@@ -1,4 +1,4 @@
-//! `skyloop sweep`: how the results depend on what the paper leaves open (NOTES.md (f), (m), (p)).
+//! `skyloop sweep`: how the results depend on what the paper leaves open (docs/paper-notes.md (f), (m), (p)).
 
 use std::path::Path;
 

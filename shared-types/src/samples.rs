@@ -1,4 +1,4 @@
-//! The fixed-layout samples of `DESIGN.md`. Every sample is `#[repr(C)]`, `Copy`,
+//! The fixed-layout samples of `docs/architecture.md`. Every sample is `#[repr(C)]`, `Copy`,
 //! `ZeroCopySend`, carries an explicit versioned type name and starts with a [`Header`].
 //! Sizes are checked at compile time so that a layout change is a deliberate act
 //! (bump the `@vN` in the type name with it).

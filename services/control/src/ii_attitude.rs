@@ -1,4 +1,4 @@
-//! The quaternion I&I adaptive attitude law, eqs 47–49 (Remark 4.6), with NOTES.md (e): the α term
+//! The quaternion I&I adaptive attitude law, eqs 47–49 (Remark 4.6), with docs/paper-notes.md (e): the α term
 //! of eq 47 is `α J q̃̇_v` by default, the printed `α q̃̇_v` behind [`AlphaTerm::Printed`]; and (j):
 //! q̃ is kept in the hemisphere q̃_0 ≥ 0, ω_d = 0 (Remark 4.5).
 

@@ -1,5 +1,5 @@
 //! The I&I backstepping sliding-mode position law, eqs 25–27 (Remark 4.1), with the readings
-//! of NOTES.md: (c) `λ_T d e_2T` is `λ_T e_2T`; (b) the printed sign of the ρ term by default,
+//! of docs/paper-notes.md: (c) `λ_T d e_2T` is `λ_T e_2T`; (b) the printed sign of the ρ term by default,
 //! the corrected derivation behind [`PositionLaw::Corrected`]; (f) `sign(s)` as `tanh(s/w)`.
 
 use nalgebra::Vector3;
@@ -181,7 +181,7 @@ mod tests {
         assert!(p.norm() < 1e-3, "p = {p:?}");
     }
 
-    /// NOTES.md (b): with the printed law the estimate settles at Δ + 2ρė_1, i.e. still at Δ
+    /// docs/paper-notes.md (b): with the printed law the estimate settles at Δ + 2ρė_1, i.e. still at Δ
     /// once the vehicle is at rest; the loop stays stable and rejects the disturbance.
     #[test]
     fn printed_law_is_stable_and_rejects_a_constant_disturbance() {

@@ -37,7 +37,7 @@ pub fn rotation(q: &Quaternion<f64>) -> Matrix3<f64> {
 }
 
 /// The attitude error of eq 5, `q̃ = q_d* ⊗ q`, flipped into the hemisphere `q̃0 ≥ 0`
-/// (NOTES.md (j)) so that the law never unwinds the long way round.
+/// (docs/paper-notes.md (j)) so that the law never unwinds the long way round.
 pub fn error(q_d: &UnitQuaternion<f64>, q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
     let e = q_d.conjugate() * q;
     if e.w < 0.0 {

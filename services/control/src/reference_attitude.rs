@@ -1,5 +1,5 @@
 //! Desired attitude and thrust from the commanded acceleration and the heading, eqs 28–31
-//! with the readings of NOTES.md (i): the body axes are the columns of R_d, z_bd = u_p/‖u_p‖,
+//! with the readings of docs/paper-notes.md (i): the body axes are the columns of R_d, z_bd = u_p/‖u_p‖,
 //! U_T = m̂‖u_p‖.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};

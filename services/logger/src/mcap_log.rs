@@ -1,5 +1,5 @@
 //! The MCAP writer: every topic of a run, as JSON with a JSON schema per channel, so that
-//! Foxglove and the `mcap` CLI read the log without plugins (DESIGN.md, "Logs").
+//! Foxglove and the `mcap` CLI read the log without plugins (docs/architecture.md, "Logs").
 //!
 //! Time stamps. An MCAP message's `log_time` is the sample's **simulated** time
 //! (`header.t_sim_ns`): a lockstep run at 30× real time then plays back at its own pace, and
@@ -64,7 +64,7 @@ pub struct RunMetadata {
     pub scenario_toml: String,
     /// The launch file's TOML text (empty for an in-process run).
     pub launch_toml: String,
-    /// Which readings of NOTES.md the configuration flies (`Summary::reading`).
+    /// Which readings of docs/paper-notes.md the configuration flies (`Summary::reading`).
     pub reading: String,
     /// Anything else worth keeping (host, command line…); stored in the "run" record.
     pub extra: BTreeMap<String, String>,

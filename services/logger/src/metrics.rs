@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use skyloop_types::VehicleState;
 
-/// Root-mean-square tracking error per axis and in 3D (the RMS of ‖e‖, NOTES.md (o)), m.
+/// Root-mean-square tracking error per axis and in 3D (the RMS of ‖e‖, docs/paper-notes.md (o)), m.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Rms {
     pub x: f64,
@@ -83,7 +83,7 @@ pub struct Summary {
     pub seed: u64,
     /// FNV-1a 64 of the final state's bits, hex: equal exactly when the runs are bit-identical.
     pub final_state_hash: String,
-    /// Which readings of NOTES.md produced the numbers.
+    /// Which readings of docs/paper-notes.md produced the numbers.
     pub reading: String,
 }
 

@@ -5,10 +5,10 @@
 //! J ω̇ = −ω × Jω + Γ − l K_dR ω + d_R,      d_R = (h e3) × (Rᵀ F_aero)         (body frame)
 //! ```
 //!
-//! `F_aero` is the paper's drag `−K_dT v` taken on the air-relative velocity (NOTES.md (a)), with
+//! `F_aero` is the paper's drag `−K_dT v` taken on the air-relative velocity (docs/paper-notes.md (a)), with
 //! `K_dT` constant in the world frame as eq 6 writes it; it acts at the centre of pressure, `h`
 //! above the centre of mass, which gives the wind torque `d_R`. `(U_T, Γ)` are applied directly
-//! (NOTES.md (k)) unless the rotor profile is on (see [`Mixer`] for the layout).
+//! (docs/paper-notes.md (k)) unless the rotor profile is on (see [`Mixer`] for the layout).
 //!
 //! rapier integrates (semi-implicit Euler over [`SUBSTEPS`] substeps) and owns the contact with
 //! the ground. Gravity is handed to rapier as its world gravity rather than added as a force:
@@ -119,7 +119,7 @@ impl From<ConfigError> for PlantError {
 }
 
 /// Largest step the plant accepts, s. The contact, the drag and the attitude dynamics
-/// (ωn ≈ 20 rad/s, NOTES.md (h)) are resolved well at 1 kHz; beyond 100 Hz they are not.
+/// (ωn ≈ 20 rad/s, docs/paper-notes.md (h)) are resolved well at 1 kHz; beyond 100 Hz they are not.
 pub const MAX_DT_S: f64 = 0.01;
 /// Smallest step, s (the scenario's own lower bound).
 pub const MIN_DT_S: f64 = 1e-6;

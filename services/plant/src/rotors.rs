@@ -1,4 +1,4 @@
-//! The optional rotor layer (NOTES.md (k)): an X mixer at arm d, first-order motor lag and
+//! The optional rotor layer (docs/paper-notes.md (k)): an X mixer at arm d, first-order motor lag and
 //! per-rotor thrust limits.
 //!
 //! Rotor layout (body x forward, y left, z up), `a = d/√2`:

@@ -159,7 +159,7 @@ mod tests {
         (a - b).norm() / b.norm()
     }
 
-    /// NOTES.md: `x⁺ = a x + σ sqrt(1 − a²) η`, a = e^{−T/τ}; here in state units, P∞ = πτ/2.
+    /// docs/paper-notes.md: `x⁺ = a x + σ sqrt(1 − a²) η`, a = e^{−T/τ}; here in state units, P∞ = πτ/2.
     #[test]
     fn first_order_matches_closed_form() {
         for tau in TAUS {
@@ -253,7 +253,7 @@ mod tests {
         }
     }
 
-    /// The realisations are the transfer functions of NOTES.md (divided by σ).
+    /// The realisations are the transfer functions of docs/paper-notes.md (divided by σ).
     #[test]
     fn realisations_are_the_dryden_transfer_functions() {
         let tau = 2.7;

@@ -1,4 +1,4 @@
-//! Mean wind plus MIL-F-8785C low-altitude Dryden turbulence (NOTES.md (p), "The Dryden model").
+//! Mean wind plus MIL-F-8785C low-altitude Dryden turbulence (docs/paper-notes.md (p), "The Dryden model").
 //!
 //! The turbulence is a frozen field advected past a hovering vehicle by the mean wind, so it
 //! depends on time alone: a node can compute it ahead of the control tick. Each component is a

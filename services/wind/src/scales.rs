@@ -106,7 +106,7 @@ mod tests {
         (a - b).abs() / b.abs()
     }
 
-    // Expected values computed independently (Python, from the formulas of NOTES.md).
+    // Expected values computed independently (Python, from the formulas of docs/paper-notes.md).
     #[test]
     fn low_altitude_formulas_and_units() {
         let p = WindParams::default(); // W20 = 15 kt

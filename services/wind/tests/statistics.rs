@@ -1,4 +1,4 @@
-//! The three checks of NOTES.md on long generated series: variance, autocorrelation, PSD;
+//! The three checks of docs/paper-notes.md on long generated series: variance, autocorrelation, PSD;
 //! plus the zero mean and the stationary start. Tolerances: see `common`.
 //!
 //! The main series uses the default wind (2 m/s along +x, W20 = 15 kt, 10 ft floor) sampled at

@@ -290,7 +290,7 @@ pub fn position_targets(g: &IiPositionGains) -> [Cubic; 3] {
 /// The I&I attitude law (eqs 47–49) linearised about q̃ = 1 per axis, in θ ≈ 2 q̃_v.
 ///
 /// With `T(q̃) ≈ ½ I`, `e1 = θ/2`, `e2 = θ̇ + αθ/2` and the α term of eq 47 read `α A q̃̇_v`
-/// (A = J by default, NOTES.md (e); A = 1 as printed), eq 49 gives
+/// (A = J by default, docs/paper-notes.md (e); A = 1 as printed), eq 49 gives
 /// `J θ̈ = −Δ̂ − J(λ + α/2 + K2) θ̇ − (J(λ + K2) α/2 + K1/2) θ` and eq 47
 /// `Δ̂̇ = λ((J K2 + α(J − A)/2) θ̇ + (J K2 α/2 + K1/2) θ)`. So, with `b0 = K2 α/2 + K1/(2J)`,
 /// `a2 = λ + α/2 + K2`, `a1 = λ(α/2 + K2) + b0 + λα(1 − A/J)/2`, `a0 = λ b0`; for A = J this is
@@ -641,7 +641,7 @@ mod tests {
         assert!(t.eval(-l).abs() < 1e-12, "{t:?}");
     }
 
-    /// NOTES.md (h): the estimator pole −λ_R times the backstepping pair, ωn ≈ 20 (roll, pitch)
+    /// docs/paper-notes.md (h): the estimator pole −λ_R times the backstepping pair, ωn ≈ 20 (roll, pitch)
     /// and 15.5 (yaw).
     #[test]
     fn attitude_target_of_table_i() {

@@ -64,7 +64,7 @@ impl std::str::FromStr for ControllerKind {
     }
 }
 
-/// Which printed form of eqs 10/20/25 the position law uses (NOTES.md (b)).
+/// Which printed form of eqs 10/20/25 the position law uses (docs/paper-notes.md (b)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum PositionLaw {
@@ -74,7 +74,7 @@ pub enum PositionLaw {
     Corrected,
 }
 
-/// Which printed form of the α term of eq 47 the attitude law uses (NOTES.md (e)).
+/// Which printed form of the α term of eq 47 the attitude law uses (docs/paper-notes.md (e)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum AlphaTerm {
@@ -98,7 +98,7 @@ pub struct IiPositionGains {
     pub q1: [f64; 3],
     /// Q_2 (linear sliding gain), Table I: 0.2.
     pub q2: [f64; 3],
-    /// Width w of the boundary layer `tanh(s / w)`; not given by the paper (NOTES.md (f)): 0.5.
+    /// Width w of the boundary layer `tanh(s / w)`; not given by the paper (docs/paper-notes.md (f)): 0.5.
     pub boundary_layer: f64,
     /// Printed or corrected eqs 25–27.
     pub law: PositionLaw,
@@ -118,7 +118,7 @@ impl Default for IiPositionGains {
     }
 }
 
-/// Quaternion I&I attitude gains, Table I (with NOTES.md (g): K_2ψ = 33 belongs to K_2R).
+/// Quaternion I&I attitude gains, Table I (with docs/paper-notes.md (g): K_2ψ = 33 belongs to K_2R).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IiAttitudeGains {

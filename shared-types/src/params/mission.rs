@@ -69,7 +69,7 @@ pub struct MissionParams {
     pub hover_position_m: [f64; 3],
     /// Start of the trajectory, s. Section V: 30 s.
     pub start_s: f64,
-    /// Desired heading ψ_d, rad (NOTES.md (j): 0).
+    /// Desired heading ψ_d, rad (docs/paper-notes.md (j): 0).
     pub yaw_rad: f64,
     /// Square: duration of one edge, s (Section V: 20 s, so one lap is 80 s).
     pub leg_s: f64,

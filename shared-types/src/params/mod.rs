@@ -1,5 +1,5 @@
 //! Parameter structs. Every field has a documented default; the defaults reproduce the
-//! paper's scenario (Table I, Section V) with the readings of `paper/NOTES.md`.
+//! paper's scenario (Table I, Section V) with the readings of `docs/paper-notes.md`.
 //! All structs deserialize from TOML with missing fields taking their defaults, and
 //! unknown fields rejected so that a typo never passes silently.
 

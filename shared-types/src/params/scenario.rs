@@ -3,11 +3,11 @@ use serde::{Deserialize, Serialize};
 use super::{Validate, check};
 use crate::ConfigError;
 
-/// The evaluation scenario of Section V, with the readings of NOTES.md (m, n).
+/// The evaluation scenario of Section V, with the readings of docs/paper-notes.md (m, n).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Scenario {
-    /// Length of the run, s. NOTES.md (n): 30 s hover plus one 80 s lap.
+    /// Length of the run, s. docs/paper-notes.md (n): 30 s hover plus one 80 s lap.
     pub duration_s: f64,
     /// Physics step of the plant, s (1 kHz).
     pub dt_s: f64,
@@ -19,9 +19,9 @@ pub struct Scenario {
     pub initial_position_m: [f64; 3],
     /// Initial attitude as ZYX Euler angles (roll, pitch, yaw), degrees (Section V).
     pub initial_euler_deg: [f64; 3],
-    /// When the controllers' model turns wrong, and how (NOTES.md (m)).
+    /// When the controllers' model turns wrong, and how (docs/paper-notes.md (m)).
     pub model_error: ModelError,
-    /// Start of the second RMS window, s (NOTES.md (n)).
+    /// Start of the second RMS window, s (docs/paper-notes.md (n)).
     pub rms_window_start_s: f64,
 }
 
@@ -46,9 +46,9 @@ impl Default for Scenario {
 #[serde(default, deny_unknown_fields)]
 pub struct ModelError {
     pub at_s: f64,
-    /// m̂ / m after `at_s`. NOTES.md (m): 0.8.
+    /// m̂ / m after `at_s`. docs/paper-notes.md (m): 0.8.
     pub mass_factor: f64,
-    /// Ĵ / J after `at_s`. NOTES.md (m): 1.2.
+    /// Ĵ / J after `at_s`. docs/paper-notes.md (m): 1.2.
     pub inertia_factor: f64,
 }
 

@@ -3,7 +3,7 @@ use serde::{Deserialize, Serialize};
 use super::{Validate, check};
 use crate::ConfigError;
 
-/// The vehicle the plant simulates. Mass, arm and inertia: Table I. Drag: NOTES.md (l).
+/// The vehicle the plant simulates. Mass, arm and inertia: Table I. Drag: docs/paper-notes.md (l).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Vehicle {
@@ -16,18 +16,18 @@ pub struct Vehicle {
     /// Gravity g, m/s².
     pub gravity_mps2: f64,
     /// Translational drag K_dT (diagonal), N·s/m, acting on the air-relative velocity.
-    /// Not given by the paper; NOTES.md (l): diag(0.25, 0.25, 0.5).
+    /// Not given by the paper; docs/paper-notes.md (l): diag(0.25, 0.25, 0.5).
     pub drag_translational: [f64; 3],
-    /// Rotational drag K_dR (diagonal), N·m·s; the torque is `-l K_dR ω`. NOTES.md (l): 0.01.
+    /// Rotational drag K_dR (diagonal), N·m·s; the torque is `-l K_dR ω`. docs/paper-notes.md (l): 0.01.
     pub drag_rotational: [f64; 3],
-    /// The radius l in `-l K_dR ω`, m. NOTES.md (l): l = d = 0.2 m.
+    /// The radius l in `-l K_dR ω`, m. docs/paper-notes.md (l): l = d = 0.2 m.
     pub drag_radius_m: f64,
     /// Height of the aerodynamic centre of pressure above the centre of mass, m. The air-relative
     /// drag acting there is the wind torque disturbance d_R. 0 removes it.
     pub center_of_pressure_m: f64,
     /// Half extents of the collision box (x, y, z), m; the ground contact uses it.
     pub collision_half_extents_m: [f64; 3],
-    /// Optional rotor layer; off by default to match the paper (NOTES.md (k)).
+    /// Optional rotor layer; off by default to match the paper (docs/paper-notes.md (k)).
     pub rotors: Rotors,
 }
 

@@ -3,7 +3,7 @@ use serde::{Deserialize, Serialize};
 use super::{Validate, check};
 use crate::ConfigError;
 
-/// Mean wind plus MIL-F-8785C low-altitude Dryden turbulence (NOTES.md (p)).
+/// Mean wind plus MIL-F-8785C low-altitude Dryden turbulence (docs/paper-notes.md (p)).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WindParams {
@@ -11,7 +11,7 @@ pub struct WindParams {
     pub enabled: bool,
     /// Time the wind switches on, s (Section V: 15 s).
     pub on_at_s: f64,
-    /// Mean wind, world frame, m/s. NOTES.md (p): 2 m/s along +x.
+    /// Mean wind, world frame, m/s. docs/paper-notes.md (p): 2 m/s along +x.
     pub mean_mps: [f64; 3],
     /// Wind speed at 20 ft, knots: 15 light, 30 moderate, 45 severe. 0 turns turbulence off.
     pub w20_kt: f64,

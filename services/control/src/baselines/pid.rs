@@ -1,4 +1,4 @@
-//! Cascaded PID (NOTES.md (q)): position P → velocity PID with acceleration feed-forward, and
+//! Cascaded PID (docs/paper-notes.md (q)): position P → velocity PID with acceleration feed-forward, and
 //! quaternion attitude P → body-rate PID; and [`EquivalentPid`], the linear PID that
 //! I&I-BSMC's position law equals inside its boundary layer. Gains: `docs/tuning.md`.
 

@@ -1,4 +1,4 @@
-//! Quaternion integral sliding mode (NOTES.md (q)). Per loop the surface carries an integral,
+//! Quaternion integral sliding mode (docs/paper-notes.md (q)). Per loop the surface carries an integral,
 //! `s = ė + c1 e + c0 ∫e`, and the equivalent control enforces the reaching law
 //! `ṡ = −Q tanh(s/w) − k s` (+ the unknown Δ). At rest under a constant Δ the reaching term
 //! equals Δ, so it is reported as the law's disturbance estimate. Gains: `docs/tuning.md`.

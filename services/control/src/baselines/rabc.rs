@@ -1,4 +1,4 @@
-//! Robust adaptive backstepping (NOTES.md (q)). Per loop, step 1 takes the virtual rate
+//! Robust adaptive backstepping (docs/paper-notes.md (q)). Per loop, step 1 takes the virtual rate
 //! `−c1 e`, step 2 the error `z2 = ė + c1 e`; with `V = ½e² + ½z2² + Δ̃²/2η + ρ̃²/2η_ρ` the law
 //! `u = … − c1 ė − e − c2 z2 − Δ̂ − ρ̂ tanh(z2/w)` with `Δ̂̇ = η z2` (adaptive estimate of the
 //! constant part of the disturbance) and `ρ̂̇ = η_ρ(|z2| − σρ̂)` (adaptive bound on the rest,
