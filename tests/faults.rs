@@ -140,13 +140,19 @@ fn logs(dir: &Path) -> Vec<RunLog> {
 fn headers(logs: &[RunLog], topic: &str) -> Vec<Header> {
     logs.iter()
         .flat_map(|l| -> Vec<Header> {
-            match topic {
-                topics::STATE => l.states.iter().map(|s| s.header).collect(),
-                topics::WIND => l.winds.iter().map(|s| s.header).collect(),
-                topics::REFERENCE => l.references.iter().map(|s| s.header).collect(),
-                topics::ATTITUDE_SETPOINT => l.setpoints.iter().map(|s| s.header).collect(),
-                topics::ACTUATOR => l.actuators.iter().map(|s| s.header).collect(),
-                _ => panic!("{topic} is not a logged topic"),
+            let of = |t: &str| t == topic;
+            if of(&topics::STATE) {
+                l.states.iter().map(|s| s.header).collect()
+            } else if of(&topics::WIND) {
+                l.winds.iter().map(|s| s.header).collect()
+            } else if of(&topics::REFERENCE) {
+                l.references.iter().map(|s| s.header).collect()
+            } else if of(&topics::ATTITUDE_SETPOINT) {
+                l.setpoints.iter().map(|s| s.header).collect()
+            } else if of(&topics::ACTUATOR) {
+                l.actuators.iter().map(|s| s.header).collect()
+            } else {
+                panic!("{topic} is not a logged topic")
             }
         })
         .collect()
@@ -216,7 +222,7 @@ fn reported_ticks(dir: &Path) -> Vec<u64> {
 
 /// The state's `seq` only goes forward: no node restart sets the flight back.
 fn assert_time_goes_forward(logs: &[RunLog]) {
-    let h = headers(logs, topics::STATE);
+    let h = headers(logs, topics::STATE.name());
     let back = h.windows(2).find(|w| w[1].seq <= w[0].seq);
     assert!(
         back.is_none(),
@@ -271,8 +277,8 @@ fn sigkill(case: Kill) {
     let lost = ticks_lost(&logs, case.output, t0);
     let moved = excursion(&logs, t0);
     let (stale, failsafe) = (
-        flagged(&logs, topics::STATE, flags::STALE_INPUT, t0),
-        flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0),
+        flagged(&logs, topics::STATE.name(), flags::STALE_INPUT, t0),
+        flagged(&logs, topics::ACTUATOR.name(), flags::FAILSAFE, t0),
     );
     println!(
         "FAULT sigkill-{} detect_ms={:.0} recover_ms={:.0} lost={lost}_ticks_of_{} excursion_m={moved:.3} stale_states={stale} failsafe_commands={failsafe}",
@@ -331,22 +337,22 @@ macro_rules! sigkill_cases {
 sigkill_cases! {
     // The restarted plant resumes from the last state it published: the simulated vehicle
     // waits where it was, and no tick of the flight is lost or repeated.
-    sigkill_plant: Kill { node: "plant", output: topics::STATE, flag: None, excursion_m: |_| HOVER_M },
+    sigkill_plant: Kill { node: "plant", output: topics::STATE.name(), flag: None, excursion_m: |_| HOVER_M },
     // The plant holds the last wind; the turbulence starts at 15 s, after these flights.
-    sigkill_wind: Kill { node: "wind", output: topics::WIND, flag: None, excursion_m: |_| HOVER_M },
+    sigkill_wind: Kill { node: "wind", output: topics::WIND.name(), flag: None, excursion_m: |_| HOVER_M },
     // The position controller holds the last reference (a hover).
-    sigkill_mission: Kill { node: "mission", output: topics::REFERENCE, flag: None, excursion_m: |_| HOVER_M },
+    sigkill_mission: Kill { node: "mission", output: topics::REFERENCE.name(), flag: None, excursion_m: |_| HOVER_M },
     // The attitude node's failsafe levels and descends at DESCENT_MPS until setpoints return.
-    sigkill_position: Kill { node: "position", output: topics::ATTITUDE_SETPOINT, flag: Some((topics::ACTUATOR, flags::FAILSAFE)), excursion_m: |down| DESCENT_MPS * down + HOVER_M },
+    sigkill_position: Kill { node: "position", output: topics::ATTITUDE_SETPOINT.name(), flag: Some((topics::ACTUATOR.name(), flags::FAILSAFE)), excursion_m: |down| DESCENT_MPS * down + HOVER_M },
     // Nothing below the attitude controller can fly: the plant holds its last command (a
     // hover's thrust and a near-zero torque) and flags STALE_INPUT.
-    sigkill_attitude: Kill { node: "attitude", output: topics::ACTUATOR, flag: Some((topics::STATE, flags::STALE_INPUT)), excursion_m: |_| 0.5 },
+    sigkill_attitude: Kill { node: "attitude", output: topics::ACTUATOR.name(), flag: Some((topics::STATE.name(), flags::STALE_INPUT)), excursion_m: |_| 0.5 },
     // Not on the control path. Its log keeps every complete chunk, its successor starts run-1.mcap,
     // and the samples of the gap are lost to the log.
-    sigkill_logger: Kill { node: "logger", output: topics::STATE, flag: None, excursion_m: |_| HOVER_M },
+    sigkill_logger: Kill { node: "logger", output: topics::STATE.name(), flag: None, excursion_m: |_| HOVER_M },
     // Not on the control path either: while it is down the ground stations hear nothing, and
     // a restarted gateway serves them again on the same endpoint.
-    sigkill_gateway: Kill { node: "gateway", output: topics::STATE, flag: None, excursion_m: |_| HOVER_M },
+    sigkill_gateway: Kill { node: "gateway", output: topics::STATE.name(), flag: None, excursion_m: |_| HOVER_M },
 }
 
 /// SIGSTOP of the position controller for 1.5 s, then SIGCONT.
@@ -395,7 +401,7 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
         ms(reported - t0),
         ms(cleared - t1),
         ms(heard - t1),
-        ticks_lost(&logs, topics::ATTITUDE_SETPOINT, t0),
+        ticks_lost(&logs, topics::ATTITUDE_SETPOINT.name(), t0),
         stall_s * 1e3
     );
 
@@ -415,7 +421,7 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
         secs(cleared - t1),
         secs(heard - t1)
     );
-    assert!(flagged(&logs, topics::ACTUATOR, flags::FAILSAFE, t0) > 0);
+    assert!(flagged(&logs, topics::ACTUATOR.name(), flags::FAILSAFE, t0) > 0);
     assert!(
         moved <= DESCENT_MPS * stall_s + HOVER_M,
         "the vehicle went {moved:.3} m in a {stall_s:.2} s stall"
@@ -451,8 +457,8 @@ fn slow_subscriber_node() {
     };
     let rt = Runtime::new(NodeOptions::new(vehicle, prefix, "slow-subscriber")).unwrap();
     let state = rt
-        .subscriber_with::<VehicleState>(
-            topics::STATE,
+        .subscriber_with(
+            &topics::STATE,
             SubscriberOptions {
                 buffer_size: 4,
                 history: 1,
@@ -496,8 +502,8 @@ fn a_slow_subscriber_slows_nobody_down() {
             .unwrap();
     let (got, span) = (seqs.len() as u64, seqs.last().unwrap() - seqs[0] + 1);
     let steps = summary["steps"].as_u64().unwrap();
-    let lost = ticks_lost(&logs, topics::STATE, up);
-    let stale = flagged(&logs, topics::STATE, flags::STALE_INPUT, up);
+    let lost = ticks_lost(&logs, topics::STATE.name(), up);
+    let stale = flagged(&logs, topics::STATE.name(), flags::STALE_INPUT, up);
     println!(
         "FAULT slow-subscriber detect_ms=- recover_ms=- lost={lost}_ticks_of_state stale_states={stale} plant_steps={steps} slow_node_got={got}_of_{span}"
     );
@@ -753,7 +759,7 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
         "FAULT reload-invalid detect_ms={:.0} recover_ms=- (refused, nothing restarted) lost=0\nFAULT reload-valid detect_ms=- recover_ms={:.0} (3 nodes restarted) lost={}_ticks_of_actuator",
         ms(refused - t0),
         ms(back - t1),
-        ticks_lost(&logs, topics::ACTUATOR, t1)
+        ticks_lost(&logs, topics::ACTUATOR.name(), t1)
     );
 
     assert!(secs(refused - t0) <= MARGIN_S);
@@ -839,7 +845,7 @@ fn a_wall_clock_jump_changes_nothing() {
     let _ = std::fs::remove_file(&offset);
     println!(
         "FAULT wall-clock-jump detect_ms=- recover_ms=- lost={}_ticks_of_state wall_clock={before}->{}->{}",
-        ticks_lost(&logs, topics::STATE, up),
+        ticks_lost(&logs, topics::STATE.name(), up),
         stamps[0],
         stamps[1]
     );
@@ -849,8 +855,11 @@ fn a_wall_clock_jump_changes_nothing() {
         "the wall clock did not jump: {before} {stamps:?}"
     );
     assert_full_rate(&summary);
-    assert_eq!(ticks_lost(&logs, topics::STATE, up), 0);
-    assert_eq!(flagged(&logs, topics::STATE, flags::STALE_INPUT, up), 0);
+    assert_eq!(ticks_lost(&logs, topics::STATE.name(), up), 0);
+    assert_eq!(
+        flagged(&logs, topics::STATE.name(), flags::STALE_INPUT, up),
+        0
+    );
     for quiet in ["failsafe", "stalled", "restarting in", "killed by signal"] {
         assert_eq!(landed.count(up, &[quiet]), 0, "{quiet}:\n{}", landed.log());
     }

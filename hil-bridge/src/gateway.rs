@@ -125,9 +125,9 @@ struct Latest<T: Message> {
 }
 
 impl<T: Message> Latest<T> {
-    fn new(rt: &Runtime, topic: &str) -> anyhow::Result<Self> {
-        let sub = rt.subscriber_with::<T>(
-            topic,
+    fn new(rt: &Runtime, topic: Topic<T>) -> anyhow::Result<Self> {
+        let sub = rt.subscriber_with(
+            &topic,
             SubscriberOptions {
                 buffer_size: 4,
                 history: 1,
@@ -172,8 +172,8 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let mut gw = Gateway::new(&rt, &session, setup)?;
     // The state wakes the loop; the gateway owns the rest. Its queue holds a few ticks of a
     // stalled gateway; beyond that the oldest go (the graph never waits for the gateway).
-    let state = rt.subscriber_with::<VehicleState>(
-        STATE,
+    let state = rt.subscriber_with(
+        &STATE,
         SubscriberOptions {
             buffer_size: 16,
             history: 1,
@@ -237,17 +237,21 @@ impl Gateway {
         let rates = &setup.config.gateway.rates_hz;
         let mut outlets = BTreeMap::new();
         let names = [
-            (STATE, rates.state, type_name::<VehicleState>()),
-            (REFERENCE, rates.reference, type_name::<Reference>()),
+            (STATE.name(), rates.state, type_name::<VehicleState>()),
+            (REFERENCE.name(), rates.reference, type_name::<Reference>()),
             (
-                ATTITUDE_SETPOINT,
+                ATTITUDE_SETPOINT.name(),
                 rates.attitude_setpoint,
                 type_name::<AttitudeSetpoint>(),
             ),
-            (ACTUATOR, rates.actuator, type_name::<ActuatorCommand>()),
-            (WIND, rates.wind, type_name::<Wind>()),
             (
-                CONTROLLER_STATUS,
+                ACTUATOR.name(),
+                rates.actuator,
+                type_name::<ActuatorCommand>(),
+            ),
+            (WIND.name(), rates.wind, type_name::<Wind>()),
+            (
+                CONTROLLER_STATUS.name(),
                 rates.controller_status,
                 type_name::<ControllerStatus>(),
             ),
@@ -284,8 +288,8 @@ impl Gateway {
             wind: Latest::new(rt, WIND)?,
             status: Latest::new(rt, CONTROLLER_STATUS)?,
             attitude_status: Latest::new(rt, ATTITUDE_STATUS)?,
-            heartbeats: rt.subscriber_with::<Heartbeat>(
-                HEARTBEAT,
+            heartbeats: rt.subscriber_with(
+                &HEARTBEAT,
                 SubscriberOptions {
                     buffer_size: 32,
                     history: 1,
@@ -293,7 +297,7 @@ impl Gateway {
             )?,
             nodes: BTreeMap::new(),
             outlets,
-            commands: rt.publisher::<GuidanceCommand>(COMMAND)?,
+            commands: rt.publisher(&COMMAND)?,
             queryables,
             liveliness,
             checker: Checker::new(&setup.config.commands, &setup.config.mission),
@@ -349,7 +353,7 @@ impl Gateway {
     fn forward_state(&mut self, state: VehicleState) -> anyhow::Result<bool> {
         self.states_seen += 1;
         self.state = Some(state);
-        self.offer(STATE, Some(state))?;
+        self.offer(STATE.name(), Some(state))?;
         Ok(state.header.flags & flags::END != 0)
     }
 
@@ -364,15 +368,15 @@ impl Gateway {
             }
             st
         });
-        self.offer(CONTROLLER_STATUS, status)?;
+        self.offer(CONTROLLER_STATUS.name(), status)?;
         let r = self.reference.fresh()?;
-        self.offer(REFERENCE, r)?;
+        self.offer(REFERENCE.name(), r)?;
         let sp = self.setpoint.fresh()?;
-        self.offer(ATTITUDE_SETPOINT, sp)?;
+        self.offer(ATTITUDE_SETPOINT.name(), sp)?;
         let a = self.actuator.fresh()?;
-        self.offer(ACTUATOR, a)?;
+        self.offer(ACTUATOR.name(), a)?;
         let w = self.wind.fresh()?;
-        self.offer(WIND, w)?;
+        self.offer(WIND.name(), w)?;
         while let Some(hb) = self.heartbeats.next()? {
             self.nodes.insert(hb.header.source, hb);
         }

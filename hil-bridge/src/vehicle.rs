@@ -22,7 +22,7 @@ use skyloop_runtime::{
     monotonic_ns, shutdown_requested,
 };
 use skyloop_types::topics::{LINK_STATUS, STATE};
-use skyloop_types::{Config, Cut, Header, LinkStatus, VehicleState, flags, link_state, source};
+use skyloop_types::{Config, Cut, Header, LinkStatus, flags, link_state, source};
 use zenoh::Wait;
 
 use crate::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
@@ -182,7 +182,7 @@ fn downlink(
         &setup.prefix,
         "hil-bridge-downlink",
     ))?;
-    let publisher = rt.publisher::<VehicleState>(STATE)?;
+    let publisher = rt.publisher(&STATE)?;
     let mut tracker = SequenceTracker::new(link::state_stride(
         &setup.config.hil,
         &setup.config.scenario,
@@ -287,14 +287,14 @@ fn uplink<C: LinkCommand>(
         "hil-bridge",
     ))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::VEHICLE_LINK, HEARTBEAT_PERIOD)?;
-    let input = rt.subscriber_with::<C::Sample>(
-        C::TOPIC,
+    let input = rt.subscriber_with(
+        &C::TOPIC,
         SubscriberOptions {
             buffer_size: 4,
             history: 1,
         },
     )?;
-    let status_pub = rt.publisher::<LinkStatus>(LINK_STATUS)?;
+    let status_pub = rt.publisher(&LINK_STATUS)?;
     let mut waiter = Waiter::new()?;
     let wake = waiter.attach(&[&input])?;
     let period_s = 1.0 / hil.state_rate_hz;

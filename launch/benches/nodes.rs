@@ -7,11 +7,16 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use skyloop::nodes::{MissionNode, PlantNode, WindNode, controller_nodes};
-use skyloop_types::{ActuatorCommand, Config, ControllerKind, ControllerStatus};
+use skyloop_control::node::{AttitudeInput, PositionInput, controller_nodes};
+use skyloop_mission::node::MissionNode;
+use skyloop_plant::node::PlantNode;
+use skyloop_runtime::node::{Clock, Node};
+use skyloop_types::{ActuatorCommand, Config, ControllerKind};
+use skyloop_wind::node::WindNode;
 
 fn nodes(c: &mut Criterion) {
     let cfg = Config::default();
+    let dt = cfg.scenario.dt_s;
     let mut g = c.benchmark_group("node_tick");
     // The plant hovering level at hover thrust, so that it stays in the air however long
     // criterion runs it (the scenario's tilted start would tip it over and onto the ground,
@@ -20,38 +25,47 @@ fn nodes(c: &mut Criterion) {
     airborne.scenario.initial_euler_deg = [0.0; 3];
     let mut plant = PlantNode::new(&airborne).expect("the default plant");
     let mut wind = WindNode::new(&cfg);
-    let mission = MissionNode::new(&cfg);
+    let mut mission = MissionNode::new(&cfg);
     // One second of hover first.
     let hover = ActuatorCommand {
         thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2,
         ..Default::default()
     };
-    let calm = wind.step();
+    let calm = wind.step(&Clock::tick(0, dt), &());
     for _ in 0..1000 {
-        plant.step(&hover, &calm);
+        plant.apply(&hover, &calm);
     }
     let state = plant.state();
     g.bench_function("plant", |b| {
-        b.iter(|| plant.step(black_box(&hover), black_box(&calm)))
+        b.iter(|| plant.apply(black_box(&hover), black_box(&calm)))
     });
-    g.bench_function("wind", |b| b.iter(|| wind.step()));
+    let mut tick = 0;
+    g.bench_function("wind", |b| {
+        b.iter(|| {
+            tick += 1;
+            wind.step(&Clock::tick(tick, dt), &())
+        })
+    });
     let mut seq = 0;
+    let none = Vec::new();
     g.bench_function("mission", |b| {
         b.iter(|| {
             seq = (seq + 1) % cfg.scenario.steps();
-            mission.reference(black_box(seq))
+            mission.step(&Clock::tick(black_box(seq), dt), &none)
         })
     });
-    let reference = mission.reference(state.header.seq);
+    let clock = Clock::tick(state.header.seq, dt);
+    let reference = Some(mission.step(&clock, &none));
     for kind in ControllerKind::ALL {
         let (mut position, mut attitude) = controller_nodes(&cfg, kind);
+        let input = PositionInput { state, reference };
         g.bench_function(format!("position/{kind}"), |b| {
-            b.iter(|| position.step(black_box(&state), black_box(&reference)))
+            b.iter(|| position.step(&clock, black_box(&input)))
         });
-        let (setpoint, _) = position.step(&state, &reference);
-        let mut status = ControllerStatus::default();
+        let setpoint = Some(position.step(&clock, &input).0);
+        let input = AttitudeInput { state, setpoint };
         g.bench_function(format!("attitude/{kind}"), |b| {
-            b.iter(|| attitude.step(black_box(&state), black_box(&setpoint), &mut status))
+            b.iter(|| attitude.step(&clock, black_box(&input)))
         });
     }
     g.finish();

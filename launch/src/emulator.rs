@@ -20,11 +20,16 @@ use skyloop_hil_bridge::link::{
     self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState,
 };
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
-use skyloop_types::{ActuatorCommand, ControllerStatus, Cut, VehicleState, flags};
+use skyloop_types::{ActuatorCommand, Cut, VehicleState, flags};
 use zenoh::Wait;
 
-use crate::graph::launchfile::Launch;
-use crate::nodes::{self, PlantNode, WindNode, controller_nodes, tick_time};
+use skyloop_control::failsafe::failsafe_setpoint;
+use skyloop_control::node::{AttitudeNode, believed_model, controller_nodes};
+use skyloop_plant::node::PlantNode;
+use skyloop_runtime::launch::Launch;
+use skyloop_runtime::node::{Clock, Node};
+use skyloop_types::tick_time;
+use skyloop_wind::node::WindNode;
 
 /// The emulator's account of a run of boot `boot` ([`VehicleReport`]), in the run folder.
 pub fn report_file(boot: u32) -> String {
@@ -70,7 +75,7 @@ trait OnBoard: LinkCommand {
         &self,
         dt_s: f64,
         state: &VehicleState,
-        attitude: &mut nodes::AttitudeNode,
+        attitude: &mut AttitudeNode,
     ) -> ActuatorCommand;
 }
 
@@ -80,15 +85,15 @@ impl OnBoard for LinkSetpoint {
         &self,
         dt_s: f64,
         state: &VehicleState,
-        attitude: &mut nodes::AttitudeNode,
+        attitude: &mut AttitudeNode,
     ) -> ActuatorCommand {
-        fly(attitude, state, &self.to_setpoint(dt_s))
+        fly(attitude, dt_s, state, &self.to_setpoint(dt_s))
     }
 }
 
 impl OnBoard for LinkActuator {
     /// Applied as it comes.
-    fn actuate(&self, dt_s: f64, _: &VehicleState, _: &mut nodes::AttitudeNode) -> ActuatorCommand {
+    fn actuate(&self, dt_s: f64, _: &VehicleState, _: &mut AttitudeNode) -> ActuatorCommand {
         self.to_actuator(dt_s)
     }
 }
@@ -144,12 +149,9 @@ fn run_cut<C: OnBoard>(
     };
     let first = plant.seq();
     let mut wind = WindNode::new(cfg);
-    let mut w = wind.step();
-    while w.header.seq < first {
-        w = wind.step();
-    }
-    let (_, mut attitude) = controller_nodes(cfg, launch.controller);
     let dt = cfg.scenario.dt_s;
+    let mut w = wind.step(&Clock::tick(first, dt), &());
+    let (_, mut attitude) = controller_nodes(cfg, launch.controller);
     let steps = cfg.scenario.steps();
     let stride = link::state_stride(hil, &cfg.scenario);
     let timeout = Duration::from_secs_f64(hil.onboard_timeout_s);
@@ -245,23 +247,21 @@ fn run_cut<C: OnBoard>(
             (None, _) => None,
             (_, Some(c)) => Some(c.actuate(dt, &s, &mut attitude)),
             (Some(_), None) => {
-                let model = nodes::believed_model(
-                    &cfg.vehicle,
-                    &cfg.scenario.model_error,
-                    tick_time(k, dt),
-                );
+                let model =
+                    believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(k, dt));
                 Some(fly(
                     &mut attitude,
+                    dt,
                     &s,
-                    &nodes::failsafe_setpoint(&s, &model, &cfg.failsafe),
+                    &failsafe_setpoint(&s, &model, &cfg.failsafe),
                 ))
             }
         };
         match cmd {
-            Some(c) => plant.step(&c, &w),
+            Some(c) => plant.apply(&c, &w),
             None => plant.hold(),
         }
-        w = wind.step();
+        w = wind.step(&Clock::tick(k + 1, dt), &());
         let deadline = start + Duration::from_secs_f64((k + 1 - first) as f64 * dt);
         if let Some(left) = deadline.checked_duration_since(Instant::now()) {
             std::thread::sleep(left);
@@ -285,9 +285,11 @@ fn run_cut<C: OnBoard>(
 
 /// The on-board attitude controller's command for `setpoint`.
 fn fly(
-    attitude: &mut nodes::AttitudeNode,
+    attitude: &mut AttitudeNode,
+    dt_s: f64,
     s: &VehicleState,
     setpoint: &skyloop_types::AttitudeSetpoint,
 ) -> ActuatorCommand {
-    attitude.step(s, setpoint, &mut ControllerStatus::default())
+    let clock = Clock::tick(s.header.seq, dt_s);
+    attitude.command(&clock, s, setpoint).0
 }

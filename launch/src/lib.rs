@@ -1,12 +1,12 @@
-//! The `skyloop` command's library: node cores behind samples, the in-process runner,
-//! Table II, sweeps, figures and output. `main.rs` is only the command line.
+//! The `skyloop` command's library: launch files and the launcher, the in-process runner,
+//! Table II, sweeps, figures and output. `main.rs` is only the command line; every node's core
+//! and process entry live in its service's crate.
 
 pub mod bench;
 pub mod emulator;
 pub mod figures;
 pub mod graph;
 pub mod monitor;
-pub mod nodes;
 pub mod output;
 pub mod remote;
 pub mod sim;

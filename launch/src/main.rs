@@ -300,7 +300,7 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
 
 /// The launch of `skyloop run`: its file (or the embedded default), then the command line.
 fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Launch> {
-    use skyloop::graph::launchfile::{Launch, Mode};
+    use skyloop::graph::launchfile::{Launch, LaunchFile, Mode};
     let mut launch = Launch::load(a.file.as_deref())?;
     if let Some(c) = &a.controller {
         launch.controller = c.parse()?;
@@ -362,7 +362,7 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
-    use skyloop::graph::topology::NodeKind;
+    use skyloop_runtime::topology::NodeKind;
     let kind = NodeKind::RUNNABLE
         .into_iter()
         .find(|k| k.name() == a.kind)
@@ -387,7 +387,34 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
         }
         Some(_) => anyhow::bail!("--resume is for the plant and the vehicle emulator only"),
     };
-    skyloop::graph::shells::run(kind, &launch, &a.run_dir, resume, a.record)
+    let dir = a.run_dir.as_path();
+    match kind {
+        NodeKind::Plant => skyloop_plant::process::run(&launch, dir, resume),
+        NodeKind::Wind => skyloop_wind::process::run(&launch, dir),
+        NodeKind::Mission => skyloop_mission::process::run(&launch, dir),
+        NodeKind::Position => skyloop_control::process::run_position(&launch, dir),
+        NodeKind::Attitude => skyloop_control::process::run_attitude(&launch, dir),
+        NodeKind::Logger => skyloop_logger::process::run(&launch, dir),
+        NodeKind::Gateway => {
+            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup {
+                vehicle: launch.vehicle.clone(),
+                prefix: launch.prefix.clone(),
+                config: launch.config.clone(),
+            })
+        }
+        NodeKind::HilBridge => {
+            skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
+                vehicle: launch.vehicle.clone(),
+                prefix: launch.prefix.clone(),
+                config: launch.config.clone(),
+                out_dir: Some(a.run_dir.clone()),
+            })
+        }
+        NodeKind::VehicleEmulator => skyloop::emulator::run(&launch, dir, resume, a.record),
+        NodeKind::External => anyhow::bail!(
+            "external nodes are executables of their own, not `skyloop node external`"
+        ),
+    }
 }
 
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
@@ -429,7 +456,10 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
         unsafe { std::env::set_var("RUST_LOG", "warn") };
     }
     skyloop_runtime::init_tracing("bench");
-    let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
+    let mut launch =
+        <skyloop::graph::launchfile::Launch as skyloop::graph::launchfile::LaunchFile>::load(
+            a.file.as_deref(),
+        )?;
     launch.config = a.overrides.apply(&launch.config)?;
     let scenario_s = launch.config.scenario.duration_s;
     let mut opts = if a.quick {

@@ -69,21 +69,27 @@ struct Dashboard {
     undecodable: u64,
 }
 
-const TOPICS: [&str; 5] = [STATE, REFERENCE, CONTROLLER_STATUS, ACTUATOR, HEALTH];
+const TOPICS: [&str; 5] = [
+    STATE.name(),
+    REFERENCE.name(),
+    CONTROLLER_STATUS.name(),
+    ACTUATOR.name(),
+    HEALTH,
+];
 
 impl Dashboard {
     fn take(&mut self, topic: &'static str, sample: &zenoh::sample::Sample, now: Instant) {
         let ok = match topic {
-            STATE => station::decode(sample)
+            t if t == STATE.name() => station::decode(sample)
                 .map(|s| self.state = Some(s))
                 .is_ok(),
-            REFERENCE => station::decode(sample)
+            t if t == REFERENCE.name() => station::decode(sample)
                 .map(|s| self.reference = Some(s))
                 .is_ok(),
-            CONTROLLER_STATUS => station::decode(sample)
+            t if t == CONTROLLER_STATUS.name() => station::decode(sample)
                 .map(|s| self.status = Some(s))
                 .is_ok(),
-            ACTUATOR => station::decode(sample)
+            t if t == ACTUATOR.name() => station::decode(sample)
                 .map(|s| self.actuator = Some(s))
                 .is_ok(),
             HEALTH => station::decode(sample)

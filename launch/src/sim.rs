@@ -5,9 +5,14 @@ use std::time::Instant;
 
 use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
-use skyloop_types::{AlphaTerm, Config, ControllerKind, ControllerStatus, PositionLaw};
+use skyloop_types::{Config, ControllerKind, ControllerStatus, tick_time};
 
-use crate::nodes::{MissionNode, PlantNode, WindNode, controller_nodes, tick_time};
+use skyloop_control::node::{AttitudeInput, PositionInput, controller_nodes};
+use skyloop_logger::reading;
+use skyloop_mission::node::MissionNode;
+use skyloop_plant::node::{PlantInput, PlantNode};
+use skyloop_runtime::node::{Clock, Node};
+use skyloop_wind::node::WindNode;
 
 /// Time series are kept at this rate (Hz) for figures and CSV; metrics use every tick.
 pub const TRACE_RATE_HZ: f64 = 100.0;
@@ -15,30 +20,6 @@ pub const TRACE_RATE_HZ: f64 = 100.0;
 pub struct SimResult {
     pub summary: Summary,
     pub trace: Trace,
-}
-
-/// Which readings of docs/paper-notes.md a configuration flies, for every reported number.
-pub fn reading(cfg: &Config) -> String {
-    let p = &cfg.controllers.iibsmc.position;
-    let law = match p.law {
-        PositionLaw::Printed => "eq25-27 printed",
-        PositionLaw::Corrected => "eq25-27 corrected",
-    };
-    let alpha = match cfg.controllers.iibsmc.attitude.alpha_term {
-        AlphaTerm::WithInertia => "eq47 alpha*J",
-        AlphaTerm::Printed => "eq47 alpha printed",
-    };
-    let e = &cfg.scenario.model_error;
-    format!(
-        "{law}; {alpha}; tanh width {}; model error m*{} J*{} from {} s; wind W20 {} kt, mean {:?} m/s from {} s",
-        p.boundary_layer,
-        e.mass_factor,
-        e.inertia_factor,
-        e.at_s,
-        cfg.wind.w20_kt,
-        cfg.wind.mean_mps,
-        cfg.wind.on_at_s
-    )
 }
 
 /// Runs `kind` on the scenario of `cfg`. `progress` is called with the fraction done now and then.
@@ -55,7 +36,7 @@ pub fn run(
 
     let mut plant = PlantNode::new(cfg)?;
     let mut wind = WindNode::new(cfg);
-    let mission = MissionNode::new(cfg);
+    let mut mission = MissionNode::new(cfg);
     let (mut position, mut attitude) = controller_nodes(cfg, kind);
     let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
     let mut trace = Trace {
@@ -64,12 +45,27 @@ pub fn run(
     };
 
     for seq in 0..steps {
+        let clock = Clock::tick(seq, dt);
         let state = plant.state();
-        let w = wind.step();
-        let reference = mission.reference(seq);
-        let (setpoint, mut status) = position.step(&state, &reference);
-        let cmd = attitude.step(&state, &setpoint, &mut status);
-        let t = tick_time(seq, dt);
+        let w = wind.step(&clock, &());
+        let reference = mission.step(&clock, &Vec::new());
+        let (setpoint, mut status) = position.step(
+            &clock,
+            &PositionInput {
+                state,
+                reference: Some(reference),
+            },
+        );
+        let (cmd, attitude_status) = attitude.step(
+            &clock,
+            &AttitudeInput {
+                state,
+                setpoint: Some(setpoint),
+            },
+        );
+        status.delta_r_hat = attitude_status.delta_r_hat;
+        status.attitude_error = attitude_status.attitude_error;
+        let t = clock.t_s();
         metrics.add(t, state.p, reference.p, cmd.thrust, cmd.torque);
         if seq % trace_every == 0 {
             trace.rows.push(trace_row(
@@ -79,7 +75,13 @@ pub fn run(
         if seq % progress_every == 0 {
             progress(seq as f64 / steps as f64);
         }
-        plant.step(&cmd, &w);
+        plant.step(
+            &clock,
+            &PlantInput {
+                actuator: Some(cmd),
+                wind: Some(w),
+            },
+        );
     }
     progress(1.0);
     let final_state = plant.state();

@@ -108,7 +108,7 @@ pub fn build(cfg: &Config, quiet: bool) -> anyhow::Result<(Table, Vec<crate::sim
         Table {
             controllers,
             paper_ordering_holds,
-            reading: crate::sim::reading(cfg),
+            reading: skyloop_logger::reading(cfg),
         },
         results,
     ))

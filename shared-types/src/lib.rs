@@ -13,3 +13,8 @@ pub mod topics;
 pub use config::{Config, ConfigError};
 pub use params::*;
 pub use samples::*;
+
+/// Simulated time of tick `seq` at period `dt`, s: every node and report computes it this one way.
+pub fn tick_time(seq: u64, dt: f64) -> f64 {
+    seq as f64 * dt
+}

@@ -1,32 +1,112 @@
-//! Topic names. One name serves both worlds: the iceoryx2 service `skyloop/<vehicle>/<topic>`
-//! is also the Zenoh key expression of the same topic.
+//! The topics of a graph, each declared with its sample type and the event service that wakes
+//! its readers, so that a name can be paired with neither a wrong type nor a wrong event.
+//!
+//! One name serves both worlds: the iceoryx2 service `skyloop/<vehicle>/<topic>` is also the
+//! Zenoh key expression of the same topic. A [`Topic`] dereferences to its name.
 
-pub const STATE: &str = "state";
-pub const WIND: &str = "wind";
-pub const REFERENCE: &str = "reference";
-pub const ATTITUDE_SETPOINT: &str = "attitude_setpoint";
-pub const ACTUATOR: &str = "actuator";
-pub const CONTROLLER_STATUS: &str = "controller_status";
-pub const HEARTBEAT: &str = "heartbeat";
-/// The attitude controller's half of the controller status (Δ̂_R, q̃_v).
-pub const ATTITUDE_STATUS: &str = "attitude_status";
-/// The logger's progress (a [`crate::Heartbeat`] whose `ticks` is the last tick written): in
-/// lockstep the plant waits for it so that the logger never falls a buffer behind.
-pub const LOGGER_PROGRESS: &str = "logger_progress";
+use std::marker::PhantomData;
 
-/// Checked ground-station commands, from the gateway to the mission node.
-pub const COMMAND: &str = "command";
+use crate::samples::{
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Heartbeat, LinkStatus,
+    Reference, VehicleState, Wind,
+};
+
+/// A shared-memory topic carrying samples of `T`.
+pub struct Topic<T> {
+    name: &'static str,
+    event: &'static str,
+    sample: PhantomData<fn() -> T>,
+}
+
+impl<T> Topic<T> {
+    /// A topic whose readers are woken through the event service `event`.
+    pub const fn new(name: &'static str, event: &'static str) -> Self {
+        Self {
+            name,
+            event,
+            sample: PhantomData,
+        }
+    }
+
+    /// A topic named at run time (benches, tests), woken through `<name>/event`. Its names live
+    /// as long as the process.
+    pub fn named(name: &str) -> Self {
+        let name: &'static str = Box::leak(name.to_owned().into_boxed_str());
+        Self::new(name, Box::leak(format!("{name}/event").into_boxed_str()))
+    }
+
+    pub const fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The event service that wakes the topic's readers, relative to the vehicle like the name.
+    pub const fn event(&self) -> &'static str {
+        self.event
+    }
+}
+
+impl<T> Clone for Topic<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Topic<T> {}
+
+impl<T> std::fmt::Debug for Topic<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name)
+    }
+}
+
+impl<T> std::ops::Deref for Topic<T> {
+    type Target = str;
+    fn deref(&self) -> &str {
+        self.name
+    }
+}
+
+/// Declares a topic whose event service is `<name>/event`.
+macro_rules! topic {
+    ($(#[$doc:meta])* $id:ident: $t:ty = $name:literal) => {
+        $(#[$doc])*
+        pub const $id: Topic<$t> = Topic::new($name, concat!($name, "/event"));
+    };
+}
+
+topic!(STATE: VehicleState = "state");
+topic!(WIND: Wind = "wind");
+topic!(REFERENCE: Reference = "reference");
+topic!(ATTITUDE_SETPOINT: AttitudeSetpoint = "attitude_setpoint");
+topic!(ACTUATOR: ActuatorCommand = "actuator");
+topic!(CONTROLLER_STATUS: ControllerStatus = "controller_status");
+topic!(HEARTBEAT: Heartbeat = "heartbeat");
+topic!(
+    /// The attitude controller's half of the controller status (Δ̂_R, q̃_v).
+    ATTITUDE_STATUS: ControllerStatus = "attitude_status"
+);
+topic!(
+    /// The logger's progress (a [`Heartbeat`] whose `ticks` is the last tick written): in
+    /// lockstep the plant waits for it so that the logger never falls a buffer behind.
+    LOGGER_PROGRESS: Heartbeat = "logger_progress"
+);
+topic!(
+    /// Checked ground-station commands, from the gateway to the mission node.
+    COMMAND: GuidanceCommand = "command"
+);
+topic!(
+    /// The HIL bridge's link status (state, counts, timing), for the logger and the gateway.
+    LINK_STATUS: LinkStatus = "link_status"
+);
+
 /// Zenoh only: the gateway's summary of node and link health.
 pub const HEALTH: &str = "health";
 /// Zenoh only: the prefix of the command queryables, `skyloop/<vehicle>/cmd/<command>`.
 pub const CMD: &str = "cmd";
 /// Zenoh only: where ground stations declare their liveliness tokens, `skyloop/<vehicle>/station/<name>`.
 pub const STATION: &str = "station";
-
 /// Zenoh only: the vehicle link's samples, `skyloop/<vehicle>/link/<sample>` (docs/hil.md).
 pub const LINK: &str = "link";
-/// The HIL bridge's link status (state, counts, timing), for the logger and the gateway.
-pub const LINK_STATUS: &str = "link_status";
 
 /// The service or key name of `topic` for `vehicle`.
 pub fn service_name(vehicle: &str, topic: &str) -> String {
@@ -35,11 +115,12 @@ pub fn service_name(vehicle: &str, topic: &str) -> String {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn names_follow_the_design() {
-        assert_eq!(
-            super::service_name("uav1", super::STATE),
-            "skyloop/uav1/state"
-        );
+        assert_eq!(service_name("uav1", &STATE), "skyloop/uav1/state");
+        assert_eq!(STATE.event(), "state/event");
+        assert_eq!(Topic::<Wind>::named("probe").event(), "probe/event");
     }
 }

@@ -244,7 +244,7 @@ impl LinkState {
 pub trait LinkCommand: LinkSample {
     /// The shared-memory sample it carries.
     type Sample: skyloop_runtime::Message;
-    const TOPIC: &'static str;
+    const TOPIC: skyloop_types::topics::Topic<Self::Sample>;
     fn from_sample(s: &Self::Sample, sent_us: u32) -> Self;
     /// The `seq` of the state it answers.
     fn seq(&self) -> u32;
@@ -256,7 +256,8 @@ pub trait LinkCommand: LinkSample {
 
 impl LinkCommand for LinkSetpoint {
     type Sample = AttitudeSetpoint;
-    const TOPIC: &'static str = skyloop_types::topics::ATTITUDE_SETPOINT;
+    const TOPIC: skyloop_types::topics::Topic<Self::Sample> =
+        skyloop_types::topics::ATTITUDE_SETPOINT;
     fn from_sample(s: &AttitudeSetpoint, sent_us: u32) -> Self {
         Self {
             seq: s.header.seq as u32,
@@ -280,7 +281,7 @@ impl LinkCommand for LinkSetpoint {
 
 impl LinkCommand for LinkActuator {
     type Sample = ActuatorCommand;
-    const TOPIC: &'static str = skyloop_types::topics::ACTUATOR;
+    const TOPIC: skyloop_types::topics::Topic<Self::Sample> = skyloop_types::topics::ACTUATOR;
     fn from_sample(s: &ActuatorCommand, sent_us: u32) -> Self {
         Self {
             seq: s.header.seq as u32,

@@ -24,13 +24,12 @@ use skyloop_runtime::{
     Message, NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, monotonic_ns,
     shutdown_requested,
 };
-use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, Header, VehicleState, flags, source, topics,
-};
+use skyloop_types::topics::Topic;
+use skyloop_types::{Header, flags, source, topics};
 
 use super::peer::{Peer, Prefix, Role, Series, reports};
-use super::stats::{Latency, LoopReturns};
 use super::{Case, Group, Plan, VEHICLE};
+use skyloop_runtime::stats::{Latency, LoopReturns};
 
 /// The transports compared.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -197,19 +196,9 @@ pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Res
 /// Peer role: one stage of the chain.
 pub fn stage(spec: &StageSpec) -> anyhow::Result<Series> {
     match spec.stage {
-        Stage::Plant => {
-            on_transport::<ActuatorCommand, VehicleState>(spec, topics::ACTUATOR, topics::STATE)
-        }
-        Stage::Position => on_transport::<VehicleState, AttitudeSetpoint>(
-            spec,
-            topics::STATE,
-            topics::ATTITUDE_SETPOINT,
-        ),
-        Stage::Attitude => on_transport::<AttitudeSetpoint, ActuatorCommand>(
-            spec,
-            topics::ATTITUDE_SETPOINT,
-            topics::ACTUATOR,
-        ),
+        Stage::Plant => on_transport(spec, topics::ACTUATOR, topics::STATE),
+        Stage::Position => on_transport(spec, topics::STATE, topics::ATTITUDE_SETPOINT),
+        Stage::Attitude => on_transport(spec, topics::ATTITUDE_SETPOINT, topics::ACTUATOR),
     }
 }
 
@@ -219,8 +208,8 @@ impl<T: Message + Default + Serialize + DeserializeOwned> Sample for T {}
 
 fn on_transport<In: Sample, Out: Sample>(
     spec: &StageSpec,
-    input: &str,
-    output: &str,
+    input: Topic<In>,
+    output: Topic<Out>,
 ) -> anyhow::Result<Series> {
     match spec.transport {
         Transport::Iceoryx2 => {
@@ -229,9 +218,9 @@ fn on_transport<In: Sample, Out: Sample>(
                 &spec.prefix,
                 format!("chain-{:?}", spec.stage).to_lowercase(),
             ))?;
-            let publisher = rt.publisher::<Out>(output)?;
-            let sub = rt.subscriber_with::<In>(
-                input,
+            let publisher = rt.publisher(&output)?;
+            let sub = rt.subscriber_with(
+                &input,
                 SubscriberOptions {
                     buffer_size: 16,
                     history: 0,
@@ -262,13 +251,13 @@ fn on_transport<In: Sample, Out: Sample>(
                 .map_err(|e| anyhow!("opening a Zenoh session: {e}"))?;
             let key = |topic: &str| topics::service_name(VEHICLE, topic);
             let publisher = session
-                .declare_publisher(key(output))
+                .declare_publisher(key(&output))
                 .express(true)
                 .congestion_control(zenoh::qos::CongestionControl::Block)
                 .wait()
                 .map_err(|e| anyhow!("declaring a Zenoh publisher: {e}"))?;
             let subscriber = session
-                .declare_subscriber(key(input))
+                .declare_subscriber(key(&input))
                 .wait()
                 .map_err(|e| anyhow!("declaring a Zenoh subscriber: {e}"))?;
             let send = |mut out: Out| -> anyhow::Result<u64> {

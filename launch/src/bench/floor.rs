@@ -13,10 +13,11 @@ use skyloop_runtime::{
     shutdown_requested,
 };
 use skyloop_types::Probe;
+use skyloop_types::topics::Topic;
 
 use super::peer::{Peer, Prefix, Role, Series, reports};
-use super::stats::Latency;
 use super::{Case, Group, Plan, VEHICLE};
+use skyloop_runtime::stats::Latency;
 
 /// The sample sizes the floor can measure (header included), bytes.
 pub const FLOOR_SIZES: [usize; 6] = [64, 256, 1024, 4096, 16384, 65536];
@@ -150,7 +151,7 @@ pub fn sink(spec: &FloorSpec) -> anyhow::Result<Series> {
 
 fn source_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
     let rt = runtime(spec, "floor-source")?;
-    let publisher = rt.publisher::<Probe<N>>(TOPIC)?;
+    let publisher = rt.publisher(&Topic::named(TOPIC))?;
     let deadline = Instant::now() + STARTUP;
     while publisher.subscriber_count() == 0 {
         if shutdown_requested() || Instant::now() > deadline {
@@ -172,8 +173,8 @@ fn source_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
 
 fn sink_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
     let rt = runtime(spec, "floor-sink")?;
-    let sub = rt.subscriber_with::<Probe<N>>(
-        TOPIC,
+    let sub = rt.subscriber_with(
+        &Topic::named(TOPIC),
         SubscriberOptions {
             buffer_size: BUFFER,
             history: 0,

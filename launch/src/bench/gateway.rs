@@ -15,8 +15,8 @@ use skyloop_hil_bridge::wire;
 use skyloop_types::VehicleState;
 use zenoh::Wait;
 
-use super::stats::Latency;
 use super::{Case, Group, Plan, VEHICLE};
+use skyloop_runtime::stats::Latency;
 
 /// Seconds the graph runs before the measurement starts (start-up, session, subscriptions).
 const WARM_UP_S: f64 = 2.0;
@@ -93,7 +93,7 @@ fn measure(endpoint: &str, vehicle: &str, seconds: f64) -> anyhow::Result<Latenc
     };
     let latency: Arc<Mutex<Option<Latency>>> = Arc::default();
     let sink = latency.clone();
-    let key = wire::telemetry_key(vehicle, skyloop_types::topics::STATE);
+    let key = wire::telemetry_key(vehicle, &skyloop_types::topics::STATE);
     let _sub = station
         .session()
         .declare_subscriber(key)

@@ -14,11 +14,12 @@ use skyloop_logger::{RunLog, read_log};
 use skyloop_types::Header;
 
 use super::rt::FifoGuard;
-use super::stats::{Latency, LoopReturns};
 use super::{Case, Group, Plan};
 use crate::graph::launcher::Supervisor;
 use crate::graph::launchfile::{Launch, Mode};
-use crate::graph::shells::{LOG_FILE, LOOP_FILE, STARTUP_TICKS};
+use skyloop_logger::node::LOG_FILE;
+use skyloop_plant::process::{LOOP_FILE, STARTUP_TICKS};
+use skyloop_runtime::stats::{Latency, LoopReturns};
 
 /// Publication stamps by tick of one topic.
 fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {

@@ -10,8 +10,8 @@ use std::process::{Command, Stdio};
 use anyhow::Context;
 use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 
-use super::stats::Latency;
 use super::{Case, Group, Plan, VEHICLE};
+use skyloop_runtime::stats::Latency;
 
 /// The launch file measured: the one users run.
 const LAUNCH: &str = include_str!("../../hil.toml");

@@ -23,7 +23,6 @@ pub mod monte_carlo;
 pub mod peer;
 pub mod report;
 pub mod rt;
-pub mod stats;
 
 use std::cell::RefCell;
 use std::path::PathBuf;
@@ -34,8 +33,8 @@ use self::chain::Transport;
 use self::floor::{FLOOR_SIZES, Wake};
 use self::peer::{PeerReport, PeerSpec, Role};
 use self::rt::RtStatus;
-use self::stats::Latency;
 use crate::graph::launchfile::Launch;
+use skyloop_runtime::stats::Latency;
 
 /// The parts of the suite, for `--only`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]

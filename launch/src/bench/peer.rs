@@ -16,7 +16,7 @@ use skyloop_runtime::{cleanup_dead_nodes, remove_prefix_files};
 use super::chain::StageSpec;
 use super::floor::FloorSpec;
 use super::rt::{self, RtStatus};
-use super::stats::Latency;
+use skyloop_runtime::stats::Latency;
 
 /// What a peer does.
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -11,8 +11,8 @@ use super::chain::{LOOP_SERIES, Transport};
 use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR};
 use super::monte_carlo::MonteCarlo;
 use super::rt::RtStatus;
-use super::stats::Distribution;
 use super::{BenchOptions, Case, Group, Plan};
+use skyloop_runtime::stats::Distribution;
 
 /// The machine when a run starts and ends.
 #[derive(Debug, Clone, Serialize)]

@@ -14,10 +14,11 @@ use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_types::{Heartbeat, PTY_ENDPOINT, VehicleState, source, topics};
+use skyloop_types::{PTY_ENDPOINT, VehicleState, flags, source, topics};
+
+use skyloop_runtime::topology::NodeKind;
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
-use super::topology::NodeKind;
 
 /// How often the launcher looks at its children when nothing else wakes it.
 const POLL: Duration = Duration::from_millis(20);
@@ -348,8 +349,8 @@ impl Supervisor {
             &self.launch.prefix,
             "launcher",
         ))?;
-        let heartbeats = rt.subscriber_with::<Heartbeat>(
-            topics::HEARTBEAT,
+        let heartbeats = rt.subscriber_with(
+            &topics::HEARTBEAT,
             SubscriberOptions {
                 buffer_size: 32,
                 history: 1,
@@ -359,8 +360,8 @@ impl Supervisor {
         // Only read, never waited on: the newest state stays in its one-slot queue.
         let state = realtime
             .then(|| {
-                rt.subscriber_with::<VehicleState>(
-                    topics::STATE,
+                rt.subscriber_with(
+                    &topics::STATE,
                     SubscriberOptions {
                         buffer_size: 1,
                         history: 1,
@@ -559,10 +560,15 @@ impl Supervisor {
                 tracing::warn!(node = %self.nodes[i].label(), restart = self.nodes[i].restarts, "restarted");
                 self.nodes[i].restart_at = None;
             }
+            // Over once the last state is out, whether or not its publisher has exited yet: a
+            // node may fail on the last state before the plant's exit is seen.
             let flight_over = self
-                .nodes
-                .iter()
-                .any(|n| n.spec.kind.owns_time() && n.finished);
+                .last_state
+                .is_some_and(|s| s.header.flags & flags::END != 0)
+                || self
+                    .nodes
+                    .iter()
+                    .any(|n| n.spec.kind.owns_time() && n.finished);
             let node = &mut self.nodes[i];
             let Some(child) = node.child.as_mut() else {
                 continue;

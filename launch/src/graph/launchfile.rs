@@ -3,78 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use skyloop_types::{Config, ControllerKind, Validate};
 use toml::Spanned;
 
-use super::topology::NodeKind;
-
-/// How time advances.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Mode {
-    /// The plant owns time and steps once it holds the command of the tick (simulation).
-    Lockstep,
-    /// The plant steps on the wall clock; consumers react to new samples (HIL).
-    Realtime,
-}
-
-/// What the launcher does when a node exits or dies.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OnExit {
-    /// Stop the whole run with an error (the default in lockstep, where a lost tick is fatal).
-    Stop,
-    /// Restart the node with exponential backoff, up to `max_restarts` (the default in real time).
-    Restart,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Supervision {
-    /// Default: `stop` in lockstep, `restart` in real time.
-    pub on_exit: Option<OnExit>,
-    /// Restarts allowed per node before the run stops.
-    pub max_restarts: u32,
-    /// First restart delay, doubled after each restart, ms.
-    pub backoff_ms: u64,
-    /// How long a node may take to start (create its ports, see its readers), ms.
-    pub startup_timeout_ms: u64,
-    /// How long a lockstep node waits for one tick's input before it gives up, ms.
-    pub tick_timeout_ms: u64,
-    /// Real time: a node that sends no heartbeat for this long is reported stalled (nodes beat
-    /// every 100 ms), ms.
-    pub heartbeat_timeout_ms: u64,
-}
-
-impl Default for Supervision {
-    fn default() -> Self {
-        Self {
-            on_exit: None,
-            max_restarts: 3,
-            backoff_ms: 200,
-            startup_timeout_ms: 10_000,
-            tick_timeout_ms: 5_000,
-            heartbeat_timeout_ms: 500,
-        }
-    }
-}
-
-/// One node of the graph.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NodeSpec {
-    pub kind: NodeKind,
-    /// Update rate for the controllers, Hz (overrides scenario.position_rate_hz / attitude_rate_hz).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub rate_hz: Option<f64>,
-    /// For `external`: the executable (a path, or a name on PATH).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exec: Option<String>,
-    /// Extra arguments (for `external`, the whole command line after the executable).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub args: Vec<String>,
-}
+pub use skyloop_runtime::launch::{Launch, Mode, NodeSpec, OnExit, Supervision};
+use skyloop_runtime::topology::NodeKind;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -89,20 +23,6 @@ struct RawLaunch {
     supervision: Supervision,
     #[serde(default)]
     nodes: Vec<Spanned<NodeSpec>>,
-}
-
-/// A resolved launch: everything a run needs, written to the run folder for the nodes to read.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Launch {
-    pub mode: Mode,
-    pub vehicle: String,
-    pub controller: ControllerKind,
-    /// iceoryx2 prefix of the run (unique per run).
-    pub prefix: String,
-    pub supervision: Supervision,
-    pub nodes: Vec<NodeSpec>,
-    pub config: Config,
 }
 
 /// Why a launch file was refused.
@@ -165,10 +85,22 @@ fn find_executable(exec: &str, base_dir: &Path) -> Option<PathBuf> {
     })
 }
 
-impl Launch {
+/// Reading a user's launch file into the resolved [`Launch`] its nodes read.
+pub trait LaunchFile: Sized {
     /// Parses and checks a launch file. `origin` names it in errors; `base_dir` resolves
     /// relative paths in it.
-    pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError> {
+    fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError>;
+    /// Reads a launch file, or the embedded default when `path` is None.
+    fn load(path: Option<&Path>) -> Result<Self, LaunchError>;
+    /// A graph with a vehicle link: its configuration against the scenario and the line (also
+    /// after command-line changes to the configuration).
+    fn check_link(&self) -> Result<(), skyloop_types::ConfigError>;
+}
+
+impl LaunchFile for Launch {
+    /// Parses and checks a launch file. `origin` names it in errors; `base_dir` resolves
+    /// relative paths in it.
+    fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError> {
         let parse_err = |message: String| LaunchError::Parse {
             file: origin.to_string(),
             message,
@@ -326,7 +258,7 @@ impl Launch {
 
     /// A graph with a vehicle link: its configuration against the scenario and the line (also
     /// after command-line changes to the configuration).
-    pub fn check_link(&self) -> Result<(), skyloop_types::ConfigError> {
+    fn check_link(&self) -> Result<(), skyloop_types::ConfigError> {
         if self
             .nodes
             .iter()
@@ -338,7 +270,7 @@ impl Launch {
     }
 
     /// Reads a launch file, or the embedded default when `path` is None.
-    pub fn load(path: Option<&Path>) -> Result<Self, LaunchError> {
+    fn load(path: Option<&Path>) -> Result<Self, LaunchError> {
         match path {
             None => Self::parse(DEFAULT_LAUNCH, "launch/sim.toml (embedded)", Path::new(".")),
             Some(p) => {
@@ -353,32 +285,6 @@ impl Launch {
                 )
             }
         }
-    }
-
-    pub fn kinds(&self) -> Vec<NodeKind> {
-        self.nodes.iter().map(|n| n.kind).collect()
-    }
-
-    pub fn on_exit(&self) -> OnExit {
-        self.supervision.on_exit.unwrap_or(match self.mode {
-            Mode::Lockstep => OnExit::Stop,
-            Mode::Realtime => OnExit::Restart,
-        })
-    }
-
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a launch serializes")
-    }
-
-    /// The launch as a TOML table, to compare parts of two launches.
-    pub fn to_value(&self) -> toml::Table {
-        toml::Table::try_from(self).expect("a launch serializes")
-    }
-
-    pub fn from_resolved(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 }
 

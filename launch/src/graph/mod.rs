@@ -1,6 +1,4 @@
-//! The process graph: launch files, the node shells, the launcher and its supervision.
+//! The process graph: launch files and the launcher with its supervision.
 
 pub mod launcher;
 pub mod launchfile;
-pub mod shells;
-pub mod topology;

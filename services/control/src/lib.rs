@@ -1,13 +1,18 @@
 //! Control laws: the paper's I&I-BSMC position law (eqs 25–27), the reference attitude
 //! (eqs 28–31), the quaternion I&I attitude law (eqs 47–49), and the baselines.
 //!
-//! Every law is a pure struct with `step(inputs, dt) -> outputs`; nothing here touches IPC.
+//! Every law is a pure struct with `step(inputs, dt) -> outputs` and touches no IPC. The
+//! position and attitude nodes ([`node`]) put the laws behind their samples; [`process`] puts
+//! the nodes behind shared memory.
 //! A controller is a position law (state and reference to thrust and desired attitude)
 //! paired with an attitude law (state and desired attitude to torque).
 
 pub mod baselines;
+pub mod failsafe;
 pub mod ii_attitude;
 pub mod iibsmc;
+pub mod node;
+pub mod process;
 pub mod quat;
 pub mod reference_attitude;
 

@@ -117,13 +117,13 @@ fn write_all(
 ) {
     let mut w = McapWriter::create_with(path, &meta(), opts).unwrap();
     for (s, wi, r, sp, ps, at, a) in data {
-        w.write(STATE, &s.header, s).unwrap();
-        w.write(WIND, &wi.header, wi).unwrap();
-        w.write(REFERENCE, &r.header, r).unwrap();
-        w.write(ATTITUDE_SETPOINT, &sp.header, sp).unwrap();
-        w.write(CONTROLLER_STATUS, &ps.header, ps).unwrap();
-        w.write(ATTITUDE_STATUS, &at.header, at).unwrap();
-        w.write(ACTUATOR, &a.header, a).unwrap();
+        w.write(STATE.name(), &s.header, s).unwrap();
+        w.write(WIND.name(), &wi.header, wi).unwrap();
+        w.write(REFERENCE.name(), &r.header, r).unwrap();
+        w.write(ATTITUDE_SETPOINT.name(), &sp.header, sp).unwrap();
+        w.write(CONTROLLER_STATUS.name(), &ps.header, ps).unwrap();
+        w.write(ATTITUDE_STATUS.name(), &at.header, at).unwrap();
+        w.write(ACTUATOR.name(), &a.header, a).unwrap();
         if s.header.seq % 100 == 0 {
             let hb = Heartbeat {
                 header: s.header,
@@ -131,7 +131,7 @@ fn write_all(
                 state: 1,
                 ticks: s.header.seq,
             };
-            w.write(HEARTBEAT, &hb.header, &hb).unwrap();
+            w.write(HEARTBEAT.name(), &hb.header, &hb).unwrap();
         }
     }
     w.finish().unwrap();

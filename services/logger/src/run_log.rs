@@ -114,19 +114,23 @@ impl Kind {
         if message_encoding != "json" {
             return Self::Other(topic.to_string());
         }
-        match topic.rsplit('/').next().unwrap_or(topic) {
-            topics::STATE => Self::State,
-            topics::REFERENCE => Self::Reference,
-            topics::ACTUATOR => Self::Actuator,
-            topics::ATTITUDE_SETPOINT => Self::Setpoint,
-            topics::WIND => Self::Wind,
-            topics::CONTROLLER_STATUS => Self::PositionStatus,
-            topics::ATTITUDE_STATUS => Self::AttitudeStatus,
-            topics::HEARTBEAT => Self::Heartbeat,
-            topics::COMMAND => Self::Command,
-            topics::LINK_STATUS => Self::LinkStatus,
-            _ => Self::Other(topic.to_string()),
-        }
+        let name = topic.rsplit('/').next().unwrap_or(topic);
+        let kinds = [
+            (topics::STATE.name(), Self::State),
+            (topics::REFERENCE.name(), Self::Reference),
+            (topics::ACTUATOR.name(), Self::Actuator),
+            (topics::ATTITUDE_SETPOINT.name(), Self::Setpoint),
+            (topics::WIND.name(), Self::Wind),
+            (topics::CONTROLLER_STATUS.name(), Self::PositionStatus),
+            (topics::ATTITUDE_STATUS.name(), Self::AttitudeStatus),
+            (topics::HEARTBEAT.name(), Self::Heartbeat),
+            (topics::COMMAND.name(), Self::Command),
+            (topics::LINK_STATUS.name(), Self::LinkStatus),
+        ];
+        kinds
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map_or_else(|| Self::Other(topic.to_string()), |(_, k)| k)
     }
 }
 

@@ -178,14 +178,14 @@ fn every_channel_has_a_json_schema_that_describes_its_messages() {
         );
     }
     let want: BTreeMap<String, String> = [
-        (STATE, "VehicleState"),
-        (WIND, "Wind"),
-        (REFERENCE, "Reference"),
-        (ATTITUDE_SETPOINT, "AttitudeSetpoint"),
-        (CONTROLLER_STATUS, "ControllerStatus"),
-        (ATTITUDE_STATUS, "ControllerStatus"),
-        (ACTUATOR, "ActuatorCommand"),
-        (HEARTBEAT, "Heartbeat"),
+        (STATE.name(), "VehicleState"),
+        (WIND.name(), "Wind"),
+        (REFERENCE.name(), "Reference"),
+        (ATTITUDE_SETPOINT.name(), "AttitudeSetpoint"),
+        (CONTROLLER_STATUS.name(), "ControllerStatus"),
+        (ATTITUDE_STATUS.name(), "ControllerStatus"),
+        (ACTUATOR.name(), "ActuatorCommand"),
+        (HEARTBEAT.name(), "Heartbeat"),
     ]
     .into_iter()
     .map(|(t, s)| (service_name("uav1", t), format!("skyloop.{s}")))

@@ -1,6 +1,7 @@
 //! Reference trajectories: hover, the paper's periodic 3D square (Section V), a circle and a
 //! figure-eight. Pure functions of time — no state, no IPC — so that a process shell can
-//! publish the reference ahead of the lockstep tick.
+//! publish the reference ahead of the lockstep tick. [`guidance`] flies them under remote
+//! command, [`node`] puts guidance behind its samples and [`process`] behind shared memory.
 //!
 //! Every trajectory hovers at `hover_position_m` before `start_s` and leaves it C²-smoothly
 //! (position, velocity and acceleration continuous), so the controller's feed-forward never
@@ -18,6 +19,8 @@
 //!   out with `(1 − s(τ))`. The ramp covers half a lap; afterwards the curve is periodic.
 
 pub mod guidance;
+pub mod node;
+pub mod process;
 
 use std::f64::consts::TAU;
 

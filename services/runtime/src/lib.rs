@@ -11,6 +11,11 @@
 //! * [`HeartbeatPublisher`] — liveness from the caller's loop.
 //! * [`shutdown_requested`] — SIGINT/SIGTERM, which also wake every wait.
 //! * [`init_tracing`] — RUST_LOG, compact, stderr.
+//! * [`node::Node`] and [`node::Clock`] — the interface of every node's core; [`shell`] — the
+//!   loops that drive a node behind shared memory in lockstep and in real time.
+//! * [`launch::Launch`] — the resolved launch every node of a run reads; [`topology`] — who
+//!   reads and writes which topic.
+//! * [`stats`] — latency histograms from monotonic stamps.
 //! * [`cleanup_dead_nodes`] / [`remove_prefix_files`] — resource hygiene for a prefix;
 //!   [`reclaim_stale_runs`] for what crashed runs of a vehicle left.
 //!
@@ -24,8 +29,8 @@
 //! fn main() -> Result<()> {
 //!     init_tracing("attitude");
 //!     let rt = Runtime::new(NodeOptions::new("uav1", "sl-run42_", "attitude"))?;
-//!     let state = rt.subscriber::<VehicleState>(topics::STATE)?;
-//!     let actuator = rt.publisher::<ActuatorCommand>(topics::ACTUATOR)?;
+//!     let state = rt.subscriber(&topics::STATE)?;
+//!     let actuator = rt.publisher(&topics::ACTUATOR)?;
 //!     let mut heartbeat = HeartbeatPublisher::new(&rt, source::ATTITUDE, Duration::from_millis(500))?;
 //!     let mut waiter = Waiter::new()?;
 //!     let inputs = waiter.attach(&[&state])?;
@@ -52,12 +57,18 @@ mod clock;
 mod error;
 mod heartbeat;
 mod hygiene;
+pub mod launch;
 mod logging;
 mod message;
 pub mod names;
+pub mod node;
 mod ports;
 mod runtime;
+pub mod shell;
 mod shutdown;
+pub mod signals;
+pub mod stats;
+pub mod topology;
 mod wait;
 
 pub use clock::monotonic_ns;

@@ -1,16 +1,12 @@
-//! Names: the service `skyloop/<vehicle>/<topic>` (shared with Zenoh), its event twin, and
-//! the iceoryx2 prefix that isolates one run (or one test) from every other on the host.
+//! Names: the service `skyloop/<vehicle>/<topic>` (shared with Zenoh) and the iceoryx2 prefix
+//! that isolates one run (or one test) from every other on the host. A topic's event service is
+//! part of its declaration ([`skyloop_types::topics::Topic`]).
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use skyloop_types::topics;
 
 use crate::error::{Result, RuntimeError};
-
-/// Appended to a topic's service name to name the event service that wakes its subscribers.
-/// iceoryx2 would allow the same name (the messaging pattern is part of a service's identity),
-/// but a distinct name keeps `iox2 service list` and foreign-language readers unambiguous.
-pub const EVENT_SUFFIX: &str = "/event";
 
 /// Longest prefix accepted. iceoryx2 builds names such as
 /// `<prefix><40 hex>_<30 digits>_<30 digits>.connection`, and a file name has 255 bytes.
@@ -19,11 +15,6 @@ pub const MAX_PREFIX_LEN: usize = 64;
 /// The pub-sub service name of `topic` for `vehicle`.
 pub fn service_name(vehicle: &str, topic: &str) -> String {
     topics::service_name(vehicle, topic)
-}
-
-/// The event service paired with a pub-sub service.
-pub fn event_service_name(service_name: &str) -> String {
-    format!("{service_name}{EVENT_SUFFIX}")
 }
 
 fn invalid(what: &'static str, value: &str, reason: &str) -> RuntimeError {
@@ -62,13 +53,6 @@ pub fn validate_topic(topic: &str) -> Result<()> {
         .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-' || b == b'/')
     {
         return Err(invalid("topic", topic, "only [A-Za-z0-9_/-] is allowed"));
-    }
-    if topic == "event" || topic.ends_with(EVENT_SUFFIX) {
-        return Err(invalid(
-            "topic",
-            topic,
-            "the suffix \"/event\" is reserved for wake-up services",
-        ));
     }
     Ok(())
 }
@@ -178,13 +162,8 @@ mod tests {
     #[test]
     fn names_follow_the_design() {
         assert_eq!(service_name("uav1", "state"), "skyloop/uav1/state");
-        assert_eq!(
-            event_service_name("skyloop/uav1/state"),
-            "skyloop/uav1/state/event"
-        );
         assert!(validate_topic("cmd/setpoint").is_ok());
         assert!(validate_topic("cmd//setpoint").is_err());
-        assert!(validate_topic("state/event").is_err());
         assert!(validate_vehicle("uav-1").is_ok());
         assert!(validate_vehicle("uav/1").is_err());
     }

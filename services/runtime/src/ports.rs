@@ -1,6 +1,6 @@
 //! Typed ports. Each topic is two iceoryx2 services: the pub-sub service that carries the
-//! samples and an event service (same name + [`EVENT_SUFFIX`](crate::names::EVENT_SUFFIX))
-//! that wakes subscribers, so that waiting is a blocking call and never a polling loop.
+//! samples and the event service its declaration names ([`skyloop_types::topics::Topic`]),
+//! which wakes subscribers, so that waiting is a blocking call and never a polling loop.
 //!
 //! Transport is zero-copy; receiving copies the sample (< 200 B) out of shared memory, so a
 //! shell never holds a slot of the publisher's segment and cannot exhaust its loans
@@ -17,7 +17,6 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use crate::clock::monotonic_ns;
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
-use crate::names::event_service_name;
 use crate::runtime::ServiceLimits;
 
 type PubSubService<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
@@ -34,7 +33,7 @@ fn service_name_of(name: &str) -> Result<ServiceName> {
 /// Opens (or creates) both services of a topic with the run's limits.
 fn open_topic<T: Message>(
     node: &Node<ipc::Service>,
-    name: &str,
+    (name, event_name): &(String, String),
     limits: &ServiceLimits,
 ) -> Result<(PubSubService<T>, EventService)> {
     let data = node
@@ -50,9 +49,8 @@ fn open_topic<T: Message>(
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| RuntimeError::ipc(format!("opening service {name}"), e))?;
-    let event_name = event_service_name(name);
     let wake = node
-        .service_builder(&service_name_of(&event_name)?)
+        .service_builder(&service_name_of(event_name)?)
         .event()
         .max_listeners(limits.max_subscribers)
         .max_notifiers(limits.max_publishers)
@@ -73,12 +71,14 @@ pub struct Publisher<T: Message> {
 }
 
 impl<T: Message> Publisher<T> {
+    /// `services`: the topic's data and event service names.
     pub(crate) fn create(
         node: &Node<ipc::Service>,
-        service_name: String,
+        services: (String, String),
         limits: &ServiceLimits,
     ) -> Result<Self> {
-        let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
+        let (data, wake) = open_topic::<T>(node, &services, limits)?;
+        let service_name = services.0;
         let publisher = data
             .publisher_builder()
             .create()
@@ -195,12 +195,14 @@ pub struct Subscriber<T: Message> {
 }
 
 impl<T: Message> Subscriber<T> {
+    /// `services`: the topic's data and event service names.
     pub(crate) fn create(
         node: &Node<ipc::Service>,
-        service_name: String,
+        services: (String, String),
         limits: &ServiceLimits,
         options: SubscriberOptions,
     ) -> Result<Self> {
+        let service_name = services.0.clone();
         if options.buffer_size == 0 || options.buffer_size > limits.subscriber_max_buffer_size {
             return Err(RuntimeError::InvalidOption {
                 service: service_name,
@@ -214,7 +216,7 @@ impl<T: Message> Subscriber<T> {
             .history
             .min(limits.history_size)
             .min(options.buffer_size);
-        let (data, wake) = open_topic::<T>(node, &service_name, limits)?;
+        let (data, wake) = open_topic::<T>(node, &services, limits)?;
         let subscriber = data
             .subscriber_builder()
             .buffer_size(options.buffer_size)

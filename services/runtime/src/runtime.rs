@@ -1,6 +1,7 @@
 //! The process's iceoryx2 node and the factory of its typed ports.
 
 use iceoryx2::prelude::*;
+use skyloop_types::topics::Topic;
 
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
@@ -145,26 +146,34 @@ impl Runtime {
         names::service_name(&self.options.vehicle, topic)
     }
 
+    /// Both service names of `topic`, checked: data and wake-up.
+    fn services_of<T>(&self, topic: &Topic<T>) -> Result<(String, String)> {
+        names::validate_topic(topic.name())?;
+        names::validate_topic(topic.event())?;
+        Ok((
+            self.service_name(topic.name()),
+            self.service_name(topic.event()),
+        ))
+    }
+
     /// A publisher on `topic` (`skyloop/<vehicle>/<topic>`), with its wake-up notifier.
-    pub fn publisher<T: Message>(&self, topic: &str) -> Result<Publisher<T>> {
-        names::validate_topic(topic)?;
-        Publisher::create(&self.node, self.service_name(topic), &self.options.limits)
+    pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> Result<Publisher<T>> {
+        Publisher::create(&self.node, self.services_of(topic)?, &self.options.limits)
     }
 
     /// A subscriber on `topic` with [`SubscriberOptions::default`].
-    pub fn subscriber<T: Message>(&self, topic: &str) -> Result<Subscriber<T>> {
+    pub fn subscriber<T: Message>(&self, topic: &Topic<T>) -> Result<Subscriber<T>> {
         self.subscriber_with(topic, SubscriberOptions::default())
     }
 
     pub fn subscriber_with<T: Message>(
         &self,
-        topic: &str,
+        topic: &Topic<T>,
         options: SubscriberOptions,
     ) -> Result<Subscriber<T>> {
-        names::validate_topic(topic)?;
         Subscriber::create(
             &self.node,
-            self.service_name(topic),
+            self.services_of(topic)?,
             &self.options.limits,
             options,
         )

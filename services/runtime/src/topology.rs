@@ -74,51 +74,53 @@ impl NodeKind {
     }
 
     /// Topics the node reads (heartbeats aside).
-    pub fn subscribes(self) -> &'static [&'static str] {
-        match self {
-            Self::Plant => &[ACTUATOR, WIND, LOGGER_PROGRESS],
-            Self::Wind => &[STATE],
-            Self::Mission => &[STATE, COMMAND],
-            Self::Position => &[STATE, REFERENCE],
-            Self::Attitude => &[STATE, ATTITUDE_SETPOINT],
+    pub fn subscribes(self) -> Vec<&'static str> {
+        let topics: &[&str] = match self {
+            Self::Plant => &[ACTUATOR.name(), WIND.name(), LOGGER_PROGRESS.name()],
+            Self::Wind => &[STATE.name()],
+            Self::Mission => &[STATE.name(), COMMAND.name()],
+            Self::Position => &[STATE.name(), REFERENCE.name()],
+            Self::Attitude => &[STATE.name(), ATTITUDE_SETPOINT.name()],
             Self::Logger => &[
-                STATE,
-                WIND,
-                REFERENCE,
-                ATTITUDE_SETPOINT,
-                ACTUATOR,
-                CONTROLLER_STATUS,
-                ATTITUDE_STATUS,
-                COMMAND,
-                LINK_STATUS,
+                STATE.name(),
+                WIND.name(),
+                REFERENCE.name(),
+                ATTITUDE_SETPOINT.name(),
+                ACTUATOR.name(),
+                CONTROLLER_STATUS.name(),
+                ATTITUDE_STATUS.name(),
+                COMMAND.name(),
+                LINK_STATUS.name(),
             ],
             Self::Gateway => &[
-                STATE,
-                WIND,
-                REFERENCE,
-                ATTITUDE_SETPOINT,
-                ACTUATOR,
-                CONTROLLER_STATUS,
-                ATTITUDE_STATUS,
+                STATE.name(),
+                WIND.name(),
+                REFERENCE.name(),
+                ATTITUDE_SETPOINT.name(),
+                ACTUATOR.name(),
+                CONTROLLER_STATUS.name(),
+                ATTITUDE_STATUS.name(),
             ],
-            Self::HilBridge => &[ATTITUDE_SETPOINT, ACTUATOR],
+            Self::HilBridge => &[ATTITUDE_SETPOINT.name(), ACTUATOR.name()],
             Self::External | Self::VehicleEmulator => &[],
-        }
+        };
+        topics.to_vec()
     }
 
     /// Topics the node writes (heartbeats aside).
-    pub fn publishes(self) -> &'static [&'static str] {
-        match self {
-            Self::Plant => &[STATE],
-            Self::Wind => &[WIND],
-            Self::Mission => &[REFERENCE],
-            Self::Position => &[ATTITUDE_SETPOINT, CONTROLLER_STATUS],
-            Self::Attitude => &[ACTUATOR, ATTITUDE_STATUS],
-            Self::Logger => &[LOGGER_PROGRESS],
-            Self::Gateway => &[COMMAND],
-            Self::HilBridge => &[STATE, LINK_STATUS],
+    pub fn publishes(self) -> Vec<&'static str> {
+        let topics: &[&str] = match self {
+            Self::Plant => &[STATE.name()],
+            Self::Wind => &[WIND.name()],
+            Self::Mission => &[REFERENCE.name()],
+            Self::Position => &[ATTITUDE_SETPOINT.name(), CONTROLLER_STATUS.name()],
+            Self::Attitude => &[ACTUATOR.name(), ATTITUDE_STATUS.name()],
+            Self::Logger => &[LOGGER_PROGRESS.name()],
+            Self::Gateway => &[COMMAND.name()],
+            Self::HilBridge => &[STATE.name(), LINK_STATUS.name()],
             Self::External | Self::VehicleEmulator => &[],
-        }
+        };
+        topics.to_vec()
     }
 }
 

@@ -12,8 +12,8 @@
 //! # use skyloop_types::{VehicleState, Reference, topics};
 //! # use std::time::Duration;
 //! # fn demo(rt: &Runtime) -> Result<()> {
-//! let state = rt.subscriber::<VehicleState>(topics::STATE)?;
-//! let reference = rt.subscriber::<Reference>(topics::REFERENCE)?;
+//! let state = rt.subscriber(&topics::STATE)?;
+//! let reference = rt.subscriber(&topics::REFERENCE)?;
 //! let mut waiter = Waiter::new()?;
 //! let inputs = waiter.attach(&[&state, &reference])?;
 //! for k in 0..1000 {

@@ -13,8 +13,9 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use skyloop_runtime::*;
+use skyloop_types::topics::Topic;
 use skyloop_types::{
-    ActuatorCommand, Header, Heartbeat, Probe, VehicleState, Wind, flags, source, topics,
+    ActuatorCommand, Header, Probe, VehicleState, Wind, flags, source, topics,
 };
 
 const VEHICLE: &str = "uav1";
@@ -109,7 +110,7 @@ fn sub_millisecond_waits_time_out_and_leave_nothing_pending() {
     let iso = Isolated::new("sub-ms-wait");
     {
         let rt = iso.runtime("waiter");
-        let sub = rt.subscriber::<Wind>(topics::WIND).unwrap();
+        let sub = rt.subscriber(&topics::WIND).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let list = waiter.attach(&[&sub]).unwrap();
         for micros in [1, 300, 999] {
@@ -146,15 +147,17 @@ fn large_probe_read_in_place_with_its_stamp() {
         })
         .unwrap();
         let sub = rt
-            .subscriber_with::<Probe<65504>>(
-                "probe",
+            .subscriber_with(
+                &Topic::<Probe<65504>>::named("probe"),
                 SubscriberOptions {
                     buffer_size: 2,
                     history: 0,
                 },
             )
             .unwrap();
-        let publisher = rt.publisher::<Probe<65504>>("probe").unwrap();
+        let publisher = rt
+            .publisher(&Topic::<Probe<65504>>::named("probe"))
+            .unwrap();
         let stamp = publisher.publish_stamped(Probe::new(300)).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let list = waiter.attach(&[&sub]).unwrap();
@@ -173,12 +176,12 @@ fn round_trip_between_threads_preserves_values() {
     let iso = Isolated::new("round-trip-threads");
     {
         let rt = iso.runtime("consumer");
-        let sub = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
+        let sub = rt.subscriber(&topics::STATE).unwrap();
         let (done_tx, done_rx) = mpsc::channel();
         let prefix = iso.prefix.clone();
         let producer = std::thread::spawn(move || {
             let rt = Runtime::new(NodeOptions::new(VEHICLE, prefix, "producer")).unwrap();
-            let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
+            let publisher = rt.publisher(&topics::STATE).unwrap();
             for seq in 0..5 {
                 assert_eq!(publisher.publish(state(seq)).unwrap(), 1, "one subscriber");
             }
@@ -201,8 +204,8 @@ fn waiter_wakes_on_publish_and_times_out_without() {
     let iso = Isolated::new("waiter");
     {
         let rt = iso.runtime("waiter");
-        let states = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
-        let winds = rt.subscriber::<Wind>(topics::WIND).unwrap();
+        let states = rt.subscriber(&topics::STATE).unwrap();
+        let winds = rt.subscriber(&topics::WIND).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let list = waiter.attach(&[&states, &winds]).unwrap();
 
@@ -213,7 +216,7 @@ fn waiter_wakes_on_publish_and_times_out_without() {
         let (done_tx, done_rx) = mpsc::channel::<()>();
         let producer = std::thread::spawn(move || {
             let rt = Runtime::new(NodeOptions::new(VEHICLE, prefix, "wind")).unwrap();
-            let publisher = rt.publisher::<Wind>(topics::WIND).unwrap();
+            let publisher = rt.publisher(&topics::WIND).unwrap();
             std::thread::sleep(Duration::from_millis(30));
             publisher.publish(Wind::default()).unwrap();
             done_rx.recv().unwrap();
@@ -241,8 +244,8 @@ fn wait_for_seq_returns_the_right_tick() {
     let iso = Isolated::new("wait-for-seq");
     {
         let rt = iso.runtime("lockstep");
-        let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
-        let sub = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
+        let publisher = rt.publisher(&topics::STATE).unwrap();
+        let sub = rt.subscriber(&topics::STATE).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let list = waiter.attach(&[&sub]).unwrap();
 
@@ -277,7 +280,7 @@ fn wait_for_seq_returns_the_right_tick() {
         assert!(err.to_string().contains("skyloop/uav1/state"), "{err}");
 
         // A subscriber that is not attached is refused rather than waited on forever.
-        let other = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
+        let other = rt.subscriber(&topics::STATE).unwrap();
         assert!(matches!(
             list.wait_for_seq(&other, 0, SHORT),
             Err(RuntimeError::NotAttached { .. })
@@ -294,14 +297,14 @@ fn lockstep_ping_pong_between_threads() {
     let iso = Isolated::new("lockstep");
     {
         let rt = iso.runtime("controller");
-        let states = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
-        let commands = rt.publisher::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+        let states = rt.subscriber(&topics::STATE).unwrap();
+        let commands = rt.publisher(&topics::ACTUATOR).unwrap();
         let (ready_tx, ready_rx) = mpsc::channel();
         let prefix = iso.prefix.clone();
         let plant = std::thread::spawn(move || {
             let rt = Runtime::new(NodeOptions::new(VEHICLE, prefix, "plant")).unwrap();
-            let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
-            let commands = rt.subscriber::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+            let publisher = rt.publisher(&topics::STATE).unwrap();
+            let commands = rt.subscriber(&topics::ACTUATOR).unwrap();
             let mut waiter = Waiter::new().unwrap();
             let inputs = waiter.attach(&[&commands]).unwrap();
             ready_rx.recv().unwrap();
@@ -333,9 +336,9 @@ fn two_prefixes_do_not_see_each_other() {
     {
         let a = run_a.runtime("a");
         let b = run_b.runtime("b");
-        let publisher = a.publisher::<VehicleState>(topics::STATE).unwrap();
-        let same_run = a.subscriber::<VehicleState>(topics::STATE).unwrap();
-        let other_run = b.subscriber::<VehicleState>(topics::STATE).unwrap();
+        let publisher = a.publisher(&topics::STATE).unwrap();
+        let same_run = a.subscriber(&topics::STATE).unwrap();
+        let other_run = b.subscriber(&topics::STATE).unwrap();
         assert_eq!(publisher.service_name(), other_run.service_name());
 
         assert_eq!(publisher.publish(state(0)).unwrap(), 1);
@@ -356,9 +359,9 @@ fn late_subscriber_gets_history_on_update_connections() {
     let iso = Isolated::new("history");
     {
         let rt = iso.runtime("history");
-        let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
+        let publisher = rt.publisher(&topics::STATE).unwrap();
         publisher.publish(state(0)).unwrap();
-        let late = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
+        let late = rt.subscriber(&topics::STATE).unwrap();
         publisher.update_connections().unwrap();
         assert_eq!(wait_for_seq(&late, 0, LONG).unwrap().header.seq, 0);
     }
@@ -370,7 +373,7 @@ fn heartbeat_publishes_when_due() {
     let iso = Isolated::new("heartbeat");
     {
         let rt = iso.runtime("beating");
-        let beats = rt.subscriber::<Heartbeat>(topics::HEARTBEAT).unwrap();
+        let beats = rt.subscriber(&topics::HEARTBEAT).unwrap();
         let mut heartbeat =
             HeartbeatPublisher::new(&rt, source::MISSION, Duration::from_secs(3600)).unwrap();
         assert!(
@@ -410,10 +413,13 @@ fn options_outside_the_limits_are_refused() {
             history: 0,
         };
         assert!(matches!(
-            rt.subscriber_with::<VehicleState>(topics::STATE, too_big),
+            rt.subscriber_with(&topics::STATE, too_big),
             Err(RuntimeError::InvalidOption { .. })
         ));
-        assert!(rt.publisher::<VehicleState>("bad//topic").is_err());
+        assert!(
+            rt.publisher(&Topic::<VehicleState>::named("bad//topic"))
+                .is_err()
+        );
         assert!(Runtime::new(NodeOptions::new(VEHICLE, "no-underscore", "x")).is_err());
         assert!(Runtime::new(NodeOptions::new("a/b", &iso.prefix, "x")).is_err());
     }
@@ -436,8 +442,8 @@ fn child_process_entry() {
     match role.as_str() {
         // The plant side of a cross-process lockstep.
         "plant" => {
-            let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
-            let commands = rt.subscriber::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+            let publisher = rt.publisher(&topics::STATE).unwrap();
+            let commands = rt.subscriber(&topics::ACTUATOR).unwrap();
             let mut waiter = Waiter::new().unwrap();
             let inputs = waiter.attach(&[&commands]).unwrap();
             for k in 0..3 {
@@ -451,8 +457,8 @@ fn child_process_entry() {
         }
         // Holds ports open until it is killed (or gives up after a while).
         "crash" => {
-            let publisher = rt.publisher::<VehicleState>(topics::STATE).unwrap();
-            let commands = rt.subscriber::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+            let publisher = rt.publisher(&topics::STATE).unwrap();
+            let commands = rt.subscriber(&topics::ACTUATOR).unwrap();
             publisher.publish(state(0)).unwrap();
             let mut waiter = Waiter::new().unwrap();
             let inputs = waiter.attach(&[&commands]).unwrap();
@@ -461,7 +467,7 @@ fn child_process_entry() {
         }
         // Blocks in a wait until SIGTERM, then exits cleanly.
         "signal" => {
-            let commands = rt.subscriber::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+            let commands = rt.subscriber(&topics::ACTUATOR).unwrap();
             let mut waiter = Waiter::new().unwrap();
             let inputs = waiter.attach(&[&commands]).unwrap();
             println!("CHILD ready");
@@ -510,8 +516,8 @@ fn round_trip_between_processes_in_lockstep() {
     let iso = Isolated::new("round-trip-processes");
     {
         let rt = iso.runtime("controller");
-        let states = rt.subscriber::<VehicleState>(topics::STATE).unwrap();
-        let commands = rt.publisher::<ActuatorCommand>(topics::ACTUATOR).unwrap();
+        let states = rt.subscriber(&topics::STATE).unwrap();
+        let commands = rt.publisher(&topics::ACTUATOR).unwrap();
         let mut waiter = Waiter::new().unwrap();
         let inputs = waiter.attach(&[&states]).unwrap();
         let (mut child, mut stdout) = spawn_child("plant", &iso.prefix);

@@ -4,9 +4,12 @@
 //! depends on time alone: a node can compute it ahead of the control tick. Each component is a
 //! shaping filter driven by white noise and discretised exactly (`Φ = e^{AT}`, process noise by
 //! Van Loan's method), so its samples have exactly the Dryden autocorrelation at every `dt`.
-//! Pure: no IPC, no I/O, no clock; one ChaCha8 stream per instance, seeded.
+//! The generator is pure: no IPC, no I/O, no clock; one ChaCha8 stream per instance, seeded.
+//! [`node`] puts it behind its samples, [`process`] behind shared memory.
 
 mod filter;
+pub mod node;
+pub mod process;
 mod scales;
 
 use nalgebra::{Matrix3, Vector3};

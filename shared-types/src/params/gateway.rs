@@ -36,12 +36,12 @@ impl TelemetryRates {
     /// `(topic, rate)` for every telemetry topic.
     pub fn all(&self) -> [(&'static str, f64); 7] {
         [
-            (topics::STATE, self.state),
-            (topics::REFERENCE, self.reference),
-            (topics::ATTITUDE_SETPOINT, self.attitude_setpoint),
-            (topics::ACTUATOR, self.actuator),
-            (topics::WIND, self.wind),
-            (topics::CONTROLLER_STATUS, self.controller_status),
+            (topics::STATE.name(), self.state),
+            (topics::REFERENCE.name(), self.reference),
+            (topics::ATTITUDE_SETPOINT.name(), self.attitude_setpoint),
+            (topics::ACTUATOR.name(), self.actuator),
+            (topics::WIND.name(), self.wind),
+            (topics::CONTROLLER_STATUS.name(), self.controller_status),
             (topics::HEALTH, self.health),
         ]
     }

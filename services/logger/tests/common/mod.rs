@@ -142,17 +142,18 @@ pub fn metadata(scenario_toml: String) -> RunMetadata {
 /// Writes the run in the graph's order; returns the writer unfinished.
 pub fn write_ticks(w: &mut McapWriter, ticks: &[Tick]) {
     for k in ticks {
-        w.write(STATE, &k.state.header, &k.state).unwrap();
-        w.write(WIND, &k.wind.header, &k.wind).unwrap();
-        w.write(REFERENCE, &k.reference.header, &k.reference)
+        w.write(STATE.name(), &k.state.header, &k.state).unwrap();
+        w.write(WIND.name(), &k.wind.header, &k.wind).unwrap();
+        w.write(REFERENCE.name(), &k.reference.header, &k.reference)
             .unwrap();
-        w.write(ATTITUDE_SETPOINT, &k.setpoint.header, &k.setpoint)
+        w.write(ATTITUDE_SETPOINT.name(), &k.setpoint.header, &k.setpoint)
             .unwrap();
-        w.write(CONTROLLER_STATUS, &k.position.header, &k.position)
+        w.write(CONTROLLER_STATUS.name(), &k.position.header, &k.position)
             .unwrap();
-        w.write(ATTITUDE_STATUS, &k.attitude.header, &k.attitude)
+        w.write(ATTITUDE_STATUS.name(), &k.attitude.header, &k.attitude)
             .unwrap();
-        w.write(ACTUATOR, &k.actuator.header, &k.actuator).unwrap();
+        w.write(ACTUATOR.name(), &k.actuator.header, &k.actuator)
+            .unwrap();
         if k.state.header.seq % 100 == 0 {
             // As the runtime publishes them: no simulated time, no publication stamp.
             let h = Header {
@@ -167,7 +168,7 @@ pub fn write_ticks(w: &mut McapWriter, ticks: &[Tick]) {
                 state: 1,
                 ticks: k.state.header.seq,
             };
-            w.write(HEARTBEAT, &hb.header, &hb).unwrap();
+            w.write(HEARTBEAT.name(), &hb.header, &hb).unwrap();
         }
     }
 }
@@ -181,7 +182,7 @@ pub fn write_run(
 ) {
     let mut w = McapWriter::create_with(path, meta, opts).unwrap();
     write_ticks(&mut w, ticks);
-    w.write(STATE, &last.header, last).unwrap();
+    w.write(STATE.name(), &last.header, last).unwrap();
     w.finish().unwrap();
 }
 

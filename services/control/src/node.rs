@@ -1,0 +1,263 @@
+//! The two controller nodes: the laws behind their samples. Position: state and reference of a
+//! tick to the attitude setpoint of the tick. Attitude: state and setpoint to the actuator
+//! command. Each runs every `ticks_per_update` ticks and holds its output in between.
+
+use nalgebra::Vector3;
+use skyloop_runtime::node::{Clock, Node};
+use skyloop_types::convert::{arr3, arr4, quat, vec3};
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerKind, ControllerStatus, Failsafe, Header,
+    ModelError, Reference, Vehicle, VehicleState, flags, source,
+};
+
+use crate::failsafe::failsafe_setpoint;
+use crate::{AttitudeLaw, Controller, Model, PositionLaw, Reference as LawReference, State};
+
+/// What the controllers believe about the vehicle at time `t`: the truth until the scenario's
+/// model error sets in, then the wrong mass and inertia (docs/paper-notes.md (m)).
+pub fn believed_model(vehicle: &Vehicle, error: &ModelError, t: f64) -> Model {
+    let (mf, jf) = if t >= error.at_s {
+        (error.mass_factor, error.inertia_factor)
+    } else {
+        (1.0, 1.0)
+    };
+    Model {
+        mass: vehicle.mass_kg * mf,
+        inertia: Vector3::from(vehicle.inertia_kgm2) * jf,
+        gravity: vehicle.gravity_mps2,
+    }
+}
+
+fn law_state(s: &VehicleState) -> State {
+    State {
+        p: vec3(s.p),
+        v: vec3(s.v),
+        q: quat(s.q),
+        omega: vec3(s.omega),
+    }
+}
+
+/// The beliefs and rate both controller nodes share.
+struct Belief {
+    vehicle: Vehicle,
+    model_error: ModelError,
+    every: u64,
+}
+
+impl Belief {
+    fn model(&self, clock: &Clock) -> Model {
+        believed_model(&self.vehicle, &self.model_error, clock.t_s())
+    }
+}
+
+/// The position controller node.
+pub struct PositionNode {
+    law: Box<dyn PositionLaw>,
+    belief: Belief,
+    last: (AttitudeSetpoint, ControllerStatus),
+}
+
+/// A position step's input. The reference is `None` only in real time before the first one.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PositionInput {
+    pub state: VehicleState,
+    pub reference: Option<Reference>,
+}
+
+/// The attitude controller node, with the failsafe it flies when setpoints stop.
+pub struct AttitudeNode {
+    law: Box<dyn AttitudeLaw>,
+    belief: Belief,
+    failsafe: Failsafe,
+    in_failsafe: bool,
+    last: (ActuatorCommand, [f64; 3], [f64; 3]),
+}
+
+/// An attitude step's input. The setpoint is `None` only in real time before the first one.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AttitudeInput {
+    pub state: VehicleState,
+    pub setpoint: Option<AttitudeSetpoint>,
+}
+
+/// Both controller nodes of `kind`, configured from `cfg`.
+pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, AttitudeNode) {
+    let Controller { position, attitude } = crate::build(kind, &cfg.controllers);
+    let s = &cfg.scenario;
+    let belief = |rate_hz| Belief {
+        vehicle: cfg.vehicle.clone(),
+        model_error: s.model_error.clone(),
+        every: s.ticks_per_update(rate_hz),
+    };
+    (
+        PositionNode {
+            law: position,
+            belief: belief(s.position_rate_hz),
+            last: Default::default(),
+        },
+        AttitudeNode {
+            law: attitude,
+            belief: belief(s.attitude_rate_hz),
+            failsafe: cfg.failsafe.clone(),
+            in_failsafe: false,
+            last: Default::default(),
+        },
+    )
+}
+
+impl Node for PositionNode {
+    type Input = PositionInput;
+    /// The setpoint and the position part of the controller status.
+    type Output = (AttitudeSetpoint, ControllerStatus);
+
+    fn step(&mut self, clock: &Clock, input: &PositionInput) -> Self::Output {
+        let state = &input.state;
+        // Before any reference arrives, hold where the vehicle is.
+        let reference = input.reference.unwrap_or(Reference {
+            header: state.header,
+            p: state.p,
+            ..Default::default()
+        });
+        if reference.header.flags & flags::DISARMED != 0 {
+            // Disarmed: no thrust, and the law stands still (no estimate winds up on the ground).
+            let mut h = clock.header(source::POSITION);
+            h.flags |= flags::DISARMED;
+            let setpoint = AttitudeSetpoint {
+                header: h,
+                q_d: state.q,
+                thrust: 0.0,
+                omega_d: [0.0; 3],
+            };
+            return (
+                setpoint,
+                ControllerStatus {
+                    header: h,
+                    ..self.last.1
+                },
+            );
+        }
+        let every = self.belief.every;
+        if clock.tick.is_multiple_of(every) {
+            let r = LawReference {
+                p: vec3(reference.p),
+                v: vec3(reference.v),
+                a: vec3(reference.a),
+                yaw: reference.yaw,
+            };
+            let model = self.belief.model(clock);
+            let out = self
+                .law
+                .step(&law_state(state), &r, &model, clock.dt_s * every as f64);
+            let setpoint = AttitudeSetpoint {
+                header: Header::default(),
+                q_d: arr4(&out.q_d),
+                thrust: out.thrust,
+                omega_d: arr3(&out.omega_d),
+            };
+            let status = ControllerStatus {
+                header: Header::default(),
+                delta_t_hat: arr3(&out.delta_hat),
+                sliding_surface: arr3(&out.sliding_surface),
+                position_error: std::array::from_fn(|i| state.p[i] - reference.p[i]),
+                ..Default::default()
+            };
+            self.last = (setpoint, status);
+        }
+        let (mut sp, mut st) = self.last;
+        sp.header = clock.header(source::POSITION);
+        st.header = sp.header;
+        (sp, st)
+    }
+}
+
+impl AttitudeNode {
+    /// The actuator command for `setpoint`, and the attitude part of the controller status
+    /// (Δ̂_R, q̃_v), with no question of the setpoint's age: the on-board controller of a
+    /// vehicle, which judges its commands' freshness itself, flies it this way.
+    pub fn command(
+        &mut self,
+        clock: &Clock,
+        state: &VehicleState,
+        setpoint: &AttitudeSetpoint,
+    ) -> (ActuatorCommand, ControllerStatus) {
+        let (mut cmd, delta_r_hat, attitude_error) = if setpoint.header.flags & flags::DISARMED != 0
+        {
+            let mut h = clock.header(source::ATTITUDE);
+            h.flags |= flags::DISARMED;
+            let off = ActuatorCommand {
+                header: h,
+                ..Default::default()
+            };
+            (off, [0.0; 3], [0.0; 3])
+        } else {
+            let every = self.belief.every;
+            if clock.tick.is_multiple_of(every) {
+                let model = self.belief.model(clock);
+                let out = self.law.step(
+                    &law_state(state),
+                    &quat(setpoint.q_d),
+                    &vec3(setpoint.omega_d),
+                    &model,
+                    clock.dt_s * every as f64,
+                );
+                let cmd = ActuatorCommand {
+                    header: Header::default(),
+                    thrust: setpoint.thrust,
+                    torque: arr3(&out.torque),
+                    rotor_thrust: [0.0; 4],
+                };
+                self.last = (cmd, arr3(&out.delta_hat), arr3(&out.error));
+            } else {
+                // The thrust follows the latest setpoint even between attitude updates.
+                self.last.0.thrust = setpoint.thrust;
+            }
+            let mut last = self.last;
+            last.0.header = clock.header(source::ATTITUDE);
+            last
+        };
+        if setpoint.header.flags & flags::FAILSAFE != 0 {
+            cmd.header.flags |= flags::FAILSAFE;
+        }
+        let status = ControllerStatus {
+            header: cmd.header,
+            delta_r_hat,
+            attitude_error,
+            ..Default::default()
+        };
+        (cmd, status)
+    }
+
+    /// The setpoint to fly: the newest, unless it is stale or missing, then the failsafe's.
+    fn setpoint(&mut self, clock: &Clock, input: &AttitudeInput) -> AttitudeSetpoint {
+        let s = &input.state;
+        // A setpoint's age is the plant's time since the state it was computed from, not the
+        // wall's: while the plant is down (restarting) no tick passes and no setpoint goes
+        // stale, so the first states after it do not trip the failsafe.
+        let stale_after_ns = (self.failsafe.setpoint_timeout_s * 1e9) as u64;
+        let fresh = input
+            .setpoint
+            .filter(|sp| s.header.t_sim_ns.saturating_sub(sp.header.t_sim_ns) <= stale_after_ns);
+        if fresh.is_none() != self.in_failsafe {
+            self.in_failsafe = fresh.is_none();
+            if self.in_failsafe {
+                tracing::warn!(
+                    tick = s.header.seq,
+                    "setpoints stopped: failsafe, levelling and descending"
+                );
+            } else {
+                tracing::warn!(tick = s.header.seq, "setpoints back: failsafe cleared");
+            }
+        }
+        fresh.unwrap_or_else(|| failsafe_setpoint(s, &self.belief.model(clock), &self.failsafe))
+    }
+}
+
+impl Node for AttitudeNode {
+    type Input = AttitudeInput;
+    type Output = (ActuatorCommand, ControllerStatus);
+
+    fn step(&mut self, clock: &Clock, input: &AttitudeInput) -> Self::Output {
+        let setpoint = self.setpoint(clock, input);
+        self.command(clock, &input.state, &setpoint)
+    }
+}

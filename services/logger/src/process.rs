@@ -1,0 +1,222 @@
+//! The logger node's process entry. In lockstep the plant publishes state(k+1) only after every
+//! sample of tick k, so the logger is woken by the state alone and reads tick k then; in real
+//! time it takes every sample as it comes.
+
+use std::cell::{Cell, RefCell};
+use std::path::Path;
+
+use skyloop_runtime::launch::Launch;
+use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Outlet, Process, Shell};
+use skyloop_runtime::topology::NodeKind;
+use skyloop_runtime::{Message, Publisher, Subscriber, Wakeable};
+use skyloop_types::topics::*;
+use skyloop_types::{
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
+    LinkStatus, Reference, VehicleState, Wind, flags, source, tick_time,
+};
+
+use crate::node::{LoggerInput, LoggerNode, Scored};
+
+/// The logger reports its progress every this many ticks.
+const ACK_EVERY: u64 = 8;
+
+/// The newest sample of each topic, for scoring.
+#[derive(Default, Clone, Copy)]
+struct Newest {
+    reference: Reference,
+    actuator: ActuatorCommand,
+}
+
+pub struct LoggerPorts {
+    progress: Publisher<Heartbeat>,
+    wind: Subscriber<Wind>,
+    reference: Subscriber<Reference>,
+    setpoint: Subscriber<AttitudeSetpoint>,
+    status: Subscriber<ControllerStatus>,
+    attitude_status: Subscriber<ControllerStatus>,
+    actuator: Subscriber<ActuatorCommand>,
+    commands: Subscriber<GuidanceCommand>,
+    link: Subscriber<LinkStatus>,
+    /// Which of the tick's publishers the graph has (lockstep waits for theirs only).
+    has: [bool; 4],
+    steps: u64,
+    dt_s: f64,
+    previous: Cell<Option<VehicleState>>,
+    newest: RefCell<Newest>,
+}
+
+impl LoggerPorts {
+    fn tick_topics(&self) -> Vec<&dyn Wakeable> {
+        vec![
+            &self.wind,
+            &self.reference,
+            &self.setpoint,
+            &self.status,
+            &self.attitude_status,
+            &self.actuator,
+        ]
+    }
+
+    /// Lockstep: every sample of tick `j`, scored against state `j`.
+    fn tick(&self, input: &mut LoggerInput, prev: &VehicleState, at: &At) -> anyhow::Result<()> {
+        let j = prev.header.seq;
+        let [w_on, m_on, p_on, a_on] = self.has;
+        let mut newest = self.newest.borrow_mut();
+        if w_on {
+            input.wind.push(at.exact(&self.wind, j)?);
+        }
+        if m_on {
+            newest.reference = at.exact(&self.reference, j)?;
+            input.reference.push(newest.reference);
+        }
+        if p_on {
+            input.status.push(at.exact(&self.status, j)?);
+            input.setpoint.push(at.exact(&self.setpoint, j)?);
+        }
+        if a_on {
+            input
+                .attitude_status
+                .push(at.exact(&self.attitude_status, j)?);
+            newest.actuator = at.exact(&self.actuator, j)?;
+            input.actuator.push(newest.actuator);
+        }
+        input.scored = Some(Scored {
+            t: tick_time(j, self.dt_s),
+            p: prev.p,
+            p_ref: newest.reference.p,
+            thrust: newest.actuator.thrust,
+            torque: newest.actuator.torque,
+        });
+        Ok(())
+    }
+
+    /// Real time: whatever arrived, scored against the newest state.
+    fn arrived(&self, input: &mut LoggerInput, s: &VehicleState, at: &At) -> anyhow::Result<()> {
+        let mut newest = self.newest.borrow_mut();
+        input.wind = at.queued(&self.wind)?;
+        input.reference = at.queued(&self.reference)?;
+        input.setpoint = at.queued(&self.setpoint)?;
+        input.status = at.queued(&self.status)?;
+        input.actuator = at.queued(&self.actuator)?;
+        input.attitude_status = at.queued(&self.attitude_status)?;
+        input.link = at.queued(&self.link)?;
+        keep_newest(&input.reference, &mut newest.reference);
+        keep_newest(&input.actuator, &mut newest.actuator);
+        // Before the first reference there is nothing to track (the zero default is not one).
+        if newest.reference.header.flags & flags::VALID != 0 {
+            input.scored = Some(Scored {
+                t: tick_time(s.header.seq, self.dt_s),
+                p: s.p,
+                p_ref: newest.reference.p,
+                thrust: newest.actuator.thrust,
+                torque: newest.actuator.torque,
+            });
+        }
+        Ok(())
+    }
+}
+
+fn keep_newest<T: Message>(arrived: &[T], newest: &mut T) {
+    if let Some(x) = arrived.last() {
+        *newest = *x;
+    }
+}
+
+impl Process for LoggerNode {
+    const KIND: NodeKind = NodeKind::Logger;
+    const SOURCE: u32 = source::LOGGER;
+    const EVERY_STATE: bool = true;
+    const STATE_QUEUE: usize = DEEP_QUEUE;
+    type Ports = LoggerPorts;
+
+    fn open(&self, sh: &Shell) -> anyhow::Result<LoggerPorts> {
+        let cfg = &sh.launch().config;
+        Ok(LoggerPorts {
+            progress: sh.publisher(&LOGGER_PROGRESS)?,
+            wind: sh.subscriber(&WIND, DEEP_QUEUE)?,
+            reference: sh.subscriber(&REFERENCE, DEEP_QUEUE)?,
+            setpoint: sh.subscriber(&ATTITUDE_SETPOINT, DEEP_QUEUE)?,
+            status: sh.subscriber(&CONTROLLER_STATUS, DEEP_QUEUE)?,
+            attitude_status: sh.subscriber(&ATTITUDE_STATUS, DEEP_QUEUE)?,
+            actuator: sh.subscriber(&ACTUATOR, DEEP_QUEUE)?,
+            commands: sh.subscriber(&COMMAND, DEEP_QUEUE)?,
+            link: sh.subscriber(&LINK_STATUS, DEEP_QUEUE)?,
+            has: [
+                NodeKind::Wind,
+                NodeKind::Mission,
+                NodeKind::Position,
+                NodeKind::Attitude,
+            ]
+            .map(|k| sh.has(k)),
+            steps: cfg.scenario.steps(),
+            dt_s: cfg.scenario.dt_s,
+            previous: Cell::new(None),
+            newest: Default::default(),
+        })
+    }
+
+    fn outlets(p: &LoggerPorts) -> Vec<&dyn Outlet> {
+        vec![&p.progress]
+    }
+
+    fn wakes_on(p: &LoggerPorts) -> Vec<&dyn Wakeable> {
+        p.tick_topics()
+    }
+
+    fn late(p: &LoggerPorts) -> Vec<&dyn Wakeable> {
+        p.tick_topics()
+    }
+
+    fn read(p: &LoggerPorts, s: &VehicleState, at: &At) -> anyhow::Result<LoggerInput> {
+        let k = s.header.seq;
+        let mut input = LoggerInput {
+            state: *s,
+            commands: at.queued(&p.commands)?,
+            ..Default::default()
+        };
+        if at.lockstep() {
+            if let Some(prev) = p.previous.get().filter(|q| q.header.seq + 1 == k) {
+                p.tick(&mut input, &prev, at)?;
+            }
+            p.previous.set(Some(*s));
+            if k.is_multiple_of(ACK_EVERY) || k >= p.steps {
+                input.ack = Some(if k >= p.steps { k } else { k.saturating_sub(1) });
+            }
+        } else {
+            if k < p.steps {
+                p.arrived(&mut input, s, at)?;
+            }
+            if k.is_multiple_of(ACK_EVERY) || s.header.flags & flags::END != 0 {
+                input.ack = Some(k);
+            }
+        }
+        Ok(input)
+    }
+
+    fn write(p: &LoggerPorts, ack: &Option<u64>) -> anyhow::Result<()> {
+        if let Some(seq) = *ack {
+            p.progress.publish(Heartbeat {
+                header: Header {
+                    seq,
+                    ..Default::default()
+                },
+                pid: std::process::id(),
+                state: 1,
+                ticks: seq,
+            })?;
+        }
+        Ok(())
+    }
+
+    fn finish(self, _: LoggerPorts) -> anyhow::Result<()> {
+        LoggerNode::finish(self)
+    }
+}
+
+/// `skyloop node logger`.
+pub fn run(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
+    // A file-size limit (RLIMIT_FSIZE) must fail the write (EFBIG), which the recording handles,
+    // instead of killing the logger by SIGXFSZ's default action.
+    skyloop_runtime::signals::ignore_file_size_signal()?;
+    shell::drive(launch, run_dir, LoggerNode::new(launch, run_dir)?)
+}

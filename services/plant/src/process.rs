@@ -1,0 +1,116 @@
+//! The plant node's process entry: the time owner of the graph ([`shell::own_time`]).
+
+use std::cell::RefCell;
+use std::path::Path;
+
+use anyhow::Context;
+use skyloop_runtime::launch::{Launch, Mode};
+use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Latest, Outlet, Process, Shell};
+use skyloop_runtime::stats::LoopReturns;
+use skyloop_runtime::topology::NodeKind;
+use skyloop_runtime::{Publisher, Wakeable, monotonic_ns};
+use skyloop_types::topics::{ACTUATOR, STATE, WIND};
+use skyloop_types::{ActuatorCommand, VehicleState, Wind, source};
+
+use crate::node::{PlantInput, PlantNode};
+
+/// The real-time plant's view of the loop ([`LoopReturns`] as JSON), written to the run folder
+/// when the run ends: how long each command took to reach the plant, and which never did.
+pub const LOOP_FILE: &str = "plant-loop.json";
+/// Ticks of a real-time run before [`LOOP_FILE`] counts: the nodes are still connecting.
+pub const STARTUP_TICKS: u64 = 100;
+
+pub struct PlantPorts {
+    state: Publisher<VehicleState>,
+    actuator: Latest<ActuatorCommand>,
+    wind: Latest<Wind>,
+    with_wind: bool,
+    /// Real time only: the loop's latencies, and the command last counted in them.
+    returns: Option<(RefCell<LoopReturns>, std::cell::Cell<u64>)>,
+    run_dir: std::path::PathBuf,
+}
+
+impl Process for PlantNode {
+    const KIND: NodeKind = NodeKind::Plant;
+    const SOURCE: u32 = source::PLANT;
+    type Ports = PlantPorts;
+
+    fn open(&self, sh: &Shell) -> anyhow::Result<PlantPorts> {
+        let steps = sh.launch().config.scenario.steps();
+        let counted = (self.seq() + STARTUP_TICKS)..=steps.saturating_sub(1);
+        Ok(PlantPorts {
+            state: sh.publisher(&STATE)?,
+            actuator: sh.latest(&ACTUATOR, 4)?,
+            wind: sh.latest(&WIND, if sh.lockstep() { DEEP_QUEUE } else { 4 })?,
+            with_wind: sh.has(NodeKind::Wind),
+            returns: (!sh.lockstep()).then(|| {
+                (
+                    RefCell::new(LoopReturns::expecting(counted)),
+                    Default::default(),
+                )
+            }),
+            run_dir: sh.run_dir().to_path_buf(),
+        })
+    }
+
+    fn outlets(p: &PlantPorts) -> Vec<&dyn Outlet> {
+        vec![&p.state]
+    }
+
+    fn waits_on(p: &PlantPorts) -> Vec<&dyn Wakeable> {
+        vec![p.actuator.subscriber(), p.wind.subscriber()]
+    }
+
+    fn read(p: &PlantPorts, _: &VehicleState, at: &At) -> anyhow::Result<PlantInput> {
+        // In lockstep a graph without wind flies in still air; in real time the wind is
+        // whatever arrived, if anything.
+        let wind = if p.with_wind || !at.lockstep() {
+            at.latest(&p.wind)?
+        } else {
+            None
+        };
+        let actuator = at.latest(&p.actuator)?;
+        if let (Some((returns, counted)), Some(c)) = (&p.returns, &actuator)
+            && counted.replace(c.header.t_pub_ns) != c.header.t_pub_ns
+        {
+            returns.borrow_mut().received(&c.header, monotonic_ns());
+        }
+        Ok(PlantInput { actuator, wind })
+    }
+
+    fn write(p: &PlantPorts, state: &VehicleState) -> anyhow::Result<()> {
+        let t_pub_ns = p.state.publish_stamped(*state)?;
+        if let Some((returns, _)) = &p.returns {
+            returns.borrow_mut().sent(state.header.seq, t_pub_ns);
+        }
+        Ok(())
+    }
+
+    fn finish(self, p: PlantPorts) -> anyhow::Result<()> {
+        if let Some((returns, _)) = p.returns {
+            let path = p.run_dir.join(LOOP_FILE);
+            std::fs::write(&path, serde_json::to_string(&returns.into_inner())?)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(())
+    }
+}
+
+/// `skyloop node plant`. `resume`: the state a restarted plant continues from (real time).
+pub fn run(launch: &Launch, run_dir: &Path, resume: Option<VehicleState>) -> anyhow::Result<()> {
+    let plant = match &resume {
+        Some(_) if launch.mode == Mode::Lockstep => {
+            anyhow::bail!("a lockstep plant cannot resume: the run stops when a node dies")
+        }
+        Some(last) => {
+            tracing::warn!(
+                tick = last.header.seq + 1,
+                "resuming the flight from the last state published before the restart"
+            );
+            PlantNode::resume(&launch.config, last)?
+        }
+        None => PlantNode::new(&launch.config)?,
+    };
+    let first = plant.state();
+    shell::own_time(launch, run_dir, plant, first)
+}

@@ -1,0 +1,462 @@
+//! The process shell: a [`Node`] behind shared memory, in lockstep or in real time.
+//!
+//! A node's crate says which ports it has and how one step's input is read from them
+//! ([`Process`]); the loops here do the rest for every node alike: waiting, freshness, the
+//! lockstep barrier, heartbeats, the end of the flight. [`drive`] runs a node that reacts to the
+//! state; [`own_time`] runs the node whose ticks are the flight's (the plant).
+//!
+//! What differs between the modes is confined to how an input is read ([`At`]) and which clock
+//! a step is handed ([`Clock`]): in lockstep a step waits for exactly its tick, in real time it
+//! takes the newest sample it has.
+
+use std::cell::Cell;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::bail;
+use skyloop_types::topics::{LOGGER_PROGRESS, STATE, Topic};
+use skyloop_types::{VehicleState, flags};
+
+use crate::launch::{Launch, Mode};
+use crate::node::{Clock, Node};
+use crate::topology::{NodeKind, readers};
+use crate::{
+    HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
+    Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable, shutdown_requested,
+};
+
+/// Heartbeat period of every node.
+pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// Queue depth for inputs that run ahead of the tick (wind, reference) and for the logger.
+pub const DEEP_QUEUE: usize = 64;
+/// In lockstep the plant stays at most this many ticks ahead of the logger, well inside its queues.
+pub const LOGGER_SLACK: u64 = 32;
+
+/// What every shell holds: its node, its heartbeat, and the run's settings.
+pub struct Shell {
+    rt: Runtime,
+    run_dir: PathBuf,
+    launch: Launch,
+    graph: Vec<NodeKind>,
+    heartbeat: HeartbeatPublisher,
+    tick_timeout: Duration,
+}
+
+impl Shell {
+    pub fn new(
+        kind: NodeKind,
+        launch: &Launch,
+        run_dir: &Path,
+        source: u32,
+    ) -> anyhow::Result<Self> {
+        let rt = Runtime::new(NodeOptions::new(
+            &launch.vehicle,
+            &launch.prefix,
+            kind.name(),
+        ))?;
+        let heartbeat = HeartbeatPublisher::new(&rt, source, HEARTBEAT_PERIOD)?;
+        Ok(Self {
+            rt,
+            run_dir: run_dir.to_path_buf(),
+            launch: launch.clone(),
+            graph: launch.kinds(),
+            heartbeat,
+            tick_timeout: Duration::from_millis(launch.supervision.tick_timeout_ms),
+        })
+    }
+
+    pub fn launch(&self) -> &Launch {
+        &self.launch
+    }
+
+    pub fn lockstep(&self) -> bool {
+        self.launch.mode == Mode::Lockstep
+    }
+
+    /// The run folder, where a node writes what it has to report.
+    pub fn run_dir(&self) -> &Path {
+        &self.run_dir
+    }
+
+    /// Whether the graph has a node of `kind`.
+    pub fn has(&self, kind: NodeKind) -> bool {
+        self.graph.contains(&kind)
+    }
+
+    pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> anyhow::Result<Publisher<T>> {
+        Ok(self.rt.publisher::<T>(topic)?)
+    }
+
+    pub fn subscriber<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+    ) -> anyhow::Result<Subscriber<T>> {
+        Ok(self.rt.subscriber_with::<T>(
+            topic,
+            SubscriberOptions {
+                buffer_size: depth,
+                history: 1,
+            },
+        )?)
+    }
+
+    /// An input read at the tick of each step (see [`At::latest`]).
+    pub fn latest<T: Message>(&self, topic: &Topic<T>, depth: usize) -> anyhow::Result<Latest<T>> {
+        Ok(Latest {
+            sub: self.subscriber(topic, depth)?,
+            newest: Cell::new(None),
+        })
+    }
+
+    /// Waits until every reader of the publisher's topic in the graph has subscribed, so that
+    /// the first tick reaches all of them. A start-up poll, never on the tick path.
+    pub fn await_readers(&self, publisher: &dyn Outlet) -> anyhow::Result<()> {
+        let topic = publisher.topic();
+        let want = readers(&self.graph, topic);
+        let timeout_ms = self.launch.supervision.startup_timeout_ms;
+        let deadline = Instant::now() + Duration::from_millis(timeout_ms);
+        while publisher.subscriber_count() < want {
+            if shutdown_requested() {
+                bail!("shutdown requested while waiting for the readers of {topic}");
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "{topic}: {} of {want} readers subscribed within {timeout_ms} ms",
+                    publisher.subscriber_count(),
+                );
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        Ok(())
+    }
+
+    fn beat(&mut self, ticks: u64) -> anyhow::Result<()> {
+        self.heartbeat.tick(NodeStatus::Running, ticks)?;
+        Ok(())
+    }
+}
+
+/// A publisher, as the start-up barrier sees it.
+pub trait Outlet {
+    fn topic(&self) -> &str;
+    fn subscriber_count(&self) -> usize;
+}
+
+impl<T: Message> Outlet for Publisher<T> {
+    fn topic(&self) -> &str {
+        // `skyloop/<vehicle>/<topic>`
+        self.service_name()
+            .splitn(3, '/')
+            .nth(2)
+            .unwrap_or_default()
+    }
+    fn subscriber_count(&self) -> usize {
+        Publisher::subscriber_count(self)
+    }
+}
+
+/// An input a step reads at its tick; in real time the newest sample so far is kept.
+pub struct Latest<T: Message> {
+    sub: Subscriber<T>,
+    newest: Cell<Option<T>>,
+}
+
+impl<T: Message> Latest<T> {
+    pub fn subscriber(&self) -> &Subscriber<T> {
+        &self.sub
+    }
+}
+
+/// Where a step reads its inputs: the tick of the state it answers and the wait lists.
+pub struct At<'a, 'w> {
+    waits: &'a WaitList<'w>,
+    late: Option<&'a WaitList<'w>>,
+    tick: u64,
+    lockstep: bool,
+    timeout: Duration,
+}
+
+impl At<'_, '_> {
+    /// The tick whose inputs are read.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    pub fn lockstep(&self) -> bool {
+        self.lockstep
+    }
+
+    /// The input of this tick. Lockstep: waits for exactly this tick (the port must be one the
+    /// node [`waits_on`](Process::waits_on)). Real time: the newest sample so far, `None`
+    /// before the first.
+    pub fn latest<T: Message>(&self, input: &Latest<T>) -> anyhow::Result<Option<T>> {
+        if self.lockstep {
+            return Ok(Some(self.waits.wait_for_seq(
+                &input.sub,
+                self.tick,
+                self.timeout,
+            )?));
+        }
+        if let Some(x) = input.sub.latest()? {
+            input.newest.set(Some(x));
+        }
+        Ok(input.newest.get())
+    }
+
+    /// Lockstep: the sample of `tick` on a port the node reads without being woken by it
+    /// ([`Process::late`]); it waits only when that sample is unexpectedly late.
+    pub fn exact<T: Message>(&self, sub: &Subscriber<T>, tick: u64) -> anyhow::Result<T> {
+        let Some(late) = self.late else {
+            bail!("{} is read late but not declared so", sub.service_name());
+        };
+        Ok(late.wait_for_seq(sub, tick, self.timeout)?)
+    }
+
+    /// Every sample that arrived since the last step, oldest first; never waits.
+    pub fn queued<T: Message>(&self, sub: &Subscriber<T>) -> anyhow::Result<Vec<T>> {
+        let mut all = Vec::new();
+        while let Some(x) = sub.next()? {
+            all.push(x);
+        }
+        sub.drain_wakeups()?;
+        Ok(all)
+    }
+}
+
+/// A node's side of shared memory: its ports, how a step's input is read from them and how its
+/// output is written.
+pub trait Process: Node + Sized {
+    const KIND: NodeKind;
+    /// The `source` of its samples and heartbeats.
+    const SOURCE: u32;
+    /// Lockstep: how many ticks ahead of the state the node computes. A node whose output is a
+    /// function of time (wind, mission) leads by one, off the critical path; its first ticks go
+    /// out before the first state, and it is handed no state.
+    const LEAD: u64 = 0;
+    /// The logger: every state, the last one (END) too. Other nodes take the newest state in
+    /// real time and stop at END.
+    const EVERY_STATE: bool = false;
+    /// Depth of the state queue.
+    const STATE_QUEUE: usize = 4;
+    type Ports;
+
+    fn open(&self, shell: &Shell) -> anyhow::Result<Self::Ports>;
+    /// The publishers whose readers must be there before the first tick (lockstep).
+    fn outlets(ports: &Self::Ports) -> Vec<&dyn Outlet>;
+    /// Lockstep: the inputs a step waits for at its tick (the state aside).
+    fn waits_on(_: &Self::Ports) -> Vec<&dyn Wakeable> {
+        Vec::new()
+    }
+    /// Real time: inputs that wake the node besides the state.
+    fn wakes_on(_: &Self::Ports) -> Vec<&dyn Wakeable> {
+        Vec::new()
+    }
+    /// Lockstep: inputs read at a tick without waking the node for each sample ([`At::exact`]).
+    fn late(_: &Self::Ports) -> Vec<&dyn Wakeable> {
+        Vec::new()
+    }
+    fn read(ports: &Self::Ports, state: &VehicleState, at: &At) -> anyhow::Result<Self::Input>;
+    fn write(ports: &Self::Ports, output: &Self::Output) -> anyhow::Result<()>;
+    /// After the last step.
+    fn finish(self, _: Self::Ports) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// Runs a node that reacts to the state until the flight ends or shutdown is requested: in
+/// lockstep every tick in order, in real time the newest state (every state for the logger).
+pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow::Result<()> {
+    let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
+    let ports = node.open(&sh)?;
+    let state = sh.subscriber(&STATE, N::STATE_QUEUE)?;
+    let lockstep = sh.lockstep();
+    if lockstep {
+        for outlet in N::outlets(&ports) {
+            sh.await_readers(outlet)?;
+        }
+    }
+    react(&mut sh, &ports, &mut node, &state)?;
+    node.finish(ports)
+}
+
+/// The loop of [`drive`], over ports it borrows.
+fn react<N: Process>(
+    sh: &mut Shell,
+    ports: &N::Ports,
+    node: &mut N,
+    state: &Subscriber<VehicleState>,
+) -> anyhow::Result<()> {
+    let (launch, lockstep) = (sh.launch.clone(), sh.lockstep());
+    let (mut waiter, mut late_waiter) = (Waiter::new()?, Waiter::new()?);
+    let mut attached: Vec<&dyn Wakeable> = vec![state];
+    // In real time the other inputs are read without waiting; a level-triggered wait on them
+    // would spin while they hold unread samples.
+    attached.extend(if lockstep {
+        N::waits_on(ports)
+    } else {
+        N::wakes_on(ports)
+    });
+    let waits = waiter.attach(&attached)?;
+    let late_ports = if lockstep { N::late(ports) } else { Vec::new() };
+    let late = late_waiter.attach(&late_ports)?;
+    let (timeout, dt) = (sh.tick_timeout, launch.config.scenario.dt_s);
+    let (lead, steps) = (
+        if lockstep { N::LEAD } else { 0 },
+        launch.config.scenario.steps(),
+    );
+    // Reads the inputs of `read_tick` and computes `tick`.
+    let step = |node: &mut N, state: &VehicleState, read_tick: u64, tick: u64| {
+        let at = At {
+            waits: &waits,
+            late: (!late_ports.is_empty()).then_some(&late),
+            tick: read_tick,
+            lockstep,
+            timeout,
+        };
+        let input = N::read(ports, state, &at)?;
+        let clock = if lockstep {
+            Clock::tick(tick, dt)
+        } else {
+            Clock::wall(tick, dt)
+        };
+        N::write(ports, &node.step(&clock, &input))
+    };
+    for tick in 0..lead.min(steps) {
+        step(node, &VehicleState::default(), tick, tick)?;
+    }
+    let mut k = 0;
+    loop {
+        let s = if lockstep {
+            match waits.wait_for_seq(state, k, timeout) {
+                Ok(s) => s,
+                Err(RuntimeError::Shutdown { .. }) => return Ok(()),
+                Err(e) => return Err(e.into()),
+            }
+        } else {
+            // Bounded by the heartbeat period: a node whose input stops (the plant is down)
+            // must keep beating, or the launcher would report it stalled.
+            match waits.wait(timeout.min(HEARTBEAT_PERIOD))? {
+                WaitOutcome::Shutdown => return Ok(()),
+                WaitOutcome::TimedOut => {
+                    sh.beat(k)?;
+                    continue;
+                }
+                WaitOutcome::Ready(_) => {
+                    let s = if N::EVERY_STATE {
+                        state.next()?
+                    } else {
+                        state.latest()?
+                    };
+                    match s {
+                        Some(s) => s,
+                        None => continue,
+                    }
+                }
+            }
+        };
+        k = s.header.seq;
+        let end = s.header.flags & flags::END != 0;
+        if end && !N::EVERY_STATE {
+            return Ok(());
+        }
+        if k + lead < steps || lead == 0 {
+            step(node, &s, k, k + lead)?;
+        }
+        for port in &late_ports {
+            port.drain_wakeups()?;
+        }
+        sh.beat(k)?;
+        if end {
+            return Ok(());
+        }
+        k += 1;
+    }
+}
+
+/// Runs the node whose ticks are the flight's: it publishes the state of a tick, reads the
+/// tick's inputs (lockstep: waits for them; real time: waits out the period, taking the newest)
+/// and steps to the next, until the scenario's last tick, whose state goes out flagged END.
+/// `first` is the state of the first tick (a restarted plant resumes from its predecessor's).
+pub fn own_time<N: Process<Output = VehicleState>>(
+    launch: &Launch,
+    run_dir: &Path,
+    mut node: N,
+    first: VehicleState,
+) -> anyhow::Result<()> {
+    let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
+    let ports = node.open(&sh)?;
+    let lockstep = sh.lockstep();
+    let progress = sh.subscriber(&LOGGER_PROGRESS, 4)?;
+    let barrier: anyhow::Result<()> = N::outlets(&ports)
+        .into_iter()
+        .try_for_each(|o| sh.await_readers(o));
+    // In real time a missing reader joins when it can; the flight does not wait for it.
+    if lockstep {
+        barrier?;
+    }
+    let mut waiter = Waiter::new()?;
+    let waits = waiter.attach(&N::waits_on(&ports))?;
+    // A wait list of its own: a level-triggered wait that also watched the inputs (the wind
+    // runs a tick ahead) would spin while the plant waits for the logger.
+    let mut logger_waiter = Waiter::new()?;
+    let from_logger = logger_waiter.attach(&[&progress])?;
+    let with_logger = lockstep && sh.has(NodeKind::Logger);
+    let mut logged: Option<u64> = None;
+    let timeout = sh.tick_timeout;
+    let mut await_logger = |upto: u64| -> anyhow::Result<bool> {
+        while logged.is_none_or(|l| l < upto) {
+            match from_logger.wait(timeout)? {
+                WaitOutcome::Ready(_) => logged = progress.latest()?.map(|p| p.ticks).or(logged),
+                WaitOutcome::TimedOut => {
+                    bail!("the logger stopped reporting progress at tick {logged:?}, wanted {upto}")
+                }
+                WaitOutcome::Shutdown => return Ok(false),
+            }
+        }
+        Ok(true)
+    };
+    let (steps, dt_s) = (launch.config.scenario.steps(), launch.config.scenario.dt_s);
+    let period = Duration::from_secs_f64(dt_s);
+    let first_tick = first.header.seq;
+    let start = Instant::now();
+    let mut state = first;
+    for k in first_tick..steps {
+        if with_logger && k > LOGGER_SLACK && !await_logger(k - LOGGER_SLACK)? {
+            return Ok(());
+        }
+        N::write(&ports, &state)?;
+        let at = At {
+            waits: &waits,
+            late: None,
+            tick: k,
+            lockstep,
+            timeout,
+        };
+        let (input, clock) = if lockstep {
+            (N::read(&ports, &state, &at)?, Clock::tick(k, dt_s))
+        } else {
+            let deadline = start + period * ((k - first_tick) as u32 + 1);
+            loop {
+                let input = N::read(&ports, &state, &at)?;
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    break (input, Clock::wall(k, dt_s));
+                }
+                if let WaitOutcome::Shutdown = waits.wait(left)? {
+                    return Ok(());
+                }
+            }
+        };
+        state = node.step(&clock, &input);
+        sh.beat(k)?;
+    }
+    state.header.flags |= flags::END;
+    N::write(&ports, &state)?;
+    // The last sample must reach the logger before this publisher (and its samples) go away.
+    if with_logger {
+        await_logger(steps)?;
+    }
+    drop(waits);
+    node.finish(ports)
+}
