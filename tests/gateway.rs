@@ -8,9 +8,9 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use common::*;
-use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
-use skyloop_hil_bridge::health::Health;
-use skyloop_hil_bridge::station::{self, Reply, Station};
+use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
+use skyloop_hil_bridge::gateway::health::Health;
+use skyloop_hil_bridge::gateway::station::{self, Reply, Station};
 use skyloop_hil_bridge::wire;
 use skyloop_types::{Reference, VehicleState, command_kind, flags};
 
@@ -134,7 +134,7 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
     // plant's own publication times in the window gives the count to expect; the slack is the
     // hop's jitter moving a sample across a slot boundary.
     let secs = window.as_secs_f64();
-    let mut limiter = skyloop_hil_bridge::rate::RateLimiter::new(100.0);
+    let mut limiter = skyloop_hil_bridge::gateway::rate::RateLimiter::new(100.0);
     let published = log
         .states
         .iter()

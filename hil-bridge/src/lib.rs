@@ -1,14 +1,12 @@
-//! skyloop's bridge to the outside: the Zenoh gateway (telemetry out, checked commands in) and
-//! the vehicle link that stands in for the plant (`vehicle`, `link`, `line`). docs/zenoh.md
-//! documents the wire contract for ground stations, docs/hil.md the one for vehicles.
+//! skyloop's bridges to the outside, in two halves:
+//! - [`gateway`]: remote ground stations over Zenoh (telemetry out, checked commands in), and
+//!   the station client the tools use; docs/zenoh.md is its wire contract;
+//! - [`vehicle`]: the link to a vehicle that stands in for the plant, the emulated serial line
+//!   and the vehicle emulator; docs/hil.md is its wire contract.
+//!
+//! [`wire`] and [`zenoh_config`] serve both.
 
-pub mod command;
 pub mod gateway;
-pub mod health;
-pub mod line;
-pub mod link;
-pub mod rate;
-pub mod station;
 pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;

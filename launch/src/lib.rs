@@ -3,7 +3,6 @@
 //! and process entry live in its service's crate.
 
 pub mod bench;
-pub mod emulator;
 pub mod figures;
 pub mod graph;
 pub mod monitor;

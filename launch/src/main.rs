@@ -410,7 +410,9 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
                 out_dir: Some(a.run_dir.clone()),
             })
         }
-        NodeKind::VehicleEmulator => skyloop::emulator::run(&launch, dir, resume, a.record),
+        NodeKind::VehicleEmulator => {
+            skyloop_hil_bridge::vehicle::emulator::run(&launch, dir, resume, a.record)
+        }
         NodeKind::External => anyhow::bail!(
             "external nodes are executables of their own, not `skyloop node external`"
         ),

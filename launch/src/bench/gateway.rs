@@ -10,7 +10,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use skyloop_hil_bridge::station::Station;
+use skyloop_hil_bridge::gateway::station::Station;
 use skyloop_hil_bridge::wire;
 use skyloop_types::VehicleState;
 use zenoh::Wait;

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use skyloop_hil_bridge::line::{Relay, RelayStats, serial_endpoint};
+use skyloop_hil_bridge::vehicle::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
 use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,

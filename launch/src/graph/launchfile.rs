@@ -264,7 +264,7 @@ impl LaunchFile for Launch {
             .iter()
             .any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator))
         {
-            skyloop_hil_bridge::link::check(&self.config.hil, &self.config.scenario)?;
+            skyloop_hil_bridge::vehicle::link::check(&self.config.hil, &self.config.scenario)?;
         }
         Ok(())
     }

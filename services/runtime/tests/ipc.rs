@@ -14,9 +14,7 @@ use std::time::Duration;
 
 use skyloop_runtime::*;
 use skyloop_types::topics::Topic;
-use skyloop_types::{
-    ActuatorCommand, Header, Probe, VehicleState, Wind, flags, source, topics,
-};
+use skyloop_types::{ActuatorCommand, Header, Probe, VehicleState, Wind, flags, source, topics};
 
 const VEHICLE: &str = "uav1";
 /// Upper bound for anything that should happen "soon"; only a broken runtime reaches it.

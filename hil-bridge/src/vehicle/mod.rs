@@ -9,6 +9,10 @@
 //! last command again for `hil.hold_s`, then stops and flags FAILSAFE, and the vehicle's
 //! on-board failsafe flies.
 
+pub mod emulator;
+pub mod line;
+pub mod link;
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -25,10 +29,10 @@ use skyloop_types::topics::{LINK_STATUS, STATE};
 use skyloop_types::{Config, Cut, Header, LinkStatus, flags, link_state, source};
 use zenoh::Wait;
 
-use crate::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use crate::link::stats::{LinkTiming, TimingSummary, link_clock_us};
-use crate::link::watch::{LinkWatch, Transition, state_name};
-use crate::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
+use link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use link::stats::{LinkTiming, TimingSummary, link_clock_us};
+use link::watch::{LinkWatch, Transition, state_name};
+use link::{LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 
 /// Heartbeat period, like every node.
 const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);

@@ -9,8 +9,8 @@ use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::sample::Sample;
 
-use crate::command::Envelope;
 use crate::gateway::ACCEPTED;
+use crate::gateway::command::Envelope;
 use crate::{wire, zenoh_config};
 
 /// How long a command waits for its answer.

@@ -13,12 +13,10 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use crate::vehicle::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use crate::vehicle::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
-use skyloop_hil_bridge::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use skyloop_hil_bridge::link::{
-    self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState,
-};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
 use skyloop_types::{ActuatorCommand, Cut, VehicleState, flags};
 use zenoh::Wait;
@@ -100,7 +98,7 @@ impl OnBoard for LinkActuator {
 
 /// A boot id that differs between starts: the process id and the wall clock's microseconds.
 fn boot_id() -> u32 {
-    let id = (skyloop_hil_bridge::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
+    let id = (crate::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
     id.max(1)
 }
 

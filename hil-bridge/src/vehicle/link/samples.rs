@@ -28,7 +28,7 @@ const QUAT_NORM_TOLERANCE: f32 = 1.0e-3;
 const MAX_EFFORT: f32 = 1.0e4;
 
 /// Vehicle → ground: the state of vehicle tick `seq`, with what the ground needs to measure the
-/// link without a shared clock (see [`crate::link::stats`]).
+/// link without a shared clock (see [`crate::vehicle::link::stats`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LinkState {
     /// Chosen anew at every start of the vehicle's software: a change is a restart.

@@ -10,6 +10,11 @@
 //! shared memory (the `command` topic, read by the mission node). When the station that last
 //! commanded loses its liveliness token, the configured `commands.on_station_loss` applies.
 
+pub mod command;
+pub mod health;
+pub mod rate;
+pub mod station;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 
@@ -31,9 +36,9 @@ use zenoh::qos::CongestionControl;
 use zenoh::query::{Query, Queryable};
 use zenoh::sample::{Sample, SampleKind};
 
-use crate::command::{COMMANDS, Checker, Command, Context, Rejection};
-use crate::health::{Health, LinkHealth, NodeHealth};
-use crate::rate::RateLimiter;
+use crate::gateway::command::{COMMANDS, Checker, Command, Context, Rejection};
+use crate::gateway::health::{Health, LinkHealth, NodeHealth};
+use crate::gateway::rate::RateLimiter;
 use crate::unix_ns;
 use crate::{wire, zenoh_config};
 
