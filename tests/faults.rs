@@ -14,6 +14,7 @@ use std::path::Path;
 use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
 
+use rustix::process::{Pid, Resource, Rlimit, prlimit};
 use skyloop_logger::{RunLog, read_log};
 use skyloop_types::{Header, VehicleState, flags, topics};
 
@@ -252,7 +253,7 @@ fn sigkill(case: Kill) {
         _ => hovering(&vehicle),
     };
     let pid = node_pid(&flight.dir, case.node).unwrap();
-    let t0 = signal(pid, libc::SIGKILL);
+    let t0 = signal(pid, Signal::SIGKILL);
     let detected = flight.wait_line(
         t0,
         &[&format!(
@@ -359,7 +360,7 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
     let _one = one_at_a_time();
     let flight = hovering("stall");
     let pid = node_pid(&flight.dir, "position").unwrap();
-    let t0 = signal(pid, libc::SIGSTOP);
+    let t0 = signal(pid, Signal::SIGSTOP);
     let failsafe = flight.wait_line(
         t0,
         &["[attitude]", "setpoints stopped: failsafe"],
@@ -373,7 +374,7 @@ fn a_stalled_controller_is_covered_by_the_failsafe_and_resumes_without_a_restart
     std::thread::sleep(
         Duration::from_millis(1500).saturating_sub(Duration::from_nanos(now_ns() - t0)),
     );
-    let t1 = signal(pid, libc::SIGCONT);
+    let t1 = signal(pid, Signal::SIGCONT);
     let cleared = flight.wait_line(
         t1,
         &["[attitude]", "setpoints back: failsafe cleared"],
@@ -528,7 +529,7 @@ fn a_graph_started_over_the_shared_memory_of_a_crashed_one_removes_it() {
     let mut pids = processes_with(dir.to_str().unwrap());
     pids.push(crashed.pid());
     let t0 = now_ns();
-    for sig in [libc::SIGSTOP, libc::SIGKILL] {
+    for sig in [Signal::SIGSTOP, Signal::SIGKILL] {
         for &p in &pids {
             signal(p, sig);
         }
@@ -584,25 +585,14 @@ const HEADROOM: u64 = 256 * 1024;
 /// (RLIMIT_FSIZE) set to `bytes`. Returns when.
 fn fill_the_disk(flight: &Flight, bytes: u64) -> u64 {
     let pid = node_pid(&flight.dir, "logger").unwrap();
-    let rlimit = libc::rlimit {
-        rlim_cur: bytes,
-        rlim_max: bytes,
+    let limit = Rlimit {
+        current: Some(bytes),
+        maximum: Some(bytes),
     };
     let t = now_ns();
-    // SAFETY: prlimit(2) on a process of this test's run, with a valid rlimit.
-    assert_eq!(
-        unsafe {
-            libc::prlimit(
-                pid as i32,
-                libc::RLIMIT_FSIZE,
-                &rlimit,
-                std::ptr::null_mut(),
-            )
-        },
-        0,
-        "{}",
-        std::io::Error::last_os_error()
-    );
+    if let Err(e) = prlimit(Pid::from_raw(pid as i32), Resource::Fsize, limit) {
+        panic!("prlimit({pid}, RLIMIT_FSIZE): {e}");
+    }
     t
 }
 
@@ -713,7 +703,7 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
         graph("[config.failsafe]\ndescent_rate_mps = -1.0\n"),
     )
     .unwrap();
-    let t0 = signal(flight.pid(), libc::SIGHUP);
+    let t0 = signal(flight.pid(), Signal::SIGHUP);
     let refused = flight.wait_line(
         t0,
         &["reload refused", "failsafe.descent_rate_mps", ">= 0"],
@@ -731,7 +721,7 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
         graph("[config.failsafe]\ndescent_rate_mps = 0.3\n"),
     )
     .unwrap();
-    let t1 = signal(flight.pid(), libc::SIGHUP);
+    let t1 = signal(flight.pid(), Signal::SIGHUP);
     flight.wait_line(
         t1,
         &["reloaded the launch: restarting plant, attitude, logger"],
@@ -815,7 +805,7 @@ fn a_wall_clock_jump_changes_nothing() {
     let up = settled(&flight);
     // The launcher's wall clock, as its log line answering a SIGHUP shows it: `[launcher] <RFC 3339> …`.
     let wall_clock = || -> String {
-        let t = signal(flight.pid(), libc::SIGHUP);
+        let t = signal(flight.pid(), Signal::SIGHUP);
         let (_, line) = flight.wait_text(
             t,
             &["[launcher]", "reloaded the launch: nothing"],

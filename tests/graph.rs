@@ -95,7 +95,7 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
     let child = spawn_run("killls", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "position");
     std::thread::sleep(Duration::from_millis(500));
-    signal(pid, libc::SIGKILL);
+    signal(pid, Signal::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -114,7 +114,7 @@ fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
     let child = spawn_run("sigint", &dir, &["--duration", "100"]);
     wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(500));
-    signal(child.id(), libc::SIGINT);
+    signal(child.id(), Signal::SIGINT);
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -253,7 +253,7 @@ fn a_killed_logger_leaves_a_readable_log() {
     let child = spawn_run("killlog", &dir, &["--duration", "100"]);
     let pid = wait_for_node(&dir, "logger");
     std::thread::sleep(Duration::from_millis(1500));
-    signal(pid, libc::SIGKILL);
+    signal(pid, Signal::SIGKILL);
     let out = child.wait_with_output().unwrap();
     assert_eq!(
         out.status.code(),
@@ -298,7 +298,7 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
         node_pid(&dir, "plant").is_some(),
         "the first run must go on"
     );
-    signal(first.id(), libc::SIGINT);
+    signal(first.id(), Signal::SIGINT);
     let _ = first.wait_with_output().unwrap();
     assert_clean("dup", &dir);
     assert!(

@@ -367,7 +367,7 @@ fn an_emulator_restart_is_detected_and_handled() {
         Duration::from_secs(20),
     );
     std::thread::sleep(Duration::from_secs(4));
-    let killed = signal(wait_for_node(&dir, "vehicle-emulator"), libc::SIGKILL);
+    let killed = signal(wait_for_node(&dir, "vehicle-emulator"), Signal::SIGKILL);
     let seen = flight.wait_line(killed, &["the vehicle restarted"], Duration::from_secs(15));
     let landed = flight.land();
     let summary = landed.summary();

@@ -2,6 +2,8 @@
 //! the vehicle link that stands in for the plant (`vehicle`, `link`, `line`). docs/zenoh.md
 //! documents the wire contract for ground stations, docs/hil.md the one for vehicles.
 
+#![forbid(unsafe_code)]
+
 pub mod command;
 pub mod gateway;
 pub mod health;

@@ -1,6 +1,8 @@
 //! `hil-bridge`: the gateway, or the vehicle link in the plant's place, as a stand-alone
 //! process attached to a running graph.
 
+#![forbid(unsafe_code)]
+
 use clap::{Args, Parser, Subcommand};
 use skyloop_hil_bridge::{gateway, vehicle};
 use skyloop_types::Config;

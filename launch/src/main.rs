@@ -1,5 +1,8 @@
 //! `skyloop`: fly the paper's controller and its baselines on the paper's scenario.
 
+// The one unsafe call of the command line is wrapped once, in `sys`; nowhere else.
+#![deny(unsafe_code)]
+
 use skyloop::{figures, output, sim, sweep, table2};
 
 use std::path::PathBuf;
@@ -425,8 +428,8 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     use skyloop::bench::{BenchOptions, Plan, run};
     // The graphs' start-up lines would bury the table; warnings and errors still show.
     if std::env::var_os("RUST_LOG").is_none() {
-        // SAFETY: no other thread exists yet; the bench's peers and nodes inherit the variable.
-        unsafe { std::env::set_var("RUST_LOG", "warn") };
+        // The bench's peers and nodes inherit the variable.
+        sys::set_rust_log_while_single_threaded("warn");
     }
     skyloop_runtime::init_tracing("bench");
     let mut launch = skyloop::graph::launchfile::Launch::load(a.file.as_deref())?;
@@ -462,4 +465,16 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
         println!("\nwrote {}", a.out.display());
     }
     Ok(())
+}
+
+#[allow(unsafe_code)]
+mod sys {
+    /// Sets RUST_LOG for this process and the ones it starts. Only for `cmd_bench`, its one
+    /// caller, before it starts any thread.
+    pub(super) fn set_rust_log_while_single_threaded(filter: &str) {
+        // SAFETY: setting the environment races with any other thread reading it (getenv in
+        // libc, std::env). Its caller runs before tracing, the bench or any runtime exists,
+        // on the main thread, with no other thread yet.
+        unsafe { std::env::set_var("RUST_LOG", filter) };
+    }
 }

@@ -4,6 +4,8 @@
 //! Samples are plain `#[repr(C)]` arrays of numbers so that a process in any language
 //! can read them; the cores convert them to nalgebra types at their edge.
 
+#![forbid(unsafe_code)]
+
 pub mod config;
 pub mod convert;
 pub mod params;

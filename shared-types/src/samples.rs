@@ -279,29 +279,3 @@ const _: () = {
     assert!(size_of::<LinkStatus>() == 32 + 8 + 7 * 8 + 4 * 8);
     assert!(size_of::<GuidanceCommand>() == 32 + 8 + 4 * 8 + 8 + 8);
 };
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn type_names_are_explicit_and_versioned() {
-        // SAFETY: type_name only returns the name given by the derive.
-        let names = unsafe {
-            [
-                VehicleState::type_name(),
-                Wind::type_name(),
-                Reference::type_name(),
-                AttitudeSetpoint::type_name(),
-                ActuatorCommand::type_name(),
-                ControllerStatus::type_name(),
-                Heartbeat::type_name(),
-                GuidanceCommand::type_name(),
-                LinkStatus::type_name(),
-            ]
-        };
-        for n in names {
-            assert!(n.starts_with("skyloop::") && n.ends_with("@v1"), "{n}");
-        }
-    }
-}

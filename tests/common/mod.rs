@@ -9,6 +9,9 @@ use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+pub use nix::sys::signal::Signal;
+use nix::sys::signal::kill;
+use nix::unistd::Pid;
 use serde_json::Value;
 
 pub fn skyloop() -> Command {
@@ -151,15 +154,11 @@ pub fn spawn_run(vehicle: &str, dir: &Path, args: &[&str]) -> Child {
 
 /// Sends `signal` to `pid` at once (kill(2), no helper process), and returns when: the start
 /// of a fault, for timing what follows.
-pub fn signal(pid: u32, signal: i32) -> u64 {
+pub fn signal(pid: u32, signal: Signal) -> u64 {
     let t = now_ns();
-    // SAFETY: kill(2) with a pid of this test's run.
-    assert_eq!(
-        unsafe { libc::kill(pid as i32, signal) },
-        0,
-        "kill({pid}, {signal}): {}",
-        std::io::Error::last_os_error()
-    );
+    if let Err(e) = kill(Pid::from_raw(pid as i32), signal) {
+        panic!("kill({pid}, {signal}): {}", std::io::Error::from(e));
+    }
     t
 }
 

@@ -1,5 +1,5 @@
 //! A pseudo-terminal pair, and the few system calls the relay makes on it. Everything here that
-//! touches the OS is in this file, so the relay is safe code.
+//! touches the OS is in this file, and goes through nix's safe wrappers.
 //!
 //! Linux's ptys, as they matter here (measured on 6.x kernels):
 //! - reading the master once no slave fd is open fails with EIO and poll reports POLLHUP at once
@@ -11,16 +11,19 @@
 //!   before writes return EAGAIN) and are handed to the next opener unless it flushes (Zenoh's
 //!   serial link does `tcflush` when it opens).
 
-use std::ffi::CStr;
 use std::io;
-use std::os::fd::{AsFd, AsRawFd, BorrowedFd, FromRawFd, OwnedFd};
-use std::os::unix::ffi::OsStrExt;
+use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
 use std::path::{Path, PathBuf};
-use std::ptr;
 use std::time::Duration;
 
-/// Room for a slave's name: `/dev/pts/N`, far shorter; ptsname_r reports ERANGE if not.
-const PATH_BUFFER: usize = 64;
+use nix::fcntl::{FcntlArg, FdFlag, OFlag, fcntl};
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+use nix::sys::time::TimeSpec;
+
+/// The longest ppoll timeout asked for: fits a `time_t` of any width, and a longer wait is
+/// not one anybody could tell apart.
+const LONGEST_WAIT_S: u64 = i32::MAX as u64;
 
 /// One pseudo-terminal: the master the relay reads and writes, and a slave fd held open for the
 /// life of the pair (see the module docs). Both are closed on drop.
@@ -37,16 +40,17 @@ impl Pty {
     /// master non-blocking, both close-on-exec so the launcher's child processes do not inherit
     /// them (a child holding the master would keep the line alive after the relay is gone).
     pub fn open() -> io::Result<Pty> {
-        let (master, slave) = open_pair()?;
-        for fd in [master.as_fd(), slave.as_fd()] {
-            set_fd_flag(fd, libc::FD_CLOEXEC)?;
+        let pair = nix::pty::openpty(None, None)?;
+        for fd in [pair.master.as_fd(), pair.slave.as_fd()] {
+            set_close_on_exec(fd)?;
         }
-        set_raw(slave.as_fd())?;
-        set_nonblocking(master.as_fd())?;
-        let path = slave_path(master.as_fd())?;
+        set_raw(pair.slave.as_fd())?;
+        set_nonblocking(pair.master.as_fd())?;
+        // The slave's own name, not openpty's: that buffer has no length.
+        let path = nix::unistd::ttyname(pair.slave.as_fd())?;
         Ok(Pty {
-            master,
-            _slave: slave,
+            master: pair.master,
+            _slave: pair.slave,
             path,
         })
     }
@@ -61,94 +65,34 @@ impl Pty {
     }
 }
 
-fn check(rc: libc::c_int) -> io::Result<libc::c_int> {
-    if rc < 0 {
-        Err(io::Error::last_os_error())
-    } else {
-        Ok(rc)
-    }
-}
-
-fn check_size(n: libc::ssize_t) -> io::Result<usize> {
-    usize::try_from(n).map_err(|_| io::Error::last_os_error())
-}
-
-fn open_pair() -> io::Result<(OwnedFd, OwnedFd)> {
-    let (mut master, mut slave): (libc::c_int, libc::c_int) = (-1, -1);
-    // SAFETY: openpty writes one fd into each of the two valid, exclusively borrowed ints. The
-    // name, termios and winsize pointers are null, which openpty takes as "not wanted" (its name
-    // buffer has no length, so the path is asked for with ptsname_r instead).
-    check(unsafe {
-        libc::openpty(
-            &mut master,
-            &mut slave,
-            ptr::null_mut(),
-            ptr::null(),
-            ptr::null(),
-        )
-    })?;
-    // SAFETY: openpty succeeded, so both are open fds that nothing else owns; each is wrapped once.
-    Ok(unsafe { (OwnedFd::from_raw_fd(master), OwnedFd::from_raw_fd(slave)) })
-}
-
-fn set_fd_flag(fd: BorrowedFd<'_>, flag: libc::c_int) -> io::Result<()> {
-    // SAFETY: F_GETFD/F_SETFD on an fd that `fd` keeps open; no pointers are passed.
-    unsafe {
-        let flags = check(libc::fcntl(fd.as_raw_fd(), libc::F_GETFD))?;
-        check(libc::fcntl(fd.as_raw_fd(), libc::F_SETFD, flags | flag))?;
-    }
+fn set_close_on_exec(fd: BorrowedFd<'_>) -> io::Result<()> {
+    let flags = FdFlag::from_bits_retain(fcntl(fd, FcntlArg::F_GETFD)?);
+    fcntl(fd, FcntlArg::F_SETFD(flags | FdFlag::FD_CLOEXEC))?;
     Ok(())
 }
 
 fn set_nonblocking(fd: BorrowedFd<'_>) -> io::Result<()> {
-    // SAFETY: F_GETFL/F_SETFL on an fd that `fd` keeps open; no pointers are passed.
-    unsafe {
-        let flags = check(libc::fcntl(fd.as_raw_fd(), libc::F_GETFL))?;
-        check(libc::fcntl(
-            fd.as_raw_fd(),
-            libc::F_SETFL,
-            flags | libc::O_NONBLOCK,
-        ))?;
-    }
+    let flags = OFlag::from_bits_retain(fcntl(fd, FcntlArg::F_GETFL)?);
+    fcntl(fd, FcntlArg::F_SETFL(flags | OFlag::O_NONBLOCK))?;
     Ok(())
 }
 
 /// Raw mode (cfmakeraw) on the tty behind `fd`: bytes pass as they are, both ways.
 pub(crate) fn set_raw(fd: BorrowedFd<'_>) -> io::Result<()> {
-    // SAFETY: termios is plain old data; all zeroes is a valid value, overwritten by tcgetattr.
-    let mut termios: libc::termios = unsafe { std::mem::zeroed() };
-    // SAFETY: tcgetattr fills the termios we own through a valid pointer; the fd is open.
-    check(unsafe { libc::tcgetattr(fd.as_raw_fd(), &mut termios) })?;
-    // SAFETY: cfmakeraw only edits the flags of the termios it is given, a valid local.
-    unsafe { libc::cfmakeraw(&mut termios) };
-    // SAFETY: tcsetattr reads the termios through a valid pointer; the fd is open.
-    check(unsafe { libc::tcsetattr(fd.as_raw_fd(), libc::TCSANOW, &termios) })?;
+    let mut termios = tcgetattr(fd)?;
+    cfmakeraw(&mut termios);
+    tcsetattr(fd, SetArg::TCSANOW, &termios)?;
     Ok(())
-}
-
-fn slave_path(master: BorrowedFd<'_>) -> io::Result<PathBuf> {
-    let mut name = [0 as libc::c_char; PATH_BUFFER];
-    // SAFETY: ptsname_r writes a NUL-terminated name of at most `name.len()` bytes into the
-    // buffer we own, or fails without writing past it.
-    let rc = unsafe { libc::ptsname_r(master.as_raw_fd(), name.as_mut_ptr(), name.len()) };
-    if rc != 0 {
-        return Err(io::Error::from_raw_os_error(rc));
-    }
-    // SAFETY: on success the buffer holds a NUL-terminated string, and it outlives the borrow.
-    let name = unsafe { CStr::from_ptr(name.as_ptr()) };
-    Ok(PathBuf::from(std::ffi::OsStr::from_bytes(name.to_bytes())))
 }
 
 /// Reads what `fd` has without blocking; `ErrorKind::WouldBlock` if nothing.
 pub(crate) fn read(fd: BorrowedFd<'_>, buf: &mut [u8]) -> io::Result<usize> {
-    // SAFETY: read writes at most `buf.len()` bytes into the buffer we borrow mutably; the fd is open.
-    check_size(unsafe { libc::read(fd.as_raw_fd(), buf.as_mut_ptr().cast(), buf.len()) })
+    Ok(nix::unistd::read(fd, buf)?)
 }
 
 /// Writes what `fd` takes without blocking (possibly part of `buf`); `WouldBlock` if nothing.
 pub(crate) fn write(fd: BorrowedFd<'_>, buf: &[u8]) -> io::Result<usize> {
-    // SAFETY: write reads at most `buf.len()` bytes from the buffer we borrow; the fd is open.
-    check_size(unsafe { libc::write(fd.as_raw_fd(), buf.as_ptr().cast(), buf.len()) })
+    Ok(nix::unistd::write(fd, buf)?)
 }
 
 /// What `wait` found ready.
@@ -167,41 +111,40 @@ pub(crate) fn wait(
     write_fd: Option<BorrowedFd<'_>>,
     timeout: Duration,
 ) -> io::Result<Ready> {
-    let mut fds = [libc::pollfd {
-        fd: -1,
-        events: 0,
-        revents: 0,
-    }; 2];
-    let mut n = 0;
-    for (fd, events) in [(read_fd, libc::POLLIN), (write_fd, libc::POLLOUT)] {
-        if let Some(fd) = fd {
-            fds[n] = libc::pollfd {
-                fd: fd.as_raw_fd(),
-                events,
-                revents: 0,
-            };
-            n += 1;
+    let read = read_fd.map(|fd| PollFd::new(fd, PollFlags::POLLIN));
+    let write = write_fd.map(|fd| PollFd::new(fd, PollFlags::POLLOUT));
+    let (mut both, mut one);
+    let fds: &mut [PollFd<'_>] = match (read, write) {
+        (Some(read), Some(write)) => {
+            both = [read, write];
+            &mut both
         }
-    }
-    let ts = libc::timespec {
-        tv_sec: libc::time_t::try_from(timeout.as_secs()).unwrap_or(libc::time_t::MAX),
-        // Below 10^9, so it fits a c_long of any width.
-        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+        (Some(fd), None) | (None, Some(fd)) => {
+            one = [fd];
+            &mut one
+        }
+        (None, None) => &mut [],
     };
-    // SAFETY: `fds` is a valid array of at least `n` pollfds that ppoll may update; `ts` is a
-    // valid timespec; a null signal mask leaves the thread's mask as it is.
-    match check(unsafe { libc::ppoll(fds.as_mut_ptr(), n as libc::nfds_t, &ts, ptr::null()) }) {
-        Err(e) if e.kind() == io::ErrorKind::Interrupted => return Ok(Ready::default()),
+    let timeout = Duration::new(
+        timeout.as_secs().min(LONGEST_WAIT_S),
+        timeout.subsec_nanos(),
+    );
+    // No signal mask: the thread's stays as it is.
+    match ppoll(fds, Some(TimeSpec::from_duration(timeout)), None) {
+        Err(nix::errno::Errno::EINTR) => return Ok(Ready::default()),
         other => other?,
     };
     let mut ready = Ready::default();
-    for fd in &fds[..n] {
-        if fd.events & libc::POLLIN != 0
-            && fd.revents & (libc::POLLIN | libc::POLLHUP | libc::POLLERR) != 0
+    for fd in fds.iter() {
+        let revents = fd.revents().unwrap_or(PollFlags::empty());
+        if fd.events().contains(PollFlags::POLLIN)
+            && revents.intersects(PollFlags::POLLIN | PollFlags::POLLHUP | PollFlags::POLLERR)
         {
             ready.readable = true;
         }
-        if fd.events & libc::POLLOUT != 0 && fd.revents & (libc::POLLOUT | libc::POLLERR) != 0 {
+        if fd.events().contains(PollFlags::POLLOUT)
+            && revents.intersects(PollFlags::POLLOUT | PollFlags::POLLERR)
+        {
             ready.writable = true;
         }
     }
@@ -211,7 +154,6 @@ pub(crate) fn wait(
 /// A peer's end: what a vehicle emulator or the bridge does with the slave path, here for tests.
 #[cfg(test)]
 pub(crate) mod peer {
-    use std::ffi::CString;
     use std::time::Instant;
 
     use super::*;
@@ -224,12 +166,8 @@ pub(crate) mod peer {
     const READ_CHUNK: usize = 4096;
 
     pub fn open(path: &Path) -> io::Result<OwnedFd> {
-        let c_path = CString::new(path.as_os_str().as_bytes()).map_err(io::Error::other)?;
-        let flags = libc::O_RDWR | libc::O_NOCTTY | libc::O_NONBLOCK | libc::O_CLOEXEC;
-        // SAFETY: `c_path` is a valid NUL-terminated string that outlives the call.
-        let fd = check(unsafe { libc::open(c_path.as_ptr(), flags) })?;
-        // SAFETY: open succeeded, so `fd` is an open fd that nothing else owns.
-        let fd = unsafe { OwnedFd::from_raw_fd(fd) };
+        let flags = OFlag::O_RDWR | OFlag::O_NOCTTY | OFlag::O_NONBLOCK | OFlag::O_CLOEXEC;
+        let fd = nix::fcntl::open(path, flags, nix::sys::stat::Mode::empty())?;
         set_raw(fd.as_fd())?;
         Ok(fd)
     }

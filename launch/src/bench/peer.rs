@@ -4,7 +4,6 @@
 //! dies with the bench (PR_SET_PDEATHSIG). The bench kills whatever is left on every path.
 
 use std::io::{BufRead, BufReader, Read, Write};
-use std::os::unix::process::CommandExt;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -84,13 +83,8 @@ impl Peer {
             .arg(serde_json::to_string(spec)?)
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
-        // SAFETY: prctl is async-signal-safe; the peer dies with the bench, never orphaned.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
+        // The peer dies with the bench, never orphaned.
+        crate::sys::terminate_with_parent(&mut cmd);
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting bench peer {}", spec.name))?;

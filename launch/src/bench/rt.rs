@@ -6,7 +6,12 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 
+use nix::sched::{CpuSet, sched_setaffinity};
+use nix::sys::mman::{MlockAllFlags, mlockall};
+use nix::unistd::Pid;
 use serde::{Deserialize, Serialize};
+
+use crate::sys::{self, Policy};
 
 /// SCHED_FIFO priority of the measuring processes: above every SCHED_OTHER task, below the
 /// kernel's own real-time threads (watchdogs and migration run at 99).
@@ -36,11 +41,10 @@ impl RtStatus {
 const GRANTED: &str = "granted";
 const NOT_ASKED: &str = "not asked";
 
-fn outcome(rc: libc::c_int) -> String {
-    if rc == 0 {
-        GRANTED.into()
-    } else {
-        format!("refused: {}", std::io::Error::last_os_error())
+fn outcome(result: nix::Result<()>) -> String {
+    match result {
+        Ok(()) => GRANTED.into(),
+        Err(e) => format!("refused: {}", std::io::Error::from(e)),
     }
 }
 
@@ -51,34 +55,27 @@ pub fn cpus() -> usize {
 
 /// Pins the calling thread to `cpu`.
 fn pin(cpu: usize) -> String {
-    // SAFETY: a zeroed cpu_set_t is empty; CPU_SET stays inside it for cpu < CPU_SETSIZE.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        libc::CPU_SET(cpu % libc::CPU_SETSIZE as usize, &mut set);
-        outcome(libc::sched_setaffinity(
-            0,
-            size_of::<libc::cpu_set_t>(),
-            &set,
-        ))
-    }
+    let mut set = CpuSet::new();
+    // The calling thread is pid 0.
+    outcome(
+        set.set(cpu % CpuSet::count())
+            .and_then(|()| sched_setaffinity(Pid::from_raw(0), &set)),
+    )
 }
 
 /// Sets the calling thread's policy (threads and children created later inherit it).
-fn set_policy(policy: libc::c_int, priority: i32) -> String {
-    let param = libc::sched_param {
-        sched_priority: priority,
-    };
-    // SAFETY: sched_setscheduler on the calling thread (pid 0) with a valid parameter.
-    outcome(unsafe { libc::sched_setscheduler(0, policy, &param) })
+fn set_policy(policy: Policy, priority: i32) -> String {
+    outcome(sys::set_scheduler(policy, priority))
 }
 
 /// Applies SCHED_FIFO, mlockall and (with `cpu`) pinning to the calling process's thread, and
 /// reports each outcome. Refusals (no CAP_SYS_NICE, RLIMIT_MEMLOCK, a restricted cpuset) are
 /// reported, never fatal.
 pub fn apply(process: &str, cpu: Option<usize>) -> RtStatus {
-    let sched_fifo = set_policy(libc::SCHED_FIFO, FIFO_PRIORITY);
-    // SAFETY: mlockall has no memory-safety preconditions.
-    let mlockall = outcome(unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) });
+    let sched_fifo = set_policy(Policy::Fifo, FIFO_PRIORITY);
+    let mlockall = outcome(mlockall(
+        MlockAllFlags::MCL_CURRENT | MlockAllFlags::MCL_FUTURE,
+    ));
     let pinning = cpu.map_or(NOT_ASKED.into(), pin);
     RtStatus {
         process: process.into(),
@@ -98,7 +95,7 @@ pub struct FifoGuard {
 impl FifoGuard {
     /// SCHED_FIFO only: mlockall is not inherited across `exec`, and the nodes stay unpinned.
     pub fn new(process: &str) -> Self {
-        let sched_fifo = set_policy(libc::SCHED_FIFO, FIFO_PRIORITY);
+        let sched_fifo = set_policy(Policy::Fifo, FIFO_PRIORITY);
         Self {
             status: RtStatus {
                 process: process.into(),
@@ -113,7 +110,7 @@ impl FifoGuard {
 
 impl Drop for FifoGuard {
     fn drop(&mut self) {
-        set_policy(libc::SCHED_OTHER, 0);
+        set_policy(Policy::Other, 0);
     }
 }
 
@@ -132,7 +129,7 @@ impl Hog {
         let thread = std::thread::Builder::new()
             .name("cpu-hog".into())
             .spawn(move || {
-                set_policy(libc::SCHED_OTHER, 0);
+                set_policy(Policy::Other, 0);
                 pin(cpu);
                 let mut x = 0u64;
                 while !flag.load(Ordering::Relaxed) {

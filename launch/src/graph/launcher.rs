@@ -1,13 +1,15 @@
 //! `skyloop run`: starts every node of a launch file as its own process, shows progress,
 //! supervises the children, and cleans up the run's shared memory whatever happens.
 
-use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
+use anyhow::{Context, anyhow, bail};
+use nix::fcntl::{Flock, FlockArg};
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
 use skyloop_hil_bridge::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
 use skyloop_runtime::{
@@ -107,25 +109,9 @@ pub struct Supervisor {
 }
 
 /// SIGHUP asks the launcher to re-read its launch file (`Supervisor::reload_with`).
-static RELOAD_REQUESTED: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_hangup(_: libc::c_int) {
-    RELOAD_REQUESTED.store(true, Ordering::SeqCst);
-}
-
 fn install_reload_handler() -> anyhow::Result<()> {
-    // SAFETY: a zeroed sigaction with our handler; the handler only stores an atomic. Children
-    // get the default action back on exec.
-    let mut action: libc::sigaction = unsafe { std::mem::zeroed() };
-    action.sa_sigaction = on_hangup as extern "C" fn(libc::c_int) as usize;
-    action.sa_flags = libc::SA_RESTART;
-    if unsafe { libc::sigaction(libc::SIGHUP, &action, std::ptr::null_mut()) } != 0 {
-        bail!(
-            "installing the SIGHUP handler: {}",
-            std::io::Error::last_os_error()
-        );
-    }
-    Ok(())
+    crate::sys::install_hangup_handler()
+        .map_err(|e| anyhow!("installing the SIGHUP handler: {}", std::io::Error::from(e)))
 }
 
 /// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
@@ -133,30 +119,28 @@ fn install_reload_handler() -> anyhow::Result<()> {
 /// the run ends; the kernel releases it too if the launcher dies.
 struct VehicleLock {
     path: PathBuf,
-    _file: std::fs::File,
+    _file: Flock<std::fs::File>,
 }
 
 impl VehicleLock {
     fn acquire(vehicle: &str) -> anyhow::Result<Self> {
         use std::io::Write;
-        use std::os::fd::AsRawFd;
         let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
-        let mut file = std::fs::OpenOptions::new()
+        let file = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
             .read(true)
             .write(true)
             .open(&path)
             .with_context(|| format!("opening {}", path.display()))?;
-        // SAFETY: flock on a file descriptor we own.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let Ok(mut file) = Flock::lock(file, FlockArg::LockExclusiveNonblock) else {
             let holder = std::fs::read_to_string(&path).unwrap_or_default();
             bail!(
                 "vehicle {vehicle:?} is already flown by another launcher (pid {}; lock {}): one launcher per vehicle",
                 holder.trim(),
                 path.display()
             );
-        }
+        };
         file.set_len(0)?;
         write!(file, "{}", std::process::id())?;
         Ok(Self { path, _file: file })
@@ -177,11 +161,9 @@ fn describe(status: ExitStatus) -> String {
     }
 }
 
-fn terminate(child: &mut Child, signal: i32) {
-    // SAFETY: kill(2) on our own child's pid; a stale pid at worst gets ESRCH.
-    unsafe {
-        libc::kill(child.id() as i32, signal);
-    }
+fn terminate(child: &mut Child, signal: Signal) {
+    // A child that already ended (ESRCH) has nothing left to stop.
+    let _ = kill(Pid::from_raw(child.id() as i32), signal);
 }
 
 impl Supervisor {
@@ -309,14 +291,7 @@ impl Supervisor {
             .env(ENV_LAUNCH, &self.launch_path)
             .stdin(Stdio::null())
             .stdout(Stdio::null());
-        // SAFETY: prctl is async-signal-safe; it makes the child die with the launcher, so no
-        // orphan outlives a launcher that was itself killed.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
-                Ok(())
-            });
-        }
+        crate::sys::terminate_with_parent(&mut cmd);
         cmd.spawn().with_context(|| {
             format!(
                 "starting {:?}",
@@ -392,7 +367,7 @@ impl Supervisor {
             if shutdown_requested() {
                 bail!("interrupted: stopped every node");
             }
-            if RELOAD_REQUESTED.swap(false, Ordering::SeqCst) {
+            if crate::sys::take_hangup() {
                 self.reload();
             }
             self.check_children(plant_ticks)?;
@@ -530,7 +505,7 @@ impl Supervisor {
         {
             if let Some(c) = node.child.as_mut() {
                 node.reloading = true;
-                terminate(c, libc::SIGTERM);
+                terminate(c, Signal::SIGTERM);
             }
         }
         Ok(restart)
@@ -623,7 +598,7 @@ impl Supervisor {
     fn stop_all(&mut self) {
         for n in &mut self.nodes {
             if let Some(c) = n.child.as_mut() {
-                terminate(c, libc::SIGTERM);
+                terminate(c, Signal::SIGTERM);
             }
         }
         let deadline = Instant::now() + GRACE;
@@ -634,7 +609,7 @@ impl Supervisor {
                 }
                 if c.try_wait().ok().flatten().is_none() {
                     tracing::warn!(node = %n.spec.kind, "did not stop within {GRACE:?}: SIGKILL");
-                    terminate(c, libc::SIGKILL);
+                    terminate(c, Signal::SIGKILL);
                     let _ = c.wait();
                 }
             }

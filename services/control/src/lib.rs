@@ -5,6 +5,8 @@
 //! A controller is a position law (state and reference to thrust and desired attitude)
 //! paired with an attitude law (state and desired attitude to torque).
 
+#![forbid(unsafe_code)]
+
 pub mod baselines;
 pub mod ii_attitude;
 pub mod iibsmc;

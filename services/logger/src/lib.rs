@@ -2,6 +2,8 @@
 //! figures, the tracking metrics, and the summary that `skyloop sim`, `skyloop run` and
 //! `skyloop report` print alike.
 
+#![forbid(unsafe_code)]
+
 pub mod error;
 pub mod mcap_log;
 pub mod metrics;

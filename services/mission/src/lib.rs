@@ -17,6 +17,8 @@
 //!   between the hover point and that curve point (e.g. a different altitude) is blended
 //!   out with `(1 − s(τ))`. The ramp covers half a lap; afterwards the curve is periodic.
 
+#![forbid(unsafe_code)]
+
 pub mod guidance;
 
 use std::f64::consts::TAU;

@@ -36,6 +36,8 @@
 //! `(h_s/2)(ω(t) − ω(0))` that tilts `L` by ~2e-4 at 1 kHz, the rotational twin of the free-fall
 //! offset `½ g h_s t`. `tests/physics.rs` measures all three schemes.
 
+#![forbid(unsafe_code)]
+
 mod rotors;
 
 pub use rotors::Mixer;

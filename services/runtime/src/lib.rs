@@ -48,6 +48,9 @@
 //! }
 //! ```
 
+// What nix and iceoryx2 leave unsafe is wrapped once, in `sys`; nowhere else.
+#![deny(unsafe_code)]
+
 mod clock;
 mod error;
 mod heartbeat;
@@ -58,6 +61,9 @@ pub mod names;
 mod ports;
 mod runtime;
 mod shutdown;
+pub mod signals;
+#[allow(unsafe_code)]
+mod sys;
 mod wait;
 
 pub use clock::monotonic_ns;

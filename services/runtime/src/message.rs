@@ -24,8 +24,7 @@ impl<T: ZeroCopySend + Copy + Debug + HasHeader + 'static> Message for T {}
 
 /// The explicit, versioned type name of a sample, e.g. `skyloop::VehicleState@v1`.
 pub fn type_name<T: Message>() -> &'static str {
-    // SAFETY: the derive's `type_name` returns the name given in `#[type_name(...)]`, nothing else.
-    unsafe { <T as ZeroCopySend>::type_name() }
+    crate::sys::zero_copy_type_name::<T>()
 }
 
 macro_rules! header_first {
@@ -68,6 +67,26 @@ mod tests {
 
     fn seq_of<T: HasHeader>(s: &T) -> u64 {
         s.header().seq
+    }
+
+    /// Checked here, not in shared-types, because iceoryx2's `type_name` is unsafe to call and
+    /// this crate's `type_name` is its one safe wrapper.
+    #[test]
+    fn type_names_are_explicit_and_versioned() {
+        let names = [
+            type_name::<VehicleState>(),
+            type_name::<Wind>(),
+            type_name::<Reference>(),
+            type_name::<AttitudeSetpoint>(),
+            type_name::<ActuatorCommand>(),
+            type_name::<ControllerStatus>(),
+            type_name::<Heartbeat>(),
+            type_name::<GuidanceCommand>(),
+            type_name::<LinkStatus>(),
+        ];
+        for n in names {
+            assert!(n.starts_with("skyloop::") && n.ends_with("@v1"), "{n}");
+        }
     }
 
     #[test]

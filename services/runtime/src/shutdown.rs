@@ -24,16 +24,23 @@
 //! `Child::wait`) are restarted rather than failing with `EINTR`; `epoll_wait` is never
 //! restarted by the kernel, so waits still return and re-check the flag.
 
+use std::ffi::c_int;
+use std::os::fd::{IntoRawFd, OwnedFd};
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
+use nix::errno::Errno;
+use nix::fcntl::OFlag;
+use nix::sys::signal::{Signal, raise};
 
 use crate::error::{Result, RuntimeError};
+use crate::sys;
 
 static SHUTDOWN: AtomicBool = AtomicBool::new(false);
-/// Write end of the wake pipe, read by the signal handler (an atomic: async-signal-safe).
-static WAKE_WRITE_FD: AtomicI32 = AtomicI32::new(-1);
+/// Write end of the wake pipe. The signal handler reads it: `OnceLock::get` never blocks, and it
+/// is set before the handler is installed.
+static WAKE_WRITE: OnceLock<OwnedFd> = OnceLock::new();
 static WAKE_PIPE: OnceLock<std::result::Result<WakePipe, String>> = OnceLock::new();
 
 /// The read end of the self-pipe, attachable to an iceoryx2 WaitSet.
@@ -64,52 +71,47 @@ pub fn request_shutdown() {
 }
 
 fn wake_all() {
-    let fd = WAKE_WRITE_FD.load(Ordering::SeqCst);
-    if fd >= 0 {
-        let byte = 1u8;
-        // SAFETY: writing one byte from a valid buffer; a full pipe (EAGAIN) is fine since it
-        // is then readable already.
-        unsafe { libc::write(fd, (&byte as *const u8).cast(), 1) };
+    if let Some(fd) = WAKE_WRITE.get() {
+        // A full pipe (EAGAIN) is fine: it is then readable already.
+        let _ = nix::unistd::write(fd, &[1u8]);
     }
 }
 
-extern "C" fn on_termination_signal(signal: libc::c_int) {
-    // Only async-signal-safe calls here: atomics, write, sigaction (via signal), raise.
-    // SAFETY: __errno_location returns this thread's errno; we restore it so the
-    // interrupted code does not see our write's errno.
-    let errno = unsafe { *libc::__errno_location() };
+/// The SIGINT/SIGTERM handler. It runs wherever the signal lands, so only async-signal-safe
+/// calls here: atomics, errno, `OnceLock::get`, write, signal, raise
+/// (`sys::install_termination_handler` relies on it).
+pub(crate) extern "C" fn on_termination_signal(signal: c_int) {
+    // Restored on the way out, so the interrupted code does not see our write's errno.
+    let errno = Errno::last_raw();
     if SHUTDOWN.swap(true, Ordering::SeqCst) {
         // Second request: the process did not stop after the first, let the default act.
-        unsafe {
-            libc::signal(signal, libc::SIG_DFL);
-            libc::raise(signal);
+        if let Ok(signal) = Signal::try_from(signal) {
+            sys::restore_default_action(signal);
+            let _ = raise(signal);
         }
     }
     wake_all();
-    unsafe { *libc::__errno_location() = errno };
+    Errno::set_raw(errno);
 }
 
 fn create_pipe_and_handlers() -> std::result::Result<WakePipe, String> {
-    let mut fds = [-1 as libc::c_int; 2];
-    // SAFETY: `fds` has room for the two descriptors pipe2 writes.
-    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC | libc::O_NONBLOCK) } != 0 {
-        return Err(format!("pipe2: {}", std::io::Error::last_os_error()));
-    }
-    let read = FileDescriptor::new(fds[0]).ok_or("pipe2 returned an invalid read end")?;
-    WAKE_WRITE_FD.store(fds[1], Ordering::SeqCst);
+    let (read, write) = nix::unistd::pipe2(OFlag::O_CLOEXEC | OFlag::O_NONBLOCK)
+        .map_err(|e| format!("pipe2: {}", std::io::Error::from(e)))?;
+    // iceoryx2's descriptor owns the read end from here on.
+    let read =
+        FileDescriptor::new(read.into_raw_fd()).ok_or("pipe2 returned an invalid read end")?;
+    WAKE_WRITE
+        .set(write)
+        .map_err(|_| "the wake pipe exists already")?;
 
-    for signal in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: a zeroed sigaction is a valid starting point; we set handler, mask and flags.
-        let mut action: libc::sigaction = unsafe { std::mem::zeroed() };
-        action.sa_sigaction = on_termination_signal as extern "C" fn(libc::c_int) as usize;
-        action.sa_flags = libc::SA_RESTART;
-        unsafe { libc::sigemptyset(&mut action.sa_mask) };
-        if unsafe { libc::sigaction(signal, &action, std::ptr::null_mut()) } != 0 {
-            return Err(format!(
-                "sigaction({signal}): {}",
-                std::io::Error::last_os_error()
-            ));
-        }
+    for signal in [Signal::SIGINT, Signal::SIGTERM] {
+        sys::install_termination_handler(signal).map_err(|e| {
+            format!(
+                "sigaction({}): {}",
+                signal as c_int,
+                std::io::Error::from(e)
+            )
+        })?;
     }
     Ok(WakePipe { read })
 }

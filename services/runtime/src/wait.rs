@@ -25,10 +25,13 @@
 //! ```
 
 use std::cell::Cell;
+use std::os::fd::{AsFd, AsRawFd};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
+use nix::sys::time::TimeSpec;
+use nix::sys::timerfd::{ClockId, Expiration, TimerFd, TimerFlags, TimerSetTimeFlags};
 
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
@@ -116,6 +119,9 @@ pub const PRECISE_BELOW: Duration = Duration::from_millis(100);
 /// the level-triggered epoll awake.
 #[derive(Debug)]
 struct Timer {
+    timer: TimerFd,
+    /// The timer's fd as the WaitSet takes it. Not owning: `timer` closes it, and outlives
+    /// every attachment (a `WaitList` borrows the `Waiter` that holds both).
     fd: FileDescriptor,
     armed: Cell<bool>,
 }
@@ -130,17 +136,16 @@ impl SynchronousMultiplexing for Timer {}
 
 impl Timer {
     fn new() -> Result<Self> {
-        // SAFETY: timerfd_create has no memory-safety preconditions.
-        let raw = unsafe {
-            libc::timerfd_create(
-                libc::CLOCK_MONOTONIC,
-                libc::TFD_NONBLOCK | libc::TFD_CLOEXEC,
-            )
-        };
-        let fd = FileDescriptor::new(raw).ok_or_else(|| {
-            RuntimeError::io("creating a timerfd", std::io::Error::last_os_error())
-        })?;
+        let creating = |e: std::io::Error| RuntimeError::io("creating a timerfd", e);
+        let timer = TimerFd::new(
+            ClockId::CLOCK_MONOTONIC,
+            TimerFlags::TFD_NONBLOCK | TimerFlags::TFD_CLOEXEC,
+        )
+        .map_err(|e| creating(e.into()))?;
+        let fd = FileDescriptor::non_owning_new(timer.as_fd().as_raw_fd())
+            .ok_or_else(|| creating(std::io::Error::other("an invalid timerfd")))?;
         Ok(Self {
+            timer,
             fd,
             armed: Cell::new(false),
         })
@@ -152,26 +157,16 @@ impl Timer {
             return Ok(());
         }
         let after = after.unwrap_or(Duration::ZERO);
-        let value = libc::itimerspec {
-            it_interval: libc::timespec {
-                tv_sec: 0,
-                tv_nsec: 0,
-            },
-            it_value: libc::timespec {
-                tv_sec: after.as_secs() as libc::time_t,
-                tv_nsec: after.subsec_nanos() as libc::c_long,
-            },
+        // A zero expiry disarms, as timerfd_settime(2) takes it.
+        let armed = if after.is_zero() {
+            self.timer.unset()
+        } else {
+            self.timer.set(
+                Expiration::OneShot(TimeSpec::from_duration(after)),
+                TimerSetTimeFlags::empty(),
+            )
         };
-        // SAFETY: a valid timerfd and itimerspec; the old value is not wanted.
-        if unsafe {
-            libc::timerfd_settime(self.fd.native_handle(), 0, &value, std::ptr::null_mut())
-        } != 0
-        {
-            return Err(RuntimeError::io(
-                "arming a timerfd",
-                std::io::Error::last_os_error(),
-            ));
-        }
+        armed.map_err(|e| RuntimeError::io("arming a timerfd", e.into()))?;
         self.armed.set(!after.is_zero());
         Ok(())
     }

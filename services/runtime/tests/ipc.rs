@@ -8,10 +8,13 @@
 //! one to signal.
 
 use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
+use nix::sys::signal::{Signal, kill};
+use nix::unistd::Pid;
 use skyloop_runtime::*;
 use skyloop_types::{
     ActuatorCommand, Header, Heartbeat, Probe, VehicleState, Wind, flags, source, topics,
@@ -468,6 +471,16 @@ fn child_process_entry() {
             let outcome = inputs.wait(Duration::from_secs(60)).unwrap();
             println!("CHILD outcome {outcome:?} {}", shutdown_requested());
         }
+        // Busy outside any wait: the first SIGTERM only raises the flag, which it then ignores.
+        "stuck" => {
+            println!("CHILD ready");
+            while !shutdown_requested() {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            println!("CHILD flagged");
+            std::thread::sleep(LONG);
+            println!("CHILD still alive");
+        }
         other => panic!("unknown child role {other}"),
     }
 }
@@ -561,15 +574,32 @@ fn sigterm_wakes_a_blocked_wait_and_the_process_cleans_up() {
     let iso = Isolated::new("sigterm");
     let (mut child, mut stdout) = spawn_child("signal", &iso.prefix);
     assert_eq!(child_says(&mut stdout), "ready");
-    // SAFETY: plain kill(2) on our own child's pid.
-    assert_eq!(
-        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) },
-        0
-    );
+    let pid = Pid::from_raw(child.id() as i32);
+    assert_eq!(kill(pid, Signal::SIGTERM), Ok(()));
     assert_eq!(child_says(&mut stdout), "outcome Shutdown true");
     assert!(
         child.wait().unwrap().success(),
         "the child exits normally after SIGTERM"
     );
+    iso.finish();
+}
+
+#[test]
+fn a_second_sigterm_stops_a_process_that_ignored_the_first() {
+    let iso = Isolated::new("sigterm-twice");
+    let (mut child, mut stdout) = spawn_child("stuck", &iso.prefix);
+    assert_eq!(child_says(&mut stdout), "ready");
+    let pid = Pid::from_raw(child.id() as i32);
+    assert_eq!(kill(pid, Signal::SIGTERM), Ok(()));
+    assert_eq!(child_says(&mut stdout), "flagged");
+    assert_eq!(kill(pid, Signal::SIGTERM), Ok(()));
+    let status = child.wait().unwrap();
+    assert_eq!(
+        status.signal(),
+        Some(Signal::SIGTERM as i32),
+        "the default action ends the child: {status}"
+    );
+    // Killed, it could not remove its node; the cleanup of dead nodes does.
+    assert_eq!(cleanup_dead_nodes(&iso.prefix).unwrap().cleaned, 1);
     iso.finish();
 }

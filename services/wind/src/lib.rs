@@ -6,6 +6,8 @@
 //! Van Loan's method), so its samples have exactly the Dryden autocorrelation at every `dt`.
 //! Pure: no IPC, no I/O, no clock; one ChaCha8 stream per instance, seeded.
 
+#![forbid(unsafe_code)]
+
 mod filter;
 mod scales;
 

@@ -1,0 +1,48 @@
+//! Every `unsafe` of this crate, each with why it holds. The crate root denies `unsafe_code`
+//! and allows it here alone, so it cannot spread: what nix or iceoryx2 leave unsafe is wrapped
+//! once, in a safe function whose name says what it does.
+
+use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction, signal};
+
+/// Runs `shutdown::on_termination_signal` on `sig`, restarting interrupted system calls
+/// (`SA_RESTART`, see `shutdown`) and blocking no other signal while it runs.
+pub(crate) fn install_termination_handler(sig: Signal) -> nix::Result<()> {
+    let action = SigAction::new(
+        SigHandler::Handler(crate::shutdown::on_termination_signal),
+        SaFlags::SA_RESTART,
+        SigSet::empty(),
+    );
+    // SAFETY: the handler may interrupt any code of any thread, so it must be
+    // async-signal-safe, and it is: it touches only atomics, errno, a `OnceLock` it reads
+    // (`get` never blocks), write(2), signal(2) and raise(3); no allocation, no lock. The
+    // disposition it replaces is nobody's: iceoryx2's own signal handling is disabled (see
+    // `shutdown`), and the standard library installs no SIGINT/SIGTERM handler.
+    unsafe { sigaction(sig, &action) }.map(drop)
+}
+
+/// Gives `sig` its default action back (for a termination signal: end the process).
+/// Async-signal-safe: the termination handler calls it.
+pub(crate) fn restore_default_action(sig: Signal) {
+    // SAFETY: nix marks `signal` unsafe for the handler functions it can install; SIG_DFL
+    // runs none of our code, so there is nothing whose safety could matter. It cannot fail
+    // for a valid `Signal`, and a handler has no one to report to anyway.
+    let _ = unsafe { signal(sig, SigHandler::SigDfl) };
+}
+
+/// Has SIGXFSZ ignored, so that a write past the file-size limit (RLIMIT_FSIZE) fails with
+/// EFBIG instead of killing the process.
+pub(crate) fn ignore_file_size_signal() -> nix::Result<()> {
+    // SAFETY: as in `restore_default_action`: SIG_IGN runs none of our code. SIGXFSZ is only
+    // ever raised by the kernel for a write past the limit, which then fails with EFBIG.
+    unsafe { signal(Signal::SIGXFSZ, SigHandler::SigIgn) }.map(drop)
+}
+
+/// The explicit type name a sample's `#[derive(ZeroCopySend)]` gives it (`#[type_name(..)]`).
+pub(crate) fn zero_copy_type_name<T: iceoryx2::prelude::ZeroCopySend>() -> &'static str {
+    // SAFETY: the precondition iceoryx2 states for `type_name` is that every type carrying
+    // this name, in every process and language, has the same memory layout. It is what the
+    // name is for: the shared-types samples are `#[repr(C)]`, their sizes are checked at
+    // compile time, and the `@vN` in the name changes with the layout (shared-types'
+    // samples.rs). Calling it only reads a `&'static str`.
+    unsafe { <T as iceoryx2::prelude::ZeroCopySend>::type_name() }
+}
