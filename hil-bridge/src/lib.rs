@@ -6,6 +6,8 @@
 //!
 //! [`wire`] and [`zenoh_config`] serve both.
 
+#![forbid(unsafe_code)]
+
 pub mod gateway;
 pub mod vehicle;
 pub mod wire;

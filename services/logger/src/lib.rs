@@ -2,6 +2,8 @@
 //! figures, the tracking metrics, and the summary that `skyloop sim`, `skyloop run` and
 //! `skyloop report` print alike. [`node`] is the logger node of a graph, [`process`] its entry.
 
+#![forbid(unsafe_code)]
+
 pub mod error;
 pub mod mcap_log;
 pub mod metrics;

@@ -53,6 +53,9 @@
 //! }
 //! ```
 
+// What nix and iceoryx2 leave unsafe is wrapped once, in `sys`; nowhere else.
+#![deny(unsafe_code)]
+
 mod clock;
 mod error;
 mod heartbeat;
@@ -68,6 +71,8 @@ pub mod shell;
 mod shutdown;
 pub mod signals;
 pub mod stats;
+#[allow(unsafe_code)]
+mod sys;
 pub mod topology;
 mod wait;
 

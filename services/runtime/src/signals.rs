@@ -1,16 +1,12 @@
-//! Signal dispositions a node sets for itself (termination is [`crate::shutdown`]'s).
+//! Signal dispositions a shell sets for itself, beyond the SIGINT/SIGTERM handling that
+//! [`Runtime::new`](crate::Runtime::new) installs (see [`shutdown_requested`](crate::shutdown_requested)).
 
 use crate::error::{Result, RuntimeError};
 
-/// Makes a write past a file-size limit (RLIMIT_FSIZE) fail with EFBIG, which the caller can
-/// handle, instead of killing the process by SIGXFSZ's default action.
+/// Has a write past the process's file-size limit (RLIMIT_FSIZE) fail with EFBIG, which the
+/// writer can handle, instead of SIGXFSZ's default action killing the process. Process-wide,
+/// and inherited by children.
 pub fn ignore_file_size_signal() -> Result<()> {
-    // SAFETY: sets a signal's disposition to "ignore"; no handler runs.
-    if unsafe { libc::signal(libc::SIGXFSZ, libc::SIG_IGN) } == libc::SIG_ERR {
-        return Err(RuntimeError::Io {
-            action: "ignoring SIGXFSZ".into(),
-            source: std::io::Error::last_os_error(),
-        });
-    }
-    Ok(())
+    crate::sys::ignore_file_size_signal()
+        .map_err(|e| RuntimeError::io("ignoring SIGXFSZ", e.into()))
 }

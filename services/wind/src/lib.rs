@@ -7,6 +7,8 @@
 //! The generator is pure: no IPC, no I/O, no clock; one ChaCha8 stream per instance, seeded.
 //! [`node`] puts it behind its samples, [`process`] behind shared memory.
 
+#![forbid(unsafe_code)]
+
 mod filter;
 pub mod node;
 pub mod process;
