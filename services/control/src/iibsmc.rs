@@ -1,9 +1,9 @@
 //! The I&I backstepping sliding-mode position law, eqs 25–27 (Remark 4.1), with the readings
 //! of docs/paper-notes.md: (c) `λ_T d e_2T` is `λ_T e_2T`; (b) the printed sign of the ρ term by default,
-//! the corrected derivation behind [`PositionLaw::Corrected`]; (f) `sign(s)` as `tanh(s/w)`.
+//! the corrected derivation behind [`PositionForm::Corrected`]; (f) `sign(s)` as `tanh(s/w)`.
 
 use nalgebra::Vector3;
-use skyloop_types::{IiPositionGains, PositionLaw};
+use skyloop_types::{IiPositionGains, PositionForm};
 
 use crate::reference_attitude::desired_attitude;
 use crate::{Model, PositionOutput, Reference, State};
@@ -62,12 +62,12 @@ impl IiBsmc {
             + Vector3::from(g.q2).component_mul(&e.s);
         let feedback = match g.law {
             // −(ρ² + I) e_1T − (γ − ρ) e_2T
-            PositionLaw::Printed => {
+            PositionForm::Printed => {
                 (rho.component_mul(&rho) + Vector3::repeat(1.0)).component_mul(&e.e1)
                     + (gamma - rho).component_mul(&e.e2)
             }
             // With ṡ = ë_1 + (ρ + γ) ė_1, V̇ = −(ρ+γ)‖e_1‖² − sᵀQ… needs u_eq ∋ −(ρ+γ) ė_1 − e_1.
-            PositionLaw::Corrected => (rho + gamma).component_mul(&e.e1_dot) + e.e1,
+            PositionForm::Corrected => (rho + gamma).component_mul(&e.e1_dot) + e.e1,
         };
         Vector3::z() * gravity + r.a - self.disturbance_estimate(e) - feedback - switching
     }
@@ -84,8 +84,8 @@ impl IiBsmc {
         let lambda = Vector3::from(g.lambda);
         let rho_term = Vector3::from(g.rho).component_mul(&e.e1_dot);
         let rho_term = match g.law {
-            PositionLaw::Printed => -rho_term,
-            PositionLaw::Corrected => rho_term,
+            PositionForm::Printed => -rho_term,
+            PositionForm::Corrected => rho_term,
         };
         let predicted_e2_rate =
             -Vector3::z() * gravity + u_p + self.disturbance_estimate(e) - r.a + rho_term;
@@ -134,7 +134,7 @@ mod tests {
     #[test]
     fn estimate_converges_at_the_rate_of_eq15() {
         let gains = IiPositionGains {
-            law: PositionLaw::Corrected,
+            law: PositionForm::Corrected,
             ..Default::default()
         };
         let lambda = gains.lambda[0];

@@ -17,6 +17,7 @@ pub mod node;
 pub mod process;
 pub mod quat;
 pub mod reference_attitude;
+pub mod tuning;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::{ControllerKind, Controllers};
@@ -79,6 +80,10 @@ pub struct AttitudeOutput {
     pub error: Vector3<f64>,
 }
 
+/// The outer loop of a controller: from the state and the reference to the thrust and the
+/// desired attitude (the paper's eqs 25–31 for I&I-BSMC). A law keeps its own integral or
+/// estimator states; `model` is what it believes of the vehicle now (it may be wrong, as in the
+/// scenario from 15 s), `dt` the time since its last step, s.
 pub trait PositionLaw: Send {
     fn step(
         &mut self,
@@ -89,6 +94,9 @@ pub trait PositionLaw: Send {
     ) -> PositionOutput;
 }
 
+/// The inner loop: from the state and the desired attitude and body rate to the body torque
+/// (eqs 47–49 for the I&I attitude law). Same conventions as [`PositionLaw`]; quaternions rotate
+/// body to world and rates are in the body frame.
 pub trait AttitudeLaw: Send {
     fn step(
         &mut self,

@@ -1,13 +1,13 @@
 //! Which readings of the paper (docs/paper-notes.md) a configuration flies: every reported
 //! number carries this string.
 
-use skyloop_types::{AlphaTerm, Config, PositionLaw};
+use skyloop_types::{AlphaTerm, Config, PositionForm};
 
 pub fn reading(cfg: &Config) -> String {
     let p = &cfg.controllers.iibsmc.position;
     let law = match p.law {
-        PositionLaw::Printed => "eq25-27 printed",
-        PositionLaw::Corrected => "eq25-27 corrected",
+        PositionForm::Printed => "eq25-27 printed",
+        PositionForm::Corrected => "eq25-27 corrected",
     };
     let alpha = match cfg.controllers.iibsmc.attitude.alpha_term {
         AlphaTerm::WithInertia => "eq47 alpha*J",

@@ -109,7 +109,8 @@ pub struct Runtime {
 
 impl Runtime {
     /// Creates the node (and installs the SIGINT/SIGTERM handler, see [`shutdown`]).
-    /// Creating a node also removes the resources of dead nodes of the same prefix.
+    /// It does not clean up after dead nodes of the prefix: the launcher does that, at moments
+    /// it chooses ([`crate::cleanup_dead_nodes`]).
     pub fn new(options: NodeOptions) -> Result<Self> {
         names::validate_vehicle(&options.vehicle)?;
         let config = config_for_prefix(&options.prefix)?;

@@ -67,7 +67,7 @@ impl std::str::FromStr for ControllerKind {
 /// Which printed form of eqs 10/20/25 the position law uses (docs/paper-notes.md (b)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum PositionLaw {
+pub enum PositionForm {
     /// Eqs 25–27 exactly as printed (the `-ρ ė_1T` term of eq 10); the default.
     Printed,
     /// With `ė_2T = ë_1T + ρ ė_1T`: the ρ term flips sign in eqs 25 and 27.
@@ -101,7 +101,7 @@ pub struct IiPositionGains {
     /// Width w of the boundary layer `tanh(s / w)`; not given by the paper (docs/paper-notes.md (f)): 0.5.
     pub boundary_layer: f64,
     /// Printed or corrected eqs 25–27.
-    pub law: PositionLaw,
+    pub law: PositionForm,
 }
 
 impl Default for IiPositionGains {
@@ -113,7 +113,7 @@ impl Default for IiPositionGains {
             q1: [1.6; 3],
             q2: [0.2; 3],
             boundary_layer: 0.5,
-            law: PositionLaw::Printed,
+            law: PositionForm::Printed,
         }
     }
 }

@@ -107,8 +107,8 @@ mod tests {
     use super::super::pid::rig::*;
     use super::*;
     use crate::PositionLaw as _;
-    use skyloop_types::{attitude_targets, position_targets, tuned_geometric};
 
+    use crate::tuning::{attitude_targets, position_targets, tuned_geometric};
     #[test]
     fn geometric_poles_are_the_targets() {
         let (ii, j) = tuning();

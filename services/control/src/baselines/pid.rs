@@ -3,10 +3,11 @@
 //! I&I-BSMC's position law equals inside its boundary layer. Gains: `docs/tuning.md`.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use skyloop_types::{EquivalentPidGains, IiPositionGains, PidGains, iibsmc_equivalent_pid};
+use skyloop_types::{IiPositionGains, PidGains};
 
 use crate::quat::error;
 use crate::reference_attitude::desired_attitude;
+use crate::tuning::{EquivalentPidGains, iibsmc_equivalent_pid};
 use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
 
 /// Backward difference of an error signal; zero on the first step (no history yet).
@@ -183,8 +184,9 @@ impl crate::PositionLaw for EquivalentPid {
 #[cfg(test)]
 pub(crate) mod rig {
     use nalgebra::{Complex, DMatrix, DVector, UnitQuaternion, Vector3};
-    use skyloop_types::{Cubic, IiBsmcGains};
+    use skyloop_types::IiBsmcGains;
 
+    use crate::tuning::Cubic;
     use crate::{
         AttitudeLaw, AttitudeOutput, Model, PositionLaw, PositionOutput, Reference, State,
     };
@@ -207,7 +209,7 @@ pub(crate) mod rig {
     }
 
     pub fn tuning() -> (IiBsmcGains, [f64; 3]) {
-        skyloop_types::table_i()
+        crate::tuning::table_i()
     }
 
     /// Point mass `ë = u_p − g e3 + Δ` tracking a reference at rest at the origin; `each`
@@ -521,8 +523,9 @@ mod tests {
     use super::*;
     use crate::iibsmc::IiBsmc;
     use crate::{AttitudeLaw as _, PositionLaw as _};
-    use skyloop_types::{PositionLaw as Law, attitude_targets, position_targets, tuned_pid};
+    use skyloop_types::PositionForm as Law;
 
+    use crate::tuning::{attitude_targets, position_targets, tuned_pid};
     /// Inside the boundary layer I&I-BSMC is EquivalentPid. Both see the same prescribed
     /// small-error trajectory; with x = s/w the only difference is tanh's tail,
     /// `Q1 (x − tanh x) ≈ Q1 x³/3`, entering u_p directly and, through eq 25's Δ̂̇ = −λ(u_p + …),
@@ -673,7 +676,7 @@ mod tests {
     /// The tuned cascade's loop: I&I's with a1 raised to 2√(a2 a0).
     fn pid_position_poles() -> Vec<nalgebra::Complex<f64>> {
         let t = position_targets(&tuning().0.position)[0];
-        cubic_poles(&skyloop_types::Cubic {
+        cubic_poles(&crate::tuning::Cubic {
             a1: 2.0 * (t.a2 * t.a0).sqrt(),
             ..t
         })

@@ -122,8 +122,8 @@ impl crate::AttitudeLaw for QismAttitude {
 mod tests {
     use super::super::pid::rig::*;
     use super::*;
-    use skyloop_types::{attitude_targets, position_targets, tuned_qism};
 
+    use crate::tuning::{attitude_targets, position_targets, tuned_qism};
     #[test]
     fn qism_poles_are_the_targets() {
         let (ii, j) = tuning();
@@ -153,7 +153,7 @@ mod tests {
     fn step_bound(g: &QismGains) -> f64 {
         let (c1, c0) = (g.position_slope[0], g.position_integral[0]);
         let kappa = f_position(g, c1) / c1;
-        let poles = cubic_poles(&skyloop_types::Cubic {
+        let poles = cubic_poles(&crate::tuning::Cubic {
             a2: c1 + kappa,
             a1: c0 + kappa * c1,
             a0: kappa * c0,

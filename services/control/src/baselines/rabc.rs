@@ -142,8 +142,8 @@ impl crate::AttitudeLaw for RabcAttitude {
 mod tests {
     use super::super::pid::rig::*;
     use super::*;
-    use skyloop_types::{attitude_targets, position_targets, tuned_rabc};
 
+    use crate::tuning::{attitude_targets, position_targets, tuned_rabc};
     /// ρ̂ enters only at second order (ρ̂ ∝ |z2|, times tanh(z2/w)), so the identified loop is
     /// the cubic of (c1, c2, η).
     #[test]
