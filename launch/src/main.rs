@@ -287,7 +287,7 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
     bar.finish_and_clear();
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        output::write_run(dir, &cfg, &result)?;
+        result.write(dir, &cfg)?;
         figures::paper_figures(&[&result.trace], dir)?;
     }
     if a.json {

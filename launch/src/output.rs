@@ -1,13 +1,7 @@
-//! What runs print and write: summaries as text, run folders, progress bars.
+//! What runs print: summaries as text, progress bars.
 
-use std::path::Path;
-
-use anyhow::Context;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use skyloop_logger::Summary;
-use skyloop_types::Config;
-
-use crate::sim::SimResult;
 
 /// A bar over 1000 steps on stderr; hidden when `quiet` (JSON output) or stderr is not a terminal.
 pub fn progress_bar(label: &str, quiet: bool) -> ProgressBar {
@@ -64,18 +58,4 @@ pub fn summary_text(s: &Summary) -> String {
         s.final_state_hash, s.reading
     );
     out
-}
-
-/// Writes `trace.csv`, `summary.json` and `config.toml` of one run into `dir`.
-pub fn write_run(dir: &Path, cfg: &Config, r: &SimResult) -> anyhow::Result<()> {
-    let write = |name: &str, text: String| {
-        std::fs::write(dir.join(name), text)
-            .with_context(|| format!("writing {}", dir.join(name).display()))
-    };
-    write(&format!("{}.csv", r.summary.controller), r.trace.to_csv())?;
-    write(
-        &format!("{}.summary.json", r.summary.controller),
-        serde_json::to_string_pretty(&r.summary)?,
-    )?;
-    write("config.toml", cfg.to_toml())
 }

@@ -1,7 +1,10 @@
 //! The in-process run: every core composed in one loop at the physics rate, in the order a
 //! lockstep tick of the process graph takes (state → reference, wind → position → attitude → plant).
 
+use std::path::Path;
 use std::time::Instant;
+
+use anyhow::Context;
 
 use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
@@ -20,6 +23,25 @@ pub const TRACE_RATE_HZ: f64 = 100.0;
 pub struct SimResult {
     pub summary: Summary,
     pub trace: Trace,
+}
+
+impl SimResult {
+    /// Writes `<controller>.csv`, `<controller>.summary.json` and `config.toml` into `dir`.
+    pub fn write(&self, dir: &Path, cfg: &Config) -> anyhow::Result<()> {
+        let write = |name: &str, text: String| {
+            std::fs::write(dir.join(name), text)
+                .with_context(|| format!("writing {}", dir.join(name).display()))
+        };
+        write(
+            &format!("{}.csv", self.summary.controller),
+            self.trace.to_csv(),
+        )?;
+        write(
+            &format!("{}.summary.json", self.summary.controller),
+            serde_json::to_string_pretty(&self.summary)?,
+        )?;
+        write("config.toml", cfg.to_toml())
+    }
 }
 
 /// Runs `kind` on the scenario of `cfg`. `progress` is called with the fraction done now and then.

@@ -184,7 +184,7 @@ pub fn command(
             serde_json::to_string_pretty(&table)?,
         )?;
         for r in &results {
-            crate::output::write_run(dir, &cfg, r)?;
+            r.write(dir, &cfg)?;
         }
         let traces: Vec<_> = results.iter().map(|r| &r.trace).collect();
         crate::figures::paper_figures(&traces, dir)?;

@@ -6,38 +6,8 @@ use skyloop_types::topics::Topic;
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
 use crate::names;
-use crate::ports::{Publisher, Subscriber, SubscriberOptions};
+use crate::ports::{Publisher, ServiceLimits, Subscriber, SubscriberOptions};
 use crate::shutdown;
-
-/// Sizes fixed when a topic's service is *created*. Whoever opens it later must ask for no
-/// more than these (iceoryx2 treats them as minimum requirements on open), so every process
-/// of a graph must use the same limits: the defaults are that contract.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ServiceLimits {
-    /// Samples a publisher keeps for subscribers that join late (delivered on its next
-    /// publish or `update_connections`).
-    pub history_size: usize,
-    /// Largest buffer any subscriber of the topic may ask for.
-    pub subscriber_max_buffer_size: usize,
-    pub max_subscribers: usize,
-    /// Every node publishes on the heartbeat topic, hence more than one or two.
-    pub max_publishers: usize,
-    pub max_nodes: usize,
-}
-
-impl Default for ServiceLimits {
-    fn default() -> Self {
-        Self {
-            history_size: 1,
-            // A data segment holds about max_subscribers * (buffer + 2) samples of < 200 B:
-            // ~200 kB per publisher, enough for a logger that lags 64 ticks behind.
-            subscriber_max_buffer_size: 64,
-            max_subscribers: 16,
-            max_publishers: 16,
-            max_nodes: 32,
-        }
-    }
-}
 
 /// Who this process is and which run it belongs to.
 #[derive(Debug, Clone, PartialEq, Eq)]

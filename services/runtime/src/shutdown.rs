@@ -80,7 +80,7 @@ fn wake_all() {
 /// The SIGINT/SIGTERM handler. It runs wherever the signal lands, so only async-signal-safe
 /// calls here: atomics, errno, `OnceLock::get`, write, signal, raise
 /// (`sys::install_termination_handler` relies on it).
-pub(crate) extern "C" fn on_termination_signal(signal: c_int) {
+extern "C" fn on_termination_signal(signal: c_int) {
     // Restored on the way out, so the interrupted code does not see our write's errno.
     let errno = Errno::last_raw();
     if SHUTDOWN.swap(true, Ordering::SeqCst) {
@@ -105,7 +105,7 @@ fn create_pipe_and_handlers() -> std::result::Result<WakePipe, String> {
         .map_err(|_| "the wake pipe exists already")?;
 
     for signal in [Signal::SIGINT, Signal::SIGTERM] {
-        sys::install_termination_handler(signal).map_err(|e| {
+        sys::install_termination_handler(signal, on_termination_signal).map_err(|e| {
             format!(
                 "sigaction({}): {}",
                 signal as c_int,

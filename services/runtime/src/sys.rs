@@ -4,11 +4,14 @@
 
 use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction, signal};
 
-/// Runs `shutdown::on_termination_signal` on `sig`, restarting interrupted system calls
-/// (`SA_RESTART`, see `shutdown`) and blocking no other signal while it runs.
-pub(crate) fn install_termination_handler(sig: Signal) -> nix::Result<()> {
+/// Runs `handler` (`shutdown`'s) on `sig`, restarting interrupted system calls (`SA_RESTART`,
+/// see `shutdown`) and blocking no other signal while it runs.
+pub(crate) fn install_termination_handler(
+    sig: Signal,
+    handler: extern "C" fn(nix::libc::c_int),
+) -> nix::Result<()> {
     let action = SigAction::new(
-        SigHandler::Handler(crate::shutdown::on_termination_signal),
+        SigHandler::Handler(handler),
         SaFlags::SA_RESTART,
         SigSet::empty(),
     );
