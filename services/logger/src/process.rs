@@ -159,10 +159,6 @@ impl Process for LoggerNode {
         vec![&p.progress]
     }
 
-    fn wakes_on(p: &LoggerPorts) -> Vec<&dyn Wakeable> {
-        p.tick_topics()
-    }
-
     fn late(p: &LoggerPorts) -> Vec<&dyn Wakeable> {
         p.tick_topics()
     }

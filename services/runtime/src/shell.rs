@@ -248,10 +248,6 @@ pub trait Process: Node + Sized {
     fn waits_on(_: &Self::Ports) -> Vec<&dyn Wakeable> {
         Vec::new()
     }
-    /// Real time: inputs that wake the node besides the state.
-    fn wakes_on(_: &Self::Ports) -> Vec<&dyn Wakeable> {
-        Vec::new()
-    }
     /// Lockstep: inputs read at a tick without waking the node for each sample ([`At::exact`]).
     fn late(_: &Self::Ports) -> Vec<&dyn Wakeable> {
         Vec::new()
@@ -290,13 +286,11 @@ fn react<N: Process>(
     let (launch, lockstep) = (sh.launch.clone(), sh.lockstep());
     let (mut waiter, mut late_waiter) = (Waiter::new()?, Waiter::new()?);
     let mut attached: Vec<&dyn Wakeable> = vec![state];
-    // In real time the other inputs are read without waiting; a level-triggered wait on them
-    // would spin while they hold unread samples.
-    attached.extend(if lockstep {
-        N::waits_on(ports)
-    } else {
-        N::wakes_on(ports)
-    });
+    // In real time only the state wakes a node and the other inputs are read without waiting: a
+    // level-triggered wait on them would spin while they hold samples read at the next state.
+    if lockstep {
+        attached.extend(N::waits_on(ports));
+    }
     let waits = waiter.attach(&attached)?;
     let late_ports = if lockstep { N::late(ports) } else { Vec::new() };
     let late = late_waiter.attach(&late_ports)?;
