@@ -5,8 +5,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
+use skyloop_runtime::Message;
 use skyloop_runtime::launch::{Launch, Mode};
 use skyloop_runtime::node::{Clock, Node};
+use skyloop_types::topics::Topic;
 use skyloop_types::topics::*;
 use skyloop_types::{
     ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, LinkStatus,
@@ -51,6 +53,13 @@ impl Recording {
             "{what}: {e:#}; {path} keeps what it holds up to its last complete chunk, and the flight goes on"
         );
         self.writer = None;
+    }
+
+    /// Every sample of `topic` in `samples`, in order; the topic's type is the samples'.
+    fn all<T: Message + serde::Serialize + Default>(&mut self, topic: &Topic<T>, samples: &[T]) {
+        for x in samples {
+            self.write(topic.name(), x.header(), x);
+        }
     }
 
     /// Writes the index and footer, if the recording is still going.
@@ -170,30 +179,14 @@ impl Node for LoggerNode {
         let log = &mut self.log;
         log.write(STATE.name(), &s.header, s);
         // Commands are rare and off the tick: whatever arrived goes to the log (the audit trail).
-        for x in &input.commands {
-            log.write(COMMAND.name(), &x.header, x);
-        }
-        for x in &input.wind {
-            log.write(WIND.name(), &x.header, x);
-        }
-        for x in &input.reference {
-            log.write(REFERENCE.name(), &x.header, x);
-        }
-        for x in &input.status {
-            log.write(CONTROLLER_STATUS.name(), &x.header, x);
-        }
-        for x in &input.setpoint {
-            log.write(ATTITUDE_SETPOINT.name(), &x.header, x);
-        }
-        for x in &input.attitude_status {
-            log.write(ATTITUDE_STATUS.name(), &x.header, x);
-        }
-        for x in &input.actuator {
-            log.write(ACTUATOR.name(), &x.header, x);
-        }
-        for x in &input.link {
-            log.write(LINK_STATUS.name(), &x.header, x);
-        }
+        log.all(&COMMAND, &input.commands);
+        log.all(&WIND, &input.wind);
+        log.all(&REFERENCE, &input.reference);
+        log.all(&CONTROLLER_STATUS, &input.status);
+        log.all(&ATTITUDE_SETPOINT, &input.setpoint);
+        log.all(&ATTITUDE_STATUS, &input.attitude_status);
+        log.all(&ACTUATOR, &input.actuator);
+        log.all(&LINK_STATUS, &input.link);
         if let Some(m) = input.scored {
             self.metrics.add(m.t, m.p, m.p_ref, m.thrust, m.torque);
         }
