@@ -3,7 +3,7 @@
 // The one unsafe call of the command line is wrapped once, in `sys`; nowhere else.
 #![deny(unsafe_code)]
 
-use skyloop::{figures, output, sim, sweep, table2};
+use skyloop_eval::{figures, output, sim, sweep, table2};
 
 use std::path::PathBuf;
 use std::process::ExitCode;

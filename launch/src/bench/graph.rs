@@ -166,7 +166,7 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
     let mut launch = plan.launch.clone();
     launch.mode = Mode::Lockstep;
     launch.config.scenario.duration_s = sim_s;
-    let inproc = crate::sim::run(&launch.config, launch.controller, |_| {})?;
+    let inproc = skyloop_eval::sim::run(&launch.config, launch.controller, |_| {})?;
     let (graph_wall_s, log, _) = run_graph(
         plan,
         launch,

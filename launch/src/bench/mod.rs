@@ -346,7 +346,7 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
 pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
     let before = report::Conditions::now(plan);
     let steps = steps(&plan.opts);
-    let bar = crate::output::progress_bar("bench", quiet);
+    let bar = skyloop_eval::output::progress_bar("bench", quiet);
     bar.set_length(steps.len() as u64);
     let mut results = report::Results::default();
     for (step, under_load) in steps {

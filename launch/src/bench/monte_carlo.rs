@@ -6,7 +6,7 @@ use std::time::Instant;
 use serde::Serialize;
 use skyloop_types::{Config, ControllerKind};
 
-use crate::sim::{Job, run_batch};
+use skyloop_eval::sim::{Job, run_batch};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct MonteCarlo {

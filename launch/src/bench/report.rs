@@ -377,7 +377,7 @@ impl Report {
                         format!("{}, CPU hog on the last CPU", group.title()),
                     ),
                 };
-                written.extend(crate::figures::line_plot(
+                written.extend(skyloop_eval::figures::line_plot(
                     &dir.join(stem),
                     &title,
                     "percentile (nines: 1 = p90, 2 = p99, 3 = p99.9)",

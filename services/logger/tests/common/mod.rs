@@ -186,7 +186,7 @@ pub fn write_run(
     w.finish().unwrap();
 }
 
-/// What the in-process runner computes for these samples (launch/src/sim.rs).
+/// What the in-process runner computes for these samples (eval/src/sim.rs).
 pub fn runner_result(
     ticks: &[Tick],
     last: &VehicleState,

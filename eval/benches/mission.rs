@@ -2,7 +2,7 @@
 //! RTF = 110 s / the measured time per run (criterion prints the time; the RTF is printed too).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use skyloop::sim;
+use skyloop_eval::sim;
 use skyloop_types::{Config, ControllerKind};
 
 fn mission(c: &mut Criterion) {

@@ -2,7 +2,7 @@
 //! reading and writing shared memory (the core's step plus the sample conversions). The laws
 //! alone are in `skyloop-control`'s bench, the plant and the wind in their crates'.
 //!
-//! `cargo bench -p skyloop --bench nodes`
+//! `cargo bench -p skyloop-eval --bench nodes`
 
 use std::hint::black_box;
 
