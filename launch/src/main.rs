@@ -103,7 +103,7 @@ struct BenchArgs {
     rt: bool,
     /// Only these parts (comma-separated).
     #[arg(long, value_delimiter = ',', value_name = "PART")]
-    only: Vec<skyloop::bench::Section>,
+    only: Vec<skyloop_bench::Section>,
     /// Skip the repetition of each latency case under a CPU hog.
     #[arg(long)]
     no_load: bool,
@@ -264,7 +264,7 @@ fn main() -> ExitCode {
         },
         Command::Report(a) => cmd_report(a),
         Command::Bench(a) => cmd_bench(a),
-        Command::BenchPeer { spec } => skyloop::bench::peer::run(&spec),
+        Command::BenchPeer { spec } => skyloop_bench::peer(&spec),
         Command::Config => {
             print!("{}", Config::default().to_toml());
             Ok(())
@@ -454,7 +454,7 @@ fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
-    use skyloop::bench::{BenchOptions, Plan, run};
+    use skyloop_bench::{BenchOptions, Plan, run};
     // The graphs' start-up lines would bury the table; warnings and errors still show.
     if std::env::var_os("RUST_LOG").is_none() {
         // The bench's peers and nodes inherit the variable.
@@ -487,7 +487,9 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     opts.monte_carlo_runs = a.runs.unwrap_or(opts.monte_carlo_runs);
     opts.validate()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let plan = Plan::new(opts, launch, a.out.clone());
+    let run_graph: skyloop_bench::RunGraph =
+        |launch, dir| skyloop::graph::launcher::Supervisor::prepare(launch, dir)?.run(|_| {});
+    let plan = Plan::new(opts, launch, run_graph, a.out.clone());
     let report = run(&plan, a.json)?;
     report.write(&a.out)?;
     if a.json {

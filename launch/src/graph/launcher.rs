@@ -292,7 +292,7 @@ impl Supervisor {
             .env(ENV_LAUNCH, &self.launch_path)
             .stdin(Stdio::null())
             .stdout(Stdio::null());
-        crate::sys::terminate_with_parent(&mut cmd);
+        skyloop_runtime::signals::terminate_with_parent(&mut cmd);
         cmd.spawn().with_context(|| {
             format!(
                 "starting {:?}",

@@ -2,6 +2,9 @@
 //! and allows it here alone, so it cannot spread: what nix or iceoryx2 leave unsafe is wrapped
 //! once, in a safe function whose name says what it does.
 
+use std::os::unix::process::CommandExt;
+use std::process::Command;
+
 use nix::sys::signal::{SaFlags, SigAction, SigHandler, SigSet, Signal, sigaction, signal};
 
 /// Runs `handler` (`shutdown`'s) on `sig`, restarting interrupted system calls (`SA_RESTART`,
@@ -48,4 +51,20 @@ pub(crate) fn zero_copy_type_name<T: iceoryx2::prelude::ZeroCopySend>() -> &'sta
     // compile time, and the `@vN` in the name changes with the layout (shared-types'
     // samples.rs). Calling it only reads a `&'static str`.
     unsafe { <T as iceoryx2::prelude::ZeroCopySend>::type_name() }
+}
+
+/// Has the child that `cmd` starts receive SIGTERM when the thread that starts it ends, so
+/// that no child outlives a launcher (or bench) that was itself killed.
+pub(crate) fn terminate_with_parent(cmd: &mut Command) {
+    // SAFETY: the closure runs in the forked child before exec, where the parent's other
+    // threads are gone and may have left locks held (the allocator's among them), so only
+    // async-signal-safe calls are sound there. It makes one: prctl(2), through a nix wrapper
+    // that allocates nothing and takes no lock. Its result is ignored as it always was: a
+    // child that cannot have it still runs, as an orphan if the parent dies first.
+    unsafe {
+        cmd.pre_exec(|| {
+            let _ = nix::sys::prctl::set_pdeathsig(Signal::SIGTERM);
+            Ok(())
+        });
+    }
 }

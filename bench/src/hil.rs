@@ -14,7 +14,7 @@ use super::{Case, Group, Plan, VEHICLE};
 use skyloop_runtime::stats::Latency;
 
 /// The launch file measured: the one users run.
-const LAUNCH: &str = include_str!("../../hil.toml");
+const LAUNCH: &str = include_str!("../../launch/hil.toml");
 /// Seconds of the run before the link is up (the serial session takes about one).
 const WARM_UP_S: f64 = 2.0;
 

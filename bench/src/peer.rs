@@ -1,5 +1,6 @@
-//! The bench's own processes. A peer is this binary re-run as the hidden `skyloop bench-peer
-//! SPEC` with its role as JSON; it measures, prints one JSON report line on stdout, then
+//! The bench's own processes. A peer is the `skyloop` binary re-run as the hidden `skyloop
+//! bench-peer SPEC` with its spec as JSON; what it measures is its role, which the crate root
+//! names (`Role`), so this module knows no case; it measures, prints one JSON report line on stdout, then
 //! keeps its ports open until its stdin closes (so no sample in flight is taken away), and
 //! dies with the bench (PR_SET_PDEATHSIG). The bench kills whatever is left on every path.
 
@@ -9,30 +10,21 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use skyloop_runtime::{cleanup_dead_nodes, remove_prefix_files};
 
-use super::chain::StageSpec;
-use super::floor::FloorSpec;
 use super::rt::{self, RtStatus};
 use skyloop_runtime::stats::Latency;
 
-/// What a peer does.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub enum Role {
-    FloorSource(FloorSpec),
-    FloorSink(FloorSpec),
-    Stage(StageSpec),
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct PeerSpec {
+pub struct PeerSpec<R> {
     /// Shown in errors and in the `--rt` report.
     pub name: String,
     /// `--rt`: SCHED_FIFO, mlockall and pinning to `cpu`.
     pub rt: bool,
     pub cpu: Option<usize>,
-    pub role: Role,
+    pub role: R,
 }
 
 /// Named latency series.
@@ -45,16 +37,15 @@ pub struct PeerReport {
     pub series: Series,
 }
 
-/// The peer side: `skyloop bench-peer SPEC`.
-pub fn run(spec_json: &str) -> anyhow::Result<()> {
-    let spec: PeerSpec =
+/// The peer side of `skyloop bench-peer SPEC`: `measure` does what the role says.
+pub fn serve<R: DeserializeOwned>(
+    spec_json: &str,
+    measure: impl FnOnce(&R) -> anyhow::Result<Series>,
+) -> anyhow::Result<()> {
+    let spec: PeerSpec<R> =
         serde_json::from_str(spec_json).context("reading the bench peer's spec")?;
     let rt = spec.rt.then(|| rt::apply(&spec.name, spec.cpu));
-    let series = match &spec.role {
-        Role::FloorSource(f) => super::floor::source(f)?,
-        Role::FloorSink(f) => super::floor::sink(f)?,
-        Role::Stage(s) => super::chain::stage(s)?,
-    };
+    let series = measure(&spec.role)?;
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
@@ -76,7 +67,7 @@ pub struct Peer {
 }
 
 impl Peer {
-    pub fn spawn(spec: &PeerSpec) -> anyhow::Result<Self> {
+    pub fn spawn<R: Serialize>(spec: &PeerSpec<R>) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("locating the skyloop binary")?;
         let mut cmd = Command::new(exe);
         cmd.arg("bench-peer")
@@ -84,7 +75,7 @@ impl Peer {
             .stdin(Stdio::piped())
             .stdout(Stdio::piped());
         // The peer dies with the bench, never orphaned.
-        crate::sys::terminate_with_parent(&mut cmd);
+        skyloop_runtime::signals::terminate_with_parent(&mut cmd);
         let mut child = cmd
             .spawn()
             .with_context(|| format!("starting bench peer {}", spec.name))?;

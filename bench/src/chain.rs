@@ -27,8 +27,8 @@ use skyloop_runtime::{
 use skyloop_types::topics::Topic;
 use skyloop_types::{Header, flags, source, topics};
 
-use super::peer::{Peer, Prefix, Role, Series, reports};
-use super::{Case, Group, Plan, VEHICLE};
+use super::peer::{Peer, Prefix, Series, reports};
+use super::{Case, Group, Plan, Role, VEHICLE};
 use skyloop_runtime::stats::{Latency, LoopReturns};
 
 /// The transports compared.

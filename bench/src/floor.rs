@@ -15,8 +15,8 @@ use skyloop_runtime::{
 use skyloop_types::Probe;
 use skyloop_types::topics::Topic;
 
-use super::peer::{Peer, Prefix, Role, Series, reports};
-use super::{Case, Group, Plan, VEHICLE};
+use super::peer::{Peer, Prefix, Series, reports};
+use super::{Case, Group, Plan, Role, VEHICLE};
 use skyloop_runtime::stats::Latency;
 
 /// The sample sizes the floor can measure (header included), bytes.

@@ -12,7 +12,10 @@
 //!
 //! Latencies come from CLOCK_MONOTONIC stamps in the samples' headers and accumulate in HDR
 //! histograms ([`stats`]); [`report`] writes the table, `latency.md`, `latency.json` and the
-//! figures. The measuring processes are this binary's hidden `bench-peer` ([`peer`]).
+//! figures. The measuring processes are the `skyloop` binary's hidden `bench-peer` ([`peer`]).
+
+// What nix leaves unsafe, or lacks, is wrapped once, in `sys`; nowhere else.
+#![deny(unsafe_code)]
 
 pub mod chain;
 pub mod floor;
@@ -23,17 +26,19 @@ pub mod monte_carlo;
 pub mod peer;
 pub mod report;
 pub mod rt;
+#[allow(unsafe_code)]
+mod sys;
 
 use std::cell::RefCell;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use self::chain::Transport;
-use self::floor::{FLOOR_SIZES, Wake};
-use self::peer::{PeerReport, PeerSpec, Role};
+use self::chain::{StageSpec, Transport};
+use self::floor::{FLOOR_SIZES, FloorSpec, Wake};
+use self::peer::{PeerReport, PeerSpec, Series};
 use self::rt::RtStatus;
-use crate::graph::launchfile::Launch;
+use skyloop_runtime::launch::Launch;
 use skyloop_runtime::stats::Latency;
 
 /// The parts of the suite, for `--only`.
@@ -220,14 +225,38 @@ pub struct Case {
     pub latency: Latency,
 }
 
+/// What a bench peer measures.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub enum Role {
+    FloorSource(FloorSpec),
+    FloorSink(FloorSpec),
+    Stage(StageSpec),
+}
+
+/// A bench peer: `skyloop bench-peer SPEC`, which the suite starts ([`peer`]).
+pub fn peer(spec_json: &str) -> anyhow::Result<()> {
+    peer::serve(spec_json, |role: &Role| -> anyhow::Result<Series> {
+        match role {
+            Role::FloorSource(f) => floor::source(f),
+            Role::FloorSink(f) => floor::sink(f),
+            Role::Stage(s) => chain::stage(s),
+        }
+    })
+}
+
 /// The vehicle name of everything the bench runs: `skyloop/bench/<topic>`.
 pub const VEHICLE: &str = "bench";
 
-/// What every case needs: the options, the launch of the graph cases, where to write, and
-/// the `--rt` outcomes collected along the way.
+/// Flies a launch as its process graph, in a run folder, as `skyloop run` does. The launcher
+/// belongs to the command, which sits above this crate and hands it in.
+pub type RunGraph = fn(Launch, &Path) -> anyhow::Result<()>;
+
+/// What every case needs: the options, the launch of the graph cases and how to fly it, where
+/// to write, and the `--rt` outcomes collected along the way.
 pub struct Plan {
     pub opts: BenchOptions,
     pub launch: Launch,
+    pub run_graph: RunGraph,
     pub out: PathBuf,
     /// The control rate: 1 / the scenario's dt (1 kHz).
     pub rate_hz: f64,
@@ -238,12 +267,13 @@ pub struct Plan {
 impl Plan {
     /// The graph cases fly `launch` as vehicle [`VEHICLE`], so that a graph already flying the
     /// launch's own vehicle on this host neither refuses the bench nor meets its samples.
-    pub fn new(opts: BenchOptions, mut launch: Launch, out: PathBuf) -> Self {
+    pub fn new(opts: BenchOptions, mut launch: Launch, run_graph: RunGraph, out: PathBuf) -> Self {
         launch.vehicle = VEHICLE.into();
         let rate_hz = 1.0 / launch.config.scenario.dt_s;
         Self {
             opts,
             launch,
+            run_graph,
             out,
             rate_hz,
             cpus: rt::cpus(),
@@ -252,7 +282,7 @@ impl Plan {
     }
 
     /// The spec of the `slot`-th process of a case: pinned to CPU `slot mod cpus` with `--rt`.
-    fn peer(&self, name: String, slot: usize, role: Role) -> PeerSpec {
+    fn peer(&self, name: String, slot: usize, role: Role) -> PeerSpec<Role> {
         PeerSpec {
             name,
             rt: self.opts.rt,

@@ -15,10 +15,9 @@ use skyloop_types::Header;
 
 use super::rt::FifoGuard;
 use super::{Case, Group, Plan};
-use crate::graph::launcher::Supervisor;
-use crate::graph::launchfile::{Launch, Mode};
 use skyloop_logger::node::LOG_FILE;
 use skyloop_plant::process::{LOOP_FILE, STARTUP_TICKS};
+use skyloop_runtime::launch::{Launch, Mode};
 use skyloop_runtime::stats::{Latency, LoopReturns};
 
 /// Publication stamps by tick of one topic.
@@ -84,9 +83,8 @@ fn run_graph(
             "{what} (the launcher, whose nodes inherit SCHED_FIFO)"
         ))
     });
-    let mut sup = Supervisor::prepare(launch, dir)?;
     let started = Instant::now();
-    let outcome = sup.run(|_| {});
+    let outcome = (plan.run_graph)(launch, dir);
     let wall_s = started.elapsed().as_secs_f64();
     if let Some(g) = guard {
         plan.note(g.status.clone());
