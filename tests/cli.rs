@@ -191,3 +191,69 @@ fn sim_out_writes_series_summary_and_figures() {
     assert!(figures >= 6, "{figures} PNG figures");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_infeasible_mission_is_refused_before_it_flies() {
+    // A leg shorter than a tick: every sample is a vertex at rest, and the reference jumps √20 m
+    // from one tick to the next.
+    refused(
+        &["sim", "--set", "mission.leg_s=0.001"],
+        &[
+            "not feasible",
+            "mission.leg_s = 0.001",
+            "mission.limits.max_speed_mps = 20",
+        ],
+    );
+    refused(
+        &[
+            "run",
+            "--set",
+            "mission.trajectory=\"figure-eight\"",
+            "--set",
+            "mission.period_s=3",
+        ],
+        &[
+            "mission.period_s = 3",
+            "tilt",
+            "mission.limits.max_tilt_deg = 60",
+        ],
+    );
+    // The limits are the user's to move; the default scenario is far inside them.
+    let v = json_of(&[
+        "sim",
+        "--duration",
+        "1",
+        "--set",
+        "mission.limits.max_speed_mps=0.5",
+        "--json",
+    ]);
+    assert_eq!(v["non_finite_output"]["ticks"], 0);
+}
+
+#[test]
+fn a_controller_output_that_is_not_finite_fails_the_run_and_keeps_its_summary() {
+    // A gain of 1e200 overflows the law's first nonzero error into infinity.
+    let out = skyloop(&[
+        "sim",
+        "--duration",
+        "0.5",
+        "--set",
+        "controllers.iibsmc.position.lambda=[1e200, 1e200, 1e200]",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("not finite") && !err.contains("panicked"),
+        "{err}"
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("the summary is still printed");
+    let ticks = v["non_finite_output"]["ticks"].as_u64().unwrap();
+    assert!(ticks > 0 && ticks <= v["steps"].as_u64().unwrap(), "{v}");
+    assert!(
+        v["non_finite_output"]["first_s"].as_f64().unwrap() < 0.5,
+        "{v}"
+    );
+    // Infinite thrust is not hidden behind a finite RMS.
+    assert!(v["effort"]["thrust_rms_n"].is_null(), "{v}");
+}

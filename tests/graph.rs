@@ -308,3 +308,70 @@ fn a_second_launcher_for_the_same_vehicle_is_refused() {
         "the vehicle lock is removed with the run"
     );
 }
+
+#[test]
+fn a_run_folder_in_use_or_holding_a_run_is_refused() {
+    let dir = run_dir("folder");
+    let first = spawn_run("folder", &dir, &["--duration", "100"]);
+    wait_for_node(&dir, "logger");
+    // Another vehicle, the same folder: the two would read each other's launch.toml.
+    let out = run("folder2", &dir, &["--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("is in use by another run") && err.contains(&first.id().to_string()),
+        "{err}"
+    );
+    signal(first.id(), Signal::SIGINT);
+    let _ = first.wait_with_output().unwrap();
+    assert!(leftovers("folder").is_empty(), "{:?}", leftovers("folder"));
+    let out = run("folder2", &dir, &["--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("already holds") && err.contains("--force"),
+        "{err}"
+    );
+    let out = run("folder2", &dir, &["--duration", "1", "--force"]);
+    let summary = json(&out, "the run with --force");
+    assert_eq!(summary["steps"], 1000);
+    assert!(
+        !dir.join("run.lock").exists(),
+        "the folder's lock goes with its run"
+    );
+    assert_clean("folder2", &dir);
+}
+
+#[test]
+fn a_non_finite_controller_output_is_flagged_logged_and_fails_the_run() {
+    let dir = run_dir("nan");
+    // A gain of 1e200 overflows the law's first nonzero error into infinity.
+    let out = run(
+        "nan",
+        &dir,
+        &[
+            "--duration",
+            "0.5",
+            "--set",
+            "controllers.iibsmc.position.lambda=[1e200, 1e200, 1e200]",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    // Logged once by the node that produced it, with its tick; then the run fails.
+    assert_eq!(err.matches("output is not finite").count(), 2, "{err}");
+    assert!(err.contains("position") && err.contains("tick="), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let ticks = summary["non_finite_output"]["ticks"].as_u64().unwrap();
+    assert!(ticks > 0, "{summary}");
+    // Every such actuator sample is flagged, and the summary counts exactly those.
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    let flagged = log
+        .actuators
+        .iter()
+        .filter(|a| a.header.flags & skyloop_types::flags::NON_FINITE != 0)
+        .count();
+    assert_eq!(flagged as u64, ticks);
+    assert_clean("nan", &dir);
+}

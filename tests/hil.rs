@@ -19,6 +19,16 @@ use skyloop_types::{HilParams, VehicleState, flags};
 
 /// `launch/hil.toml` with the `key = value` lines of `set` replacing its lines of the same key
 /// (or added to `[config.hil]`), and more of the launch (tables, nodes) appended.
+/// One real-time HIL flight at a time: each paces a serial line at its baud rate on a relay
+/// thread, and two at once on a two-core machine starve each other's line (a 3-Mbaud flight
+/// then saw 150 ms one-way latency), which tests the machine, not the link.
+static ONE_FLIGHT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_flight() -> std::sync::MutexGuard<'static, ()> {
+    // A failed test poisons the lock; the next flight still runs alone.
+    ONE_FLIGHT.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn hil_launch(set: &[(&str, &str)], extra: &str) -> String {
     let mut text = include_str!("../launch/hil.toml").to_string();
     for (key, value) in set {
@@ -74,6 +84,7 @@ fn assert_finite(states: &[VehicleState]) {
 /// cut that fits that line): its 3D RMS beside the simulation's.
 #[test]
 fn paper_scenario_through_the_emulated_serial_link_tracks_like_the_simulation() {
+    let _alone = one_flight();
     let flight = Flight::start("hilpaper", Some(&hil_launch(&[], "")), &[]);
     let dir = flight.dir.clone();
     let landed = flight.land();
@@ -134,6 +145,7 @@ fn paper_scenario_through_the_emulated_serial_link_tracks_like_the_simulation() 
 /// on a 3 Mbaud line it flies.
 #[test]
 fn actuator_cut_is_refused_at_921600_baud_and_flies_at_3_mbaud() {
+    let _alone = one_flight();
     let cut = [
         ("cut", "\"actuator\""),
         ("state_rate_hz", "1000.0"),
@@ -178,6 +190,7 @@ fn actuator_cut_is_refused_at_921600_baud_and_flies_at_3_mbaud() {
 /// vehicle sent (each the exact f32 of a sent one), every state stays finite, and the flight goes on.
 #[test]
 fn no_corrupted_sample_is_ever_accepted() {
+    let _alone = one_flight();
     let faults =
         "[config.hil.faults]\nflip = 1e-5\ndrop = 5e-6\nduplicate = 5e-6\ntruncate = 2e-5\n";
     let emulator = "[[nodes]]\nkind = \"vehicle-emulator\"\nargs = [\"--record\"]\n";
@@ -240,6 +253,7 @@ fn no_corrupted_sample_is_ever_accepted() {
 /// both clear when the line returns and the flight goes on.
 #[test]
 fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers() {
+    let _alone = one_flight();
     let (start, length) = (6.0, 2.0);
     let flight = Flight::start(
         "hilblack",
@@ -359,6 +373,7 @@ fn failsafe_engages_within_its_deadline_after_a_blackout_and_the_link_recovers()
 /// bridge sees the new boot, resets its sequence and timing, and the flight goes on.
 #[test]
 fn an_emulator_restart_is_detected_and_handled() {
+    let _alone = one_flight();
     let flight = Flight::start("hilboot", Some(&hil_launch(&[], "")), &["--duration", "16"]);
     let dir = flight.dir.clone();
     let up = flight.wait_line(

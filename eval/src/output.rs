@@ -57,5 +57,20 @@ pub fn summary_text(s: &Summary) -> String {
         "  final state hash {}\n  reading: {}\n",
         s.final_state_hash, s.reading
     );
+    if let Some(e) = non_finite_error(s) {
+        out += &format!("  FAILED: {e}\n");
+    }
     out
+}
+
+/// Why a run whose summary is `s` failed although it ran to its end: its controller's output
+/// was not finite at some tick. `None` for a sound run.
+pub fn non_finite_error(s: &Summary) -> Option<String> {
+    let n = &s.non_finite_output;
+    n.first_s.map(|t| {
+        format!(
+            "the controller's output was not finite (NaN or infinity) at {} ticks, the first at t = {t:.3} s; the plant flew them with motors off",
+            n.ticks
+        )
+    })
 }

@@ -69,9 +69,13 @@ struct RunArgs {
     /// Vehicle name: prefixes every service (skyloop/<vehicle>/<topic>).
     #[arg(long)]
     vehicle: Option<String>,
-    /// Run folder (launch, config, MCAP log, summary); default runs/<vehicle>-<controller>-<time>.
+    /// Run folder (launch, config, MCAP log, summary); default a new runs/<vehicle>-<controller>-<time>.
+    /// A folder in use by another run is refused, and one holding an earlier run unless --force.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Replace the earlier run in the --out folder (its files are removed first).
+    #[arg(long)]
+    force: bool,
     /// Print the summary as one JSON object (same keys as `skyloop sim --json`).
     #[arg(long)]
     json: bool,
@@ -174,7 +178,8 @@ struct Overrides {
 }
 
 impl Overrides {
-    /// `base` with the `--set` fields, then `--seed` and `--duration`, re-validated.
+    /// `base` with the `--set` fields, then `--seed` and `--duration`, re-validated, and its
+    /// mission checked against the vehicle (`skyloop_mission::feasibility`).
     fn apply(&self, base: &Config) -> anyhow::Result<Config> {
         let mut cfg = base.with_overrides(&self.set)?;
         if let Some(seed) = self.seed {
@@ -185,6 +190,7 @@ impl Overrides {
         }
         cfg.validate("")
             .map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
+        skyloop_mission::feasibility::check(&cfg)?;
         Ok(cfg)
     }
 }
@@ -298,7 +304,15 @@ fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
             println!("wrote {}", dir.display());
         }
     }
-    Ok(())
+    sound(&result.summary)
+}
+
+/// A run that ended with non-finite controller output failed, though it has a summary.
+fn sound(summary: &skyloop_logger::Summary) -> anyhow::Result<()> {
+    match output::non_finite_error(summary) {
+        Some(e) => Err(anyhow::anyhow!(e)),
+        None => Ok(()),
+    }
 }
 
 /// The launch of `skyloop run`: its file (or the embedded default), then the command line.
@@ -329,11 +343,17 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
         let secs = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.as_secs());
-        PathBuf::from("runs").join(format!("{}-{}-{secs}", launch.vehicle, launch.controller))
+        let stem = format!("{}-{}-{secs}", launch.vehicle, launch.controller);
+        // Two runs in one second get folders of their own.
+        std::iter::once(stem.clone())
+            .chain((2..).map(|n| format!("{stem}-{n}")))
+            .map(|name| PathBuf::from("runs").join(name))
+            .find(|dir| !dir.exists())
+            .expect("an unbounded sequence of names")
     });
     let steps = launch.config.scenario.steps();
     let dt = launch.config.scenario.dt_s;
-    let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir)?;
+    let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir, a.force)?;
     if a.file.is_some() {
         let args = a.clone();
         sup.reload_with(move || resolve_launch(&args));
@@ -352,7 +372,7 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     let mut summary = sup.summary()?;
     summary.wall_s = started.elapsed().as_secs_f64();
     std::fs::write(
-        run_dir.join("summary.json"),
+        run_dir.join(skyloop_logger::node::SUMMARY_FILE),
         serde_json::to_string_pretty(&summary)?,
     )?;
     if a.json {
@@ -361,7 +381,7 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
         print!("{}", output::summary_text(&summary));
         println!("run folder {}", run_dir.display());
     }
-    Ok(())
+    sound(&summary)
 }
 
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
@@ -487,8 +507,9 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     opts.monte_carlo_runs = a.runs.unwrap_or(opts.monte_carlo_runs);
     opts.validate()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // The bench's run folders are its own scratch space: a crashed bench's are replaced.
     let run_graph: skyloop_bench::RunGraph =
-        |launch, dir| skyloop::graph::launcher::Supervisor::prepare(launch, dir)?.run(|_| {});
+        |launch, dir| skyloop::graph::launcher::Supervisor::prepare(launch, dir, true)?.run(|_| {});
     let plan = Plan::new(opts, launch, run_graph, a.out.clone());
     let report = run(&plan, a.json)?;
     report.write(&a.out)?;

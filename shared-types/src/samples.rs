@@ -54,6 +54,9 @@ pub mod flags {
     /// The vehicle is disarmed: the mission flags its reference, the position controller its
     /// setpoint, and the attitude controller then commands no thrust and no torque.
     pub const DISARMED: u32 = 1 << 6;
+    /// A controller's output holds a NaN or an infinity (the plant then applies no thrust and
+    /// no torque); the run's summary counts them and the run fails.
+    pub const NON_FINITE: u32 = 1 << 7;
 }
 
 /// Values of [`GuidanceCommand::kind`].

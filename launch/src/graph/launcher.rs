@@ -12,6 +12,7 @@ use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use skyloop_hil_bridge::vehicle::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
+use skyloop_logger::node::SUMMARY_FILE;
 use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
@@ -106,7 +107,8 @@ pub struct Supervisor {
     last_state: Option<VehicleState>,
     /// HIL over the emulated serial line (`hil.listen = "pty"`): the line, alive as long as the run.
     line: Option<Line>,
-    _vehicle: VehicleLock,
+    _vehicle: PidLock,
+    _run_dir: PidLock,
 }
 
 /// SIGHUP asks the launcher to re-read its launch file (`Supervisor::reload_with`).
@@ -115,18 +117,17 @@ fn install_reload_handler() -> anyhow::Result<()> {
         .map_err(|e| anyhow!("installing the SIGHUP handler: {}", std::io::Error::from(e)))
 }
 
-/// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
-/// An advisory `flock` on a file named after the vehicle, released (and the file removed) when
-/// the run ends; the kernel releases it too if the launcher dies.
-struct VehicleLock {
+/// An advisory `flock` on a file that holds the pid of the process holding it, released (and
+/// the file removed) when dropped; the kernel releases it too if the process dies.
+struct PidLock {
     path: PathBuf,
     _file: Flock<std::fs::File>,
 }
 
-impl VehicleLock {
-    fn acquire(vehicle: &str) -> anyhow::Result<Self> {
+impl PidLock {
+    /// The lock, or `Err` with the pid of its holder.
+    fn acquire(path: PathBuf) -> anyhow::Result<Result<Self, String>> {
         use std::io::Write;
-        let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
         let file = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -136,22 +137,75 @@ impl VehicleLock {
             .with_context(|| format!("opening {}", path.display()))?;
         let Ok(mut file) = Flock::lock(file, FlockArg::LockExclusiveNonblock) else {
             let holder = std::fs::read_to_string(&path).unwrap_or_default();
-            bail!(
-                "vehicle {vehicle:?} is already flown by another launcher (pid {}; lock {}): one launcher per vehicle",
-                holder.trim(),
-                path.display()
-            );
+            return Ok(Err(holder.trim().to_string()));
         };
         file.set_len(0)?;
         write!(file, "{}", std::process::id())?;
-        Ok(Self { path, _file: file })
+        Ok(Ok(Self { path, _file: file }))
     }
 }
 
-impl Drop for VehicleLock {
+impl Drop for PidLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.path);
     }
+}
+
+/// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
+fn lock_vehicle(vehicle: &str) -> anyhow::Result<PidLock> {
+    let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
+    PidLock::acquire(path.clone())?.map_err(|pid| {
+        anyhow!(
+            "vehicle {vehicle:?} is already flown by another launcher (pid {pid}; lock {}): one launcher per vehicle",
+            path.display()
+        )
+    })
+}
+
+/// The lock file of a run folder, and the file that shows a run was there.
+const RUN_LOCK_FILE: &str = "run.lock";
+const RUN_LAUNCH_FILE: &str = "launch.toml";
+
+/// One run per folder: two runs in one folder would each write the `launch.toml` the other's
+/// nodes read, and cross-wire. A folder that holds an earlier run is refused too, unless
+/// `replace`, which removes what is in it first.
+fn lock_run_dir(run_dir: &Path, replace: bool) -> anyhow::Result<PidLock> {
+    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+    let lock = PidLock::acquire(run_dir.join(RUN_LOCK_FILE))?.map_err(|pid| {
+        anyhow!(
+            "run folder {} is in use by another run (launcher pid {pid}): choose another --out",
+            run_dir.display()
+        )
+    })?;
+    if run_dir.join(RUN_LAUNCH_FILE).exists() {
+        if !replace {
+            let finished = run_dir.join(SUMMARY_FILE).exists();
+            bail!(
+                "run folder {} already holds a {} run: choose another --out, or --force to replace it",
+                run_dir.display(),
+                if finished {
+                    "finished"
+                } else {
+                    "crashed or unfinished"
+                }
+            );
+        }
+        for entry in std::fs::read_dir(run_dir)? {
+            let path = entry?.path();
+            if path.file_name() == Some(std::ffi::OsStr::new(RUN_LOCK_FILE)) {
+                continue;
+            }
+            let removed = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            removed.with_context(|| {
+                format!("replacing the earlier run: removing {}", path.display())
+            })?;
+        }
+    }
+    Ok(lock)
 }
 
 fn describe(status: ExitStatus) -> String {
@@ -168,9 +222,11 @@ fn terminate(child: &mut Child, signal: Signal) {
 }
 
 impl Supervisor {
-    /// Resolves the run: unique prefix, run folder with the resolved launch for the nodes.
-    pub fn prepare(mut launch: Launch, run_dir: &Path) -> anyhow::Result<Self> {
-        let vehicle = VehicleLock::acquire(&launch.vehicle)?;
+    /// Resolves the run: unique prefix, run folder with the resolved launch for the nodes. A
+    /// folder in use is refused, and one that holds an earlier run unless `replace`.
+    pub fn prepare(mut launch: Launch, run_dir: &Path, replace: bool) -> anyhow::Result<Self> {
+        let vehicle = lock_vehicle(&launch.vehicle)?;
+        let run_dir_lock = lock_run_dir(run_dir, replace)?;
         // With the vehicle's lock held, any earlier run of it whose files are still there
         // crashed before it could remove them; nothing else would.
         let stale = reclaim_stale_runs(&launch.vehicle)
@@ -183,9 +239,7 @@ impl Supervisor {
             );
         }
         launch.prefix = unique_prefix(&launch.vehicle);
-        std::fs::create_dir_all(run_dir)
-            .with_context(|| format!("creating {}", run_dir.display()))?;
-        let launch_path = run_dir.join("launch.toml");
+        let launch_path = run_dir.join(RUN_LAUNCH_FILE);
         let nodes = launch.nodes.iter().map(Node::new).collect();
         let line = Self::open_line(&mut launch)?;
         let sup = Self {
@@ -197,6 +251,7 @@ impl Supervisor {
             last_state: None,
             line,
             _vehicle: vehicle,
+            _run_dir: run_dir_lock,
         };
         sup.write_launch()?;
         Ok(sup)
@@ -624,7 +679,7 @@ impl Supervisor {
     }
 
     pub fn summary(&self) -> anyhow::Result<Summary> {
-        let path = self.run_dir.join("summary.json");
+        let path = self.run_dir.join(SUMMARY_FILE);
         let text = std::fs::read_to_string(&path).with_context(|| {
             format!(
                 "reading {} (is a logger node in the launch file?)",

@@ -54,6 +54,7 @@ impl Belief {
 pub struct PositionNode {
     law: Box<dyn PositionLaw>,
     belief: Belief,
+    non_finite: NonFinite,
     last: (AttitudeSetpoint, ControllerStatus),
 }
 
@@ -70,7 +71,32 @@ pub struct AttitudeNode {
     belief: Belief,
     failsafe: Failsafe,
     in_failsafe: bool,
+    non_finite: NonFinite,
     last: (ActuatorCommand, [f64; 3], [f64; 3]),
+}
+
+/// Watches a node's outputs for NaN and infinity. A law that overflows (a reference beyond the
+/// vehicle, an estimate that diverged) must not pass for a vehicle with its motors off: its
+/// samples carry [`flags::NON_FINITE`], and the first one is logged with its node and tick.
+#[derive(Debug, Default)]
+struct NonFinite {
+    seen: bool,
+}
+
+impl NonFinite {
+    fn check(&mut self, node: &str, header: &mut Header, values: impl IntoIterator<Item = f64>) {
+        if values.into_iter().all(f64::is_finite) {
+            return;
+        }
+        header.flags |= flags::NON_FINITE;
+        if !std::mem::replace(&mut self.seen, true) {
+            tracing::error!(
+                node,
+                tick = header.seq,
+                "the controller's output is not finite (NaN or infinity); flagged on every such sample"
+            );
+        }
+    }
 }
 
 /// An attitude step's input. The setpoint is `None` only in real time before the first one.
@@ -93,6 +119,7 @@ pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, At
         PositionNode {
             law: position,
             belief: belief(s.position_rate_hz),
+            non_finite: NonFinite::default(),
             last: Default::default(),
         },
         AttitudeNode {
@@ -100,6 +127,7 @@ pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, At
             belief: belief(s.attitude_rate_hz),
             failsafe: cfg.failsafe.clone(),
             in_failsafe: false,
+            non_finite: NonFinite::default(),
             last: Default::default(),
         },
     )
@@ -165,6 +193,8 @@ impl Node for PositionNode {
         }
         let (mut sp, mut st) = self.last;
         sp.header = clock.header(source::POSITION);
+        let values = sp.q_d.into_iter().chain(sp.omega_d).chain([sp.thrust]);
+        self.non_finite.check("position", &mut sp.header, values);
         st.header = sp.header;
         (sp, st)
     }
@@ -218,6 +248,8 @@ impl AttitudeNode {
         if setpoint.header.flags & flags::FAILSAFE != 0 {
             cmd.header.flags |= flags::FAILSAFE;
         }
+        let values = cmd.torque.into_iter().chain([cmd.thrust]);
+        self.non_finite.check("attitude", &mut cmd.header, values);
         let status = ControllerStatus {
             header: cmd.header,
             delta_r_hat,

@@ -16,7 +16,7 @@ pub mod trace;
 
 pub use error::LogError;
 pub use mcap_log::{McapWriter, RunMetadata, WriterOptions};
-pub use metrics::{Metrics, Rms, Summary};
+pub use metrics::{Metrics, NonFinite, Rms, Summary};
 pub use reading::reading;
 pub use replay::{TRACE_RATE_HZ, replay};
 pub use run_log::{Recovery, RunLog, read_log};

@@ -4,12 +4,22 @@
 use serde::{Deserialize, Serialize};
 use skyloop_types::VehicleState;
 
+/// JSON has no NaN or infinity: serde_json writes them as `null`, read back here as NaN, so
+/// that a failed run's summary still reads (and still shows it failed).
+fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// Root-mean-square tracking error per axis and in 3D (the RMS of ‖e‖, docs/paper-notes.md (o)), m.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Rms {
+    #[serde(deserialize_with = "null_is_nan")]
     pub x: f64,
+    #[serde(deserialize_with = "null_is_nan")]
     pub y: f64,
+    #[serde(deserialize_with = "null_is_nan")]
     pub z: f64,
+    #[serde(deserialize_with = "null_is_nan")]
     pub xyz: f64,
 }
 
@@ -27,9 +37,11 @@ impl SquareSums {
         for (sum, x) in self.e2.iter_mut().zip(e) {
             *sum += x * x;
         }
-        self.max_norm = self
-            .max_norm
-            .max((e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt());
+        let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+        // Not f64::max, which would drop a NaN: a NaN error is the news, not noise.
+        if norm.is_nan() || norm > self.max_norm {
+            self.max_norm = norm;
+        }
     }
 
     fn rms(&self) -> Rms {
@@ -55,14 +67,26 @@ pub struct Metrics {
     window: SquareSums,
     thrust2: f64,
     torque2: f64,
+    non_finite: NonFinite,
+}
+
+/// Ticks whose control output (thrust or torque) was NaN or infinite: a run with any is a
+/// failed run, whatever its error figures say (the plant flies such a tick with motors off).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct NonFinite {
+    pub ticks: u64,
+    /// Simulated time of the first, s.
+    pub first_s: Option<f64>,
 }
 
 /// Control effort over the run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Effort {
     /// RMS of the collective thrust U_T, N.
+    #[serde(deserialize_with = "null_is_nan")]
     pub thrust_rms_n: f64,
     /// RMS of ‖Γ‖, N·m.
+    #[serde(deserialize_with = "null_is_nan")]
     pub torque_rms_nm: f64,
 }
 
@@ -74,7 +98,9 @@ pub struct Summary {
     pub rms: Rms,
     pub rms_after_15s: Rms,
     pub rms_window_start_s: f64,
+    #[serde(deserialize_with = "null_is_nan")]
     pub max_error_m: f64,
+    #[serde(deserialize_with = "null_is_nan")]
     pub max_error_after_15s_m: f64,
     pub effort: Effort,
     pub steps: u64,
@@ -85,6 +111,9 @@ pub struct Summary {
     pub final_state_hash: String,
     /// Which readings of docs/paper-notes.md produced the numbers.
     pub reading: String,
+    /// Ticks whose control output was not finite (none in a sound run).
+    #[serde(default)]
+    pub non_finite_output: NonFinite,
 }
 
 impl Metrics {
@@ -104,6 +133,10 @@ impl Metrics {
         }
         self.thrust2 += thrust * thrust;
         self.torque2 += torque.iter().map(|x| x * x).sum::<f64>();
+        if !(thrust.is_finite() && torque.iter().all(|x| x.is_finite())) {
+            self.non_finite.ticks += 1;
+            self.non_finite.first_s.get_or_insert(t);
+        }
     }
 
     pub fn steps(&self) -> u64 {
@@ -151,6 +184,7 @@ impl Metrics {
             seed,
             final_state_hash: state_hash(final_state),
             reading,
+            non_finite_output: self.non_finite,
         }
     }
 }
@@ -181,6 +215,30 @@ mod tests {
         assert!((r.xyz - 12.5f64.sqrt()).abs() < 1e-12);
         assert_eq!(m.rms_window().y, 4.0);
         assert_eq!(m.rms_window().x, 0.0);
+    }
+
+    #[test]
+    fn a_nan_is_counted_and_never_hidden_by_the_maximum() {
+        let mut m = Metrics::new(0.0);
+        m.add(0.0, [1.0, 0.0, 0.0], [0.0; 3], 6.4, [0.0; 3]);
+        m.add(
+            0.001,
+            [f64::NAN, 0.0, 0.0],
+            [0.0; 3],
+            6.4,
+            [f64::NAN, 0.0, 0.0],
+        );
+        m.add(0.002, [2.0, 0.0, 0.0], [0.0; 3], f64::INFINITY, [0.0; 3]);
+        let s = m.summary("x", 0, 0.003, 0.0, &VehicleState::default(), String::new());
+        assert!(s.max_error_m.is_nan() && s.rms.xyz.is_nan());
+        assert_eq!(
+            s.non_finite_output,
+            NonFinite {
+                ticks: 2,
+                first_s: Some(0.001)
+            }
+        );
+        assert!(s.effort.torque_rms_nm.is_nan() && s.effort.thrust_rms_n.is_infinite());
     }
 
     #[test]

@@ -20,6 +20,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod feasibility;
 pub mod guidance;
 pub mod node;
 pub mod process;

@@ -81,6 +81,42 @@ pub struct MissionParams {
     pub radius_m: f64,
     /// Circle and figure-eight: period of one lap, s.
     pub period_s: f64,
+    /// What the reference may ask of the vehicle; a mission beyond them is refused before it
+    /// flies (`skyloop_mission::feasibility`).
+    pub limits: MissionLimits,
+}
+
+/// The feasibility limits of a mission. The reference alone sets the demand (no drag, no
+/// wind), so it is a lower bound of what the vehicle must give: the limits leave the margin
+/// the controller needs to reject disturbances. Thrust is checked against the rotors'
+/// capacity, 4 × `vehicle.rotors.thrust_max_n`, whether or not the rotor layer is on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionLimits {
+    /// Largest speed, m/s.
+    pub max_speed_mps: f64,
+    /// Largest acceleration, m/s² (2 g: a racing quadrotor's, far beyond the paper's 0.065).
+    pub max_accel_mps2: f64,
+    /// Largest tilt of the thrust the reference asks for from the vertical, degrees.
+    pub max_tilt_deg: f64,
+}
+
+impl Default for MissionLimits {
+    fn default() -> Self {
+        Self {
+            max_speed_mps: 20.0,
+            max_accel_mps2: 19.6,
+            max_tilt_deg: 60.0,
+        }
+    }
+}
+
+impl Validate for MissionLimits {
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        check::positive(path, "max_speed_mps", self.max_speed_mps)?;
+        check::positive(path, "max_accel_mps2", self.max_accel_mps2)?;
+        check::in_range(path, "max_tilt_deg", self.max_tilt_deg, 0.0, 90.0)
+    }
 }
 
 impl Default for MissionParams {
@@ -100,6 +136,7 @@ impl Default for MissionParams {
             center_m: [3.0, 1.0, 3.0],
             radius_m: 2.0,
             period_s: 20.0,
+            limits: MissionLimits::default(),
         }
     }
 }
@@ -115,6 +152,7 @@ impl Validate for MissionParams {
         }
         check::all_finite(path, "center_m", &self.center_m)?;
         check::positive(path, "radius_m", self.radius_m)?;
-        check::positive(path, "period_s", self.period_s)
+        check::positive(path, "period_s", self.period_s)?;
+        self.limits.validate(&format!("{path}.limits"))
     }
 }
