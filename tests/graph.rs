@@ -375,3 +375,81 @@ fn a_non_finite_controller_output_is_flagged_logged_and_fails_the_run() {
     assert_eq!(flagged as u64, ticks);
     assert_clean("nan", &dir);
 }
+
+/// A Python interpreter with iceoryx2's bindings: `SKYLOOP_PYTHON`, else `python3`. `None` (the
+/// test is skipped, saying so) when neither imports iceoryx2, unless `SKYLOOP_REQUIRE_PYTHON`
+/// is set, as `.ci/run` sets it after making its venv.
+fn python_with_iceoryx2() -> Option<String> {
+    let python = std::env::var("SKYLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
+    let works = std::process::Command::new(&python)
+        .args(["-c", "import iceoryx2"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !works {
+        assert!(
+            std::env::var_os("SKYLOOP_REQUIRE_PYTHON").is_none(),
+            "{python} cannot import iceoryx2 (pip install iceoryx2==0.10.0)"
+        );
+        eprintln!("skipped: {python} cannot import iceoryx2 (pip install iceoryx2==0.10.0)");
+    }
+    works.then_some(python)
+}
+
+#[test]
+fn a_python_node_declared_as_a_reader_receives_every_state_bit_for_bit() {
+    let Some(python) = python_with_iceoryx2() else {
+        return;
+    };
+    let dir = run_dir("python");
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/read_state.py");
+    let launch = dir.join("with-python.toml");
+    let mut text = skyloop_default_launch();
+    text += &format!(
+        "\n[[nodes]]\nkind = \"external\"\nexec = {python:?}\nargs = [{:?}]\nreads = [\"state\"]\n",
+        script.to_str().unwrap()
+    );
+    std::fs::write(&launch, text).unwrap();
+    let out_dir = dir.join("run");
+    let out = skyloop()
+        .args([
+            "run",
+            launch.to_str().unwrap(),
+            "--vehicle",
+            "python",
+            "--duration",
+            "2",
+        ])
+        .args(["--json", "--out", out_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    json(&out, "run with a Python node");
+    let log = skyloop_logger::read_log(out_dir.join("run.mcap")).unwrap();
+    let received = std::fs::read(out_dir.join("python-states.bin")).unwrap();
+    let size = std::mem::size_of::<skyloop_types::VehicleState>();
+    assert_eq!(received.len() % size, 0);
+    // From tick 0 (the plant waited for it) to the END state, every one, bit for bit.
+    assert_eq!(received.len() / size, log.states.len());
+    // 2 s at 1 kHz: the states of ticks 0 to 2000, the last one flagged END.
+    assert_eq!(log.states.len(), 2001);
+    assert_eq!(log.states[0].header.seq, 0);
+    for (bytes, logged) in received.chunks(size).zip(&log.states) {
+        assert_eq!(bytes, state_bytes(logged), "tick {}", logged.header.seq);
+    }
+    assert_clean("python", &dir);
+}
+
+/// The sample's bytes as they lie in shared memory (`#[repr(C)]`, little-endian, no padding).
+fn state_bytes(s: &skyloop_types::VehicleState) -> Vec<u8> {
+    let h = &s.header;
+    let mut b = Vec::with_capacity(136);
+    for x in [h.seq, h.t_sim_ns, h.t_pub_ns] {
+        b.extend(x.to_le_bytes());
+    }
+    b.extend(h.source.to_le_bytes());
+    b.extend(h.flags.to_le_bytes());
+    for x in s.p.iter().chain(&s.v).chain(&s.q).chain(&s.omega) {
+        b.extend(x.to_le_bytes());
+    }
+    b
+}

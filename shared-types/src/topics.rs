@@ -99,6 +99,21 @@ topic!(
     LINK_STATUS: LinkStatus = "link_status"
 );
 
+/// Every topic of a graph's shared memory, by name.
+pub const SHARED_MEMORY: [&str; 11] = [
+    STATE.name(),
+    WIND.name(),
+    REFERENCE.name(),
+    ATTITUDE_SETPOINT.name(),
+    ACTUATOR.name(),
+    CONTROLLER_STATUS.name(),
+    HEARTBEAT.name(),
+    ATTITUDE_STATUS.name(),
+    LOGGER_PROGRESS.name(),
+    COMMAND.name(),
+    LINK_STATUS.name(),
+];
+
 /// Zenoh only: the gateway's summary of node and link health.
 pub const HEALTH: &str = "health";
 /// Zenoh only: the prefix of the command queryables, `skyloop/<vehicle>/cmd/<command>`.

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use skyloop_types::{Config, ControllerKind, Validate};
+use skyloop_types::{Config, ControllerKind, Validate, topics};
 use toml::Spanned;
 
 pub use skyloop_runtime::launch::{Launch, Mode, NodeSpec, OnExit, Supervision};
@@ -223,6 +223,30 @@ impl LaunchFile for Launch {
                             format!("executable {exec:?} not found"),
                         ));
                     }
+                    if let Some(t) = node
+                        .reads
+                        .iter()
+                        .find(|t| !topics::SHARED_MEMORY.contains(&t.as_str()))
+                    {
+                        return Err(field_err(
+                            at,
+                            format!("nodes[{i}].reads"),
+                            format!(
+                                "no topic {t:?}: expected one of {}",
+                                topics::SHARED_MEMORY.join(", ")
+                            ),
+                        ));
+                    }
+                }
+                _ if !node.reads.is_empty() => {
+                    return Err(field_err(
+                        at,
+                        format!("nodes[{i}].reads"),
+                        format!(
+                            "only external nodes declare `reads`; a {} node's are built in",
+                            node.kind
+                        ),
+                    ));
                 }
                 _ if node.exec.is_some() => {
                     return Err(field_err(
@@ -327,6 +351,30 @@ mod tests {
             e.starts_with("t.toml:") && e.contains("line 4") && e.contains("rocket"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn reads_are_an_external_nodes_and_name_known_topics() {
+        let (line, field, msg) = field_error(&format!(
+            "{NODES}[[nodes]]\nkind = \"logger\"\nreads = [\"state\"]\n"
+        ));
+        assert_eq!((line, field.as_str()), (5, "nodes[2].reads"));
+        assert!(msg.contains("only external nodes"), "{msg}");
+        let (_, field, msg) = field_error(&format!(
+            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"sh\"\nreads = [\"state\", \"sate\"]\n"
+        ));
+        assert_eq!(field, "nodes[2].reads");
+        assert!(
+            msg.contains("\"sate\"") && msg.contains("attitude_setpoint"),
+            "{msg}"
+        );
+        let ok = parse(&format!(
+            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"sh\"\nreads = [\"state\"]\n"
+        ))
+        .unwrap();
+        assert_eq!(ok.nodes[2].subscribes(), ["state"]);
+        // The state then has two readers in this graph: position and the external node.
+        assert_eq!(skyloop_runtime::topology::readers(&ok.nodes, "state"), 2);
     }
 
     #[test]

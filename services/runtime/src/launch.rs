@@ -74,6 +74,20 @@ pub struct NodeSpec {
     /// Extra arguments (for `external`, the whole command line after the executable).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub args: Vec<String>,
+    /// For `external`: the topics it subscribes to. The publishers of these wait for it before
+    /// their first sample, as for the built-in readers, so it sees every tick from tick 0.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reads: Vec<String>,
+}
+
+impl NodeSpec {
+    /// Topics the node reads: its kind's, or an external node's declared `reads`.
+    pub fn subscribes(&self) -> Vec<&str> {
+        match self.kind {
+            NodeKind::External => self.reads.iter().map(String::as_str).collect(),
+            kind => kind.subscribes(),
+        }
+    }
 }
 
 /// A resolved launch: everything a run needs, written to the run folder for the nodes to read.

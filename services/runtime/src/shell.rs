@@ -37,7 +37,6 @@ pub struct Shell {
     rt: Runtime,
     run_dir: PathBuf,
     launch: Launch,
-    graph: Vec<NodeKind>,
     heartbeat: HeartbeatPublisher,
     tick_timeout: Duration,
 }
@@ -59,7 +58,6 @@ impl Shell {
             rt,
             run_dir: run_dir.to_path_buf(),
             launch: launch.clone(),
-            graph: launch.kinds(),
             heartbeat,
             tick_timeout: Duration::from_millis(launch.supervision.tick_timeout_ms),
         })
@@ -80,7 +78,7 @@ impl Shell {
 
     /// Whether the graph has a node of `kind`.
     pub fn has(&self, kind: NodeKind) -> bool {
-        self.graph.contains(&kind)
+        self.launch.nodes.iter().any(|n| n.kind == kind)
     }
 
     pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> anyhow::Result<Publisher<T>> {
@@ -113,7 +111,7 @@ impl Shell {
     /// the first tick reaches all of them. A start-up poll, never on the tick path.
     pub fn await_readers(&self, publisher: &dyn Outlet) -> anyhow::Result<()> {
         let topic = publisher.topic();
-        let want = readers(&self.graph, topic);
+        let want = readers(&self.launch.nodes, topic);
         let timeout_ms = self.launch.supervision.startup_timeout_ms;
         let deadline = Instant::now() + Duration::from_millis(timeout_ms);
         while publisher.subscriber_count() < want {

@@ -2,6 +2,8 @@
 //! subscriber counts from this one table, so that no node publishes before its readers exist.
 
 use serde::{Deserialize, Serialize};
+
+use crate::launch::NodeSpec;
 use skyloop_types::topics::*;
 
 /// The built-in node kinds, and external executables.
@@ -167,10 +169,10 @@ impl std::fmt::Display for NodeKind {
     }
 }
 
-/// How many of `graph`'s nodes read `topic`.
-pub fn readers(graph: &[NodeKind], topic: &str) -> usize {
+/// How many of `graph`'s nodes read `topic`, external nodes by what they declare.
+pub fn readers(graph: &[NodeSpec], topic: &str) -> usize {
     graph
         .iter()
-        .filter(|k| k.subscribes().contains(&topic))
+        .filter(|n| n.subscribes().contains(&topic))
         .count()
 }
