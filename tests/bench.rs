@@ -157,3 +157,65 @@ fn bad_bench_options_name_the_option_and_its_limit() {
         "{err}"
     );
 }
+
+/// The lockstep throughput case reports what its nodes counted: each tick, the plant wakes the
+/// position node, the position node the attitude node and the attitude node the plant, so at
+/// least one notification each, three per tick on the critical path.
+#[test]
+fn the_lockstep_tick_reports_its_notifications_and_wake_ups() {
+    let dir = std::env::temp_dir().join(format!("skyloop-bench-ipc-{}", std::process::id()));
+    let args = [
+        "bench",
+        "--quick",
+        "--only",
+        "floor,throughput",
+        "--samples",
+        "100",
+        "--runs",
+        "2",
+        "--duration",
+        "2",
+        "--no-load",
+        "--json",
+        "--out",
+    ];
+    let out = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+        .args(args)
+        .arg(&dir)
+        .output()
+        .expect("skyloop runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    let l = &v["lockstep"];
+    let per_node = |name: &str| {
+        l["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|n| n["node"] == name)
+            .unwrap_or_else(|| panic!("no counts of {name}: {l}"))
+            .clone()
+    };
+    for node in ["plant", "position", "attitude"] {
+        assert!(
+            per_node(node)["notified_per_tick"].as_f64().unwrap() >= 1.0,
+            "{node}: {l}"
+        );
+    }
+    for node in ["wind", "mission", "logger"] {
+        assert!(
+            per_node(node)["wakeups_per_tick"].as_f64().unwrap() > 0.0,
+            "{node}: {l}"
+        );
+    }
+    assert!(l["notified_per_tick"].as_f64().unwrap() >= 3.0, "{l}");
+    assert!(
+        v["tick_over_three_floor_hops"].as_f64().unwrap() > 0.0,
+        "{v}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

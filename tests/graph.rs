@@ -214,31 +214,43 @@ fn external_node_is_started_and_stopped_with_the_run() {
     let dir = run_dir("external");
     std::fs::create_dir_all(&dir).unwrap();
     let marker = format!("{}.{}", 600, std::process::id());
-    let launch = dir.join("with-external.toml");
-    let mut text = skyloop_default_launch();
-    text += &format!("\n[[nodes]]\nkind = \"external\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
-    std::fs::write(&launch, text).unwrap();
+    let node = format!("kind = \"external\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
     let out_dir = dir.join("run");
-    let out = skyloop()
-        .args([
-            "run",
-            launch.to_str().unwrap(),
-            "--vehicle",
-            "external",
-            "--duration",
-            "1",
-            "--json",
-            "--out",
-            out_dir.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
+    let out = run_with_node(&dir, &node, "external", "1", &out_dir);
     json(&out, "run with an external node");
     assert!(
         processes_with(&marker).is_empty(),
         "the external node outlived the run"
     );
     assert_clean("external", &dir);
+}
+
+/// `skyloop run` of the default launch with one more `[[nodes]]` entry, written into `dir`.
+fn run_with_node(
+    dir: &Path,
+    node: &str,
+    vehicle: &str,
+    duration: &str,
+    out: &Path,
+) -> std::process::Output {
+    let launch = dir.join("launch-with-node.toml");
+    std::fs::write(
+        &launch,
+        format!("{}\n[[nodes]]\n{node}", skyloop_default_launch()),
+    )
+    .unwrap();
+    skyloop()
+        .args([
+            "run",
+            launch.to_str().unwrap(),
+            "--vehicle",
+            vehicle,
+            "--duration",
+            duration,
+        ])
+        .args(["--json", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap()
 }
 
 fn skyloop_default_launch() -> String {
@@ -403,26 +415,12 @@ fn a_python_node_declared_as_a_reader_receives_every_state_bit_for_bit() {
     let dir = run_dir("python");
     std::fs::create_dir_all(&dir).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/read_state.py");
-    let launch = dir.join("with-python.toml");
-    let mut text = skyloop_default_launch();
-    text += &format!(
-        "\n[[nodes]]\nkind = \"external\"\nexec = {python:?}\nargs = [{:?}]\nreads = [\"state\"]\n",
+    let node = format!(
+        "kind = \"external\"\nexec = {python:?}\nargs = [{:?}]\nreads = [\"state\"]\n",
         script.to_str().unwrap()
     );
-    std::fs::write(&launch, text).unwrap();
     let out_dir = dir.join("run");
-    let out = skyloop()
-        .args([
-            "run",
-            launch.to_str().unwrap(),
-            "--vehicle",
-            "python",
-            "--duration",
-            "2",
-        ])
-        .args(["--json", "--out", out_dir.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = run_with_node(&dir, &node, "python", "2", &out_dir);
     json(&out, "run with a Python node");
     let log = skyloop_logger::read_log(out_dir.join("run.mcap")).unwrap();
     let received = std::fs::read(out_dir.join("python-states.bin")).unwrap();

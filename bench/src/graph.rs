@@ -18,7 +18,7 @@ use super::{Case, Group, Plan};
 use skyloop_logger::node::LOG_FILE;
 use skyloop_plant::process::{LOOP_FILE, STARTUP_TICKS};
 use skyloop_runtime::launch::{Launch, Mode};
-use skyloop_runtime::stats::{Latency, LoopReturns};
+use skyloop_runtime::stats::{IpcCounts, Latency, LoopReturns};
 
 /// Publication stamps by tick of one topic.
 fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {
@@ -70,14 +70,19 @@ fn next_after(mut latency: Latency, from: &HashMap<u64, u64>, to: &HashMap<u64, 
     latency
 }
 
+/// What a graph run leaves: its wall time, log, the plant's loop statistics (real time) and
+/// every node's port counts.
+struct GraphRun {
+    wall_s: f64,
+    log: RunLog,
+    returns: Option<LoopReturns>,
+    ipc: Vec<(String, IpcCounts)>,
+}
+
 /// Runs the graph of `launch` in `dir` (removed afterwards); with `--rt` the launcher and
-/// the nodes it starts run SCHED_FIFO. Returns the wall time and the run's log.
-fn run_graph(
-    plan: &Plan,
-    launch: Launch,
-    dir: &Path,
-    what: &str,
-) -> anyhow::Result<(f64, RunLog, Option<LoopReturns>)> {
+/// the nodes it starts run SCHED_FIFO.
+fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Result<GraphRun> {
+    let kinds = launch.kinds();
     let guard = plan.opts.rt.then(|| {
         FifoGuard::new(&format!(
             "{what} (the launcher, whose nodes inherit SCHED_FIFO)"
@@ -98,8 +103,21 @@ fn run_graph(
         }
         Err(_) => None,
     };
+    let ipc = kinds
+        .iter()
+        .filter_map(|k| {
+            let text = std::fs::read_to_string(dir.join(IpcCounts::file(k.name()))).ok()?;
+            Some(serde_json::from_str(&text).map(|c| (k.name().to_string(), c)))
+        })
+        .collect::<Result<_, _>>()
+        .context("reading the nodes' port counts")?;
     std::fs::remove_dir_all(dir).ok();
-    Ok((wall_s, log, returns))
+    Ok(GraphRun {
+        wall_s,
+        log,
+        returns,
+        ipc,
+    })
 }
 
 /// Case 2: the graph of `launch` in real time for `seconds` (and, as `Group::Soak`, the soak).
@@ -113,7 +131,7 @@ pub fn realtime(
     launch.mode = Mode::Realtime;
     launch.config.scenario.duration_s = seconds;
     let steps = launch.config.scenario.steps();
-    let (_, log, returns) = run_graph(
+    let GraphRun { log, returns, .. } = run_graph(
         plan,
         launch,
         &plan.out.join("realtime-run"),
@@ -143,6 +161,8 @@ pub fn realtime(
     ])
 }
 
+/// The lockstep graph's tick series.
+pub const TICK: &str = "tick (state → next state published)";
 /// The graph's sensor-to-actuator series (the aim's).
 pub const SENSOR_TO_ACTUATOR: &str = "sensor-to-actuator (state → actuator published)";
 /// The real-time graph's series whose drops are the loop's: ticks whose command never reached the plant.
@@ -156,6 +176,20 @@ pub struct Lockstep {
     pub graph_wall_s: f64,
     pub in_process_rtf: f64,
     pub graph_rtf: f64,
+    /// Per tick, all nodes: listeners notified (event `sendto`s) and waits that blocked
+    /// (wake-ups), as the nodes counted them.
+    pub notified_per_tick: f64,
+    pub wakeups_per_tick: f64,
+    /// The same, node by node.
+    pub nodes: Vec<NodeIpc>,
+}
+
+/// One node's port counts per tick of the lockstep run.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeIpc {
+    pub node: String,
+    pub notified_per_tick: f64,
+    pub wakeups_per_tick: f64,
 }
 
 /// Case 5, first half: the same scenario in one process and as the lockstep graph, with the
@@ -165,12 +199,26 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
     launch.mode = Mode::Lockstep;
     launch.config.scenario.duration_s = sim_s;
     let inproc = skyloop_eval::sim::run(&launch.config, launch.controller, |_| {})?;
-    let (graph_wall_s, log, _) = run_graph(
+    let ticks = launch.config.scenario.steps() as f64;
+    let GraphRun {
+        wall_s: graph_wall_s,
+        log,
+        ipc,
+        ..
+    } = run_graph(
         plan,
         launch,
         &plan.out.join("lockstep-run"),
         "lockstep graph",
     )?;
+    let nodes: Vec<NodeIpc> = ipc
+        .iter()
+        .map(|(node, c)| NodeIpc {
+            node: node.clone(),
+            notified_per_tick: c.notified as f64 / ticks,
+            wakeups_per_tick: c.blocked as f64 / ticks,
+        })
+        .collect();
     let p = PathStamps::of(&log);
     let case = |name: &str, latency| Case {
         group: Group::Lockstep,
@@ -195,10 +243,7 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
             SENSOR_TO_ACTUATOR,
             hop(Latency::new(), &p.state, &p.actuator, 0),
         ),
-        case(
-            "tick (state → next state published)",
-            hop(Latency::new(), &p.state, &p.state, 1),
-        ),
+        case(TICK, hop(Latency::new(), &p.state, &p.state, 1)),
     ];
     let sim_s = inproc.summary.sim_s;
     let throughput = Lockstep {
@@ -207,6 +252,9 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
         graph_wall_s,
         in_process_rtf: sim_s / inproc.summary.wall_s,
         graph_rtf: sim_s / graph_wall_s,
+        notified_per_tick: nodes.iter().map(|n| n.notified_per_tick).sum(),
+        wakeups_per_tick: nodes.iter().map(|n| n.wakeups_per_tick).sum(),
+        nodes,
     };
     Ok((throughput, cases))
 }

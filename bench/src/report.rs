@@ -8,7 +8,8 @@ use anyhow::Context;
 use serde::Serialize;
 
 use super::chain::{LOOP_SERIES, Transport};
-use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR};
+use super::floor::size_label;
+use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR, TICK};
 use super::monte_carlo::MonteCarlo;
 use super::rt::RtStatus;
 use super::{BenchOptions, Case, Group, Plan};
@@ -146,6 +147,9 @@ pub struct Report {
     pub cases: Vec<Row>,
     pub ratios: Vec<Ratio>,
     pub lockstep: Option<Lockstep>,
+    /// The lockstep tick's p50 over three 64-byte WaitSet hops of the floor, both measured in
+    /// this run: a tick is three hops (state → position → attitude → plant), so 1 is the floor.
+    pub tick_over_three_floor_hops: Option<f64>,
     pub monte_carlo: Option<MonteCarlo>,
     pub aims: Vec<Aim>,
     #[serde(skip)]
@@ -321,6 +325,9 @@ impl Report {
             .collect();
         let ratios = ratios(&cases);
         let aims = aims(&cases, &ratios, plan.opts.soak_s);
+        let tick = find(&cases, Group::Lockstep, TICK, false).and_then(|d| d.p50_us);
+        let hop = find(&cases, Group::FloorWaitSet, &size_label(64), false).and_then(|d| d.p50_us);
+        let tick_over_three_floor_hops = tick.zip(hop).map(|(t, h)| t / (3.0 * h));
         let after = Conditions::now(plan);
         Self {
             options: plan.opts.clone(),
@@ -331,6 +338,7 @@ impl Report {
             cases,
             ratios,
             lockstep: results.lockstep,
+            tick_over_three_floor_hops,
             monte_carlo: results.monte_carlo,
             aims,
             measured: results.cases,
@@ -451,6 +459,20 @@ impl Report {
                 l.graph_rtf,
                 100.0 * l.graph_rtf / l.in_process_rtf
             );
+            s += &format!(
+                "\nLockstep tick, counted by the nodes: **{:.1} notifications and {:.1} wake-ups per tick**",
+                l.notified_per_tick, l.wakeups_per_tick
+            );
+            if let Some(r) = self.tick_over_three_floor_hops {
+                s += &format!("; tick p50 = **{r:.2}× three floor WaitSet hops** (64 B, same run)");
+            }
+            s += ".\n\n| node | notifications / tick | wake-ups / tick |\n|---|---|---|\n";
+            for n in &l.nodes {
+                s += &format!(
+                    "| {} | {:.2} | {:.2} |\n",
+                    n.node, n.notified_per_tick, n.wakeups_per_tick
+                );
+            }
         }
         if let Some(m) = &self.monte_carlo {
             s += &format!(

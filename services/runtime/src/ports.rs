@@ -182,9 +182,11 @@ impl<T: Message> Publisher<T> {
     }
 
     fn notify(&self) -> Result<()> {
-        self.notifier.notify().map(|_| ()).map_err(|e| {
+        let listeners = self.notifier.notify().map_err(|e| {
             RuntimeError::ipc(format!("notifying subscribers of {}", self.service_name), e)
-        })
+        })?;
+        crate::stats::IpcCounts::add_notified(listeners);
+        Ok(())
     }
 }
 

@@ -13,12 +13,13 @@ use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::bail;
+use anyhow::{Context, bail};
 use skyloop_types::topics::{LOGGER_PROGRESS, STATE, Topic};
 use skyloop_types::{VehicleState, flags};
 
 use crate::launch::{Launch, Mode};
 use crate::node::{Clock, Node};
+use crate::stats::IpcCounts;
 use crate::topology::{NodeKind, readers};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
@@ -127,6 +128,15 @@ impl Shell {
             std::thread::sleep(Duration::from_millis(1));
         }
         Ok(())
+    }
+
+    /// This process's [`IpcCounts`] into the run folder, at the end of its flight.
+    fn write_ipc_counts(&self) -> anyhow::Result<()> {
+        let path = self
+            .run_dir
+            .join(IpcCounts::file(self.rt.options().name.as_str()));
+        std::fs::write(&path, serde_json::to_string(&IpcCounts::now())?)
+            .with_context(|| format!("writing {}", path.display()))
     }
 
     fn beat(&mut self, ticks: u64) -> anyhow::Result<()> {
@@ -271,6 +281,7 @@ pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow
         }
     }
     react(&mut sh, &ports, &mut node, &state)?;
+    sh.write_ipc_counts()?;
     node.finish(ports)
 }
 
@@ -450,5 +461,6 @@ pub fn own_time<N: Process<Output = VehicleState>>(
         await_logger(steps)?;
     }
     drop(waits);
+    sh.write_ipc_counts()?;
     node.finish(ports)
 }

@@ -424,3 +424,39 @@ mod tests {
         assert_eq!((s.get(9), s.get(6), s.get(5)), (Some(900), Some(600), None));
     }
 }
+
+/// What this process's ports did, counted by themselves (`skyloop bench` divides them by the
+/// ticks): listeners notified (each a `sendto` to a listener's socket) and waits that blocked
+/// (each a wake-up when it returns).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IpcCounts {
+    pub notified: u64,
+    pub blocked: u64,
+}
+
+static NOTIFIED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+static BLOCKED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+impl IpcCounts {
+    /// The counts of this process so far.
+    pub fn now() -> Self {
+        use std::sync::atomic::Ordering::Relaxed;
+        Self {
+            notified: NOTIFIED.load(Relaxed),
+            blocked: BLOCKED.load(Relaxed),
+        }
+    }
+
+    pub(crate) fn add_notified(n: usize) {
+        NOTIFIED.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    pub(crate) fn add_blocked() {
+        BLOCKED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Where a node of kind `kind` leaves its counts in the run folder.
+    pub fn file(kind: &str) -> String {
+        format!("ipc-{kind}.json")
+    }
+}

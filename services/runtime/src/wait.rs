@@ -340,6 +340,7 @@ impl WaitList<'_> {
                 return Ok(WaitOutcome::TimedOut);
             }
             self.timer.set((left < PRECISE_BELOW).then_some(left))?;
+            crate::stats::IpcCounts::add_blocked();
             // Whatever woke us (a notification, the shutdown pipe, the timer, EINTR, the
             // timeout), the next round re-checks everything; the callback need not sort it out.
             self.waitset
