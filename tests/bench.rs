@@ -34,8 +34,18 @@ fn processes_mentioning(needle: &str) -> Vec<String> {
         .collect()
 }
 
+/// One bench at a time: a bench flies its graphs as vehicle `bench`, which one launcher at a
+/// time may fly (a second is refused), and two would measure each other anyway.
+static ONE_BENCH: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_bench() -> std::sync::MutexGuard<'static, ()> {
+    // A failed test poisons the lock; the next bench still runs alone.
+    ONE_BENCH.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[test]
 fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
+    let _alone = one_bench();
     let dir = std::env::temp_dir().join(format!("skyloop-bench-test-{}", std::process::id()));
     let args = [
         "bench",
@@ -100,7 +110,7 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
         "two transports × five series"
     );
     let aims = v["aims"].as_array().unwrap();
-    assert_eq!(aims.len(), 6);
+    assert_eq!(aims.len(), 10);
     assert_eq!(
         aims[5]["measured"], "not run",
         "the soak runs only with --soak"
@@ -163,6 +173,7 @@ fn bad_bench_options_name_the_option_and_its_limit() {
 /// least one notification each, three per tick on the critical path.
 #[test]
 fn the_lockstep_tick_reports_its_notifications_and_wake_ups() {
+    let _alone = one_bench();
     let dir = std::env::temp_dir().join(format!("skyloop-bench-ipc-{}", std::process::id()));
     let args = [
         "bench",
@@ -200,19 +211,20 @@ fn the_lockstep_tick_reports_its_notifications_and_wake_ups() {
             .unwrap_or_else(|| panic!("no counts of {name}: {l}"))
             .clone()
     };
+    // Structure, not speed: on the critical path each node's every sample notifies only the
+    // next node (one listener per tick, a few more at start-up); off it, each node is woken
+    // once per batch at most (and a few times at start-up).
+    let ticks = 2000.0;
+    let start_up = 16.0 / ticks;
     for node in ["plant", "position", "attitude"] {
-        assert!(
-            per_node(node)["notified_per_tick"].as_f64().unwrap() >= 1.0,
-            "{node}: {l}"
-        );
+        let n = per_node(node)["notified_per_tick"].as_f64().unwrap();
+        assert!((1.0..=1.0 + start_up).contains(&n), "{node}: {l}");
     }
+    let batch = 1.0 / skyloop_runtime::BATCH_TICKS as f64;
     for node in ["wind", "mission", "logger"] {
-        assert!(
-            per_node(node)["wakeups_per_tick"].as_f64().unwrap() > 0.0,
-            "{node}: {l}"
-        );
+        let w = per_node(node)["wakeups_per_tick"].as_f64().unwrap();
+        assert!(w > 0.0 && w <= batch + start_up, "{node}: {l}");
     }
-    assert!(l["notified_per_tick"].as_f64().unwrap() >= 3.0, "{l}");
     assert!(
         v["tick_over_three_floor_hops"].as_f64().unwrap() > 0.0,
         "{v}"

@@ -463,6 +463,7 @@ fn slow_subscriber_node() {
             SubscriberOptions {
                 buffer_size: 4,
                 history: 1,
+                ..Default::default()
             },
         )
         .unwrap();

@@ -17,8 +17,6 @@ use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 use skyloop_types::link_state::{FAILSAFE, HOLDING, UP};
 use skyloop_types::{HilParams, VehicleState, flags};
 
-/// `launch/hil.toml` with the `key = value` lines of `set` replacing its lines of the same key
-/// (or added to `[config.hil]`), and more of the launch (tables, nodes) appended.
 /// One real-time HIL flight at a time: each paces a serial line at its baud rate on a relay
 /// thread, and two at once on a two-core machine starve each other's line (a 3-Mbaud flight
 /// then saw 150 ms one-way latency), which tests the machine, not the link.
@@ -29,6 +27,8 @@ fn one_flight() -> std::sync::MutexGuard<'static, ()> {
     ONE_FLIGHT.lock().unwrap_or_else(|e| e.into_inner())
 }
 
+/// `launch/hil.toml` with the `key = value` lines of `set` replacing its lines of the same key
+/// (or added to `[config.hil]`), and more of the launch (tables, nodes) appended.
 fn hil_launch(set: &[(&str, &str)], extra: &str) -> String {
     let mut text = include_str!("../launch/hil.toml").to_string();
     for (key, value) in set {

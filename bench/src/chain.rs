@@ -224,6 +224,7 @@ fn on_transport<In: Sample, Out: Sample>(
                 SubscriberOptions {
                     buffer_size: 16,
                     history: 0,
+                    ..Default::default()
                 },
             )?;
             let mut waiter = Waiter::new()?;

@@ -178,6 +178,7 @@ fn sink_of<const N: usize>(spec: &FloorSpec) -> anyhow::Result<Series> {
         SubscriberOptions {
             buffer_size: BUFFER,
             history: 0,
+            ..Default::default()
         },
     )?;
     let mut latency = Latency::expecting(spec.warmup + 1..=spec.last());

@@ -19,6 +19,7 @@ use skyloop_logger::node::LOG_FILE;
 use skyloop_plant::process::{LOOP_FILE, STARTUP_TICKS};
 use skyloop_runtime::launch::{Launch, Mode};
 use skyloop_runtime::stats::{IpcCounts, Latency, LoopReturns};
+use skyloop_runtime::topology::NodeKind;
 
 /// Publication stamps by tick of one topic.
 fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {
@@ -176,11 +177,11 @@ pub struct Lockstep {
     pub graph_wall_s: f64,
     pub in_process_rtf: f64,
     pub graph_rtf: f64,
-    /// Per tick, all nodes: listeners notified (event `sendto`s) and waits that blocked
-    /// (wake-ups), as the nodes counted them.
-    pub notified_per_tick: f64,
-    pub wakeups_per_tick: f64,
-    /// The same, node by node.
+    /// Per tick, the critical path (plant, position, attitude): listeners notified per sample
+    /// (event `sendto`s) and waits that blocked (wake-ups), as the nodes counted them.
+    pub critical_notified_per_tick: f64,
+    pub critical_wakeups_per_tick: f64,
+    /// Node by node, per-batch notifications too.
     pub nodes: Vec<NodeIpc>,
 }
 
@@ -188,9 +189,14 @@ pub struct Lockstep {
 #[derive(Debug, Clone, Serialize)]
 pub struct NodeIpc {
     pub node: String,
+    pub critical: bool,
     pub notified_per_tick: f64,
+    pub batch_notified_per_tick: f64,
     pub wakeups_per_tick: f64,
 }
+
+/// The nodes a lockstep tick waits for, one after the other.
+const CRITICAL_PATH: [NodeKind; 3] = [NodeKind::Plant, NodeKind::Position, NodeKind::Attitude];
 
 /// Case 5, first half: the same scenario in one process and as the lockstep graph, with the
 /// graph's per-hop latencies.
@@ -215,7 +221,9 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
         .iter()
         .map(|(node, c)| NodeIpc {
             node: node.clone(),
+            critical: CRITICAL_PATH.iter().any(|k| k.name() == node),
             notified_per_tick: c.notified as f64 / ticks,
+            batch_notified_per_tick: c.batch_notified as f64 / ticks,
             wakeups_per_tick: c.blocked as f64 / ticks,
         })
         .collect();
@@ -246,14 +254,15 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
         case(TICK, hop(Latency::new(), &p.state, &p.state, 1)),
     ];
     let sim_s = inproc.summary.sim_s;
+    let critical = nodes.iter().filter(|n| n.critical);
     let throughput = Lockstep {
         sim_s,
         in_process_wall_s: inproc.summary.wall_s,
         graph_wall_s,
         in_process_rtf: sim_s / inproc.summary.wall_s,
         graph_rtf: sim_s / graph_wall_s,
-        notified_per_tick: nodes.iter().map(|n| n.notified_per_tick).sum(),
-        wakeups_per_tick: nodes.iter().map(|n| n.wakeups_per_tick).sum(),
+        critical_notified_per_tick: critical.clone().map(|n| n.notified_per_tick).sum(),
+        critical_wakeups_per_tick: critical.map(|n| n.wakeups_per_tick).sum(),
         nodes,
     };
     Ok((throughput, cases))

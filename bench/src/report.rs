@@ -13,6 +13,7 @@ use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR, TICK};
 use super::monte_carlo::MonteCarlo;
 use super::rt::RtStatus;
 use super::{BenchOptions, Case, Group, Plan};
+use skyloop_runtime::BATCH_TICKS;
 use skyloop_runtime::stats::Distribution;
 
 /// The machine when a run starts and ends.
@@ -195,6 +196,18 @@ fn ratios(rows: &[Row]) -> Vec<Ratio> {
 
 /// `value` against the ceiling `limit` (µs).
 fn at_most(aim: &str, measured: Option<(f64, String)>, limit: f64) -> Aim {
+    bounded(aim, measured, limit, 0.0, |v| format!("{} µs", us(Some(v))))
+}
+
+/// `value` against the ceiling `limit`, both shown by `show`, to the `resolution` it shows
+/// (a count of 3 per tick over 10,000 ticks is met by 30,001: the one is the start).
+fn bounded(
+    aim: &str,
+    measured: Option<(f64, String)>,
+    limit: f64,
+    resolution: f64,
+    show: impl Fn(f64) -> String,
+) -> Aim {
     match measured {
         None => Aim {
             aim: aim.into(),
@@ -204,19 +217,64 @@ fn at_most(aim: &str, measured: Option<(f64, String)>, limit: f64) -> Aim {
         },
         Some((v, how)) => Aim {
             aim: aim.into(),
-            measured: format!("{} µs{how}", us(Some(v))),
-            met: Some(v <= limit),
-            verdict: if v <= limit {
+            measured: format!("{}{how}", show(v)),
+            met: Some(v <= limit + resolution / 2.0),
+            verdict: if v <= limit + resolution / 2.0 {
                 "met".into()
             } else {
-                format!(
-                    "missed by {} µs ({:.2}× the aim)",
-                    us(Some(v - limit)),
-                    v / limit
-                )
+                format!("missed by {} ({:.2}× the aim)", show(v - limit), v / limit)
             },
         },
     }
+}
+
+/// The lockstep tick against its aims: what the critical path costs per tick, what the nodes
+/// off it cost per batch, and how far the tick is from three floor hops.
+fn lockstep_aims(l: Option<&Lockstep>, tick_over_hops: Option<f64>) -> Vec<Aim> {
+    let per_tick = |v: f64| format!("{v:.2} per tick");
+    let critical =
+        |f: fn(&Lockstep) -> f64| l.map(|l| (f(l), " (plant, position, attitude)".into()));
+    // Off the path, the busiest node: each is woken at most once per batch.
+    let batch = BATCH_TICKS as f64;
+    let off_path = l.and_then(|l| {
+        l.nodes
+            .iter()
+            .filter(|n| !n.critical)
+            .map(|n| (n.wakeups_per_tick * batch, format!(" ({})", n.node)))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    });
+    vec![
+        bounded(
+            "lockstep: ≤ 3 notifications per tick on the critical path",
+            critical(|l| l.critical_notified_per_tick),
+            3.0,
+            0.01,
+            per_tick,
+        ),
+        bounded(
+            "lockstep: ≤ 3 wake-ups per tick on the critical path",
+            critical(|l| l.critical_wakeups_per_tick),
+            3.0,
+            0.01,
+            per_tick,
+        ),
+        bounded(
+            &format!(
+                "lockstep: off the path, ≤ 1 wake-up per batch ({BATCH_TICKS} ticks) per node"
+            ),
+            off_path,
+            1.0,
+            0.01,
+            |v| format!("{v:.2} per batch"),
+        ),
+        bounded(
+            "lockstep tick p50 ≤ 1.3× three floor WaitSet hops",
+            tick_over_hops.map(|r| (r, " (64 B, same run)".into())),
+            1.3,
+            0.0,
+            |v| format!("{v:.2}×"),
+        ),
+    ]
 }
 
 /// The worst quantile of a floor group, idle, with the size it came from.
@@ -324,10 +382,14 @@ impl Report {
             })
             .collect();
         let ratios = ratios(&cases);
-        let aims = aims(&cases, &ratios, plan.opts.soak_s);
+        let mut aims = aims(&cases, &ratios, plan.opts.soak_s);
         let tick = find(&cases, Group::Lockstep, TICK, false).and_then(|d| d.p50_us);
         let hop = find(&cases, Group::FloorWaitSet, &size_label(64), false).and_then(|d| d.p50_us);
         let tick_over_three_floor_hops = tick.zip(hop).map(|(t, h)| t / (3.0 * h));
+        aims.extend(lockstep_aims(
+            results.lockstep.as_ref(),
+            tick_over_three_floor_hops,
+        ));
         let after = Conditions::now(plan);
         Self {
             options: plan.opts.clone(),
@@ -460,17 +522,21 @@ impl Report {
                 100.0 * l.graph_rtf / l.in_process_rtf
             );
             s += &format!(
-                "\nLockstep tick, counted by the nodes: **{:.1} notifications and {:.1} wake-ups per tick**",
-                l.notified_per_tick, l.wakeups_per_tick
+                "\nLockstep tick, counted by the nodes: on the critical path **{:.2} notifications and {:.2} wake-ups per tick**",
+                l.critical_notified_per_tick, l.critical_wakeups_per_tick
             );
             if let Some(r) = self.tick_over_three_floor_hops {
                 s += &format!("; tick p50 = **{r:.2}× three floor WaitSet hops** (64 B, same run)");
             }
-            s += ".\n\n| node | notifications / tick | wake-ups / tick |\n|---|---|---|\n";
+            s += ".\n\n| node | notifications / tick | batch notifications / tick | wake-ups / tick |\n|---|---|---|---|\n";
             for n in &l.nodes {
                 s += &format!(
-                    "| {} | {:.2} | {:.2} |\n",
-                    n.node, n.notified_per_tick, n.wakeups_per_tick
+                    "| {}{} | {:.3} | {:.3} | {:.3} |\n",
+                    n.node,
+                    if n.critical { " (critical path)" } else { "" },
+                    n.notified_per_tick,
+                    n.batch_notified_per_tick,
+                    n.wakeups_per_tick
                 );
             }
         }

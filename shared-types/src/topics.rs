@@ -15,24 +15,31 @@ use crate::samples::{
 pub struct Topic<T> {
     name: &'static str,
     event: &'static str,
+    batch: &'static str,
     sample: PhantomData<fn() -> T>,
 }
 
 impl<T> Topic<T> {
-    /// A topic whose readers are woken through the event service `event`.
-    pub const fn new(name: &'static str, event: &'static str) -> Self {
+    /// A topic whose readers are woken through the event service `event` after every sample,
+    /// or through `batch` after every batch of them.
+    pub const fn new(name: &'static str, event: &'static str, batch: &'static str) -> Self {
         Self {
             name,
             event,
+            batch,
             sample: PhantomData,
         }
     }
 
-    /// A topic named at run time (benches, tests), woken through `<name>/event`. Its names live
+    /// A topic named at run time (benches, tests), woken through `<name>/event` and
+    /// `<name>/batch`. Its names live
     /// as long as the process.
     pub fn named(name: &str) -> Self {
         let name: &'static str = Box::leak(name.to_owned().into_boxed_str());
-        Self::new(name, Box::leak(format!("{name}/event").into_boxed_str()))
+        let leak = |suffix: &str| -> &'static str {
+            Box::leak(format!("{name}/{suffix}").into_boxed_str())
+        };
+        Self::new(name, leak("event"), leak("batch"))
     }
 
     pub const fn name(&self) -> &'static str {
@@ -42,6 +49,12 @@ impl<T> Topic<T> {
     /// The event service that wakes the topic's readers, relative to the vehicle like the name.
     pub const fn event(&self) -> &'static str {
         self.event
+    }
+
+    /// The event service notified once per batch of samples (lockstep), for readers off the
+    /// critical path: they drain a batch per wake-up instead of waking at every sample.
+    pub const fn batch(&self) -> &'static str {
+        self.batch
     }
 }
 
@@ -66,11 +79,12 @@ impl<T> std::ops::Deref for Topic<T> {
     }
 }
 
-/// Declares a topic whose event service is `<name>/event`.
+/// Declares a topic whose event services are `<name>/event` and `<name>/batch`.
 macro_rules! topic {
     ($(#[$doc:meta])* $id:ident: $t:ty = $name:literal) => {
         $(#[$doc])*
-        pub const $id: Topic<$t> = Topic::new($name, concat!($name, "/event"));
+        pub const $id: Topic<$t> =
+            Topic::new($name, concat!($name, "/event"), concat!($name, "/batch"));
     };
 }
 
@@ -136,6 +150,7 @@ mod tests {
     fn names_follow_the_design() {
         assert_eq!(service_name("uav1", &STATE), "skyloop/uav1/state");
         assert_eq!(STATE.event(), "state/event");
+        assert_eq!(STATE.batch(), "state/batch");
         assert_eq!(Topic::<Wind>::named("probe").event(), "probe/event");
     }
 }

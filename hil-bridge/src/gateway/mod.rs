@@ -136,6 +136,7 @@ impl<T: Message> Latest<T> {
             SubscriberOptions {
                 buffer_size: 4,
                 history: 1,
+                ..Default::default()
             },
         )?;
         Ok(Self {
@@ -182,6 +183,7 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
         SubscriberOptions {
             buffer_size: 16,
             history: 1,
+            ..Default::default()
         },
     )?;
     let mut waiter = Waiter::new()?;
@@ -298,6 +300,7 @@ impl Gateway {
                 SubscriberOptions {
                     buffer_size: 32,
                     history: 1,
+                    ..Default::default()
                 },
             )?,
             nodes: BTreeMap::new(),

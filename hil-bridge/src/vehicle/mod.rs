@@ -296,6 +296,7 @@ fn uplink<C: LinkCommand>(
         SubscriberOptions {
             buffer_size: 4,
             history: 1,
+            ..Default::default()
         },
     )?;
     let status_pub = rt.publisher(&LINK_STATUS)?;

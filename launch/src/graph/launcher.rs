@@ -384,6 +384,7 @@ impl Supervisor {
             SubscriberOptions {
                 buffer_size: 32,
                 history: 1,
+                ..Default::default()
             },
         )?;
         let realtime = self.launch.mode == Mode::Realtime;
@@ -395,6 +396,7 @@ impl Supervisor {
                     SubscriberOptions {
                         buffer_size: 1,
                         history: 1,
+                        ..Default::default()
                     },
                 )
             })

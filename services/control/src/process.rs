@@ -5,7 +5,7 @@ use std::path::Path;
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Latest, Outlet, Process, Shell};
 use skyloop_runtime::topology::NodeKind;
-use skyloop_runtime::{Publisher, Wakeable};
+use skyloop_runtime::{Publisher, Wake, Wakeable};
 use skyloop_types::topics::{
     ACTUATOR, ATTITUDE_SETPOINT, ATTITUDE_STATUS, CONTROLLER_STATUS, REFERENCE,
 };
@@ -30,7 +30,7 @@ impl Process for PositionNode {
         Ok(PositionPorts {
             setpoint: sh.publisher(&ATTITUDE_SETPOINT)?,
             status: sh.publisher(&CONTROLLER_STATUS)?,
-            reference: sh.latest(&REFERENCE, DEEP_QUEUE)?,
+            reference: sh.latest_ahead(&REFERENCE, DEEP_QUEUE)?,
         })
     }
 
@@ -38,7 +38,7 @@ impl Process for PositionNode {
         vec![&p.setpoint, &p.status]
     }
 
-    fn waits_on(p: &PositionPorts) -> Vec<&dyn Wakeable> {
+    fn late(p: &PositionPorts) -> Vec<&dyn Wakeable> {
         vec![p.reference.subscriber()]
     }
 
@@ -67,6 +67,7 @@ pub struct AttitudePorts {
 impl Process for AttitudeNode {
     const KIND: NodeKind = NodeKind::Attitude;
     const SOURCE: u32 = source::ATTITUDE;
+    const STATE_WAKE: Wake = Wake::Polled;
     type Ports = AttitudePorts;
 
     fn open(&self, sh: &Shell) -> anyhow::Result<AttitudePorts> {
@@ -83,6 +84,10 @@ impl Process for AttitudeNode {
 
     fn waits_on(p: &AttitudePorts) -> Vec<&dyn Wakeable> {
         vec![p.setpoint.subscriber()]
+    }
+
+    fn trigger(p: &AttitudePorts) -> Option<&dyn Wakeable> {
+        Some(p.setpoint.subscriber())
     }
 
     fn read(p: &AttitudePorts, state: &VehicleState, at: &At) -> anyhow::Result<AttitudeInput> {

@@ -8,7 +8,7 @@ use std::path::Path;
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Outlet, Process, Shell};
 use skyloop_runtime::topology::NodeKind;
-use skyloop_runtime::{Message, Publisher, Subscriber, Wakeable};
+use skyloop_runtime::{Message, Publisher, Subscriber, Wake, Wakeable};
 use skyloop_types::topics::*;
 use skyloop_types::{
     ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
@@ -17,8 +17,9 @@ use skyloop_types::{
 
 use crate::node::{LoggerInput, LoggerNode, Scored};
 
-/// The logger reports its progress every this many ticks.
-const ACK_EVERY: u64 = 8;
+/// The logger reports its progress every this many ticks: once per batch it is woken for, well
+/// inside the plant's [`LOGGER_SLACK`](skyloop_runtime::shell::LOGGER_SLACK).
+const ACK_EVERY: u64 = skyloop_runtime::BATCH_TICKS;
 
 /// The newest sample of each topic, for scoring.
 #[derive(Default, Clone, Copy)]
@@ -127,20 +128,21 @@ impl Process for LoggerNode {
     const SOURCE: u32 = source::LOGGER;
     const EVERY_STATE: bool = true;
     const STATE_QUEUE: usize = DEEP_QUEUE;
+    const STATE_WAKE: Wake = Wake::Batch;
     type Ports = LoggerPorts;
 
     fn open(&self, sh: &Shell) -> anyhow::Result<LoggerPorts> {
         let cfg = &sh.launch().config;
         Ok(LoggerPorts {
             progress: sh.publisher(&LOGGER_PROGRESS)?,
-            wind: sh.subscriber(&WIND, DEEP_QUEUE)?,
-            reference: sh.subscriber(&REFERENCE, DEEP_QUEUE)?,
-            setpoint: sh.subscriber(&ATTITUDE_SETPOINT, DEEP_QUEUE)?,
-            status: sh.subscriber(&CONTROLLER_STATUS, DEEP_QUEUE)?,
-            attitude_status: sh.subscriber(&ATTITUDE_STATUS, DEEP_QUEUE)?,
-            actuator: sh.subscriber(&ACTUATOR, DEEP_QUEUE)?,
-            commands: sh.subscriber(&COMMAND, DEEP_QUEUE)?,
-            link: sh.subscriber(&LINK_STATUS, DEEP_QUEUE)?,
+            wind: sh.batched(&WIND, DEEP_QUEUE)?,
+            reference: sh.batched(&REFERENCE, DEEP_QUEUE)?,
+            setpoint: sh.batched(&ATTITUDE_SETPOINT, DEEP_QUEUE)?,
+            status: sh.batched(&CONTROLLER_STATUS, DEEP_QUEUE)?,
+            attitude_status: sh.batched(&ATTITUDE_STATUS, DEEP_QUEUE)?,
+            actuator: sh.batched(&ACTUATOR, DEEP_QUEUE)?,
+            commands: sh.batched(&COMMAND, DEEP_QUEUE)?,
+            link: sh.batched(&LINK_STATUS, DEEP_QUEUE)?,
             has: [
                 NodeKind::Wind,
                 NodeKind::Mission,

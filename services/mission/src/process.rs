@@ -3,9 +3,9 @@
 use std::path::Path;
 
 use skyloop_runtime::launch::Launch;
-use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Outlet, Process, Shell};
+use skyloop_runtime::shell::{self, AHEAD, At, DEEP_QUEUE, Outlet, Process, Shell};
 use skyloop_runtime::topology::NodeKind;
-use skyloop_runtime::{Publisher, Subscriber};
+use skyloop_runtime::{Publisher, Subscriber, Wake};
 use skyloop_types::topics::{COMMAND, REFERENCE};
 use skyloop_types::{GuidanceCommand, Reference, VehicleState, source};
 
@@ -19,7 +19,9 @@ pub struct MissionPorts {
 impl Process for MissionNode {
     const KIND: NodeKind = NodeKind::Mission;
     const SOURCE: u32 = source::MISSION;
-    const LEAD: u64 = 1;
+    const LEAD: u64 = AHEAD;
+    const STATE_WAKE: Wake = Wake::Batch;
+    const STATE_QUEUE: usize = DEEP_QUEUE;
     type Ports = MissionPorts;
 
     fn open(&self, sh: &Shell) -> anyhow::Result<MissionPorts> {

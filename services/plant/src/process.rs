@@ -41,7 +41,7 @@ impl Process for PlantNode {
         Ok(PlantPorts {
             state: sh.publisher(&STATE)?,
             actuator: sh.latest(&ACTUATOR, 4)?,
-            wind: sh.latest(&WIND, if sh.lockstep() { DEEP_QUEUE } else { 4 })?,
+            wind: sh.latest_ahead(&WIND, if sh.lockstep() { DEEP_QUEUE } else { 4 })?,
             with_wind: sh.has(NodeKind::Wind),
             returns: (!sh.lockstep()).then(|| {
                 (
@@ -58,7 +58,11 @@ impl Process for PlantNode {
     }
 
     fn waits_on(p: &PlantPorts) -> Vec<&dyn Wakeable> {
-        vec![p.actuator.subscriber(), p.wind.subscriber()]
+        vec![p.actuator.subscriber()]
+    }
+
+    fn late(p: &PlantPorts) -> Vec<&dyn Wakeable> {
+        vec![p.wind.subscriber()]
     }
 
     fn read(p: &PlantPorts, _: &VehicleState, at: &At) -> anyhow::Result<PlantInput> {

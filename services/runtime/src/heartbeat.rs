@@ -36,7 +36,7 @@ impl HeartbeatPublisher {
     /// `source` is the node's `skyloop_types::source::*` id.
     pub fn new(runtime: &Runtime, source: u32, period: Duration) -> Result<Self> {
         Ok(Self {
-            publisher: runtime.publisher(&topics::HEARTBEAT)?,
+            publisher: runtime.publisher(&topics::HEARTBEAT)?.for_supervision(),
             source,
             period_ns: period.as_nanos().min(u64::MAX as u128) as u64,
             next_due_ns: 0,

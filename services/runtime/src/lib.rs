@@ -86,7 +86,7 @@ pub use hygiene::{
 pub use logging::init_tracing;
 pub use message::{HasHeader, Message, type_name};
 pub use names::unique_prefix;
-pub use ports::{Publisher, ServiceLimits, Subscriber, SubscriberOptions};
+pub use ports::{BATCH_TICKS, Publisher, ServiceLimits, Subscriber, SubscriberOptions, Wake};
 pub use runtime::{NodeOptions, Runtime};
 pub use shutdown::{install_shutdown_handler, request_shutdown, shutdown_requested};
 pub use wait::{MAX_ATTACHED, ReadySet, WaitList, WaitOutcome, Waiter, Wakeable, wait_for_seq};

@@ -1,6 +1,9 @@
-//! Typed ports. Each topic is two iceoryx2 services: the pub-sub service that carries the
-//! samples and the event service its declaration names ([`skyloop_types::topics::Topic`]),
-//! which wakes subscribers, so that waiting is a blocking call and never a polling loop.
+//! Typed ports. Each topic is three iceoryx2 services: the pub-sub service that carries the
+//! samples and the two event services its declaration names ([`skyloop_types::topics::Topic`]),
+//! which wake subscribers, so that waiting is a blocking call and never a polling loop. The
+//! first is notified after every sample, for the readers on the critical path; the second
+//! after every [`BATCH_TICKS`]-th sample and the last one, for the readers that drain a batch
+//! per wake-up (the logger, and in lockstep the nodes that publish ahead of time).
 //!
 //! Transport is zero-copy; receiving copies the sample (< 200 B) out of shared memory, so a
 //! shell never holds a slot of the publisher's segment and cannot exhaust its loans
@@ -17,9 +20,40 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use crate::clock::monotonic_ns;
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
+use skyloop_types::flags;
+
+use crate::stats::Notified;
 
 type PubSubService<T> = publish_subscribe::PortFactory<ipc::Service, T, ()>;
 type EventService = event::PortFactory<ipc::Service>;
+
+/// A subscriber woken by batch ([`Wake::Batch`]) is woken after every sample whose tick is a
+/// multiple of this, and after the last (END). 16 ms of a lockstep run at 1 kHz: a batch reader
+/// falls at most this far behind, well inside the 64 samples its buffer may hold.
+pub const BATCH_TICKS: u64 = 16;
+
+/// Which of a topic's event services wakes a subscriber.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Wake {
+    /// After every sample.
+    #[default]
+    EverySample,
+    /// After every [`BATCH_TICKS`]-th sample and the last: for a reader that is happy to
+    /// catch up a batch at a time (a recorder, a node computing ahead of the state).
+    Batch,
+    /// As [`Batch`](Self::Batch), for an input expected to be there when it is read (published
+    /// ahead, or announced by another input): a wait for it also re-checks every
+    /// [`BATCH_POLL`](crate::wait::BATCH_POLL), in case its producer is behind.
+    Polled,
+}
+
+/// The names of a topic's services: its samples, and its per-sample and per-batch events.
+#[derive(Debug, Clone)]
+pub(crate) struct TopicServices {
+    pub data: String,
+    pub event: String,
+    pub batch: String,
+}
 
 fn service_name_of(name: &str) -> Result<ServiceName> {
     ServiceName::new(name).map_err(|e| RuntimeError::InvalidName {
@@ -59,14 +93,13 @@ impl Default for ServiceLimits {
     }
 }
 
-/// Opens (or creates) both services of a topic with the run's limits.
-fn open_topic<T: Message>(
+/// Opens (or creates) a topic's sample service with the run's limits.
+fn open_data<T: Message>(
     node: &Node<ipc::Service>,
-    (name, event_name): &(String, String),
+    name: &str,
     limits: &ServiceLimits,
-) -> Result<(PubSubService<T>, EventService)> {
-    let data = node
-        .service_builder(&service_name_of(name)?)
+) -> Result<PubSubService<T>> {
+    node.service_builder(&service_name_of(name)?)
         .publish_subscribe::<T>()
         .history_size(limits.history_size)
         .subscriber_max_buffer_size(limits.subscriber_max_buffer_size)
@@ -77,16 +110,29 @@ fn open_topic<T: Message>(
         // plant (or the vehicle link) must never stall on a lagging logger.
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| RuntimeError::ipc(format!("opening service {name}"), e))?;
-    let wake = node
-        .service_builder(&service_name_of(event_name)?)
+        .map_err(|e| RuntimeError::ipc(format!("opening service {name}"), e))
+}
+
+/// Opens (or creates) one of a topic's event services with the run's limits.
+fn open_event(
+    node: &Node<ipc::Service>,
+    name: &str,
+    limits: &ServiceLimits,
+) -> Result<EventService> {
+    node.service_builder(&service_name_of(name)?)
         .event()
         .max_listeners(limits.max_subscribers)
         .max_notifiers(limits.max_publishers)
         .max_nodes(limits.max_nodes)
         .open_or_create()
-        .map_err(|e| RuntimeError::ipc(format!("opening event service {event_name}"), e))?;
-    Ok((data, wake))
+        .map_err(|e| RuntimeError::ipc(format!("opening event service {name}"), e))
+}
+
+fn notifier_on(service: &EventService, name: &str) -> Result<Notifier<ipc::Service>> {
+    service
+        .notifier_builder()
+        .create()
+        .map_err(|e| RuntimeError::ipc(format!("creating a notifier on {name}"), e))
 }
 
 /// Publishes `T` on one topic and wakes its subscribers.
@@ -95,39 +141,49 @@ pub struct Publisher<T: Message> {
     service_name: String,
     publisher: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    batch_notifier: Notifier<ipc::Service>,
+    /// What its notifications count as: the tick's, or supervision's (heartbeats).
+    counted: [Notified; 2],
     data: PubSubService<T>,
-    _wake: EventService,
+    _wake: [EventService; 2],
 }
 
 impl<T: Message> Publisher<T> {
-    /// `services`: the topic's data and event service names.
     pub(crate) fn create(
         node: &Node<ipc::Service>,
-        services: (String, String),
+        services: TopicServices,
         limits: &ServiceLimits,
     ) -> Result<Self> {
-        let (data, wake) = open_topic::<T>(node, &services, limits)?;
-        let service_name = services.0;
+        let data = open_data::<T>(node, &services.data, limits)?;
+        let wake = open_event(node, &services.event, limits)?;
+        let batch = open_event(node, &services.batch, limits)?;
+        let service_name = services.data;
         let publisher = data
             .publisher_builder()
             .create()
             .map_err(|e| RuntimeError::ipc(format!("creating a publisher on {service_name}"), e))?;
-        let notifier = wake
-            .notifier_builder()
-            .create()
-            .map_err(|e| RuntimeError::ipc(format!("creating a notifier on {service_name}"), e))?;
+        let notifier = notifier_on(&wake, &services.event)?;
+        let batch_notifier = notifier_on(&batch, &services.batch)?;
         let publisher = Self {
             service_name,
             publisher,
             notifier,
+            batch_notifier,
+            counted: [Notified::Sample, Notified::Batch],
             data,
-            _wake: wake,
+            _wake: [wake, batch],
         };
         // Wake blocked subscribers so they connect to this publisher now. A publisher takes
         // its samples along when it is dropped, except from subscribers already connected
         // (those keep them as an "expired connection"); connecting early narrows that window.
         publisher.notify()?;
         Ok(publisher)
+    }
+
+    /// Its notifications are supervision's, not the tick's ([`IpcCounts`](crate::stats::IpcCounts)).
+    pub(crate) fn for_supervision(mut self) -> Self {
+        self.counted = [Notified::Supervision; 2];
+        self
     }
 
     /// `skyloop/<vehicle>/<topic>`.
@@ -149,6 +205,8 @@ impl<T: Message> Publisher<T> {
     }
 
     fn send(&self, sample: T) -> Result<(usize, u64)> {
+        let h = *sample.header();
+        let batch_due = h.seq.is_multiple_of(BATCH_TICKS) || h.flags & flags::END != 0;
         let mut slot = self
             .publisher
             .loan_uninit()
@@ -162,7 +220,10 @@ impl<T: Message> Publisher<T> {
             .send()
             .map_err(|e| RuntimeError::ipc(format!("publishing on {}", self.service_name), e))?;
         // Notify after the send: a subscriber woken by this event is sure to find the sample.
-        self.notify()?;
+        self.count(&self.notifier, self.counted[0])?;
+        if batch_due {
+            self.count(&self.batch_notifier, self.counted[1])?;
+        }
         Ok((delivered, t_pub_ns))
     }
 
@@ -181,11 +242,18 @@ impl<T: Message> Publisher<T> {
         self.data.dynamic_config().number_of_subscribers()
     }
 
+    /// Wakes every subscriber, on both events (a new publisher, a new connection).
     fn notify(&self) -> Result<()> {
-        let listeners = self.notifier.notify().map_err(|e| {
-            RuntimeError::ipc(format!("notifying subscribers of {}", self.service_name), e)
-        })?;
-        crate::stats::IpcCounts::add_notified(listeners);
+        self.count(&self.notifier, self.counted[0])?;
+        self.count(&self.batch_notifier, self.counted[1])
+    }
+
+    fn count(&self, notifier: &Notifier<ipc::Service>, counted: Notified) -> Result<()> {
+        let service = &self.service_name;
+        let listeners = notifier
+            .notify()
+            .map_err(|e| RuntimeError::ipc(format!("notifying subscribers of {service}"), e))?;
+        crate::stats::IpcCounts::add_notified(listeners, counted);
         Ok(())
     }
 }
@@ -198,6 +266,8 @@ pub struct SubscriberOptions {
     pub buffer_size: usize,
     /// Past samples wanted on joining (at most [`ServiceLimits::history_size`] and `buffer_size`).
     pub history: usize,
+    /// Which event wakes it.
+    pub wake: Wake,
 }
 
 impl Default for SubscriberOptions {
@@ -207,6 +277,7 @@ impl Default for SubscriberOptions {
         Self {
             buffer_size: 16,
             history: 1,
+            wake: Wake::EverySample,
         }
     }
 }
@@ -221,19 +292,19 @@ pub struct Subscriber<T: Message> {
     /// A sample taken out of the queue but not yet handed to the caller (see
     /// [`Subscriber::put_back`]): `wait_for_seq` keeps the sample that overtook the wanted tick.
     held: Cell<Option<T>>,
+    wake: Wake,
     data: PubSubService<T>,
     _wake: EventService,
 }
 
 impl<T: Message> Subscriber<T> {
-    /// `services`: the topic's data and event service names.
     pub(crate) fn create(
         node: &Node<ipc::Service>,
-        services: (String, String),
+        services: TopicServices,
         limits: &ServiceLimits,
         options: SubscriberOptions,
     ) -> Result<Self> {
-        let service_name = services.0.clone();
+        let service_name = services.data.clone();
         if options.buffer_size == 0 || options.buffer_size > limits.subscriber_max_buffer_size {
             return Err(RuntimeError::InvalidOption {
                 service: service_name,
@@ -247,7 +318,12 @@ impl<T: Message> Subscriber<T> {
             .history
             .min(limits.history_size)
             .min(options.buffer_size);
-        let (data, wake) = open_topic::<T>(node, &services, limits)?;
+        let data = open_data::<T>(node, &services.data, limits)?;
+        let event = match options.wake {
+            Wake::EverySample => &services.event,
+            Wake::Batch | Wake::Polled => &services.batch,
+        };
+        let wake = open_event(node, event, limits)?;
         let subscriber = data
             .subscriber_builder()
             .buffer_size(options.buffer_size)
@@ -265,6 +341,7 @@ impl<T: Message> Subscriber<T> {
             subscriber,
             listener,
             held: Cell::new(None),
+            wake: options.wake,
             data,
             _wake: wake,
         })
@@ -273,6 +350,11 @@ impl<T: Message> Subscriber<T> {
     /// `skyloop/<vehicle>/<topic>`.
     pub fn service_name(&self) -> &str {
         &self.service_name
+    }
+
+    /// Which of the topic's events wakes it.
+    pub fn wake(&self) -> Wake {
+        self.wake
     }
 
     /// The oldest unread sample, if any. Never blocks.

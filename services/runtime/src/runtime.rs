@@ -6,7 +6,7 @@ use skyloop_types::topics::Topic;
 use crate::error::{Result, RuntimeError};
 use crate::message::Message;
 use crate::names;
-use crate::ports::{Publisher, ServiceLimits, Subscriber, SubscriberOptions};
+use crate::ports::{Publisher, ServiceLimits, Subscriber, SubscriberOptions, TopicServices};
 use crate::shutdown;
 
 /// Who this process is and which run it belongs to.
@@ -118,13 +118,15 @@ impl Runtime {
     }
 
     /// Both service names of `topic`, checked: data and wake-up.
-    fn services_of<T>(&self, topic: &Topic<T>) -> Result<(String, String)> {
-        names::validate_topic(topic.name())?;
-        names::validate_topic(topic.event())?;
-        Ok((
-            self.service_name(topic.name()),
-            self.service_name(topic.event()),
-        ))
+    fn services_of<T>(&self, topic: &Topic<T>) -> Result<TopicServices> {
+        for name in [topic.name(), topic.event(), topic.batch()] {
+            names::validate_topic(name)?;
+        }
+        Ok(TopicServices {
+            data: self.service_name(topic.name()),
+            event: self.service_name(topic.event()),
+            batch: self.service_name(topic.batch()),
+        })
     }
 
     /// A publisher on `topic` (`skyloop/<vehicle>/<topic>`), with its wake-up notifier.

@@ -23,15 +23,22 @@ use crate::stats::IpcCounts;
 use crate::topology::{NodeKind, readers};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
-    Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wakeable, shutdown_requested,
+    Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wake, Wakeable,
+    shutdown_requested,
 };
 
 /// Heartbeat period of every node.
 pub const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 /// Queue depth for inputs that run ahead of the tick (wind, reference) and for the logger.
 pub const DEEP_QUEUE: usize = 64;
-/// In lockstep the plant stays at most this many ticks ahead of the logger, well inside its queues.
-pub const LOGGER_SLACK: u64 = 32;
+/// In lockstep the plant stays at most this many ticks ahead of the logger, well inside its
+/// queues, and two batches ([`crate::BATCH_TICKS`]) ahead, so that it never waits for a logger
+/// that waits for the next batch.
+pub const LOGGER_SLACK: u64 = 2 * crate::BATCH_TICKS;
+/// Lockstep: how many ticks ahead of the state the nodes whose output is a function of time
+/// (wind, mission) compute. Woken once per batch, they stay a batch ahead of their readers, who
+/// then find each tick's sample there and need no wake-up for it.
+pub const AHEAD: u64 = 2 * crate::BATCH_TICKS;
 
 /// What every shell holds: its node, its heartbeat, and the run's settings.
 pub struct Shell {
@@ -86,16 +93,44 @@ impl Shell {
         Ok(self.rt.publisher::<T>(topic)?)
     }
 
+    /// A subscriber woken by every sample.
     pub fn subscriber<T: Message>(
         &self,
         topic: &Topic<T>,
         depth: usize,
     ) -> anyhow::Result<Subscriber<T>> {
+        self.subscriber_woken(topic, depth, Wake::EverySample)
+    }
+
+    /// A subscriber off the critical path: in lockstep woken once per batch of samples
+    /// ([`Wake::Batch`]), so that its publisher's every sample wakes only the node that needs
+    /// it at once.
+    pub fn batched<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+    ) -> anyhow::Result<Subscriber<T>> {
+        self.subscriber_woken(topic, depth, Wake::Batch)
+    }
+
+    /// In real time every subscriber is woken by every sample: its input's freshness matters.
+    fn subscriber_woken<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+        wake: Wake,
+    ) -> anyhow::Result<Subscriber<T>> {
+        let wake = if self.lockstep() {
+            wake
+        } else {
+            Wake::EverySample
+        };
         Ok(self.rt.subscriber_with::<T>(
             topic,
             SubscriberOptions {
                 buffer_size: depth,
                 history: 1,
+                wake,
             },
         )?)
     }
@@ -104,6 +139,19 @@ impl Shell {
     pub fn latest<T: Message>(&self, topic: &Topic<T>, depth: usize) -> anyhow::Result<Latest<T>> {
         Ok(Latest {
             sub: self.subscriber(topic, depth)?,
+            newest: Cell::new(None),
+        })
+    }
+
+    /// [`latest`](Self::latest) for an input that is published ahead of time: in lockstep woken
+    /// per batch and polled ([`Wake::Polled`]), as it is there before the tick that reads it.
+    pub fn latest_ahead<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+    ) -> anyhow::Result<Latest<T>> {
+        Ok(Latest {
+            sub: self.subscriber_woken(topic, depth, Wake::Polled)?,
             newest: Cell::new(None),
         })
     }
@@ -130,13 +178,17 @@ impl Shell {
         Ok(())
     }
 
-    /// This process's [`IpcCounts`] into the run folder, at the end of its flight.
-    fn write_ipc_counts(&self) -> anyhow::Result<()> {
+    /// This process's [`IpcCounts`] since `start` (its first tick: the start-up is not the
+    /// tick's) into the run folder, at the end of its flight.
+    fn write_ipc_counts(&self, start: IpcCounts) -> anyhow::Result<()> {
         let path = self
             .run_dir
             .join(IpcCounts::file(self.rt.options().name.as_str()));
-        std::fs::write(&path, serde_json::to_string(&IpcCounts::now())?)
-            .with_context(|| format!("writing {}", path.display()))
+        std::fs::write(
+            &path,
+            serde_json::to_string(&IpcCounts::now().since(start))?,
+        )
+        .with_context(|| format!("writing {}", path.display()))
     }
 
     fn beat(&mut self, ticks: u64) -> anyhow::Result<()> {
@@ -196,11 +248,15 @@ impl At<'_, '_> {
     }
 
     /// The input of this tick. Lockstep: waits for exactly this tick (the port must be one the
-    /// node [`waits_on`](Process::waits_on)). Real time: the newest sample so far, `None`
-    /// before the first.
+    /// node [`waits_on`](Process::waits_on) or reads [`late`](Process::late)). Real time: the
+    /// newest sample so far, `None` before the first.
     pub fn latest<T: Message>(&self, input: &Latest<T>) -> anyhow::Result<Option<T>> {
         if self.lockstep {
-            return Ok(Some(self.waits.wait_for_seq(
+            let list = self
+                .late
+                .filter(|l| l.holds(&input.sub))
+                .unwrap_or(self.waits);
+            return Ok(Some(list.wait_for_seq(
                 &input.sub,
                 self.tick,
                 self.timeout,
@@ -247,6 +303,10 @@ pub trait Process: Node + Sized {
     const EVERY_STATE: bool = false;
     /// Depth of the state queue.
     const STATE_QUEUE: usize = 4;
+    /// Lockstep: what wakes the node for a state. A node that computes ahead, or records, is
+    /// woken per batch ([`Wake::Batch`]), one that has a [`trigger`](Self::trigger) only polls
+    /// it ([`Wake::Polled`]), the position node is woken by every state.
+    const STATE_WAKE: Wake = Wake::EverySample;
     type Ports;
 
     fn open(&self, shell: &Shell) -> anyhow::Result<Self::Ports>;
@@ -256,7 +316,15 @@ pub trait Process: Node + Sized {
     fn waits_on(_: &Self::Ports) -> Vec<&dyn Wakeable> {
         Vec::new()
     }
-    /// Lockstep: inputs read at a tick without waking the node for each sample ([`At::exact`]).
+    /// Lockstep: the input whose arrival at a tick means that tick's state is out too, as it
+    /// answers that state (the attitude node's setpoint). The node sleeps on it alone, and its
+    /// state subscriber, then [`Wake::Polled`], costs the plant no notification.
+    fn trigger(_: &Self::Ports) -> Option<&dyn Wakeable> {
+        None
+    }
+    /// Lockstep: inputs read at a tick without waking the node for each sample ([`At::exact`],
+    /// or [`At::latest`] of an input published ahead): their batch notifications then do not
+    /// wake the node's wait for the state either.
     fn late(_: &Self::Ports) -> Vec<&dyn Wakeable> {
         Vec::new()
     }
@@ -273,15 +341,16 @@ pub trait Process: Node + Sized {
 pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow::Result<()> {
     let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
     let ports = node.open(&sh)?;
-    let state = sh.subscriber(&STATE, N::STATE_QUEUE)?;
+    let state = sh.subscriber_woken(&STATE, N::STATE_QUEUE, N::STATE_WAKE)?;
     let lockstep = sh.lockstep();
     if lockstep {
         for outlet in N::outlets(&ports) {
             sh.await_readers(outlet)?;
         }
     }
+    let start = IpcCounts::now();
     react(&mut sh, &ports, &mut node, &state)?;
-    sh.write_ipc_counts()?;
+    sh.write_ipc_counts(start)?;
     node.finish(ports)
 }
 
@@ -302,6 +371,7 @@ fn react<N: Process>(
     }
     let waits = waiter.attach(&attached)?;
     let late_ports = if lockstep { N::late(ports) } else { Vec::new() };
+    let trigger = if lockstep { N::trigger(ports) } else { None };
     let late = late_waiter.attach(&late_ports)?;
     let (timeout, dt) = (sh.tick_timeout, launch.config.scenario.dt_s);
     let (lead, steps) = (
@@ -331,7 +401,12 @@ fn react<N: Process>(
     let mut k = 0;
     loop {
         let s = if lockstep {
-            match waits.wait_for_seq(state, k, timeout) {
+            // The last state (END, tick `steps`) is answered by no one.
+            let state = trigger
+                .filter(|_| k < steps)
+                .map_or(Ok(()), |t| waits.wait_on(t, k, timeout))
+                .and_then(|()| waits.wait_for_seq(state, k, timeout));
+            match state {
                 Ok(s) => s,
                 Err(RuntimeError::Shutdown { .. }) => return Ok(()),
                 Err(e) => return Err(e.into()),
@@ -366,15 +441,24 @@ fn react<N: Process>(
         if k + lead < steps || lead == 0 {
             step(node, &s, k, k + lead)?;
         }
-        for port in &late_ports {
-            port.drain_wakeups()?;
-        }
+        drain_batch_wakeups(&late_ports, k)?;
         sh.beat(k)?;
         if end {
             return Ok(());
         }
         k += 1;
     }
+}
+
+/// Reads the pending wake-ups of ports read late (never waited on unless a sample is late), so
+/// that they cannot pile up in their sockets: once a batch, as they come once a batch.
+fn drain_batch_wakeups(late: &[&dyn Wakeable], tick: u64) -> anyhow::Result<()> {
+    if tick.is_multiple_of(crate::BATCH_TICKS) {
+        for port in late {
+            port.drain_wakeups()?;
+        }
+    }
+    Ok(())
 }
 
 /// Runs the node whose ticks are the flight's: it publishes the state of a tick, reads the
@@ -398,8 +482,14 @@ pub fn own_time<N: Process<Output = VehicleState>>(
     if lockstep {
         barrier?;
     }
-    let mut waiter = Waiter::new()?;
+    let (mut waiter, mut late_waiter) = (Waiter::new()?, Waiter::new()?);
     let waits = waiter.attach(&N::waits_on(&ports))?;
+    let late_ports = if lockstep {
+        N::late(&ports)
+    } else {
+        Vec::new()
+    };
+    let late = late_waiter.attach(&late_ports)?;
     // A wait list of its own: a level-triggered wait that also watched the inputs (the wind
     // runs a tick ahead) would spin while the plant waits for the logger.
     let mut logger_waiter = Waiter::new()?;
@@ -422,7 +512,7 @@ pub fn own_time<N: Process<Output = VehicleState>>(
     let (steps, dt_s) = (launch.config.scenario.steps(), launch.config.scenario.dt_s);
     let period = Duration::from_secs_f64(dt_s);
     let first_tick = first.header.seq;
-    let start = Instant::now();
+    let (start, start_counts) = (Instant::now(), IpcCounts::now());
     let mut state = first;
     for k in first_tick..steps {
         if with_logger && k > LOGGER_SLACK && !await_logger(k - LOGGER_SLACK)? {
@@ -431,7 +521,7 @@ pub fn own_time<N: Process<Output = VehicleState>>(
         N::write(&ports, &state)?;
         let at = At {
             waits: &waits,
-            late: None,
+            late: (!late_ports.is_empty()).then_some(&late),
             tick: k,
             lockstep,
             timeout,
@@ -452,6 +542,7 @@ pub fn own_time<N: Process<Output = VehicleState>>(
             }
         };
         state = node.step(&clock, &input);
+        drain_batch_wakeups(&late_ports, k)?;
         sh.beat(k)?;
     }
     state.header.flags |= flags::END;
@@ -460,7 +551,7 @@ pub fn own_time<N: Process<Output = VehicleState>>(
     if with_logger {
         await_logger(steps)?;
     }
-    drop(waits);
-    sh.write_ipc_counts()?;
+    drop((waits, late));
+    sh.write_ipc_counts(start_counts)?;
     node.finish(ports)
 }

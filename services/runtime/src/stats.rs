@@ -2,6 +2,8 @@
 //! histogram, and the samples that never arrived, counted from their sequence numbers.
 
 use std::ops::RangeInclusive;
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::Relaxed;
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
@@ -426,33 +428,63 @@ mod tests {
 }
 
 /// What this process's ports did, counted by themselves (`skyloop bench` divides them by the
-/// ticks): listeners notified (each a `sendto` to a listener's socket) and waits that blocked
-/// (each a wake-up when it returns).
+/// ticks): listeners notified (each a `sendto` to a listener's socket) by the per-sample events
+/// and by the per-batch ones ([`crate::Wake`]), and waits that blocked (each a wake-up when it
+/// returns).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct IpcCounts {
     pub notified: u64,
+    pub batch_notified: u64,
+    /// Heartbeats' notifications: supervision's, ten a second of wall time, not the tick's.
+    pub supervision_notified: u64,
     pub blocked: u64,
 }
 
-static NOTIFIED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-static BLOCKED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+/// Which count a notification goes to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Notified {
+    Sample,
+    Batch,
+    Supervision,
+}
+
+static NOTIFIED: AtomicU64 = AtomicU64::new(0);
+static BATCH_NOTIFIED: AtomicU64 = AtomicU64::new(0);
+static SUPERVISION_NOTIFIED: AtomicU64 = AtomicU64::new(0);
+static BLOCKED: AtomicU64 = AtomicU64::new(0);
 
 impl IpcCounts {
     /// The counts of this process so far.
     pub fn now() -> Self {
-        use std::sync::atomic::Ordering::Relaxed;
         Self {
             notified: NOTIFIED.load(Relaxed),
+            batch_notified: BATCH_NOTIFIED.load(Relaxed),
+            supervision_notified: SUPERVISION_NOTIFIED.load(Relaxed),
             blocked: BLOCKED.load(Relaxed),
         }
     }
 
-    pub(crate) fn add_notified(n: usize) {
-        NOTIFIED.fetch_add(n as u64, std::sync::atomic::Ordering::Relaxed);
+    /// What was counted after `earlier`.
+    pub fn since(self, earlier: Self) -> Self {
+        Self {
+            notified: self.notified - earlier.notified,
+            batch_notified: self.batch_notified - earlier.batch_notified,
+            supervision_notified: self.supervision_notified - earlier.supervision_notified,
+            blocked: self.blocked - earlier.blocked,
+        }
+    }
+
+    pub(crate) fn add_notified(n: usize, counted: Notified) {
+        let counter = match counted {
+            Notified::Sample => &NOTIFIED,
+            Notified::Batch => &BATCH_NOTIFIED,
+            Notified::Supervision => &SUPERVISION_NOTIFIED,
+        };
+        counter.fetch_add(n as u64, Relaxed);
     }
 
     pub(crate) fn add_blocked() {
-        BLOCKED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        BLOCKED.fetch_add(1, Relaxed);
     }
 
     /// Where a node of kind `kind` leaves its counts in the run folder.

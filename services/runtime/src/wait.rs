@@ -48,6 +48,7 @@ mod sealed {
         fn drain_wakeups(&self) -> Result<()>;
         fn has_samples(&self) -> Result<bool>;
         fn service_name(&self) -> &str;
+        fn polled(&self) -> bool;
     }
 }
 use sealed::Sealed;
@@ -67,6 +68,9 @@ impl<T: Message> Sealed for Subscriber<T> {
     }
     fn service_name(&self) -> &str {
         Subscriber::service_name(self)
+    }
+    fn polled(&self) -> bool {
+        Subscriber::wake(self) == crate::Wake::Polled
     }
 }
 
@@ -113,6 +117,12 @@ pub enum WaitOutcome {
 /// out the rest of its period oversleep it by up to 1 ms. Longer waits (the lockstep and
 /// heartbeat bounds, seconds) skip the extra system call: 1 ms is noise to them.
 pub const PRECISE_BELOW: Duration = Duration::from_millis(100);
+
+/// A wait for a [`crate::Wake::Polled`] subscriber re-checks this often as well: its sample is
+/// due, but the batch notification that would announce it may be up to a batch away, and a
+/// producer that is behind (or a reply that overtook it) would leave the wait asleep. The
+/// check costs a wake-up only then, since such an input is there already when it is read.
+pub const BATCH_POLL: Duration = Duration::from_millis(1);
 
 /// A CLOCK_MONOTONIC timerfd attached to the WaitSet, armed once per wait that needs it.
 /// Arming (or disarming) it also clears an expiry not yet read, so a fired timer cannot keep
@@ -313,6 +323,26 @@ impl WaitList<'_> {
         }
     }
 
+    /// Lockstep: blocks until `sub` holds a sample (of tick `seq`, by the graph's order) and
+    /// leaves it queued; errors as [`wait_for_seq`](Self::wait_for_seq) does.
+    pub fn wait_on(&self, sub: &dyn Wakeable, seq: u64, timeout: Duration) -> Result<()> {
+        let index = self
+            .index_of(sub)
+            .ok_or_else(|| RuntimeError::NotAttached {
+                service: sub.service_name().to_owned(),
+            })?;
+        let service = || sub.service_name().to_owned();
+        match self.wait_for(1 << index, timeout)? {
+            WaitOutcome::Ready(_) => Ok(()),
+            WaitOutcome::TimedOut => Err(RuntimeError::Timeout {
+                service: service(),
+                seq,
+                timeout,
+            }),
+            WaitOutcome::Shutdown => Err(RuntimeError::Shutdown { service: service() }),
+        }
+    }
+
     /// `interest` masks which subscribers count as "ready"; all of them have their wake-ups
     /// drained, or an unread one would keep the level-triggered epoll firing (a busy loop).
     ///
@@ -339,6 +369,12 @@ impl WaitList<'_> {
             if left.is_zero() {
                 return Ok(WaitOutcome::TimedOut);
             }
+            let polled = self
+                .subscribers
+                .iter()
+                .enumerate()
+                .any(|(i, sub)| interest & (1 << i) != 0 && sub.polled());
+            let left = if polled { left.min(BATCH_POLL) } else { left };
             self.timer.set((left < PRECISE_BELOW).then_some(left))?;
             crate::stats::IpcCounts::add_blocked();
             // Whatever woke us (a notification, the shutdown pipe, the timer, EINTR, the
@@ -347,6 +383,11 @@ impl WaitList<'_> {
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
                 .map_err(|e| RuntimeError::ipc("waiting on a WaitSet", e))?;
         }
+    }
+
+    /// Whether `sub` is attached to this list.
+    pub fn holds(&self, sub: &dyn Wakeable) -> bool {
+        self.index_of(sub).is_some()
     }
 
     fn index_of(&self, sub: &dyn Wakeable) -> Option<usize> {

@@ -153,6 +153,7 @@ fn large_probe_read_in_place_with_its_stamp() {
                 SubscriberOptions {
                     buffer_size: 2,
                     history: 0,
+                    ..Default::default()
                 },
             )
             .unwrap();
@@ -412,6 +413,7 @@ fn options_outside_the_limits_are_refused() {
         let too_big = SubscriberOptions {
             buffer_size: ServiceLimits::default().subscriber_max_buffer_size + 1,
             history: 0,
+            ..Default::default()
         };
         assert!(matches!(
             rt.subscriber_with(&topics::STATE, too_big),

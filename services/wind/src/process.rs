@@ -2,10 +2,10 @@
 
 use std::path::Path;
 
-use skyloop_runtime::Publisher;
 use skyloop_runtime::launch::Launch;
-use skyloop_runtime::shell::{self, At, Outlet, Process, Shell};
+use skyloop_runtime::shell::{self, AHEAD, At, DEEP_QUEUE, Outlet, Process, Shell};
 use skyloop_runtime::topology::NodeKind;
+use skyloop_runtime::{Publisher, Wake};
 use skyloop_types::topics::WIND;
 use skyloop_types::{VehicleState, Wind, source};
 
@@ -14,7 +14,9 @@ use crate::node::WindNode;
 impl Process for WindNode {
     const KIND: NodeKind = NodeKind::Wind;
     const SOURCE: u32 = source::WIND;
-    const LEAD: u64 = 1;
+    const LEAD: u64 = AHEAD;
+    const STATE_WAKE: Wake = Wake::Batch;
+    const STATE_QUEUE: usize = DEEP_QUEUE;
     type Ports = Publisher<Wind>;
 
     fn open(&self, sh: &Shell) -> anyhow::Result<Publisher<Wind>> {
