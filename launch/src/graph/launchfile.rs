@@ -375,6 +375,11 @@ mod tests {
         assert_eq!(ok.nodes[2].subscribes(), ["state"]);
         // The state then has two readers in this graph: position and the external node.
         assert_eq!(skyloop_runtime::topology::readers(&ok.nodes, "state"), 2);
+        // ... of which the plant waits for position by name, for the external node by count.
+        assert_eq!(
+            skyloop_runtime::topology::built_in_readers(&ok.nodes, "state"),
+            ["position"]
+        );
     }
 
     #[test]

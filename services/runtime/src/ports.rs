@@ -242,6 +242,17 @@ impl<T: Message> Publisher<T> {
         self.data.dynamic_config().number_of_subscribers()
     }
 
+    /// The names of the nodes whose subscribers are registered on the topic (a subscriber of
+    /// an outside node may have none).
+    pub fn reader_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        self.data.dynamic_config().list_subscribers(|s| {
+            names.push(s.subscriber_name.as_str().to_owned());
+            CallbackProgression::Continue
+        });
+        names
+    }
+
     /// Wakes every subscriber, on both events (a new publisher, a new connection).
     fn notify(&self) -> Result<()> {
         self.count(&self.notifier, self.counted[0])?;
@@ -324,8 +335,13 @@ impl<T: Message> Subscriber<T> {
             Wake::Batch | Wake::Polled => &services.batch,
         };
         let wake = open_event(node, event, limits)?;
+        // Named after its node, so that a publisher can tell which nodes have subscribed
+        // (`Publisher::reader_names`), not only how many.
+        let port_name =
+            PortName::new(node.name().as_str()).unwrap_or_else(|_| PortName::new_empty());
         let subscriber = data
             .subscriber_builder()
+            .name(&port_name)
             .buffer_size(options.buffer_size)
             .history_request(history)
             .create()

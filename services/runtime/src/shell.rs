@@ -20,7 +20,7 @@ use skyloop_types::{VehicleState, flags};
 use crate::launch::{Launch, Mode};
 use crate::node::{Clock, Node};
 use crate::stats::IpcCounts;
-use crate::topology::{NodeKind, readers};
+use crate::topology::{NodeKind, built_in_readers, readers};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
     Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wake, Wakeable,
@@ -157,20 +157,37 @@ impl Shell {
     }
 
     /// Waits until every reader of the publisher's topic in the graph has subscribed, so that
-    /// the first tick reaches all of them. A start-up poll, never on the tick path.
+    /// the first tick reaches all of them: each built-in reader by its node's name (an early
+    /// outside subscriber cannot stand in for it), and as many subscribers as the graph has
+    /// readers, declared outside nodes included. A start-up poll, never on the tick path.
     pub fn await_readers(&self, publisher: &dyn Outlet) -> anyhow::Result<()> {
         let topic = publisher.topic();
         let want = readers(&self.launch.nodes, topic);
+        let named = built_in_readers(&self.launch.nodes, topic);
         let timeout_ms = self.launch.supervision.startup_timeout_ms;
         let deadline = Instant::now() + Duration::from_millis(timeout_ms);
-        while publisher.subscriber_count() < want {
+        loop {
+            let present = publisher.reader_names();
+            let missing: Vec<&str> = named
+                .iter()
+                .copied()
+                .filter(|n| !present.iter().any(|p| p == n))
+                .collect();
+            if present.len() >= want && missing.is_empty() {
+                break;
+            }
             if shutdown_requested() {
                 bail!("shutdown requested while waiting for the readers of {topic}");
             }
             if Instant::now() > deadline {
                 bail!(
-                    "{topic}: {} of {want} readers subscribed within {timeout_ms} ms",
-                    publisher.subscriber_count(),
+                    "{topic}: {} of {want} readers subscribed within {timeout_ms} ms (missing: {})",
+                    present.len(),
+                    if missing.is_empty() {
+                        "a declared outside reader".to_string()
+                    } else {
+                        missing.join(", ")
+                    }
                 );
             }
             std::thread::sleep(Duration::from_millis(1));
@@ -200,7 +217,8 @@ impl Shell {
 /// A publisher, as the start-up barrier sees it.
 pub trait Outlet {
     fn topic(&self) -> &str;
-    fn subscriber_count(&self) -> usize;
+    /// The node names of its subscribers ([`Publisher::reader_names`]).
+    fn reader_names(&self) -> Vec<String>;
 }
 
 impl<T: Message> Outlet for Publisher<T> {
@@ -211,8 +229,8 @@ impl<T: Message> Outlet for Publisher<T> {
             .nth(2)
             .unwrap_or_default()
     }
-    fn subscriber_count(&self) -> usize {
-        Publisher::subscriber_count(self)
+    fn reader_names(&self) -> Vec<String> {
+        Publisher::reader_names(self)
     }
 }
 

@@ -176,3 +176,12 @@ pub fn readers(graph: &[NodeSpec], topic: &str) -> usize {
         .filter(|n| n.subscribes().contains(&topic))
         .count()
 }
+
+/// The node names of `graph`'s built-in readers of `topic` (their iceoryx2 node names).
+pub fn built_in_readers(graph: &[NodeSpec], topic: &str) -> Vec<&'static str> {
+    graph
+        .iter()
+        .filter(|n| n.kind != NodeKind::External && n.subscribes().contains(&topic))
+        .map(|n| n.kind.name())
+        .collect()
+}

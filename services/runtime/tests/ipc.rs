@@ -356,6 +356,29 @@ fn two_prefixes_do_not_see_each_other() {
     run_b.finish();
 }
 
+/// The start-up barrier's evidence: who subscribed, not only how many, so that an outside
+/// subscriber cannot stand in for a built-in reader that is not there yet.
+#[test]
+fn a_publisher_names_the_nodes_that_read_it() {
+    let iso = Isolated::new("reader-names");
+    {
+        let plant = iso.runtime("plant");
+        let publisher = plant.publisher(&topics::STATE).unwrap();
+        assert!(publisher.reader_names().is_empty());
+        let stranger = iso.runtime("stranger");
+        let _early = stranger.subscriber(&topics::STATE).unwrap();
+        assert_eq!(publisher.reader_names(), ["stranger"]);
+        let attitude = iso.runtime("attitude");
+        let late = attitude.subscriber(&topics::STATE).unwrap();
+        let mut names = publisher.reader_names();
+        names.sort();
+        assert_eq!(names, ["attitude", "stranger"]);
+        drop(late);
+        assert_eq!(publisher.reader_names(), ["stranger"]);
+    }
+    iso.finish();
+}
+
 #[test]
 fn late_subscriber_gets_history_on_update_connections() {
     let iso = Isolated::new("history");
