@@ -7,7 +7,7 @@ use serde::Deserialize;
 use skyloop_types::{Config, ControllerKind, Validate, topics};
 use toml::Spanned;
 
-pub use skyloop_runtime::launch::{Launch, Mode, NodeSpec, OnExit, Supervision};
+pub use skyloop_runtime::launch::{Launch, Mode, NodeSpec, OnExit, Supervision, Waiting};
 use skyloop_runtime::topology::NodeKind;
 
 #[derive(Deserialize)]
@@ -21,6 +21,8 @@ struct RawLaunch {
     config: Option<toml::Table>,
     #[serde(default)]
     supervision: Supervision,
+    #[serde(default)]
+    waiting: Waiting,
     #[serde(default)]
     nodes: Vec<Spanned<NodeSpec>>,
 }
@@ -271,6 +273,7 @@ impl LaunchFile for Launch {
             controller,
             prefix: String::new(),
             supervision: raw.supervision,
+            waiting: raw.waiting,
             nodes,
             config,
         };

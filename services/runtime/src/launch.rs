@@ -29,6 +29,51 @@ pub enum OnExit {
     Restart,
 }
 
+/// Whether a node spins before it blocks in a wait.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Spin {
+    /// On when the machine has a CPU for every node of the critical path and one more for
+    /// the rest ([`Waiting::spins`]); off otherwise, where a spinner takes its producer's CPU.
+    #[default]
+    Auto,
+    On,
+    Off,
+}
+
+/// How the nodes wait for their inputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Waiting {
+    pub spin: Spin,
+    /// How long a wait checks for its sample before it blocks, µs (when spinning).
+    pub spin_us: u64,
+}
+
+impl Default for Waiting {
+    fn default() -> Self {
+        Self {
+            spin: Spin::Auto,
+            spin_us: 20,
+        }
+    }
+}
+
+/// The nodes a lockstep tick passes through, one after the other: plant, position, attitude.
+pub const CRITICAL_PATH_NODES: usize = 3;
+
+impl Waiting {
+    /// The spin of each wait on a machine with `cpus` CPUs (`None`: no spin).
+    pub fn spins(&self, cpus: usize) -> Option<std::time::Duration> {
+        let on = match self.spin {
+            Spin::On => true,
+            Spin::Off => false,
+            Spin::Auto => cpus > CRITICAL_PATH_NODES,
+        };
+        (on && self.spin_us > 0).then(|| std::time::Duration::from_micros(self.spin_us))
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Supervision {
@@ -100,6 +145,7 @@ pub struct Launch {
     /// iceoryx2 prefix of the run (unique per run).
     pub prefix: String,
     pub supervision: Supervision,
+    pub waiting: Waiting,
     pub nodes: Vec<NodeSpec>,
     pub config: Config,
 }
@@ -129,5 +175,35 @@ impl Launch {
         let text = std::fs::read_to_string(path)
             .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spin_is_on_only_with_a_cpu_per_critical_node_and_one_more_unless_forced() {
+        let us20 = Some(std::time::Duration::from_micros(20));
+        let auto = Waiting::default();
+        assert_eq!(
+            auto.spins(2),
+            None,
+            "this machine: a spinner takes its producer's CPU"
+        );
+        assert_eq!(auto.spins(CRITICAL_PATH_NODES), None);
+        assert_eq!(auto.spins(CRITICAL_PATH_NODES + 1), us20);
+        let on = Waiting {
+            spin: Spin::On,
+            ..Waiting::default()
+        };
+        assert_eq!(on.spins(1), us20);
+        let off = Waiting {
+            spin: Spin::Off,
+            ..Waiting::default()
+        };
+        assert_eq!(off.spins(64), None);
+        let zero = Waiting { spin_us: 0, ..on };
+        assert_eq!(zero.spins(64), None, "a spin of 0 µs is no spin");
     }
 }

@@ -195,6 +195,12 @@ impl Shell {
         Ok(())
     }
 
+    /// How long this node's waits on its inputs spin before they block, if at all.
+    pub fn spin(&self) -> Option<Duration> {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        self.launch.waiting.spins(cpus)
+    }
+
     /// This process's [`IpcCounts`] since `start` (its first tick: the start-up is not the
     /// tick's) into the run folder, at the end of its flight.
     fn write_ipc_counts(&self, start: IpcCounts) -> anyhow::Result<()> {
@@ -380,7 +386,7 @@ fn react<N: Process>(
     state: &Subscriber<VehicleState>,
 ) -> anyhow::Result<()> {
     let (launch, lockstep) = (sh.launch.clone(), sh.lockstep());
-    let (mut waiter, mut late_waiter) = (Waiter::new()?, Waiter::new()?);
+    let (mut waiter, mut late_waiter) = (Waiter::new()?.spinning(sh.spin()), Waiter::new()?);
     let mut attached: Vec<&dyn Wakeable> = vec![state];
     // In real time only the state wakes a node and the other inputs are read without waiting: a
     // level-triggered wait on them would spin while they hold samples read at the next state.
@@ -500,7 +506,7 @@ pub fn own_time<N: Process<Output = VehicleState>>(
     if lockstep {
         barrier?;
     }
-    let (mut waiter, mut late_waiter) = (Waiter::new()?, Waiter::new()?);
+    let (mut waiter, mut late_waiter) = (Waiter::new()?.spinning(sh.spin()), Waiter::new()?);
     let waits = waiter.attach(&N::waits_on(&ports))?;
     let late_ports = if lockstep {
         N::late(&ports)

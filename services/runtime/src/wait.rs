@@ -188,6 +188,7 @@ impl Timer {
 pub struct Waiter {
     waitset: WaitSet<ipc::Service>,
     timer: Timer,
+    spin: Option<Duration>,
 }
 
 impl Waiter {
@@ -202,7 +203,16 @@ impl Waiter {
         Ok(Self {
             waitset,
             timer: Timer::new()?,
+            spin: None,
         })
+    }
+
+    /// Each wait of its lists checks for its sample for up to `spin` before it blocks
+    /// ([`Waiting::spins`](crate::launch::Waiting::spins)): no system call while the sample
+    /// comes within it, a CPU taken while it does not.
+    pub fn spinning(mut self, spin: Option<Duration>) -> Self {
+        self.spin = spin;
+        self
     }
 
     /// Attaches `subscribers` (and the shutdown pipe). `&mut self` because one WaitSet serves
@@ -231,6 +241,7 @@ impl Waiter {
         Ok(WaitList {
             waitset,
             timer,
+            spin: self.spin,
             subscribers: subscribers.to_vec(),
             _guards: guards,
             _shutdown_guard: shutdown_guard,
@@ -243,6 +254,7 @@ impl Waiter {
 pub struct WaitList<'w> {
     waitset: &'w WaitSet<ipc::Service>,
     timer: &'w Timer,
+    spin: Option<Duration>,
     subscribers: Vec<&'w dyn Wakeable>,
     _guards: Vec<WaitSetGuard<'w, 'w, ipc::Service>>,
     _shutdown_guard: WaitSetGuard<'w, 'static, ipc::Service>,
@@ -369,6 +381,9 @@ impl WaitList<'_> {
             if left.is_zero() {
                 return Ok(WaitOutcome::TimedOut);
             }
+            if let Some(ready) = self.spin_for(interest, left)? {
+                return Ok(WaitOutcome::Ready(ready));
+            }
             let polled = self
                 .subscribers
                 .iter()
@@ -383,6 +398,28 @@ impl WaitList<'_> {
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
                 .map_err(|e| RuntimeError::ipc("waiting on a WaitSet", e))?;
         }
+    }
+
+    /// Spins for up to the list's spin (within `left`) until a subscriber of `interest` holds
+    /// a sample; its wake-up, still pending, is drained by the next wait.
+    fn spin_for(&self, interest: u64, left: Duration) -> Result<Option<ReadySet>> {
+        let Some(spin) = self.spin else {
+            return Ok(None);
+        };
+        let until = Instant::now() + spin.min(left);
+        while Instant::now() < until {
+            let mut ready = ReadySet::default();
+            for (i, sub) in self.subscribers.iter().enumerate() {
+                if interest & (1 << i) != 0 && sub.has_samples()? {
+                    ready.insert(i);
+                }
+            }
+            if !ready.is_empty() {
+                return Ok(Some(ready));
+            }
+            std::hint::spin_loop();
+        }
+        Ok(None)
     }
 
     /// Whether `sub` is attached to this list.
