@@ -117,6 +117,20 @@ impl LoggerPorts {
     }
 }
 
+/// Lockstep: the progress reported at state `k`, once per batch and at the END state: the last
+/// tick recorded, which is `k - 1` (tick k is recorded at state k + 1), and none before the first.
+/// The plant's back-pressure trusts it: a tick acked before it is recorded would let the inputs
+/// published ahead overrun this node's queues.
+fn lockstep_ack(k: u64, steps: u64) -> Option<u64> {
+    if k >= steps {
+        Some(k)
+    } else if k.is_multiple_of(ACK_EVERY) {
+        k.checked_sub(1)
+    } else {
+        None
+    }
+}
+
 fn keep_newest<T: Message>(arrived: &[T], newest: &mut T) {
     if let Some(x) = arrived.last() {
         *newest = *x;
@@ -177,9 +191,7 @@ impl Process for LoggerNode {
                 p.tick(&mut input, &prev, at)?;
             }
             p.previous.set(Some(*s));
-            if k.is_multiple_of(ACK_EVERY) || k >= p.steps {
-                input.ack = Some(if k >= p.steps { k } else { k.saturating_sub(1) });
-            }
+            input.ack = lockstep_ack(k, p.steps);
         } else {
             if k < p.steps {
                 p.arrived(&mut input, s, at)?;
@@ -217,4 +229,28 @@ pub fn run(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
     // instead of killing the logger by SIGXFSZ's default action.
     skyloop_runtime::signals::ignore_file_size_signal()?;
     shell::drive(launch, run_dir, LoggerNode::new(launch, run_dir)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_never_names_a_tick_not_yet_recorded() {
+        let steps = 1000;
+        assert_eq!(
+            lockstep_ack(0, steps),
+            None,
+            "at state 0 nothing is recorded yet"
+        );
+        for k in 1..=steps {
+            if let Some(acked) = lockstep_ack(k, steps) {
+                // At state k the logger has recorded ticks 0..k (and at END, END itself).
+                assert!(acked < k || k == steps, "state {k}: acked {acked}");
+            }
+        }
+        assert_eq!(lockstep_ack(ACK_EVERY, steps), Some(ACK_EVERY - 1));
+        assert_eq!(lockstep_ack(ACK_EVERY + 1, steps), None);
+        assert_eq!(lockstep_ack(steps, steps), Some(steps));
+    }
 }

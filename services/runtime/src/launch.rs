@@ -29,24 +29,27 @@ pub enum OnExit {
     Restart,
 }
 
-/// Whether a node spins before it blocks in a wait.
+/// Whether the nodes spin before they block in a lockstep wait.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Spin {
-    /// On when the machine has a CPU for every node of the critical path and one more for
-    /// the rest ([`Waiting::spins`]); off otherwise, where a spinner takes its producer's CPU.
+    /// On with two CPUs or more ([`Waiting::spins`]); with one, the producer of the awaited
+    /// sample always runs on the waiter's CPU, and there is no cross-CPU wake-up to save.
     #[default]
     Auto,
     On,
     Off,
 }
 
-/// How the nodes wait for their inputs.
+/// How the nodes wait for their inputs in lockstep. In real time a node waits for the next
+/// period's sample, which a spin would never see.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Waiting {
     pub spin: Spin,
-    /// How long a wait checks for its sample before it blocks, µs (when spinning).
+    /// How long a wait checks for its sample, yielding its CPU between checks, before it
+    /// blocks, µs. Above the p90 of a hop here (30-40 µs at the median), so that most samples
+    /// are seen while spinning.
     pub spin_us: u64,
 }
 
@@ -54,13 +57,10 @@ impl Default for Waiting {
     fn default() -> Self {
         Self {
             spin: Spin::Auto,
-            spin_us: 20,
+            spin_us: 100,
         }
     }
 }
-
-/// The nodes a lockstep tick passes through, one after the other: plant, position, attitude.
-pub const CRITICAL_PATH_NODES: usize = 3;
 
 impl Waiting {
     /// The spin of each wait on a machine with `cpus` CPUs (`None`: no spin).
@@ -68,7 +68,7 @@ impl Waiting {
         let on = match self.spin {
             Spin::On => true,
             Spin::Off => false,
-            Spin::Auto => cpus > CRITICAL_PATH_NODES,
+            Spin::Auto => cpus >= 2,
         };
         (on && self.spin_us > 0).then(|| std::time::Duration::from_micros(self.spin_us))
     }
@@ -183,21 +183,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn spin_is_on_only_with_a_cpu_per_critical_node_and_one_more_unless_forced() {
-        let us20 = Some(std::time::Duration::from_micros(20));
+    fn spin_is_on_with_two_cpus_or_more_unless_forced() {
+        let us100 = Some(std::time::Duration::from_micros(100));
         let auto = Waiting::default();
-        assert_eq!(
-            auto.spins(2),
-            None,
-            "this machine: a spinner takes its producer's CPU"
-        );
-        assert_eq!(auto.spins(CRITICAL_PATH_NODES), None);
-        assert_eq!(auto.spins(CRITICAL_PATH_NODES + 1), us20);
+        assert_eq!(auto.spins(1), None, "one CPU: nothing to save");
+        assert_eq!(auto.spins(2), us100);
         let on = Waiting {
             spin: Spin::On,
             ..Waiting::default()
         };
-        assert_eq!(on.spins(1), us20);
+        assert_eq!(on.spins(1), us100);
         let off = Waiting {
             spin: Spin::Off,
             ..Waiting::default()

@@ -1,13 +1,14 @@
 //! The process shell: a [`Node`] behind shared memory, in lockstep or in real time.
 //!
 //! A node's crate says which ports it has and how one step's input is read from them
-//! ([`Process`]); the loops here do the rest for every node alike: waiting, freshness, the
-//! lockstep barrier, heartbeats, the end of the flight. [`drive`] runs a node that reacts to the
-//! state; [`own_time`] runs the node whose ticks are the flight's (the plant).
+//! ([`Process`]); one loop here (`fly`) does the rest for every node alike: waiting, freshness,
+//! the lockstep barrier, heartbeats, the end of the flight. What starts a tick is the one thing
+//! that differs between nodes (`Pace`): [`drive`] runs a node that reacts to the state,
+//! [`own_time`] the node whose ticks are the flight's (the plant).
 //!
-//! What differs between the modes is confined to how an input is read ([`At`]) and which clock
-//! a step is handed ([`Clock`]): in lockstep a step waits for exactly its tick, in real time it
-//! takes the newest sample it has.
+//! What differs between the modes is confined to how a tick begins, how an input is read
+//! ([`At`]) and which clock a step is handed ([`Clock`]): in lockstep a step waits for exactly
+//! its tick, in real time it takes the newest sample it has.
 
 use std::cell::Cell;
 use std::path::{Path, PathBuf};
@@ -15,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use skyloop_types::topics::{LOGGER_PROGRESS, STATE, Topic};
-use skyloop_types::{VehicleState, flags};
+use skyloop_types::{Heartbeat, VehicleState, flags};
 
 use crate::launch::{Launch, Mode};
 use crate::node::{Clock, Node};
@@ -195,10 +196,10 @@ impl Shell {
         Ok(())
     }
 
-    /// How long this node's waits on its inputs spin before they block, if at all.
+    /// How long this node's lockstep waits on its inputs spin before they block, if at all.
     pub fn spin(&self) -> Option<Duration> {
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-        self.launch.waiting.spins(cpus)
+        self.launch.waiting.spins(cpus).filter(|_| self.lockstep())
     }
 
     /// This process's [`IpcCounts`] since `start` (its first tick: the start-up is not the
@@ -319,8 +320,8 @@ pub trait Process: Node + Sized {
     /// The `source` of its samples and heartbeats.
     const SOURCE: u32;
     /// Lockstep: how many ticks ahead of the state the node computes. A node whose output is a
-    /// function of time (wind, mission) leads by one, off the critical path; its first ticks go
-    /// out before the first state, and it is handed no state.
+    /// function of time (wind, mission) leads by [`AHEAD`], off the critical path; its first
+    /// ticks go out before the first state, and it is handed no state.
     const LEAD: u64 = 0;
     /// The logger: every state, the last one (END) too. Other nodes take the newest state in
     /// real time and stop at END.
@@ -366,123 +367,23 @@ pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow
     let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
     let ports = node.open(&sh)?;
     let state = sh.subscriber_woken(&STATE, N::STATE_QUEUE, N::STATE_WAKE)?;
-    let lockstep = sh.lockstep();
-    if lockstep {
+    let mut attached: Vec<&dyn Wakeable> = vec![&state];
+    let mut pace = Reacting {
+        state: &state,
+        trigger: None,
+    };
+    if sh.lockstep() {
         for outlet in N::outlets(&ports) {
             sh.await_readers(outlet)?;
         }
+        // In real time only the state wakes a node and the other inputs are read without
+        // waiting: a level-triggered wait on them would spin while they hold samples read at
+        // the next state.
+        attached.extend(N::waits_on(&ports));
+        pace.trigger = N::trigger(&ports);
     }
-    let start = IpcCounts::now();
-    react(&mut sh, &ports, &mut node, &state)?;
-    sh.write_ipc_counts(start)?;
+    fly(&mut sh, &ports, &mut node, &mut pace, &attached)?;
     node.finish(ports)
-}
-
-/// The loop of [`drive`], over ports it borrows.
-fn react<N: Process>(
-    sh: &mut Shell,
-    ports: &N::Ports,
-    node: &mut N,
-    state: &Subscriber<VehicleState>,
-) -> anyhow::Result<()> {
-    let (launch, lockstep) = (sh.launch.clone(), sh.lockstep());
-    let (mut waiter, mut late_waiter) = (Waiter::new()?.spinning(sh.spin()), Waiter::new()?);
-    let mut attached: Vec<&dyn Wakeable> = vec![state];
-    // In real time only the state wakes a node and the other inputs are read without waiting: a
-    // level-triggered wait on them would spin while they hold samples read at the next state.
-    if lockstep {
-        attached.extend(N::waits_on(ports));
-    }
-    let waits = waiter.attach(&attached)?;
-    let late_ports = if lockstep { N::late(ports) } else { Vec::new() };
-    let trigger = if lockstep { N::trigger(ports) } else { None };
-    let late = late_waiter.attach(&late_ports)?;
-    let (timeout, dt) = (sh.tick_timeout, launch.config.scenario.dt_s);
-    let (lead, steps) = (
-        if lockstep { N::LEAD } else { 0 },
-        launch.config.scenario.steps(),
-    );
-    // Reads the inputs of `read_tick` and computes `tick`.
-    let step = |node: &mut N, state: &VehicleState, read_tick: u64, tick: u64| {
-        let at = At {
-            waits: &waits,
-            late: (!late_ports.is_empty()).then_some(&late),
-            tick: read_tick,
-            lockstep,
-            timeout,
-        };
-        let input = N::read(ports, state, &at)?;
-        let clock = if lockstep {
-            Clock::tick(tick, dt)
-        } else {
-            Clock::wall(tick, dt)
-        };
-        N::write(ports, &node.step(&clock, &input))
-    };
-    for tick in 0..lead.min(steps) {
-        step(node, &VehicleState::default(), tick, tick)?;
-    }
-    let mut k = 0;
-    loop {
-        let s = if lockstep {
-            // The last state (END, tick `steps`) is answered by no one.
-            let state = trigger
-                .filter(|_| k < steps)
-                .map_or(Ok(()), |t| waits.wait_on(t, k, timeout))
-                .and_then(|()| waits.wait_for_seq(state, k, timeout));
-            match state {
-                Ok(s) => s,
-                Err(RuntimeError::Shutdown { .. }) => return Ok(()),
-                Err(e) => return Err(e.into()),
-            }
-        } else {
-            // Bounded by the heartbeat period: a node whose input stops (the plant is down)
-            // must keep beating, or the launcher would report it stalled.
-            match waits.wait(timeout.min(HEARTBEAT_PERIOD))? {
-                WaitOutcome::Shutdown => return Ok(()),
-                WaitOutcome::TimedOut => {
-                    sh.beat(k)?;
-                    continue;
-                }
-                WaitOutcome::Ready(_) => {
-                    let s = if N::EVERY_STATE {
-                        state.next()?
-                    } else {
-                        state.latest()?
-                    };
-                    match s {
-                        Some(s) => s,
-                        None => continue,
-                    }
-                }
-            }
-        };
-        k = s.header.seq;
-        let end = s.header.flags & flags::END != 0;
-        if end && !N::EVERY_STATE {
-            return Ok(());
-        }
-        if k + lead < steps || lead == 0 {
-            step(node, &s, k, k + lead)?;
-        }
-        drain_batch_wakeups(&late_ports, k)?;
-        sh.beat(k)?;
-        if end {
-            return Ok(());
-        }
-        k += 1;
-    }
-}
-
-/// Reads the pending wake-ups of ports read late (never waited on unless a sample is late), so
-/// that they cannot pile up in their sockets: once a batch, as they come once a batch.
-fn drain_batch_wakeups(late: &[&dyn Wakeable], tick: u64) -> anyhow::Result<()> {
-    if tick.is_multiple_of(crate::BATCH_TICKS) {
-        for port in late {
-            port.drain_wakeups()?;
-        }
-    }
-    Ok(())
 }
 
 /// Runs the node whose ticks are the flight's: it publishes the state of a tick, reads the
@@ -497,85 +398,345 @@ pub fn own_time<N: Process<Output = VehicleState>>(
 ) -> anyhow::Result<()> {
     let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
     let ports = node.open(&sh)?;
-    let lockstep = sh.lockstep();
     let progress = sh.subscriber(&LOGGER_PROGRESS, 4)?;
     let barrier: anyhow::Result<()> = N::outlets(&ports)
         .into_iter()
         .try_for_each(|o| sh.await_readers(o));
     // In real time a missing reader joins when it can; the flight does not wait for it.
-    if lockstep {
+    if sh.lockstep() {
         barrier?;
     }
-    let (mut waiter, mut late_waiter) = (Waiter::new()?.spinning(sh.spin()), Waiter::new()?);
-    let waits = waiter.attach(&N::waits_on(&ports))?;
-    let late_ports = if lockstep {
-        N::late(&ports)
-    } else {
-        Vec::new()
-    };
-    let late = late_waiter.attach(&late_ports)?;
     // A wait list of its own: a level-triggered wait that also watched the inputs (the wind
-    // runs a tick ahead) would spin while the plant waits for the logger.
+    // runs ahead) would spin while the plant waits for the logger.
     let mut logger_waiter = Waiter::new()?;
-    let from_logger = logger_waiter.attach(&[&progress])?;
-    let with_logger = lockstep && sh.has(NodeKind::Logger);
-    let mut logged: Option<u64> = None;
+    let logger = if sh.lockstep() && sh.has(NodeKind::Logger) {
+        Some((logger_waiter.attach(&[&progress])?, &progress))
+    } else {
+        None
+    };
+    let mut pace = Owning {
+        logger,
+        logged: None,
+        state: first,
+        first_tick: first.header.seq,
+        start: Instant::now(),
+    };
+    fly(&mut sh, &ports, &mut node, &mut pace, &N::waits_on(&ports))?;
+    node.finish(ports)
+}
+
+/// What starts a node's ticks and what becomes of its output, the one difference between the
+/// graph's nodes: the plant owns the flight's time ([`Owning`]), every other node reacts to
+/// its states ([`Reacting`]).
+trait Pace<N: Process> {
+    fn first_tick(&self) -> u64;
+    /// Begins tick `k`: the state its step answers; `None` once the flight is over or shutdown
+    /// is requested.
+    fn begin(
+        &mut self,
+        fl: &mut Flight,
+        ports: &N::Ports,
+        k: u64,
+    ) -> anyhow::Result<Option<VehicleState>>;
+    /// Reads the step's input; `None` on shutdown.
+    fn read(
+        &mut self,
+        _: &Flight,
+        ports: &N::Ports,
+        state: &VehicleState,
+        at: &At,
+    ) -> anyhow::Result<Option<N::Input>> {
+        Ok(Some(N::read(ports, state, at)?))
+    }
+    fn end(&mut self, ports: &N::Ports, out: N::Output) -> anyhow::Result<()>;
+    /// After the loop, which stopped before tick `k`.
+    fn land(&mut self, _: &Flight, _: &N::Ports, _: u64) -> anyhow::Result<()> {
+        Ok(())
+    }
+}
+
+/// What a pace is handed: the shell, the main wait list and the run's figures.
+struct Flight<'s, 'l, 'w> {
+    sh: &'s mut Shell,
+    waits: &'l WaitList<'w>,
+    lockstep: bool,
+    steps: u64,
+    dt_s: f64,
+}
+
+impl Flight<'_, '_, '_> {
+    fn clock(&self, tick: u64) -> Clock {
+        if self.lockstep {
+            Clock::tick(tick, self.dt_s)
+        } else {
+            Clock::wall(tick, self.dt_s)
+        }
+    }
+}
+
+/// The one loop behind every node, in both modes: a tick begins ([`Pace::begin`]), its inputs
+/// are read at that tick ([`At`]), the core steps on the tick's [`Clock`], its output goes out
+/// ([`Pace::end`]), and the node beats.
+fn fly<N: Process, P: Pace<N>>(
+    sh: &mut Shell,
+    ports: &N::Ports,
+    node: &mut N,
+    pace: &mut P,
+    attached: &[&dyn Wakeable],
+) -> anyhow::Result<()> {
+    let lockstep = sh.lockstep();
+    let (mut waiter, mut late_waiter) = (Waiter::new()?.spinning(sh.spin()), Waiter::new()?);
+    let waits = waiter.attach(attached)?;
+    let late_ports = if lockstep { N::late(ports) } else { Vec::new() };
+    let late = late_waiter.attach(&late_ports)?;
     let timeout = sh.tick_timeout;
-    let mut await_logger = |upto: u64| -> anyhow::Result<bool> {
-        while logged.is_none_or(|l| l < upto) {
-            match from_logger.wait(timeout)? {
-                WaitOutcome::Ready(_) => logged = progress.latest()?.map(|p| p.ticks).or(logged),
-                WaitOutcome::TimedOut => {
-                    bail!("the logger stopped reporting progress at tick {logged:?}, wanted {upto}")
+    let scenario = &sh.launch.config.scenario;
+    let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
+    let lead = if lockstep { N::LEAD } else { 0 };
+    let at = |tick| At {
+        waits: &waits,
+        late: (!late_ports.is_empty()).then_some(&late),
+        tick,
+        lockstep,
+        timeout,
+    };
+    let start = IpcCounts::now();
+    let mut fl = Flight {
+        sh,
+        waits: &waits,
+        lockstep,
+        steps,
+        dt_s,
+    };
+    // A node computing ahead sends its first ticks before the first state.
+    for tick in 0..lead.min(steps) {
+        let input = N::read(ports, &VehicleState::default(), &at(tick))?;
+        N::write(ports, &node.step(&fl.clock(tick), &input))?;
+    }
+    let mut k = pace.first_tick();
+    while let Some(state) = pace.begin(&mut fl, ports, k)? {
+        k = state.header.seq;
+        // ... and has nothing left to compute for the last ticks.
+        if k + lead < steps || lead == 0 {
+            let Some(input) = pace.read(&fl, ports, &state, &at(k))? else {
+                break;
+            };
+            let out = node.step(&fl.clock(k + lead), &input);
+            pace.end(ports, out)?;
+        }
+        drain_batch_wakeups(&late_ports, k)?;
+        fl.sh.beat(k)?;
+        if state.header.flags & flags::END != 0 {
+            break;
+        }
+        k += 1;
+    }
+    pace.land(&fl, ports, k)?;
+    drop((waits, late));
+    sh.write_ipc_counts(start)
+}
+
+/// Every node but the plant: a tick begins with its state.
+struct Reacting<'p> {
+    state: &'p Subscriber<VehicleState>,
+    /// Lockstep: what the node sleeps on instead of the state ([`Process::trigger`]).
+    trigger: Option<&'p dyn Wakeable>,
+}
+
+impl<N: Process> Pace<N> for Reacting<'_> {
+    fn first_tick(&self) -> u64 {
+        0
+    }
+
+    fn begin(
+        &mut self,
+        fl: &mut Flight,
+        _: &N::Ports,
+        k: u64,
+    ) -> anyhow::Result<Option<VehicleState>> {
+        let timeout = fl.sh.tick_timeout;
+        let s = loop {
+            if fl.lockstep {
+                // The last state (END, tick `steps`) is answered by no one.
+                let state = self
+                    .trigger
+                    .filter(|_| k < fl.steps)
+                    .map_or(Ok(()), |t| fl.waits.wait_on(t, k, timeout))
+                    .and_then(|()| fl.waits.wait_for_seq(self.state, k, timeout));
+                match state {
+                    Ok(s) => break s,
+                    Err(RuntimeError::Shutdown { .. }) => return Ok(None),
+                    Err(e) => return Err(e.into()),
                 }
+            }
+            // Bounded by the heartbeat period: a node whose input stops (the plant is down)
+            // must keep beating, or the launcher would report it stalled.
+            match fl.waits.wait(timeout.min(HEARTBEAT_PERIOD))? {
+                WaitOutcome::Shutdown => return Ok(None),
+                WaitOutcome::TimedOut => fl.sh.beat(k)?,
+                WaitOutcome::Ready(_) => {
+                    let s = if N::EVERY_STATE {
+                        self.state.next()?
+                    } else {
+                        self.state.latest()?
+                    };
+                    if let Some(s) = s {
+                        break s;
+                    }
+                }
+            }
+        };
+        // The END state ends the flight; only the logger records it.
+        let end = s.header.flags & flags::END != 0;
+        Ok((!end || N::EVERY_STATE).then_some(s))
+    }
+
+    fn end(&mut self, ports: &N::Ports, out: N::Output) -> anyhow::Result<()> {
+        N::write(ports, &out)
+    }
+}
+
+/// The plant: a tick begins with the state it publishes, and its step's output is the next.
+struct Owning<'p> {
+    /// Lockstep with a logger: its progress, which the plant stays at most [`LOGGER_SLACK`]
+    /// ticks ahead of.
+    logger: Option<(WaitList<'p>, &'p Subscriber<Heartbeat>)>,
+    logged: Option<u64>,
+    state: VehicleState,
+    first_tick: u64,
+    /// Real time: when the first tick began; tick k's period ends k + 1 periods later.
+    start: Instant,
+}
+
+impl Owning<'_> {
+    /// Lockstep: waits until the logger has recorded tick `upto`; `false` on shutdown.
+    fn await_logger(&mut self, upto: u64, timeout: Duration) -> anyhow::Result<bool> {
+        let Some((from_logger, progress)) = &self.logger else {
+            return Ok(true);
+        };
+        while self.logged.is_none_or(|l| l < upto) {
+            match from_logger.wait(timeout)? {
+                WaitOutcome::Ready(_) => {
+                    self.logged = progress.latest()?.map(|p| p.ticks).or(self.logged)
+                }
+                WaitOutcome::TimedOut => bail!(
+                    "the logger stopped reporting progress at tick {:?}, wanted {upto}",
+                    self.logged
+                ),
                 WaitOutcome::Shutdown => return Ok(false),
             }
         }
         Ok(true)
-    };
-    let (steps, dt_s) = (launch.config.scenario.steps(), launch.config.scenario.dt_s);
-    let period = Duration::from_secs_f64(dt_s);
-    let first_tick = first.header.seq;
-    let (start, start_counts) = (Instant::now(), IpcCounts::now());
-    let mut state = first;
-    for k in first_tick..steps {
-        if with_logger && k > LOGGER_SLACK && !await_logger(k - LOGGER_SLACK)? {
+    }
+}
+
+impl<N: Process<Output = VehicleState>> Pace<N> for Owning<'_> {
+    fn first_tick(&self) -> u64 {
+        self.first_tick
+    }
+
+    fn begin(
+        &mut self,
+        fl: &mut Flight,
+        ports: &N::Ports,
+        k: u64,
+    ) -> anyhow::Result<Option<VehicleState>> {
+        if k >= fl.steps {
+            return Ok(None);
+        }
+        if let Some(l) = logger_must_have(k)
+            && !self.await_logger(l, fl.sh.tick_timeout)?
+        {
+            return Ok(None);
+        }
+        N::write(ports, &self.state)?;
+        Ok(Some(self.state))
+    }
+
+    fn read(
+        &mut self,
+        fl: &Flight,
+        ports: &N::Ports,
+        state: &VehicleState,
+        at: &At,
+    ) -> anyhow::Result<Option<N::Input>> {
+        if fl.lockstep {
+            return Ok(Some(N::read(ports, state, at)?));
+        }
+        // Real time: the newest inputs when the tick's period is out.
+        let period = Duration::from_secs_f64(fl.dt_s);
+        let deadline = self.start + period * ((at.tick() - self.first_tick) as u32 + 1);
+        loop {
+            let input = N::read(ports, state, at)?;
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(Some(input));
+            }
+            if let WaitOutcome::Shutdown = fl.waits.wait(left)? {
+                return Ok(None);
+            }
+        }
+    }
+
+    fn end(&mut self, _: &N::Ports, out: VehicleState) -> anyhow::Result<()> {
+        self.state = out;
+        Ok(())
+    }
+
+    /// After the last tick its state goes out flagged END, and must reach the logger before
+    /// this publisher (and its samples) go away.
+    fn land(&mut self, fl: &Flight, ports: &N::Ports, k: u64) -> anyhow::Result<()> {
+        if k < fl.steps {
             return Ok(());
         }
-        N::write(&ports, &state)?;
-        let at = At {
-            waits: &waits,
-            late: (!late_ports.is_empty()).then_some(&late),
-            tick: k,
-            lockstep,
-            timeout,
-        };
-        let (input, clock) = if lockstep {
-            (N::read(&ports, &state, &at)?, Clock::tick(k, dt_s))
-        } else {
-            let deadline = start + period * ((k - first_tick) as u32 + 1);
-            loop {
-                let input = N::read(&ports, &state, &at)?;
-                let left = deadline.saturating_duration_since(Instant::now());
-                if left.is_zero() {
-                    break (input, Clock::wall(k, dt_s));
-                }
-                if let WaitOutcome::Shutdown = waits.wait(left)? {
-                    return Ok(());
-                }
-            }
-        };
-        state = node.step(&clock, &input);
-        drain_batch_wakeups(&late_ports, k)?;
-        sh.beat(k)?;
+        self.state.header.flags |= flags::END;
+        N::write(ports, &self.state)?;
+        self.await_logger(fl.steps, fl.sh.tick_timeout)?;
+        Ok(())
     }
-    state.header.flags |= flags::END;
-    N::write(&ports, &state)?;
-    // The last sample must reach the logger before this publisher (and its samples) go away.
-    if with_logger {
-        await_logger(steps)?;
+}
+
+/// Lockstep: the tick the logger must have recorded before the plant publishes state `k`, so
+/// that no topic outruns the logger's queues: the logger is then at most [`LOGGER_SLACK`] ticks
+/// behind the state and `LOGGER_SLACK + AHEAD` behind the inputs published ahead.
+fn logger_must_have(k: u64) -> Option<u64> {
+    k.checked_sub(LOGGER_SLACK)
+}
+
+/// Reads the pending wake-ups of ports read late (never waited on unless a sample is late), so
+/// that they cannot pile up in their sockets: once a batch, as they come once a batch.
+fn drain_batch_wakeups(late: &[&dyn Wakeable], tick: u64) -> anyhow::Result<()> {
+    if tick.is_multiple_of(crate::BATCH_TICKS) {
+        for port in late {
+            port.drain_wakeups()?;
+        }
     }
-    drop((waits, late));
-    sh.write_ipc_counts(start_counts)?;
-    node.finish(ports)
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples the logger holds unread, of a topic published `ahead` ticks ahead of the state,
+    /// when the plant publishes state `k`: ticks `recorded + 1 ..= k + ahead`, all of them
+    /// before the logger has recorded anything.
+    fn unread(k: u64, ahead: u64) -> u64 {
+        match logger_must_have(k) {
+            Some(recorded) => k + ahead - recorded,
+            None => k + ahead + 1,
+        }
+    }
+
+    #[test]
+    fn the_logger_never_falls_behind_its_queues() {
+        for k in 0..10 * LOGGER_SLACK {
+            assert!(unread(k, 0) <= DEEP_QUEUE as u64, "state, tick {k}");
+            assert!(
+                unread(k, AHEAD) <= DEEP_QUEUE as u64,
+                "inputs published ahead (wind, reference), tick {k}: {} unread",
+                unread(k, AHEAD)
+            );
+        }
+    }
 }

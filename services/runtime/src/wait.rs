@@ -208,8 +208,7 @@ impl Waiter {
     }
 
     /// Each wait of its lists checks for its sample for up to `spin` before it blocks
-    /// ([`Waiting::spins`](crate::launch::Waiting::spins)): no system call while the sample
-    /// comes within it, a CPU taken while it does not.
+    /// ([`Waiting::spins`](crate::launch::Waiting::spins)), yielding its CPU between checks.
     pub fn spinning(mut self, spin: Option<Duration>) -> Self {
         self.spin = spin;
         self
@@ -402,6 +401,10 @@ impl WaitList<'_> {
 
     /// Spins for up to the list's spin (within `left`) until a subscriber of `interest` holds
     /// a sample; its wake-up, still pending, is drained by the next wait.
+    ///
+    /// Yielding, not busy: a producer runnable on this CPU runs at once, and the CPU does not
+    /// go idle, whose wake-up (on a VM, a halted vCPU resumed) is most of what a blocking hop
+    /// costs. A busy spin, by contrast, held producers back on two CPUs (docs/performance.md).
     fn spin_for(&self, interest: u64, left: Duration) -> Result<Option<ReadySet>> {
         let Some(spin) = self.spin else {
             return Ok(None);
@@ -417,7 +420,7 @@ impl WaitList<'_> {
             if !ready.is_empty() {
                 return Ok(Some(ready));
             }
-            std::hint::spin_loop();
+            std::thread::yield_now();
         }
         Ok(None)
     }
