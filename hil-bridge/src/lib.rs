@@ -4,11 +4,13 @@
 //! - [`vehicle`]: the link to a vehicle that stands in for the plant, the emulated serial line
 //!   and the vehicle emulator; docs/hil.md is its wire contract.
 //!
-//! [`wire`] and [`zenoh_config`] serve both.
+//! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] holds what the MAVLink endpoint and
+//! vehicle link build on, so far the frames.
 
 #![forbid(unsafe_code)]
 
 pub mod gateway;
+pub mod mavlink;
 pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;
