@@ -366,13 +366,10 @@ impl WaitList<'_> {
             if shutdown_requested() {
                 return Ok(WaitOutcome::Shutdown);
             }
-            let mut ready = ReadySet::default();
-            for (i, sub) in self.subscribers.iter().enumerate() {
+            for sub in &self.subscribers {
                 sub.drain_wakeups()?;
-                if interest & (1 << i) != 0 && sub.has_samples()? {
-                    ready.insert(i);
-                }
             }
+            let ready = self.ready(interest)?;
             if !ready.is_empty() {
                 return Ok(WaitOutcome::Ready(ready));
             }
@@ -383,11 +380,7 @@ impl WaitList<'_> {
             if let Some(ready) = self.spin_for(interest, left)? {
                 return Ok(WaitOutcome::Ready(ready));
             }
-            let polled = self
-                .subscribers
-                .iter()
-                .enumerate()
-                .any(|(i, sub)| interest & (1 << i) != 0 && sub.polled());
+            let polled = self.of_interest(interest).any(|(_, sub)| sub.polled());
             let left = if polled { left.min(BATCH_POLL) } else { left };
             self.timer.set((left < PRECISE_BELOW).then_some(left))?;
             crate::stats::IpcCounts::add_blocked();
@@ -411,18 +404,33 @@ impl WaitList<'_> {
         };
         let until = Instant::now() + spin.min(left);
         while Instant::now() < until {
-            let mut ready = ReadySet::default();
-            for (i, sub) in self.subscribers.iter().enumerate() {
-                if interest & (1 << i) != 0 && sub.has_samples()? {
-                    ready.insert(i);
-                }
-            }
+            let ready = self.ready(interest)?;
             if !ready.is_empty() {
                 return Ok(Some(ready));
             }
             std::thread::yield_now();
         }
         Ok(None)
+    }
+
+    /// The subscribers of `interest` (a bit per attached subscriber) with their indices.
+    fn of_interest(&self, interest: u64) -> impl Iterator<Item = (usize, &dyn Wakeable)> {
+        self.subscribers
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(move |(i, _)| interest & (1 << i) != 0)
+    }
+
+    /// Those of `interest` that hold a sample.
+    fn ready(&self, interest: u64) -> Result<ReadySet> {
+        let mut ready = ReadySet::default();
+        for (i, sub) in self.of_interest(interest) {
+            if sub.has_samples()? {
+                ready.insert(i);
+            }
+        }
+        Ok(ready)
     }
 
     /// Whether `sub` is attached to this list.
