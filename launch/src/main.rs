@@ -411,6 +411,8 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
         Some(_) => anyhow::bail!("--resume is for the plant and the vehicle emulator only"),
     };
     let dir = a.run_dir.as_path();
+    // The launcher's stderr interleaves every node's: say whose error it is.
+    let name = kind.name();
     match kind {
         NodeKind::Plant => skyloop_plant::process::run(&launch, dir, resume),
         NodeKind::Wind => skyloop_wind::process::run(&launch, dir),
@@ -440,6 +442,7 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
             "external nodes are executables of their own, not `skyloop node external`"
         ),
     }
+    .with_context(|| format!("node {name}"))
 }
 
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {

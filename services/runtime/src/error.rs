@@ -22,11 +22,17 @@ pub enum RuntimeError {
     Ipc { action: String, detail: String },
 
     /// Nothing with the wanted tick arrived in time (lockstep barrier).
-    #[error("timed out after {timeout:?} waiting for seq {seq} on {service}")]
+    #[error(
+        "timed out after {timeout:?} waiting for seq {seq} on {service} ({})",
+        last.map_or("nothing received yet".to_string(), |l| format!("last received: seq {l}"))
+    )]
     Timeout {
         service: String,
         seq: u64,
         timeout: Duration,
+        /// The newest tick the subscriber had received: tells a producer that stopped (or was
+        /// never woken) from a sample lost on the way.
+        last: Option<u64>,
     },
 
     /// A later tick arrived before the wanted one: the wanted tick was skipped (a publisher

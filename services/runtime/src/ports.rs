@@ -303,6 +303,8 @@ pub struct Subscriber<T: Message> {
     /// A sample taken out of the queue but not yet handed to the caller (see
     /// [`Subscriber::put_back`]): `wait_for_seq` keeps the sample that overtook the wanted tick.
     held: Cell<Option<T>>,
+    /// The seq of the newest sample received, for the errors of a wait that timed out.
+    last_seq: Cell<Option<u64>>,
     wake: Wake,
     data: PubSubService<T>,
     _wake: EventService,
@@ -357,6 +359,7 @@ impl<T: Message> Subscriber<T> {
             subscriber,
             listener,
             held: Cell::new(None),
+            last_seq: Cell::new(None),
             wake: options.wake,
             data,
             _wake: wake,
@@ -385,7 +388,10 @@ impl<T: Message> Subscriber<T> {
             return Ok(Some(read(&sample)));
         }
         match self.subscriber.receive() {
-            Ok(sample) => Ok(sample.map(|s| read(s.payload()))),
+            Ok(sample) => Ok(sample.map(|s| {
+                self.last_seq.set(Some(s.payload().header().seq));
+                read(s.payload())
+            })),
             Err(e) => Err(RuntimeError::ipc(
                 format!("receiving on {}", self.service_name),
                 e,
@@ -401,6 +407,11 @@ impl<T: Message> Subscriber<T> {
             newest = Some(sample);
         }
         Ok(newest)
+    }
+
+    /// The seq of the newest sample received so far.
+    pub fn last_seq(&self) -> Option<u64> {
+        self.last_seq.get()
     }
 
     /// True if [`next`](Self::next) would return a sample.

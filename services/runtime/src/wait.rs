@@ -48,6 +48,7 @@ mod sealed {
         fn drain_wakeups(&self) -> Result<()>;
         fn has_samples(&self) -> Result<bool>;
         fn service_name(&self) -> &str;
+        fn last_seq(&self) -> Option<u64>;
         fn polled(&self) -> bool;
     }
 }
@@ -68,6 +69,9 @@ impl<T: Message> Sealed for Subscriber<T> {
     }
     fn service_name(&self) -> &str {
         Subscriber::service_name(self)
+    }
+    fn last_seq(&self) -> Option<u64> {
+        Subscriber::last_seq(self)
     }
     fn polled(&self) -> bool {
         Subscriber::wake(self) == crate::Wake::Polled
@@ -112,21 +116,27 @@ pub enum WaitOutcome {
     Shutdown,
 }
 
-/// Waits shorter than this also arm a [`Timer`] at the exact deadline: the WaitSet's own
-/// timeout is whole milliseconds, rounded up, which would make a real-time loop that waits
-/// out the rest of its period oversleep it by up to 1 ms. Longer waits (the lockstep and
-/// heartbeat bounds, seconds) skip the extra system call: 1 ms is noise to them.
-pub const PRECISE_BELOW: Duration = Duration::from_millis(100);
-
-/// A wait for a [`crate::Wake::Polled`] subscriber re-checks this often as well: its sample is
-/// due, but the batch notification that would announce it may be up to a batch away, and a
-/// producer that is behind (or a reply that overtook it) would leave the wait asleep. The
-/// check costs a wake-up only then, since such an input is there already when it is read.
+/// A wait for a [`crate::Wake::Polled`] subscriber re-checks this often: its sample is due, but
+/// the batch notification that would announce it may be up to a batch away, and a producer that
+/// is behind (or a reply that overtook it) would leave the wait asleep. The check costs a
+/// wake-up only then, since such an input is there already when it is read.
 pub const BATCH_POLL: Duration = Duration::from_millis(1);
 
-/// A CLOCK_MONOTONIC timerfd attached to the WaitSet, armed once per wait that needs it.
-/// Arming (or disarming) it also clears an expiry not yet read, so a fired timer cannot keep
-/// the level-triggered epoll awake.
+/// Every other blocked wait re-checks this often, as iceoryx2 0.10's listener can lose
+/// wake-ups. It coalesces notifications: a notifier that finds the listener flagged "notified"
+/// sends nothing. A drain that clears the flag and then empties the socket can run while a
+/// notification lands between the two; the flag then says "notified", the socket is empty, and
+/// every later notification is dropped until the next drain. A wait asleep in that state slept
+/// out its whole timeout (a 5 s lockstep stall, seen once in CI); now it loses at most this
+/// much. Long enough that a healthy wait (a tick is tens of µs, a batch under a millisecond)
+/// never pays for it.
+pub const LOST_WAKEUP_BOUND: Duration = Duration::from_millis(10);
+
+/// A CLOCK_MONOTONIC timerfd attached to the WaitSet, armed for a sleep that ends at its wait's
+/// deadline (one within [`BATCH_POLL`] or [`LOST_WAKEUP_BOUND`]): the WaitSet's own timeout is
+/// whole milliseconds, rounded up, which would make a real-time loop that waits out the rest of
+/// its period oversleep it by up to 1 ms. Arming (or disarming) it also clears an expiry not yet
+/// read, so a fired timer cannot keep the level-triggered epoll awake.
 #[derive(Debug)]
 struct Timer {
     timer: TimerFd,
@@ -323,6 +333,7 @@ impl WaitList<'_> {
                         service: sub.service_name().to_owned(),
                         seq,
                         timeout,
+                        last: sub.last_seq(),
                     });
                 }
                 WaitOutcome::Shutdown => {
@@ -349,6 +360,7 @@ impl WaitList<'_> {
                 service: service(),
                 seq,
                 timeout,
+                last: sub.last_seq(),
             }),
             WaitOutcome::Shutdown => Err(RuntimeError::Shutdown { service: service() }),
         }
@@ -357,9 +369,10 @@ impl WaitList<'_> {
     /// `interest` masks which subscribers count as "ready"; all of them have their wake-ups
     /// drained, or an unread one would keep the level-triggered epoll firing (a busy loop).
     ///
-    /// No lost wake-ups: each round drains, *then* checks for samples, *then* sleeps. A
-    /// publisher sends before it notifies, so a sample that the check missed comes with a
-    /// notification that is still pending when we sleep.
+    /// Each round drains, *then* checks for samples, *then* sleeps. A publisher sends before it
+    /// notifies, so a sample that the check missed comes with a notification that is still
+    /// pending when we sleep; and the sleep is cut at [`LOST_WAKEUP_BOUND`] in case iceoryx2
+    /// lost it.
     fn wait_for(&self, interest: u64, timeout: Duration) -> Result<WaitOutcome> {
         let deadline = Instant::now().checked_add(timeout);
         loop {
@@ -381,8 +394,13 @@ impl WaitList<'_> {
                 return Ok(WaitOutcome::Ready(ready));
             }
             let polled = self.of_interest(interest).any(|(_, sub)| sub.polled());
-            let left = if polled { left.min(BATCH_POLL) } else { left };
-            self.timer.set((left < PRECISE_BELOW).then_some(left))?;
+            let bound = if polled {
+                BATCH_POLL
+            } else {
+                LOST_WAKEUP_BOUND
+            };
+            self.timer.set((left < bound).then_some(left))?;
+            let left = left.min(bound);
             crate::stats::IpcCounts::add_blocked();
             // Whatever woke us (a notification, the shutdown pipe, the timer, EINTR, the
             // timeout), the next round re-checks everything; the callback need not sort it out.

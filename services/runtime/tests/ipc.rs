@@ -215,7 +215,7 @@ fn waiter_wakes_on_publish_and_times_out_without() {
 
         // Another thread publishes wind while this one is (most likely) blocked.
         let prefix = iso.prefix.clone();
-        let (done_tx, done_rx) = mpsc::channel::<()>();
+        let (done_tx, done_rx) = mpsc::channel();
         let producer = std::thread::spawn(move || {
             let rt = Runtime::new(NodeOptions::new(VEHICLE, prefix, "wind")).unwrap();
             let publisher = rt.publisher(&topics::WIND).unwrap();
@@ -273,13 +273,21 @@ fn wait_for_seq_returns_the_right_tick() {
         assert!(sub.has_samples().unwrap());
         assert_eq!(sub.latest().unwrap().unwrap().header.seq, 5);
 
-        // Nothing stamped 6 comes: a timeout that names the topic.
+        // Nothing stamped 6 comes: a timeout that names the topic and the last tick received.
         let err = list.wait_for_seq(&sub, 6, SHORT).unwrap_err();
         assert!(
-            matches!(err, RuntimeError::Timeout { seq: 6, .. }),
+            matches!(
+                err,
+                RuntimeError::Timeout {
+                    seq: 6,
+                    last: Some(5),
+                    ..
+                }
+            ),
             "{err:?}"
         );
         assert!(err.to_string().contains("skyloop/uav1/state"), "{err}");
+        assert!(err.to_string().contains("last received: seq 5"), "{err}");
 
         // A subscriber that is not attached is refused rather than waited on forever.
         let other = rt.subscriber(&topics::STATE).unwrap();
@@ -327,6 +335,46 @@ fn lockstep_ping_pong_between_threads() {
         }
         let expected: f64 = (0..TICKS).map(|k| actuator(k).thrust).sum();
         assert_eq!(plant.join().unwrap(), expected);
+    }
+    iso.finish();
+}
+
+/// A sample that comes with no wake-up (a batch reader's notification is up to a batch away,
+/// or iceoryx2 lost it) is still found by a wait already asleep, long before its timeout.
+#[test]
+fn a_blocked_wait_finds_a_sample_that_came_without_a_wake_up() {
+    let iso = Isolated::new("no-wakeup");
+    {
+        let rt = iso.runtime("reader");
+        let batched = SubscriberOptions {
+            wake: Wake::Batch,
+            ..Default::default()
+        };
+        let states = rt.subscriber_with(&topics::STATE, batched).unwrap();
+        let (asleep_tx, asleep_rx) = mpsc::channel();
+        let (done_tx, done_rx) = mpsc::channel();
+        let prefix = iso.prefix.clone();
+        let plant = std::thread::spawn(move || {
+            let rt = Runtime::new(NodeOptions::new(VEHICLE, prefix, "plant")).unwrap();
+            let publisher = rt.publisher(&topics::STATE).unwrap();
+            asleep_rx.recv().unwrap();
+            // Give the reader time to block; the test passes however long it took.
+            std::thread::sleep(Duration::from_millis(50));
+            // Tick 3 is no batch tick: its sample goes out with no batch notification.
+            publisher.publish(state(3)).unwrap();
+            // Well before the reader's own timeout, whose last check would find the sample too.
+            done_rx.recv_timeout(LONG / 4).is_ok()
+        });
+        let mut waiter = Waiter::new().unwrap();
+        let list = waiter.attach(&[&states]).unwrap();
+        asleep_tx.send(()).unwrap();
+        let got = list.wait_for_seq(&states, 3, LONG);
+        let _ = done_tx.send(());
+        assert!(
+            plant.join().unwrap(),
+            "the wait slept past a sample that came with no wake-up"
+        );
+        assert_same_sample(&got.unwrap(), &state(3));
     }
     iso.finish();
 }
