@@ -388,28 +388,9 @@ fn a_non_finite_controller_output_is_flagged_logged_and_fails_the_run() {
     assert_clean("nan", &dir);
 }
 
-/// A Python interpreter with iceoryx2's bindings: `SKYLOOP_PYTHON`, else `python3`. `None` (the
-/// test is skipped, saying so) when neither imports iceoryx2, unless `SKYLOOP_REQUIRE_PYTHON`
-/// is set, as `.ci/run` sets it after making its venv.
-fn python_with_iceoryx2() -> Option<String> {
-    let python = std::env::var("SKYLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
-    let works = std::process::Command::new(&python)
-        .args(["-c", "import iceoryx2"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !works {
-        assert!(
-            std::env::var_os("SKYLOOP_REQUIRE_PYTHON").is_none(),
-            "{python} cannot import iceoryx2 (pip install iceoryx2==0.10.0)"
-        );
-        eprintln!("skipped: {python} cannot import iceoryx2 (pip install iceoryx2==0.10.0)");
-    }
-    works.then_some(python)
-}
-
 #[test]
 fn a_python_node_declared_as_a_reader_receives_every_state_bit_for_bit() {
-    let Some(python) = python_with_iceoryx2() else {
+    let Some(python) = python_with("iceoryx2", "iceoryx2==0.10.0") else {
         return;
     };
     let dir = run_dir("python");

@@ -4,8 +4,8 @@
 //! - [`vehicle`]: the link to a vehicle that stands in for the plant, the emulated serial line
 //!   and the vehicle emulator; docs/hil.md is its wire contract.
 //!
-//! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] holds what the MAVLink endpoint and
-//! vehicle link build on, so far the frames.
+//! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] is the MAVLink endpoint for ground
+//! stations (docs/mavlink.md) and the frames a MAVLink vehicle link builds on.
 
 #![forbid(unsafe_code)]
 
@@ -14,6 +14,38 @@ pub mod mavlink;
 pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;
+
+/// The loop of a node beside the graph (the Zenoh gateway, the MAVLink endpoint): woken by a
+/// state or after `idle`, it hands `step` the states that came, oldest first (none when idle),
+/// until shutdown or the flight's last state (END). It never holds the graph back: the state
+/// queue overwrites its oldest sample.
+fn beside_the_graph(
+    state: &skyloop_runtime::Subscriber<skyloop_types::VehicleState>,
+    idle: std::time::Duration,
+    mut step: impl FnMut(&[skyloop_types::VehicleState]) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    use skyloop_runtime::{WaitOutcome, Waiter, shutdown_requested};
+    let mut waiter = Waiter::new()?;
+    let wake = waiter.attach(&[state])?;
+    let mut states = Vec::new();
+    loop {
+        if wake.wait(idle)? == WaitOutcome::Shutdown || shutdown_requested() {
+            return Ok(());
+        }
+        states.clear();
+        while let Some(s) = state.next()? {
+            states.push(s);
+        }
+        step(&states)?;
+        if states
+            .iter()
+            .any(|s| s.header.flags & skyloop_types::flags::END != 0)
+        {
+            tracing::info!("the run ended");
+            return Ok(());
+        }
+    }
+}
 
 /// The wall clock, ns since the Unix epoch: commands' expiry is stated in wall time, the one
 /// clock a station and the gateway share.

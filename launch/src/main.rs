@@ -427,6 +427,14 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
                 config: launch.config.clone(),
             })
         }
+        NodeKind::Mavlink => skyloop_hil_bridge::mavlink::endpoint::run(
+            &skyloop_hil_bridge::mavlink::endpoint::Setup {
+                vehicle: launch.vehicle.clone(),
+                prefix: launch.prefix.clone(),
+                config: launch.config.clone(),
+                run_dir: a.run_dir.clone(),
+            },
+        ),
         NodeKind::HilBridge => {
             skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
                 vehicle: launch.vehicle.clone(),

@@ -42,6 +42,8 @@ pub struct Config {
     pub commands: CommandLimits,
     /// The Zenoh gateway.
     pub gateway: GatewayParams,
+    /// The MAVLink endpoint for ground stations.
+    pub mavlink: MavlinkParams,
     /// The vehicle link of a HIL run.
     pub hil: HilParams,
 }
@@ -58,6 +60,7 @@ impl Default for Config {
             failsafe: Failsafe::default(),
             commands: CommandLimits::default(),
             gateway: GatewayParams::default(),
+            mavlink: MavlinkParams::default(),
             hil: HilParams::default(),
         }
     }
@@ -145,6 +148,7 @@ impl Validate for Config {
         self.failsafe.validate("failsafe")?;
         self.commands.validate("commands")?;
         self.gateway.validate("gateway")?;
+        self.mavlink.validate("mavlink")?;
         self.hil.validate("hil")
     }
 }

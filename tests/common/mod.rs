@@ -335,3 +335,22 @@ impl Flight {
         }
     }
 }
+
+/// A Python interpreter that imports `module`: `SKYLOOP_PYTHON`, else `python3`. `None` (the
+/// test is skipped, saying so) when it cannot, unless `SKYLOOP_REQUIRE_PYTHON` is set, as
+/// `.ci/run` sets it after making its venv; `pip` names the pinned package to install.
+pub fn python_with(module: &str, pip: &str) -> Option<String> {
+    let python = std::env::var("SKYLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
+    let works = Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !works {
+        assert!(
+            std::env::var_os("SKYLOOP_REQUIRE_PYTHON").is_none(),
+            "{python} cannot import {module} (pip install {pip})"
+        );
+        eprintln!("skipped: {python} cannot import {module} (pip install {pip})");
+    }
+    works.then_some(python)
+}

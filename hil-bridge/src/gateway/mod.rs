@@ -22,7 +22,7 @@ use anyhow::Context as _;
 use serde::Serialize;
 use skyloop_runtime::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber,
-    SubscriberOptions, WaitOutcome, Waiter, monotonic_ns, shutdown_requested, type_name,
+    SubscriberOptions, monotonic_ns, type_name,
 };
 use skyloop_types::topics::*;
 use skyloop_types::{
@@ -186,28 +186,16 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
             ..Default::default()
         },
     )?;
-    let mut waiter = Waiter::new()?;
-    let wake = waiter.attach(&[&state])?;
-    loop {
-        if let WaitOutcome::Shutdown = wake.wait(IDLE_WAIT)? {
-            break;
-        }
-        if shutdown_requested() {
-            break;
-        }
+    crate::beside_the_graph(&state, IDLE_WAIT, |states| {
         // Every state in order, so that at a rate limit above the graph's nothing is lost.
-        let mut ended = false;
-        while let Some(s) = state.next()? {
-            ended |= gw.forward_state(s)?;
+        for &s in states {
+            gw.forward_state(s)?;
         }
         gw.forward_rest()?;
         gw.serve()?;
         heartbeat.tick(NodeStatus::Running, gw.state.map_or(0, |s| s.header.seq))?;
-        if ended {
-            tracing::info!("the run ended");
-            break;
-        }
-    }
+        Ok(())
+    })?;
     session
         .close()
         .wait()
@@ -357,12 +345,10 @@ impl Gateway {
     }
 
     /// One state to Zenoh, first thing after it arrives: the hop whose latency matters.
-    /// Returns true for the plant's last state (END).
-    fn forward_state(&mut self, state: VehicleState) -> anyhow::Result<bool> {
+    fn forward_state(&mut self, state: VehicleState) -> anyhow::Result<()> {
         self.states_seen += 1;
         self.state = Some(state);
-        self.offer(STATE.name(), Some(state))?;
-        Ok(state.header.flags & flags::END != 0)
+        self.offer(STATE.name(), Some(state))
     }
 
     /// The newest sample of every other topic to Zenoh, as their rates allow.

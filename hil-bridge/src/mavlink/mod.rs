@@ -1,5 +1,8 @@
-//! MAVLink, the protocol of PX4, ArduPilot and their ground stations. So far its frames
-//! ([`frames`]): the ground-station endpoint and the vehicle link convert every position,
-//! velocity, attitude and rate through them.
+//! MAVLink, the protocol of PX4, ArduPilot and their ground stations: the ground-station
+//! endpoint ([`endpoint`], the `mavlink` node), what it sends ([`telemetry`]) and what it
+//! accepts ([`commands`]), all through the frame conversions of [`frames`].
 
+pub mod commands;
+pub mod endpoint;
 pub mod frames;
+pub mod telemetry;

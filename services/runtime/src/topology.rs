@@ -18,6 +18,8 @@ pub enum NodeKind {
     Logger,
     /// The Zenoh gateway (hil-bridge): telemetry out, checked commands in.
     Gateway,
+    /// The MAVLink endpoint (hil-bridge): the graph as a quadrotor to a ground station.
+    Mavlink,
     /// The HIL bridge in vehicle mode: the plant's stand-in, talking to a vehicle over `hil.listen`.
     HilBridge,
     /// The vehicle on the far end of the link, emulated (plant and wind cores, on-board
@@ -38,7 +40,7 @@ impl NodeKind {
         Self::Logger,
     ];
     /// Every kind `skyloop node` runs.
-    pub const RUNNABLE: [NodeKind; 9] = [
+    pub const RUNNABLE: [NodeKind; 10] = [
         Self::Plant,
         Self::Wind,
         Self::Mission,
@@ -46,6 +48,7 @@ impl NodeKind {
         Self::Attitude,
         Self::Logger,
         Self::Gateway,
+        Self::Mavlink,
         Self::HilBridge,
         Self::VehicleEmulator,
     ];
@@ -59,6 +62,7 @@ impl NodeKind {
             Self::Attitude => "attitude",
             Self::Logger => "logger",
             Self::Gateway => "gateway",
+            Self::Mavlink => "mavlink",
             Self::HilBridge => "hil-bridge",
             Self::VehicleEmulator => "vehicle-emulator",
             Self::External => "external",
@@ -103,6 +107,7 @@ impl NodeKind {
                 CONTROLLER_STATUS.name(),
                 ATTITUDE_STATUS.name(),
             ],
+            Self::Mavlink => &[STATE.name(), REFERENCE.name(), COMMAND.name()],
             Self::HilBridge => &[ATTITUDE_SETPOINT.name(), ACTUATOR.name()],
             Self::External | Self::VehicleEmulator => &[],
         };
@@ -118,7 +123,7 @@ impl NodeKind {
             Self::Position => &[ATTITUDE_SETPOINT.name(), CONTROLLER_STATUS.name()],
             Self::Attitude => &[ACTUATOR.name(), ATTITUDE_STATUS.name()],
             Self::Logger => &[LOGGER_PROGRESS.name()],
-            Self::Gateway => &[COMMAND.name()],
+            Self::Gateway | Self::Mavlink => &[COMMAND.name()],
             Self::HilBridge => &[STATE.name(), LINK_STATUS.name()],
             Self::External | Self::VehicleEmulator => &[],
         };
@@ -154,6 +159,7 @@ impl NodeKind {
                 "config.failsafe",
             ],
             Self::Gateway => &["config.gateway", "config.commands", "config.mission"],
+            Self::Mavlink => &["config.mavlink", "config.commands", "config.mission"],
             Self::HilBridge => &["config.scenario", "config.hil"],
             // The logger records the whole launch in its metadata: a new one starts a new file.
             // An external node reads what it likes of the launch file.

@@ -1,0 +1,396 @@
+//! The MAVLink endpoint node (`kind = "mavlink"`): the running graph as a quadrotor to a
+//! ground station (QGroundControl, Mission Planner, MAVProxy, pymavlink, MAVSDK).
+//!
+//! Out, at the configured rates: HEARTBEAT, SYS_STATUS and EXTENDED_SYS_STATE, ATTITUDE and
+//! ATTITUDE_QUATERNION, LOCAL_POSITION_NED and GLOBAL_POSITION_INT, HOME_POSITION. In: the
+//! commands of [`commands`](super::commands), each checked by the Zenoh gateway's
+//! [`Checker`] and answered with COMMAND_ACK (and a STATUSTEXT saying why, when refused). Only
+//! what the checker accepts reaches shared memory, as the same `command` sample a Zenoh station's
+//! command becomes. The shared-memory side never waits for the link.
+
+use std::collections::BTreeMap;
+use std::io::ErrorKind;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use mavlink::dialects::common::*;
+use mavlink::error::MessageReadError;
+use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig};
+use serde::Serialize;
+use skyloop_runtime::{
+    HeartbeatPublisher, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions,
+    monotonic_ns,
+};
+use skyloop_types::topics::{COMMAND, REFERENCE, STATE};
+use skyloop_types::{Config, GuidanceCommand, command_kind, flags, source};
+
+use super::commands::{Decoder, Group, Request};
+use super::telemetry::{self, MISSION_MODE, Vehicle};
+use crate::gateway::command::{Checker, Context};
+use crate::gateway::rate::RateLimiter;
+use crate::unix_ns;
+
+/// Longest the endpoint sleeps without a new state, so that a station is served within this
+/// when the graph is idle.
+const IDLE_WAIT: Duration = Duration::from_millis(2);
+const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+/// A station is alive while its heartbeats come at least this often (MAVLink's convention: a
+/// link is lost after about three missed 1 Hz heartbeats).
+const STATION_TIMEOUT_S: f64 = 3.0;
+/// Most inbound messages served per loop: a flood cannot starve the telemetry.
+const INBOUND_PER_LOOP: usize = 64;
+/// Refusals of one kind are said (STATUSTEXT) at most this often: a flood of bad commands must
+/// not become a flood of texts. Each command is still acknowledged, and every refusal counted.
+const REFUSAL_TEXT_HZ: f64 = 2.0;
+/// What the endpoint reports at the end, in the run folder.
+pub const LINK_FILE: &str = "mavlink-link.json";
+
+/// What the endpoint needs to join a graph.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    pub vehicle: String,
+    pub prefix: String,
+    pub config: Config,
+    /// Where [`LINK_FILE`] goes.
+    pub run_dir: PathBuf,
+}
+
+/// The link's counters, written to [`LINK_FILE`] when the endpoint stops.
+#[derive(Debug, Default, Serialize)]
+pub struct LinkCounts {
+    pub sent: u64,
+    pub received: u64,
+    pub commands_accepted: u64,
+    /// Refused commands, by reason (the checker's first words, or the decoder's).
+    pub refused: BTreeMap<String, u64>,
+    /// Frames that did not parse (bad CRC, truncated, unknown id, bad signature).
+    pub unreadable: u64,
+}
+
+pub fn run(setup: &Setup) -> anyhow::Result<()> {
+    let cfg = &setup.config.mavlink;
+    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "mavlink"))?;
+    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, HEARTBEAT_PERIOD)?;
+    let mut link = mavlink::connect::<MavMessage>(&cfg.connect).with_context(|| {
+        format!(
+            "opening the MAVLink link mavlink.connect = {:?}",
+            cfg.connect
+        )
+    })?;
+    link.set_protocol_version(MavlinkVersion::V2);
+    // Sends MAVLink 2; takes both, as autopilots do (a station may start in MAVLink 1), unless
+    // frames must be signed, which MAVLink 1 cannot be.
+    let signing = cfg.signing_key_bytes();
+    link.set_allow_recv_any_version(signing.is_none());
+    // Link id 0: one link per endpoint. Outgoing frames are signed; unsigned ones are not read.
+    link.setup_signing(signing.map(|key| SigningConfig::new(key, 0, true, false)));
+    tracing::info!(connect = %cfg.connect, system_id = cfg.system_id, signed = signing.is_some(), "MAVLink endpoint up");
+    let sub = |depth| SubscriberOptions {
+        buffer_size: depth,
+        history: 1,
+        ..Default::default()
+    };
+    let state = rt.subscriber_with(&STATE, sub(16))?;
+    let mut ep = Endpoint {
+        reference: rt.subscriber_with(&REFERENCE, sub(4))?,
+        commanded: rt.subscriber_with(&COMMAND, sub(16))?,
+        commands: rt.publisher(&COMMAND)?,
+        checker: Checker::new(&setup.config.commands, &setup.config.mission),
+        vehicle: Vehicle {
+            mode: MISSION_MODE,
+            ..Default::default()
+        },
+        limits: Limits::new(&cfg.rates_hz),
+        stations: BTreeMap::new(),
+        said: BTreeMap::new(),
+        seq: 0,
+        boot: Instant::now(),
+        counts: LinkCounts::default(),
+        params: params(&setup.config),
+        link: &link,
+        setup,
+    };
+    crate::beside_the_graph(&state, IDLE_WAIT, |states| {
+        if let Some(&s) = states.last() {
+            ep.vehicle.state = Some(s);
+        }
+        ep.poll()?;
+        ep.stream()?;
+        ep.serve()?;
+        let tick = ep.vehicle.state.map_or(0, |s| s.header.seq);
+        heartbeat.tick(NodeStatus::Running, tick)?;
+        Ok(())
+    })?;
+    let path = setup.run_dir.join(LINK_FILE);
+    std::fs::write(&path, serde_json::to_string_pretty(&ep.counts)?)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+/// The read-only parameters a station lists (a station loads the parameter list on connecting).
+fn params(cfg: &Config) -> Vec<(&'static str, f32)> {
+    vec![
+        ("SYSID_THISMAV", f32::from(cfg.mavlink.system_id)),
+        ("SKY_SEED", cfg.seed as f32),
+        ("SKY_MASS_KG", cfg.vehicle.mass_kg as f32),
+    ]
+}
+
+/// One rate limiter per telemetry group.
+struct Limits {
+    heartbeat: RateLimiter,
+    status: RateLimiter,
+    attitude: RateLimiter,
+    position: RateLimiter,
+    home: RateLimiter,
+    configured: skyloop_types::MavlinkRates,
+}
+
+impl Limits {
+    fn new(r: &skyloop_types::MavlinkRates) -> Self {
+        Self {
+            heartbeat: RateLimiter::new(r.heartbeat),
+            status: RateLimiter::new(r.status),
+            attitude: RateLimiter::new(r.attitude),
+            position: RateLimiter::new(r.position),
+            home: RateLimiter::new(r.home),
+            configured: r.clone(),
+        }
+    }
+
+    fn group(&mut self, g: Group) -> (&mut RateLimiter, f64) {
+        let c = &self.configured;
+        match g {
+            Group::Status => (&mut self.status, c.status),
+            Group::Attitude => (&mut self.attitude, c.attitude),
+            Group::Position => (&mut self.position, c.position),
+            Group::Home => (&mut self.home, c.home),
+        }
+    }
+}
+
+struct Endpoint<'a, C: MavConnection<MavMessage>> {
+    reference: Subscriber<skyloop_types::Reference>,
+    /// Every command that reached the mission, from any station: the mode the heartbeat reports.
+    commanded: Subscriber<GuidanceCommand>,
+    commands: Publisher<GuidanceCommand>,
+    checker: Checker,
+    vehicle: Vehicle,
+    limits: Limits,
+    /// Ground stations by system id, with when their last heartbeat came (monotonic s).
+    stations: BTreeMap<u32, f64>,
+    /// Per kind of refusal, when it may next be said.
+    said: BTreeMap<String, RateLimiter>,
+    seq: u64,
+    boot: Instant,
+    counts: LinkCounts,
+    params: Vec<(&'static str, f32)>,
+    link: &'a C,
+    setup: &'a Setup,
+}
+
+impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
+    fn poll(&mut self) -> anyhow::Result<()> {
+        if let Some(r) = self.reference.latest()? {
+            self.vehicle.reference = Some(r);
+        }
+        while let Some(c) = self.commanded.next()? {
+            if c.kind != command_kind::ARM {
+                self.vehicle.mode = c.kind;
+            }
+        }
+        let flagged = |f: u32| f & flags::FAILSAFE != 0;
+        self.vehicle.failsafe = self.vehicle.state.is_some_and(|s| flagged(s.header.flags))
+            || self
+                .vehicle
+                .reference
+                .is_some_and(|r| flagged(r.header.flags));
+        Ok(())
+    }
+
+    fn boot_ms(&self) -> u32 {
+        self.boot.elapsed().as_millis() as u32
+    }
+
+    fn send(&mut self, msg: &MavMessage) {
+        let cfg = &self.setup.config.mavlink;
+        let header = MavHeader {
+            system_id: u32::from(cfg.system_id),
+            component_id: cfg.component_id,
+            sequence: 0,
+        };
+        // A station that is not there (nothing listens on the UDP port) must not stop the graph.
+        match self.link.send(&header, msg) {
+            Ok(_) => self.counts.sent += 1,
+            Err(e) => tracing::debug!("MAVLink send: {e}"),
+        }
+    }
+
+    /// Telemetry, each group as its rate allows.
+    fn stream(&mut self) -> anyhow::Result<()> {
+        let now = monotonic_ns() as f64 * 1e-9;
+        let boot = self.boot_ms();
+        let home = self.setup.config.mavlink.home.clone();
+        if self.limits.heartbeat.ready(now) {
+            self.send(&telemetry::heartbeat(&self.vehicle));
+        }
+        if self.limits.status.ready(now) {
+            for m in telemetry::status(&self.vehicle) {
+                self.send(&m);
+            }
+        }
+        if self.limits.home.ready(now) {
+            self.send(&telemetry::home_position(&home));
+        }
+        let Some(s) = self.vehicle.state else {
+            return Ok(());
+        };
+        if self.limits.attitude.ready(now) {
+            for m in telemetry::attitude(&s, boot) {
+                self.send(&m);
+            }
+        }
+        if self.limits.position.ready(now) {
+            for m in telemetry::position(&s, &home, boot) {
+                self.send(&m);
+            }
+        }
+        Ok(())
+    }
+
+    /// What the stations sent, at most [`INBOUND_PER_LOOP`] messages.
+    fn serve(&mut self) -> anyhow::Result<()> {
+        for _ in 0..INBOUND_PER_LOOP {
+            match self.link.try_recv() {
+                Ok((header, msg)) => {
+                    self.counts.received += 1;
+                    self.handle(header, &msg)?;
+                }
+                Err(MessageReadError::Io(e))
+                    if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) =>
+                {
+                    break;
+                }
+                // Nobody to read from yet (a TCP client that has not connected).
+                Err(MessageReadError::Io(e)) if e.kind() == ErrorKind::NotConnected => break,
+                Err(e) => {
+                    self.counts.unreadable += 1;
+                    tracing::debug!("unreadable MAVLink frame: {e}");
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn handle(&mut self, header: MavHeader, msg: &MavMessage) -> anyhow::Result<()> {
+        let cfg = &self.setup.config.mavlink;
+        let decoder = Decoder {
+            system_id: cfg.system_id,
+            component_id: cfg.component_id,
+            home: &cfg.home,
+            reference: self.vehicle.reference.as_ref(),
+            version: env!("CARGO_PKG_VERSION"),
+            params: &self.params,
+        };
+        let now = monotonic_ns() as f64 * 1e-9;
+        match decoder.decode(msg) {
+            Request::StationHeartbeat => {
+                if self.stations.insert(header.system_id, now).is_none() {
+                    tracing::info!(system_id = header.system_id, "ground station connected");
+                }
+            }
+            Request::Answer { ack, send } => {
+                for m in &send {
+                    self.send(m);
+                }
+                if let Some(cmd) = ack {
+                    self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED);
+                }
+            }
+            Request::Interval { group, rate_hz } => {
+                let (limiter, configured) = self.limits.group(group);
+                *limiter = RateLimiter::new(rate_hz.unwrap_or(configured));
+                self.ack(
+                    MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                    MavResult::MAV_RESULT_ACCEPTED,
+                );
+            }
+            Request::Refuse { ack, result, why } => {
+                let kind = if result == MavResult::MAV_RESULT_UNSUPPORTED {
+                    "Unsupported"
+                } else {
+                    "Invalid"
+                };
+                self.refuse(ack, result, kind, &why)
+            }
+            Request::Fly { command, ack } => {
+                self.seq += 1;
+                let station = format!("mavlink-{}", header.system_id);
+                let command =
+                    command.into_command(&station, self.seq, unix_ns(), cfg.command_ttl_ms);
+                let alive = self
+                    .stations
+                    .get(&header.system_id)
+                    .is_some_and(|&t| now - t < STATION_TIMEOUT_S);
+                let ctx = Context {
+                    state: self.vehicle.state.as_ref(),
+                    reference: self.vehicle.reference.as_ref(),
+                    now_unix_ns: unix_ns(),
+                    now_mono_s: now,
+                    station_alive: alive,
+                };
+                match self.checker.check(&command, &ctx) {
+                    Ok(out) => {
+                        self.commands.publish(out)?;
+                        self.counts.commands_accepted += 1;
+                        tracing::info!(%station, kind = out.kind, "MAVLink command accepted");
+                        if let Some(cmd) = ack {
+                            self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED);
+                        }
+                    }
+                    Err(why) => {
+                        // Counted by the rejection's name (`OutsideGeofence`, `RateLimited`, ...).
+                        let name = format!("{why:?}");
+                        let kind = name.split(['(', ' ', '{']).next().unwrap_or("Rejected");
+                        self.refuse(ack, MavResult::MAV_RESULT_DENIED, kind, &why.to_string())
+                    }
+                }
+            }
+            Request::NotForUs => {
+                *self.counts.refused.entry("NotForUs".into()).or_default() += 1;
+            }
+            Request::Ignore => {}
+        }
+        Ok(())
+    }
+
+    fn ack(&mut self, command: MavCmd, result: MavResult) {
+        self.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command,
+            result,
+        }));
+    }
+
+    /// A refusal: acknowledged (when the message is a command), counted, and said in a
+    /// STATUSTEXT (and the log) unless one of its kind was said within 1 / [`REFUSAL_TEXT_HZ`].
+    fn refuse(&mut self, ack: Option<MavCmd>, result: MavResult, kind: &str, why: &str) {
+        *self.counts.refused.entry(kind.to_string()).or_default() += 1;
+        if let Some(cmd) = ack {
+            self.ack(cmd, result);
+        }
+        let now = monotonic_ns() as f64 * 1e-9;
+        let due = self
+            .said
+            .entry(kind.to_string())
+            .or_insert_with(|| RateLimiter::new(REFUSAL_TEXT_HZ))
+            .ready(now);
+        if !due {
+            return;
+        }
+        tracing::warn!("MAVLink command refused: {why}");
+        let text = format!("refused: {why}");
+        for m in telemetry::status_texts(MavSeverity::MAV_SEVERITY_WARNING, &text) {
+            self.send(&m);
+        }
+    }
+}
