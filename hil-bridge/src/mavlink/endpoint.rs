@@ -62,9 +62,11 @@ pub struct LinkCounts {
     pub sent: u64,
     pub received: u64,
     pub commands_accepted: u64,
-    /// Refused commands, by reason (the checker's first words, or the decoder's).
+    /// Refused requests by reason: the checker's rejection (`OutsideGeofence`, `RateLimited`,
+    /// ...), or `Unsupported`, `Invalid`, `NotForUs`.
     pub refused: BTreeMap<String, u64>,
-    /// Frames that did not parse (bad CRC, truncated, unknown id, bad signature).
+    /// Read errors rust-mavlink reported. It drops frames with a bad CRC, an unknown id or a
+    /// bad signature without a word, so those are not counted here.
     pub unreadable: u64,
 }
 
