@@ -22,6 +22,7 @@ pub mod floor;
 pub mod gateway;
 pub mod graph;
 pub mod hil;
+pub mod mavlink;
 pub mod monte_carlo;
 pub mod peer;
 pub mod report;
@@ -181,6 +182,7 @@ pub enum Group {
     Soak,
     Gateway,
     HilSerial,
+    MavlinkSerial,
 }
 
 impl Group {
@@ -195,6 +197,9 @@ impl Group {
             Self::Gateway => "other hops: Zenoh gateway at 1 kHz".into(),
             Self::HilSerial => {
                 "other hops: HIL link over the emulated 921600-baud line, 250 Hz".into()
+            }
+            Self::MavlinkSerial => {
+                "other hops: MAVLink over the emulated 921600-baud line, 250 Hz".into()
             }
         }
     }
@@ -212,6 +217,7 @@ impl Group {
             Self::Soak => "soak",
             Self::Gateway => "gateway-hop",
             Self::HilSerial => "hil-serial-hop",
+            Self::MavlinkSerial => "mavlink-serial-hop",
         }
     }
 }
@@ -318,6 +324,7 @@ enum Step {
     Soak(f64),
     Gateway,
     HilSerial,
+    MavlinkSerial,
 }
 
 impl Step {
@@ -331,13 +338,19 @@ impl Step {
             Self::Soak(s) => format!("soak {s} s"),
             Self::Gateway => "Zenoh gateway hop".into(),
             Self::HilSerial => "HIL serial hop".into(),
+            Self::MavlinkSerial => "MAVLink serial hop".into(),
         }
     }
 
     fn is_latency(self) -> bool {
         matches!(
             self,
-            Self::Floor(..) | Self::Realtime | Self::Chain(_) | Self::Gateway | Self::HilSerial
+            Self::Floor(..)
+                | Self::Realtime
+                | Self::Chain(_)
+                | Self::Gateway
+                | Self::HilSerial
+                | Self::MavlinkSerial
         )
     }
 }
@@ -357,7 +370,7 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
     }
     if o.runs(Section::Transports) {
         steps.extend(Transport::ALL.map(Step::Chain));
-        steps.extend([Step::Gateway, Step::HilSerial]);
+        steps.extend([Step::Gateway, Step::HilSerial, Step::MavlinkSerial]);
     }
     // Idle and under load side by side, so that both meet the same background.
     let mut out: Vec<(Step, bool)> = steps
@@ -416,6 +429,7 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
                 .extend(graph::realtime(plan, s, Group::Soak, false)?),
             Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
             Step::HilSerial => results.cases.push(hil::case(plan, under_load)?),
+            Step::MavlinkSerial => results.cases.push(mavlink::case(plan, under_load)?),
         }
         bar.inc(1);
     }
