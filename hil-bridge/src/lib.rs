@@ -15,13 +15,16 @@ pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;
 
+/// Longest a node beside the graph sleeps without a new state, so that its stations (queries,
+/// liveliness, MAVLink requests) are served within this even when the graph is idle.
+const IDLE_WAIT: std::time::Duration = std::time::Duration::from_millis(2);
+
 /// The loop of a node beside the graph (the Zenoh gateway, the MAVLink endpoint): woken by a
-/// state or after `idle`, it hands `step` the states that came, oldest first (none when idle),
-/// until shutdown or the flight's last state (END). It never holds the graph back: the state
-/// queue overwrites its oldest sample.
+/// state or after [`IDLE_WAIT`], it hands `step` the states that came, oldest first (none when
+/// idle), until shutdown or the flight's last state (END). It never holds the graph back: the
+/// state queue overwrites its oldest sample.
 fn beside_the_graph(
     state: &skyloop_runtime::Subscriber<skyloop_types::VehicleState>,
-    idle: std::time::Duration,
     mut step: impl FnMut(&[skyloop_types::VehicleState]) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     use skyloop_runtime::{WaitOutcome, Waiter, shutdown_requested};
@@ -29,7 +32,7 @@ fn beside_the_graph(
     let wake = waiter.attach(&[state])?;
     let mut states = Vec::new();
     loop {
-        if wake.wait(idle)? == WaitOutcome::Shutdown || shutdown_requested() {
+        if wake.wait(IDLE_WAIT)? == WaitOutcome::Shutdown || shutdown_requested() {
             return Ok(());
         }
         states.clear();

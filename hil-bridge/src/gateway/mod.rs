@@ -16,13 +16,12 @@ pub mod rate;
 pub mod station;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::time::Duration;
 
 use anyhow::Context as _;
 use serde::Serialize;
 use skyloop_runtime::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber,
-    SubscriberOptions, monotonic_ns, type_name,
+    SubscriberOptions, monotonic_ns, shell, type_name,
 };
 use skyloop_types::topics::*;
 use skyloop_types::{
@@ -42,11 +41,6 @@ use crate::gateway::rate::RateLimiter;
 use crate::unix_ns;
 use crate::{wire, zenoh_config};
 
-/// Longest the gateway sleeps without new states, so that queries and liveliness changes are
-/// served within this even when the graph is idle.
-const IDLE_WAIT: Duration = Duration::from_millis(2);
-/// Heartbeat period of the gateway, like every node.
-const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 /// The reply to an accepted command.
 pub const ACCEPTED: &str = "accepted";
 
@@ -166,7 +160,7 @@ impl<T: Message> Latest<T> {
 /// Runs the gateway until shutdown or the end of the run.
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "gateway"))?;
-    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, HEARTBEAT_PERIOD)?;
+    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
     let zcfg = zenoh_config::gateway(&setup.config.gateway)?;
     let session = zenoh::open(zcfg).wait().map_err(|e| {
         anyhow::anyhow!(
@@ -186,7 +180,7 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
             ..Default::default()
         },
     )?;
-    crate::beside_the_graph(&state, IDLE_WAIT, |states| {
+    crate::beside_the_graph(&state, |states| {
         // Every state in order, so that at a rate limit above the graph's nothing is lost.
         for &s in states {
             gw.forward_state(s)?;

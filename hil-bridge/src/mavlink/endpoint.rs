@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::io::ErrorKind;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::Context as _;
 use mavlink::dialects::common::*;
@@ -20,7 +20,7 @@ use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig};
 use serde::Serialize;
 use skyloop_runtime::{
     HeartbeatPublisher, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions,
-    monotonic_ns,
+    monotonic_ns, shell,
 };
 use skyloop_types::topics::{COMMAND, REFERENCE, STATE};
 use skyloop_types::{Config, GuidanceCommand, command_kind, flags, source};
@@ -31,10 +31,6 @@ use crate::gateway::command::{Checker, Context};
 use crate::gateway::rate::RateLimiter;
 use crate::unix_ns;
 
-/// Longest the endpoint sleeps without a new state, so that a station is served within this
-/// when the graph is idle.
-const IDLE_WAIT: Duration = Duration::from_millis(2);
-const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 /// A station is alive while its heartbeats come at least this often (MAVLink's convention: a
 /// link is lost after about three missed 1 Hz heartbeats).
 const STATION_TIMEOUT_S: f64 = 3.0;
@@ -73,7 +69,7 @@ pub struct LinkCounts {
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let cfg = &setup.config.mavlink;
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "mavlink"))?;
-    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, HEARTBEAT_PERIOD)?;
+    let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
     let mut link = mavlink::connect::<MavMessage>(&cfg.connect).with_context(|| {
         format!(
             "opening the MAVLink link mavlink.connect = {:?}",
@@ -113,12 +109,12 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
         link: &link,
         setup,
     };
-    crate::beside_the_graph(&state, IDLE_WAIT, |states| {
+    crate::beside_the_graph(&state, |states| {
         if let Some(&s) = states.last() {
             ep.vehicle.state = Some(s);
         }
         ep.poll()?;
-        ep.stream()?;
+        ep.stream();
         ep.serve()?;
         let tick = ep.vehicle.state.map_or(0, |s| s.header.seq);
         heartbeat.tick(NodeStatus::Running, tick)?;
@@ -145,7 +141,6 @@ struct Limits {
     attitude: RateLimiter,
     position: RateLimiter,
     home: RateLimiter,
-    configured: skyloop_types::MavlinkRates,
 }
 
 impl Limits {
@@ -156,12 +151,11 @@ impl Limits {
             attitude: RateLimiter::new(r.attitude),
             position: RateLimiter::new(r.position),
             home: RateLimiter::new(r.home),
-            configured: r.clone(),
         }
     }
 
-    fn group(&mut self, g: Group) -> (&mut RateLimiter, f64) {
-        let c = &self.configured;
+    /// The group's limiter and its configured rate in `c`.
+    fn group(&mut self, g: Group, c: &skyloop_types::MavlinkRates) -> (&mut RateLimiter, f64) {
         match g {
             Group::Status => (&mut self.status, c.status),
             Group::Attitude => (&mut self.attitude, c.attitude),
@@ -229,10 +223,10 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
     }
 
     /// Telemetry, each group as its rate allows.
-    fn stream(&mut self) -> anyhow::Result<()> {
+    fn stream(&mut self) {
         let now = monotonic_ns() as f64 * 1e-9;
         let boot = self.boot_ms();
-        let home = self.setup.config.mavlink.home.clone();
+        let home = &self.setup.config.mavlink.home;
         if self.limits.heartbeat.ready(now) {
             self.send(&telemetry::heartbeat(&self.vehicle));
         }
@@ -242,10 +236,10 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
             }
         }
         if self.limits.home.ready(now) {
-            self.send(&telemetry::home_position(&home));
+            self.send(&telemetry::home_position(home));
         }
         let Some(s) = self.vehicle.state else {
-            return Ok(());
+            return;
         };
         if self.limits.attitude.ready(now) {
             for m in telemetry::attitude(&s, boot) {
@@ -253,11 +247,10 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
             }
         }
         if self.limits.position.ready(now) {
-            for m in telemetry::position(&s, &home, boot) {
+            for m in telemetry::position(&s, home, boot) {
                 self.send(&m);
             }
         }
-        Ok(())
     }
 
     /// What the stations sent, at most [`INBOUND_PER_LOOP`] messages.
@@ -310,7 +303,8 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
                 }
             }
             Request::Interval { group, rate_hz } => {
-                let (limiter, configured) = self.limits.group(group);
+                let rates = &self.setup.config.mavlink.rates_hz;
+                let (limiter, configured) = self.limits.group(group, rates);
                 *limiter = RateLimiter::new(rate_hz.unwrap_or(configured));
                 self.ack(
                     MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -328,8 +322,9 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
             Request::Fly { command, ack } => {
                 self.seq += 1;
                 let station = format!("mavlink-{}", header.system_id);
+                let now_unix_ns = unix_ns();
                 let command =
-                    command.into_command(&station, self.seq, unix_ns(), cfg.command_ttl_ms);
+                    command.into_command(&station, self.seq, now_unix_ns, cfg.command_ttl_ms);
                 let alive = self
                     .stations
                     .get(&header.system_id)
@@ -337,7 +332,7 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
                 let ctx = Context {
                     state: self.vehicle.state.as_ref(),
                     reference: self.vehicle.reference.as_ref(),
-                    now_unix_ns: unix_ns(),
+                    now_unix_ns,
                     now_mono_s: now,
                     station_alive: alive,
                 };

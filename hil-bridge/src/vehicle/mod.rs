@@ -34,8 +34,6 @@ use link::stats::{LinkTiming, TimingSummary, link_clock_us};
 use link::watch::{LinkWatch, Transition, state_name};
 use link::{LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 
-/// Heartbeat period, like every node.
-const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 /// The link status goes into shared memory this often (and at every change of state).
 const STATUS_PERIOD_S: f64 = 1.0;
 /// Longest the downlink blocks on Zenoh before it looks for a shutdown.
@@ -290,7 +288,11 @@ fn uplink<C: LinkCommand>(
         &setup.prefix,
         "hil-bridge",
     ))?;
-    let mut heartbeat = HeartbeatPublisher::new(&rt, source::VEHICLE_LINK, HEARTBEAT_PERIOD)?;
+    let mut heartbeat = HeartbeatPublisher::new(
+        &rt,
+        source::VEHICLE_LINK,
+        skyloop_runtime::shell::HEARTBEAT_PERIOD,
+    )?;
     let input = rt.subscriber_with(
         &C::TOPIC,
         SubscriberOptions {
