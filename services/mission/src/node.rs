@@ -1,5 +1,6 @@
 //! The mission node: the reference of a tick, under remote command ([`Guidance`]). Without a
-//! command it is a function of time, so it runs a tick ahead of the control path in lockstep.
+//! command it is a function of time, so in lockstep it runs ahead of the control path (by
+//! `shell::AHEAD` ticks, woken once per batch).
 
 use skyloop_runtime::node::{Clock, Node};
 use skyloop_types::convert::arr3;

@@ -1,5 +1,6 @@
-//! The wind node: the Dryden wind of a tick. A function of time alone, so it runs a tick ahead
-//! of the control path in lockstep and catches up to the state's tick in real time.
+//! The wind node: the Dryden wind of a tick. A function of time alone, so in lockstep it runs
+//! ahead of the control path (by `shell::AHEAD` ticks, woken once per batch) and in real time it
+//! catches up to the state's tick.
 
 use skyloop_runtime::node::{Clock, Node};
 use skyloop_types::convert::arr3;
