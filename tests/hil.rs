@@ -11,6 +11,7 @@ use std::time::Duration;
 use common::*;
 use serde_json::Value;
 use skyloop::graph::launcher::{LINE_FILE, LineReport};
+use skyloop_hil_bridge::mavlink::autopilot::{AutopilotEvent, EVENTS_FILE};
 use skyloop_hil_bridge::vehicle::emulator::{VehicleReport, sent_file};
 use skyloop_hil_bridge::vehicle::link::LinkState;
 use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
@@ -30,7 +31,16 @@ fn one_flight() -> std::sync::MutexGuard<'static, ()> {
 /// `launch/hil.toml` with the `key = value` lines of `set` replacing its lines of the same key
 /// (or added to `[config.hil]`), and more of the launch (tables, nodes) appended.
 fn hil_launch(set: &[(&str, &str)], extra: &str) -> String {
-    let mut text = include_str!("../launch/hil.toml").to_string();
+    edited(include_str!("../launch/hil.toml"), set, extra)
+}
+
+/// The same edit of `launch/hil-mavlink.toml`.
+fn mavlink_launch(set: &[(&str, &str)], extra: &str) -> String {
+    edited(include_str!("../launch/hil-mavlink.toml"), set, extra)
+}
+
+fn edited(launch: &str, set: &[(&str, &str)], extra: &str) -> String {
+    let mut text = launch.to_string();
     for (key, value) in set {
         let line = format!("{key} = {value}");
         let old = text
@@ -138,6 +148,157 @@ fn paper_scenario_through_the_emulated_serial_link_tracks_like_the_simulation() 
     );
     assert!(vehicle_reports(&dir).iter().all(|r| r.failsafe.is_empty()));
     assert_clean("hilpaper", &dir);
+}
+
+/// The autopilot's commands and failsafes (the emulator as PX4), in order.
+fn autopilot_events(dir: &Path) -> Vec<AutopilotEvent> {
+    read(&dir.join(EVENTS_FILE))
+}
+
+/// `launch/hil-mavlink.toml`: the paper's scenario with the ground as a PX4 autopilot's offboard
+/// companion over the emulated 921600-baud line, MAVLink framing. The handshake goes as PX4
+/// wants it (setpoints first, then OFFBOARD, then arming), the flight tracks like the simulation,
+/// and the line carries what the link's byte budget says it does.
+#[test]
+fn paper_scenario_over_mavlink_to_an_emulated_px4_tracks_like_the_simulation() {
+    let _alone = one_flight();
+    let flight = Flight::start("hilmav", Some(&mavlink_launch(&[], "")), &[]);
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    let hil_log = landed.log();
+    let (e_hil, e_sim) = (rms_after_15(&landed.summary()), rms_after_15(&sim(&[])));
+    let link: LinkReport = read(&dir.join(REPORT_FILE));
+    let line: LineReport = read(&dir.join(LINE_FILE));
+    let events = autopilot_events(&dir);
+    // The configuration the run resolved and flew.
+    let config = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
+    let hil = &config.hil;
+    let budget = skyloop_hil_bridge::vehicle::link::budget(hil);
+    let duration = config.scenario.duration_s;
+    let (down, up) = (
+        line.stats.to_bridge.bytes_out as f64 / duration,
+        line.stats.to_vehicle.bytes_out as f64 / duration,
+    );
+    let t = link.timing;
+    println!(
+        "MAVLink HIL over 921600 baud: 3D RMS after 15 s {e_hil:.4} m (simulation {e_sim:.4} m, ratio {:.2}); TIMESYNC round trip p50 {:.0} us, p99 {:.0} us, max {:.0} us; jitter p50 {:.0} us, p99 {:.0} us; states {} received, {} lost; line {down:.0} B/s down, {up:.0} B/s up (budget {:.0}, {:.0}); autopilot: {events:?}",
+        e_hil / e_sim,
+        t.round_trip.p50_us,
+        t.round_trip.p99_us,
+        t.round_trip.max_us,
+        t.jitter.p50_us,
+        t.jitter.p99_us,
+        link.states.received,
+        link.states.lost,
+        budget.down,
+        budget.up,
+    );
+    assert!(
+        e_hil <= 1.5 * e_sim,
+        "MAVLink HIL 3D RMS {e_hil} m is more than 1.5x the simulation's {e_sim} m"
+    );
+    let expected = duration * hil.state_rate_hz;
+    assert!(
+        link.states.received as f64 >= 0.97 * expected,
+        "{} of {expected} states",
+        link.states.received
+    );
+    assert_eq!(link.corrupt_total(), 0, "{:?}", link.corrupt);
+    assert!(t.round_trip.count as f64 >= 0.9 * duration * hil.mavlink.timesync_hz);
+    // The handshake: OFFBOARD accepted (a stream was running), then arming, nothing refused,
+    // no failsafe.
+    let what: Vec<(&str, &str)> = events
+        .iter()
+        .map(|e| (e.what.as_str(), e.result.as_str()))
+        .collect();
+    assert_eq!(
+        what,
+        [
+            ("MAV_CMD_DO_SET_MODE", "MAV_RESULT_ACCEPTED"),
+            ("MAV_CMD_COMPONENT_ARM_DISARM", "MAV_RESULT_ACCEPTED")
+        ],
+        "{hil_log}"
+    );
+    assert!(events[0].at_s >= hil.mavlink.stream_before_offboard_s);
+    assert!(vehicle_reports(&dir).iter().all(|r| r.failsafe.is_empty()));
+    // The budget is what the line carried: the frames as counted, plus the repeats of no kind.
+    for (what, carried, budgeted) in [("down", down, budget.down), ("up", up, budget.up)] {
+        assert!(
+            carried <= budgeted && carried >= 0.95 * budgeted,
+            "{what}: {carried:.0} B/s on the line against a budget of {budgeted:.0}"
+        );
+    }
+    assert_clean("hilmav", &dir);
+}
+
+/// Over MAVLink, a blackout of the line: the emulated PX4 loses its offboard stream, leaves
+/// OFFBOARD for AUTO.LAND and descends (the failsafe the states carry); when the line returns
+/// the companion sees the mode, asks for OFFBOARD again, and the flight goes on.
+#[test]
+fn over_mavlink_a_blackout_lands_and_the_companion_takes_offboard_back() {
+    let _alone = one_flight();
+    let (start, length) = (6.0, 1.0);
+    let flight = Flight::start(
+        "hilmavblack",
+        Some(&mavlink_launch(
+            &[],
+            &format!("[config.hil.faults]\nblackouts = [[{start}, {length}]]\n"),
+        )),
+        &["--duration", "14"],
+    );
+    let dir = flight.dir.clone();
+    let landed = flight.land();
+    let summary = landed.summary();
+    let hil = HilParams::default();
+    let events = autopilot_events(&dir);
+    let failsafe = events
+        .iter()
+        .position(|e| e.what == "failsafe")
+        .unwrap_or_else(|| panic!("no failsafe: {events:?}"));
+    assert_eq!(events[failsafe].result, "AUTO.LAND");
+    assert!(
+        events[failsafe]
+            .reason
+            .as_deref()
+            .is_some_and(|r| r.contains("offboard lost")),
+        "{events:?}"
+    );
+    let back = events[failsafe..]
+        .iter()
+        .find(|e| e.what == "MAV_CMD_DO_SET_MODE" && e.result == "MAV_RESULT_ACCEPTED")
+        .unwrap_or_else(|| panic!("OFFBOARD never taken back: {events:?}"));
+    let vehicle = &vehicle_reports(&dir)[0];
+    let engaged = vehicle.failsafe.iter().find(|c| c.engaged).unwrap();
+    let cleared = vehicle.failsafe.iter().find(|c| !c.engaged).unwrap();
+    assert!(
+        engaged.command_age_s >= hil.onboard_timeout_s
+            && engaged.command_age_s <= hil.onboard_timeout_s + 0.01,
+        "{engaged:?}"
+    );
+    // Back within the retry period after the line returns (the stream must run again first).
+    let dark = back.at_s - events[failsafe].at_s;
+    assert!(
+        dark >= length - 0.2 && dark <= length + hil.mavlink.retry_s + 0.3,
+        "OFFBOARD back {dark} s after the failsafe (blackout {length} s)"
+    );
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    assert_finite(&log.states);
+    // The failsafe went into the states the ground got, and out again.
+    let flagged = |s: &VehicleState| s.header.flags & flags::FAILSAFE != 0;
+    let first = log
+        .states
+        .iter()
+        .position(flagged)
+        .expect("a FAILSAFE state on the ground");
+    assert!(log.states[first..].iter().any(|s| !flagged(s)));
+    assert!(cleared.tick > engaged.tick);
+    println!(
+        "MAVLink blackout {length} s: the emulated PX4 lost offboard after {:.0} ms without a setpoint, OFFBOARD back {:.0} ms after; 3D RMS {:.4} m",
+        engaged.command_age_s * 1e3,
+        dark * 1e3,
+        summary["rms"]["xyz"].as_f64().unwrap()
+    );
+    assert_clean("hilmavblack", &dir);
 }
 
 /// The actuator cut (attitude control on the ground) needs the state at the attitude rate,

@@ -244,3 +244,350 @@ fn bad_frames_and_a_flood_never_reach_shared_memory() {
     assert_eq!(log.states.len() as u64, 12_000 + 1, "states logged");
     assert_clean(vehicle, &dir);
 }
+
+/// The HIL bridge's MAVLink vehicle link (`hil.link = "mavlink"`) against pymavlink playing a
+/// PX4 board (tests/python/mavlink_autopilot.py): the ground behaves as PX4 wants an offboard
+/// companion to (an onboard controller's heartbeat, setpoints streaming before OFFBOARD is
+/// asked, arming only after), every state the autopilot sent is the state the graph logged,
+/// and every SET_ATTITUDE_TARGET is the logged setpoint of its tick in NED/FRD with thrust
+/// normalised by the configured curve.
+#[test]
+fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
+    let Some(python) = python_with("pymavlink", "pymavlink==2.4.50") else {
+        return;
+    };
+    let vehicle = "mavpilot";
+    let (duration_s, rate_hz) = (6.0, 50.0);
+    let port = free_udp_port();
+    let text = format!(
+        "mode = \"realtime\"\n\n[config.scenario]\nduration_s = {duration_s:.1}\nposition_rate_hz = {rate_hz:.1}\n\n\
+         [config.hil]\nlink = \"mavlink\"\nlisten = \"udpin:127.0.0.1:{port}\"\nconnect = \"udpout:127.0.0.1:{port}\"\nstate_rate_hz = {rate_hz:.1}\n\n\
+         [[nodes]]\nkind = \"hil-bridge\"\n\n[[nodes]]\nkind = \"mission\"\n\n[[nodes]]\nkind = \"position\"\n\n[[nodes]]\nkind = \"logger\"\n"
+    );
+    let flight = Flight::start(vehicle, Some(&text), &[]);
+    let dir = flight.dir.clone();
+    flight.wait_line(
+        0,
+        &["MAVLink vehicle link open"],
+        std::time::Duration::from_secs(20),
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/mavlink_autopilot.py");
+    let pilot = std::process::Command::new(&python)
+        .arg(&script)
+        .args([
+            port.to_string(),
+            duration_s.to_string(),
+            rate_hz.to_string(),
+        ])
+        .output()
+        .unwrap();
+    let landed = flight.land();
+    assert!(
+        pilot.status.success(),
+        "the autopilot failed: {}\n{}",
+        String::from_utf8_lossy(&pilot.stderr),
+        landed.log()
+    );
+    landed.summary();
+    let seen: Value = serde_json::from_slice(&pilot.stdout).unwrap();
+    let cfg = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
+    let m = &cfg.hil.mavlink;
+
+    // An onboard controller of the autopilot's system.
+    let companion = &seen["companion"];
+    assert_eq!(companion["type"], 18, "MAV_TYPE_ONBOARD_CONTROLLER: {seen}");
+    assert_eq!(companion["autopilot"], 8, "MAV_AUTOPILOT_INVALID");
+    assert_eq!(companion["system"], u64::from(m.system_id));
+    assert_eq!(companion["component"], u64::from(m.companion_component));
+
+    // Setpoints first, for the configured time; then OFFBOARD; arming only once in OFFBOARD;
+    // both accepted at the first asking, and nothing asked after.
+    let commands = seen["commands"].as_array().unwrap();
+    let setpoints = seen["setpoints"].as_array().unwrap();
+    let at = |v: &Value| v["at"].as_f64().unwrap();
+    assert_eq!(commands.len(), 2, "{commands:?}");
+    assert_eq!(commands[0]["command"], 176, "MAV_CMD_DO_SET_MODE first");
+    assert_eq!(commands[0]["param2"], 6.0, "PX4's OFFBOARD");
+    assert_eq!(
+        commands[1]["command"], 400,
+        "MAV_CMD_COMPONENT_ARM_DISARM second"
+    );
+    assert_eq!(commands[1]["param1"], 1.0);
+    assert!(commands.iter().all(|c| c["result"] == ACCEPTED));
+    let first_setpoint = at(&setpoints[0]);
+    assert!(
+        at(&commands[0]) - first_setpoint >= m.stream_before_offboard_s,
+        "OFFBOARD asked {} s after the first setpoint",
+        at(&commands[0]) - first_setpoint
+    );
+    assert!(at(&commands[1]) >= at(&commands[0]));
+    assert_eq!(seen["armed"], true);
+    assert!(seen["timesync_answered"].as_u64().unwrap() as f64 >= 0.8 * duration_s * m.timesync_hz);
+
+    // Every state the autopilot sent is a logged state of its tick, ENU/FLU, to f32 rounding.
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    let dt = cfg.scenario.dt_s;
+    let by_tick: std::collections::BTreeMap<u64, &skyloop_types::VehicleState> =
+        log.states.iter().map(|s| (s.header.seq, s)).collect();
+    let sent = seen["sent"].as_array().unwrap();
+    let f = |v: &Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect()
+    };
+    let mut matched = 0;
+    for s in sent {
+        let tick = (s["time_boot_ms"].as_f64().unwrap() * 1e-3 / dt).round() as u64;
+        let Some(logged) = by_tick.get(&tick) else {
+            continue;
+        };
+        matched += 1;
+        let (p, v, w) = (f(&s["p"]), f(&s["v"]), f(&s["w"]));
+        let want_p = [p[1], p[0], -p[2]];
+        let want_v = [v[1], v[0], -v[2]];
+        let want_w = [w[0], -w[1], -w[2]];
+        for (got, want) in logged
+            .p
+            .iter()
+            .chain(&logged.v)
+            .chain(&logged.omega)
+            .zip(want_p.iter().chain(&want_v).chain(&want_w))
+        {
+            assert!(
+                (got - want).abs() < 1e-6,
+                "tick {tick}: {logged:?} against {s}"
+            );
+        }
+        // Level but for the 5° roll about the body's forward axis, nose north (ENU yaw 90°).
+        let [roll, pitch, yaw] =
+            skyloop_types::convert::euler_zyx(&skyloop_types::convert::quat(logged.q));
+        assert!(
+            (roll - 5f64.to_radians()).abs() < 1e-5 && pitch.abs() < 1e-5,
+            "tick {tick}: {logged:?}"
+        );
+        assert!(
+            (yaw - 90f64.to_radians()).abs() < 1e-5,
+            "tick {tick}: yaw {yaw}"
+        );
+    }
+    assert!(
+        matched as f64 >= 0.9 * sent.len() as f64,
+        "{matched} of {} states logged",
+        sent.len()
+    );
+
+    // Every setpoint is the logged setpoint of its tick, in NED/FRD, thrust on the curve.
+    let full = 4.0 * cfg.vehicle.rotors.thrust_max_n;
+    let logged: std::collections::BTreeMap<u64, &skyloop_types::AttitudeSetpoint> =
+        log.setpoints.iter().map(|s| (s.header.seq, s)).collect();
+    let mut compared = 0;
+    for sp in setpoints {
+        assert_eq!(
+            sp["target"],
+            serde_json::json!([m.system_id, m.autopilot_component])
+        );
+        let tick = (sp["time_boot_ms"].as_f64().unwrap() * 1e-3 / dt).round() as u64;
+        let Some(want) = logged.get(&tick) else {
+            continue;
+        };
+        compared += 1;
+        let thrust = sp["thrust"].as_f64().unwrap();
+        assert!(
+            (thrust - want.thrust / full).abs() < 1e-6,
+            "tick {tick}: thrust {thrust} for {} N",
+            want.thrust
+        );
+        let q = f(&sp["q"]);
+        let want_q = skyloop_hil_bridge::mavlink::frames::attitude(want.q_d);
+        let angle = skyloop_types::convert::quat([q[0], q[1], q[2], q[3]])
+            .angle_to(&skyloop_types::convert::quat(want_q));
+        assert!(angle < 1e-5, "tick {tick}: attitude off by {angle} rad");
+    }
+    assert!(
+        compared as f64 >= 0.9 * setpoints.len() as f64,
+        "{compared} of {} setpoints logged",
+        setpoints.len()
+    );
+    // The scripted flight keeps its height: the thrust's vertical part carries the weight (the
+    // position law is per axis, and nothing moves along z), whatever it tilts for the circle.
+    let weight = cfg.vehicle.mass_kg * 9.81;
+    let sp = setpoints.last().unwrap();
+    let q = f(&sp["q"]);
+    let vertical =
+        sp["thrust"].as_f64().unwrap() * full * (1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]));
+    assert!(
+        (vertical - weight).abs() < 0.05 * weight,
+        "vertical thrust {vertical} N against a weight of {weight} N"
+    );
+    println!(
+        "pymavlink autopilot: {matched} of {} states logged as sent, {compared} of {} setpoints equal to the logged ones; OFFBOARD asked {:.0} ms after the first setpoint, arming {:.0} ms later; vertical thrust {vertical:.3} N for {weight:.3} N",
+        sent.len(),
+        setpoints.len(),
+        (at(&commands[0]) - first_setpoint) * 1e3,
+        (at(&commands[1]) - at(&commands[0])) * 1e3
+    );
+    assert_clean(vehicle, &dir);
+}
+
+/// MAVSDK (its native binding, mavsdk 4.1.0 from PyPI) flies the vehicle emulator as its PX4
+/// autopilot (tests/python/mavsdk_offboard.py): it discovers the autopilot, is refused an early
+/// arm, starts offboard after streaming an attitude, arms, and hovers; its telemetry positions
+/// are the states the emulator recorded, and the hover holds its height.
+#[test]
+fn mavsdk_flies_the_emulated_px4_in_offboard() {
+    let Some(python) = python_with("mavsdk", "mavsdk==4.1.0") else {
+        return;
+    };
+    let vehicle = "mavsdk";
+    let port = free_udp_port();
+    let text = format!(
+        "mode = \"realtime\"\n\n[config.scenario]\nduration_s = 12.0\nposition_rate_hz = 250.0\n\n\
+         [config.hil]\nlink = \"mavlink\"\nlisten = \"udpin:127.0.0.1:{port}\"\nconnect = \"udpout:127.0.0.1:{port}\"\n\n\
+         [[nodes]]\nkind = \"vehicle-emulator\"\nargs = [\"--record\"]\n"
+    );
+    let flight = Flight::start(vehicle, Some(&text), &[]);
+    let dir = flight.dir.clone();
+    // The launch sets no vehicle or scenario key: the defaults fly.
+    let cfg = skyloop_types::Config::default();
+    // Level at the vehicle's first heading (ENU yaw to NED yaw), thrust = weight on the curve.
+    let yaw_ned =
+        skyloop_hil_bridge::mavlink::frames::yaw(cfg.scenario.initial_euler_deg[2].to_radians());
+    let hover = cfg.vehicle.mass_kg * 9.81 / (4.0 * cfg.vehicle.rotors.thrust_max_n);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/mavsdk_offboard.py");
+    let sdk = std::process::Command::new(&python)
+        .arg(&script)
+        .args([
+            port.to_string(),
+            yaw_ned.to_degrees().to_string(),
+            hover.to_string(),
+            "4".into(),
+        ])
+        .output()
+        .unwrap();
+    let landed = flight.land();
+    assert!(
+        sdk.status.success(),
+        "MAVSDK failed: {}\n{}",
+        String::from_utf8_lossy(&sdk.stderr),
+        landed.log()
+    );
+    let seen: Value = serde_json::from_slice(&sdk.stdout).unwrap_or_else(|e| {
+        panic!(
+            "MAVSDK output: {e}: {}",
+            String::from_utf8_lossy(&sdk.stdout)
+        )
+    });
+    assert_ne!(
+        seen["early_arm"], "accepted",
+        "arming outside offboard: {seen}"
+    );
+    assert_eq!(seen["offboard_active"], true);
+    let armed = seen["armed"].as_array().unwrap();
+    assert!(
+        armed.iter().all(|a| a == true),
+        "armed throughout the hover: {armed:?}"
+    );
+    let modes = seen["modes"].as_array().unwrap();
+    assert!(
+        modes
+            .iter()
+            .all(|m| m.as_str().unwrap().to_uppercase().contains("OFFBOARD")),
+        "{modes:?}"
+    );
+
+    // Every position MAVSDK reported is a state the emulator sent, NED, to f32 rounding.
+    let reports: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with("vehicle-sent-"))
+        .collect();
+    assert_eq!(reports.len(), 1, "one boot");
+    let sent: Vec<skyloop_hil_bridge::vehicle::link::LinkState> =
+        postcard::from_bytes(&std::fs::read(reports[0].path()).unwrap()).unwrap();
+    let positions = seen["positions"].as_array().unwrap();
+    assert!(positions.len() >= 20, "{} positions", positions.len());
+    for p in positions {
+        let ned: Vec<f64> = p
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_f64().unwrap())
+            .collect();
+        let nearest = sent
+            .iter()
+            .map(|s| {
+                let d = [
+                    f64::from(s.p[1]) - ned[0],
+                    f64::from(s.p[0]) - ned[1],
+                    -f64::from(s.p[2]) - ned[2],
+                ];
+                d.iter().map(|c| c * c).sum::<f64>().sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            nearest < 1e-5,
+            "{ned:?} is {nearest} m from every state sent"
+        );
+    }
+    // Armed in offboard, thrust = weight, level: the height holds (the first tilt of 2-3° costs
+    // under a millimetre while the on-board controller levels the vehicle; measured 1 mm).
+    let events: Vec<skyloop_hil_bridge::mavlink::autopilot::AutopilotEvent> = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(skyloop_hil_bridge::mavlink::autopilot::EVENTS_FILE))
+            .unwrap(),
+    )
+    .unwrap();
+    // When MAVSDK is gone its setpoints stop: the autopilot's offboard-loss failsafe lands it.
+    let boot = reports[0]
+        .file_name()
+        .to_string_lossy()
+        .trim_start_matches("vehicle-sent-")
+        .trim_end_matches(".postcard")
+        .parse::<u32>()
+        .unwrap();
+    let report: skyloop_hil_bridge::vehicle::emulator::VehicleReport = serde_json::from_str(
+        &std::fs::read_to_string(
+            dir.join(skyloop_hil_bridge::vehicle::emulator::report_file(boot)),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let landing = report
+        .failsafe
+        .first()
+        .expect("the offboard-loss failsafe")
+        .tick;
+    assert_eq!(
+        events.last().map(|e| e.what.as_str()),
+        Some("failsafe"),
+        "{events:?}"
+    );
+    let z0 = cfg.scenario.initial_position_m[2];
+    let drift = sent
+        .iter()
+        .filter(|s| u64::from(s.seq) < landing)
+        .map(|s| (f64::from(s.p[2]) - z0).abs())
+        .fold(0.0, f64::max);
+    let landed_at = sent.last().map_or(z0, |s| f64::from(s.p[2]));
+    println!(
+        "MAVSDK: {} positions, early arm {}, autopilot events {:?} (and MAVSDK's message requests, unsupported); height held within {drift:.4} m, landed at {landed_at:.3} m",
+        positions.len(),
+        seen["early_arm"],
+        events
+            .iter()
+            .filter(|e| e.result != "MAV_RESULT_UNSUPPORTED")
+            .map(|e| format!("{} {}", e.what, e.result))
+            .collect::<Vec<_>>()
+    );
+    assert!(drift < 0.01, "the hover lost {drift} m of height");
+    // ... and the failsafe brought it down: 2 m at the failsafe's descent rate fit in the 6 s left.
+    assert!(landed_at < 0.1, "still at {landed_at} m after the failsafe");
+    assert!(
+        events
+            .iter()
+            .any(|e| e.what == "MAV_CMD_COMPONENT_ARM_DISARM" && e.result == "MAV_RESULT_DENIED"),
+        "{events:?}"
+    );
+    assert_clean(vehicle, &dir);
+}

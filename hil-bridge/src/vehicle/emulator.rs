@@ -1,12 +1,14 @@
 //! `skyloop node vehicle-emulator`: the vehicle on the far end of the HIL link, standing in for
 //! firmware. It is the plant and wind cores (and, when the loop is cut at the attitude setpoint,
-//! the attitude controller's core) on the wall clock behind a Zenoh session, speaking only the
-//! link's samples (docs/hil.md). It shares nothing with the ground graph but the link.
+//! the attitude controller's core) on the wall clock, speaking only the link: skyloop's samples
+//! over Zenoh (docs/hil.md, [`OverZenoh`]) or MAVLink as a PX4 autopilot in offboard
+//! ([`crate::mavlink::autopilot`]). It shares nothing with the ground graph but the link.
 //!
 //! On board, as a flight controller would:
-//! - until the first command the vehicle is held still (on its stand) while time runs;
+//! - until the firmware flies (the first command; over MAVLink, armed in OFFBOARD) the vehicle
+//!   is held still (on its stand) while time runs;
 //! - a command older than `hil.onboard_timeout_s` is not flown: the vehicle levels and descends
-//!   (the attitude node's failsafe law, on the on-board attitude controller) until commands return;
+//!   (the attitude node's failsafe law, on the on-board attitude controller);
 //! - every change is logged and flagged FAILSAFE in the states it sends.
 
 use std::collections::BTreeMap;
@@ -18,7 +20,7 @@ use crate::vehicle::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetp
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
-use skyloop_types::{ActuatorCommand, Cut, VehicleState, flags};
+use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Cut, LinkProtocol, VehicleState, flags};
 use zenoh::Wait;
 
 use skyloop_control::failsafe::failsafe_setpoint;
@@ -39,6 +41,7 @@ pub fn report_file(boot: u32) -> String {
 pub fn sent_file(boot: u32) -> String {
     format!("vehicle-sent-{boot}.postcard")
 }
+
 /// The last state goes out this many times, one state period apart: it ends the run on the
 /// ground, and a single copy may be lost on the line.
 const END_REPEATS: u32 = 3;
@@ -67,33 +70,35 @@ pub struct VehicleReport {
     pub failsafe: Vec<FailsafeChange>,
 }
 
-/// How the vehicle flies a command of its cut.
-trait OnBoard: LinkCommand {
-    fn actuate(
-        &self,
-        dt_s: f64,
-        state: &VehicleState,
-        attitude: &mut AttitudeNode,
-    ) -> ActuatorCommand;
+/// What the vehicle flies in one tick.
+#[derive(Debug, Clone, Copy)]
+pub enum Flight {
+    /// Held still, on its stand or disarmed.
+    Stand,
+    /// An attitude setpoint, flown by the on-board attitude controller.
+    Setpoint(AttitudeSetpoint),
+    /// Thrust and torques, applied as they come.
+    Actuator(ActuatorCommand),
+    /// The on-board failsafe: level and descend (the attitude node's failsafe law).
+    Failsafe,
 }
 
-impl OnBoard for LinkSetpoint {
-    /// The on-board attitude controller closes the inner loop.
-    fn actuate(
-        &self,
-        dt_s: f64,
-        state: &VehicleState,
-        attitude: &mut AttitudeNode,
-    ) -> ActuatorCommand {
-        fly(attitude, dt_s, state, &self.to_setpoint(dt_s))
-    }
-}
-
-impl OnBoard for LinkActuator {
-    /// Applied as it comes.
-    fn actuate(&self, dt_s: f64, _: &VehicleState, _: &mut AttitudeNode) -> ActuatorCommand {
-        self.to_actuator(dt_s)
-    }
+/// The vehicle's software as the link sees it: what it reads and sends. The emulator's loop
+/// (physics, pacing, failsafe law) is the same whatever the link speaks.
+pub trait Firmware {
+    /// Reads what came since the last tick and says what to fly at tick `k` (`s`: its state).
+    fn receive(
+        &mut self,
+        k: u64,
+        s: &VehicleState,
+        report: &mut VehicleReport,
+    ) -> anyhow::Result<Flight>;
+    /// Age of the newest command (for the failsafe's record).
+    fn command_age(&self) -> Option<Duration>;
+    /// Sends the state of a tick the ground steps on (`end`: the flight's last).
+    fn send(&mut self, s: &VehicleState, end: bool) -> anyhow::Result<()>;
+    /// Ends the link; what it recorded goes into `run_dir`.
+    fn close(self, run_dir: &Path) -> anyhow::Result<()>;
 }
 
 /// A boot id that differs between starts: the process id and the wall clock's microseconds.
@@ -110,37 +115,46 @@ pub fn run(
     resume: Option<VehicleState>,
     record: bool,
 ) -> anyhow::Result<()> {
-    match launch.config.hil.cut {
-        Cut::AttitudeSetpoint => run_cut::<LinkSetpoint>(launch, run_dir, resume, record),
-        Cut::Actuator => run_cut::<LinkActuator>(launch, run_dir, resume, record),
+    let cfg = &launch.config;
+    link::check(&cfg.hil, &cfg.scenario)?;
+    // SIGTERM ends the flight loop, so that the report is still written.
+    skyloop_runtime::install_shutdown_handler()?;
+    let boot = boot_id();
+    match (cfg.hil.link, cfg.hil.cut) {
+        (LinkProtocol::Mavlink, _) => fly(
+            launch,
+            run_dir,
+            (resume, record),
+            boot,
+            crate::mavlink::autopilot::Px4::open(launch)?,
+        ),
+        (LinkProtocol::Zenoh, Cut::AttitudeSetpoint) => fly(
+            launch,
+            run_dir,
+            (resume, record),
+            boot,
+            OverZenoh::<LinkSetpoint>::open(launch, boot)?,
+        ),
+        (LinkProtocol::Zenoh, Cut::Actuator) => fly(
+            launch,
+            run_dir,
+            (resume, record),
+            boot,
+            OverZenoh::<LinkActuator>::open(launch, boot)?,
+        ),
     }
 }
 
-fn run_cut<C: OnBoard>(
+/// The flight: the plant and wind on the wall clock, flying what the firmware says. With
+/// `record`, every state sent is kept in [`sent_file`].
+fn fly<F: Firmware>(
     launch: &Launch,
     run_dir: &Path,
-    resume: Option<VehicleState>,
-    record: bool,
+    (resume, record): (Option<VehicleState>, bool),
+    boot: u32,
+    mut firmware: F,
 ) -> anyhow::Result<()> {
     let cfg = &launch.config;
-    let hil = &cfg.hil;
-    link::check(hil, &cfg.scenario)?;
-    // SIGTERM ends the flight loop, so that the report is still written.
-    skyloop_runtime::install_shutdown_handler()?;
-    let session = zenoh::open(link::vehicle_config(hil)?)
-        .wait()
-        .map_err(|e| {
-            anyhow::anyhow!(
-                "opening the vehicle's end of the link ({}): {e}",
-                hil.connect
-            )
-        })?;
-    let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
-    let commands = session
-        .declare_subscriber(link::key(&launch.vehicle, C::KEY))
-        .wait()
-        .map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
-
     let mut plant = match &resume {
         Some(last) => PlantNode::resume(cfg, last)?,
         None => PlantNode::new(cfg)?,
@@ -151,17 +165,13 @@ fn run_cut<C: OnBoard>(
     let mut w = wind.step(&Clock::tick(first, dt), &());
     let (_, mut attitude) = controller_nodes(cfg, launch.controller);
     let steps = cfg.scenario.steps();
-    let stride = link::state_stride(hil, &cfg.scenario);
-    let timeout = Duration::from_secs_f64(hil.onboard_timeout_s);
-    let boot = boot_id();
-    tracing::info!(boot, tick = first, connect = %hil.connect, cut = ?hil.cut, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
+    let stride = link::state_stride(&cfg.hil, &cfg.scenario);
+    tracing::info!(boot, tick = first, connect = %cfg.hil.connect, cut = ?cfg.hil.cut, link = ?cfg.hil.link, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
     let mut report = VehicleReport {
         boot,
         first_tick: first,
         ..Default::default()
     };
-    let mut tracker = SequenceTracker::new(stride);
-    let mut held: Option<(C, Instant)> = None;
     let mut in_failsafe = false;
     let mut sent: Vec<LinkState> = Vec::new();
     let start = Instant::now();
@@ -169,30 +179,12 @@ fn run_cut<C: OnBoard>(
         if shutdown_requested() {
             break;
         }
-        while let Ok(Some(sample)) = commands.try_recv() {
-            match C::decode(&sample.payload().to_bytes()) {
-                Ok(c) => match tracker.observe(c.seq().into()) {
-                    // A repeat is the ground holding its last command: it is alive, the command stays fresh.
-                    a if a.is_new() || a == Arrival::Duplicate => {
-                        report
-                            .first_command_s
-                            .get_or_insert(monotonic_ns() as f64 * 1e-9);
-                        held = Some((c, Instant::now()));
-                    }
-                    _ => {}
-                },
-                Err(why) => link::samples::tally(&mut report.corrupt, "a command", &why),
-            }
-        }
-        let age = held.map(|(_, at)| at.elapsed());
-        let fresh = held
-            .filter(|_| age.is_some_and(|a| a <= timeout))
-            .map(|(c, _)| c);
-        // The failsafe is for a link lost in flight; before the first command the vehicle is on its stand.
-        let failsafe = held.is_some() && fresh.is_none();
+        let mut s = plant.state();
+        let flight = firmware.receive(k, &s, &mut report)?;
+        let failsafe = matches!(flight, Flight::Failsafe);
         if failsafe != in_failsafe {
             in_failsafe = failsafe;
-            let age_s = age.map_or(0.0, |a| a.as_secs_f64());
+            let age_s = firmware.command_age().map_or(0.0, |a| a.as_secs_f64());
             report.failsafe.push(FailsafeChange {
                 at_s: monotonic_ns() as f64 * 1e-9,
                 tick: k,
@@ -209,7 +201,6 @@ fn run_cut<C: OnBoard>(
                 tracing::info!(tick = k, "commands back: failsafe cleared");
             }
         }
-        let mut s = plant.state();
         if in_failsafe {
             s.header.flags |= flags::FAILSAFE;
         }
@@ -217,37 +208,26 @@ fn run_cut<C: OnBoard>(
         // Ticks that are multiples of the stride, whatever the first: the ground's controllers
         // step on those.
         if k.is_multiple_of(stride) || end {
-            let (echo_us, held_us) = held.map_or((0, 0), |(c, at)| {
-                (c.sent_us(), at.elapsed().as_micros() as u32)
-            });
             if end {
                 s.header.flags |= flags::END;
             }
-            let out = LinkState::from_state(&s, boot, echo_us, held_us);
-            for i in 0..if end { END_REPEATS } else { 1 } {
-                if i > 0 {
-                    std::thread::sleep(Duration::from_secs_f64(stride as f64 * dt));
-                }
-                states
-                    .put(out.encode())
-                    .wait()
-                    .map_err(|e| anyhow::anyhow!("sending a state: {e}"))?;
-            }
+            firmware.send(&s, end)?;
             report.states_sent += 1;
             if record {
-                sent.push(out);
+                sent.push(LinkState::from_state(&s, boot, 0, 0));
             }
         }
         if end {
             break;
         }
-        let cmd = match (held, fresh) {
-            (None, _) => None,
-            (_, Some(c)) => Some(c.actuate(dt, &s, &mut attitude)),
-            (Some(_), None) => {
+        let cmd = match flight {
+            Flight::Stand => None,
+            Flight::Setpoint(sp) => Some(on_board(&mut attitude, dt, &s, &sp)),
+            Flight::Actuator(a) => Some(a),
+            Flight::Failsafe => {
                 let model =
                     believed_model(&cfg.vehicle, &cfg.scenario.model_error, tick_time(k, dt));
-                Some(fly(
+                Some(on_board(
                     &mut attitude,
                     dt,
                     &s,
@@ -265,7 +245,6 @@ fn run_cut<C: OnBoard>(
             std::thread::sleep(left);
         }
     }
-    report.commands = tracker.counts;
     let write = |name: &str, bytes: Vec<u8>| {
         let path = run_dir.join(name);
         std::fs::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
@@ -274,20 +253,139 @@ fn run_cut<C: OnBoard>(
     if record {
         write(&sent_file(boot), postcard::to_stdvec(&sent)?)?;
     }
-    session
-        .close()
-        .wait()
-        .map_err(|e| anyhow::anyhow!("closing the link: {e}"))?;
-    Ok(())
+    firmware.close(run_dir)
 }
 
 /// The on-board attitude controller's command for `setpoint`.
-fn fly(
+fn on_board(
     attitude: &mut AttitudeNode,
     dt_s: f64,
     s: &VehicleState,
-    setpoint: &skyloop_types::AttitudeSetpoint,
+    setpoint: &AttitudeSetpoint,
 ) -> ActuatorCommand {
     let clock = Clock::tick(s.header.seq, dt_s);
     attitude.command(&clock, s, setpoint).0
+}
+
+/// A command of the link's cut as the vehicle flies it.
+trait OnBoard: LinkCommand {
+    fn flight(&self, dt_s: f64) -> Flight;
+}
+
+impl OnBoard for LinkSetpoint {
+    fn flight(&self, dt_s: f64) -> Flight {
+        Flight::Setpoint(self.to_setpoint(dt_s))
+    }
+}
+
+impl OnBoard for LinkActuator {
+    fn flight(&self, dt_s: f64) -> Flight {
+        Flight::Actuator(self.to_actuator(dt_s))
+    }
+}
+
+/// Firmware written against skyloop's link (docs/hil.md): its samples over Zenoh. Until the
+/// first command the vehicle is on its stand; a command older than `hil.onboard_timeout_s`
+/// is not flown (the failsafe is), until commands return.
+struct OverZenoh<C> {
+    session: zenoh::Session,
+    states: zenoh::pubsub::Publisher<'static>,
+    commands: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    tracker: SequenceTracker,
+    held: Option<(C, Instant)>,
+    timeout: Duration,
+    boot: u32,
+    dt_s: f64,
+    stride: u64,
+}
+
+impl<C: OnBoard> OverZenoh<C> {
+    fn open(launch: &Launch, boot: u32) -> anyhow::Result<Self> {
+        let hil = &launch.config.hil;
+        let session = zenoh::open(link::vehicle_config(hil)?)
+            .wait()
+            .map_err(|e| {
+                anyhow::anyhow!(
+                    "opening the vehicle's end of the link ({}): {e}",
+                    hil.connect
+                )
+            })?;
+        let states = link::publisher(&session, link::key(&launch.vehicle, LinkState::KEY))?;
+        let commands = session
+            .declare_subscriber(link::key(&launch.vehicle, C::KEY))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
+        let stride = link::state_stride(hil, &launch.config.scenario);
+        Ok(Self {
+            session,
+            states,
+            commands,
+            tracker: SequenceTracker::new(stride),
+            held: None,
+            timeout: Duration::from_secs_f64(hil.onboard_timeout_s),
+            boot,
+            dt_s: launch.config.scenario.dt_s,
+            stride,
+        })
+    }
+}
+
+impl<C: OnBoard> Firmware for OverZenoh<C> {
+    fn receive(
+        &mut self,
+        _: u64,
+        _: &VehicleState,
+        report: &mut VehicleReport,
+    ) -> anyhow::Result<Flight> {
+        while let Ok(Some(sample)) = self.commands.try_recv() {
+            match C::decode(&sample.payload().to_bytes()) {
+                Ok(c) => match self.tracker.observe(c.seq().into()) {
+                    // A repeat is the ground holding its last command: it is alive, the command stays fresh.
+                    a if a.is_new() || a == Arrival::Duplicate => {
+                        report
+                            .first_command_s
+                            .get_or_insert(monotonic_ns() as f64 * 1e-9);
+                        self.held = Some((c, Instant::now()));
+                    }
+                    _ => {}
+                },
+                Err(why) => link::samples::tally(&mut report.corrupt, "a command", &why),
+            }
+        }
+        report.commands = self.tracker.counts;
+        // The failsafe is for a link lost in flight; before the first command the vehicle is on its stand.
+        Ok(match self.held {
+            None => Flight::Stand,
+            Some((c, at)) if at.elapsed() <= self.timeout => c.flight(self.dt_s),
+            Some(_) => Flight::Failsafe,
+        })
+    }
+
+    fn command_age(&self) -> Option<Duration> {
+        self.held.map(|(_, at)| at.elapsed())
+    }
+
+    fn send(&mut self, s: &VehicleState, end: bool) -> anyhow::Result<()> {
+        let (echo_us, held_us) = self.held.map_or((0, 0), |(c, at)| {
+            (c.sent_us(), at.elapsed().as_micros() as u32)
+        });
+        let out = LinkState::from_state(s, self.boot, echo_us, held_us);
+        for i in 0..if end { END_REPEATS } else { 1 } {
+            if i > 0 {
+                std::thread::sleep(Duration::from_secs_f64(self.stride as f64 * self.dt_s));
+            }
+            self.states
+                .put(out.encode())
+                .wait()
+                .map_err(|e| anyhow::anyhow!("sending a state: {e}"))?;
+        }
+        Ok(())
+    }
+
+    fn close(self, _: &Path) -> anyhow::Result<()> {
+        self.session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("closing the link: {e}"))
+    }
 }

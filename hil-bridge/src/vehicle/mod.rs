@@ -26,7 +26,7 @@ use skyloop_runtime::{
     monotonic_ns, shutdown_requested,
 };
 use skyloop_types::topics::{LINK_STATUS, STATE};
-use skyloop_types::{Config, Cut, Header, LinkStatus, flags, link_state, source};
+use skyloop_types::{Config, Cut, Header, LinkProtocol, LinkStatus, flags, link_state, source};
 use zenoh::Wait;
 
 use link::sequence::{Arrival, SequenceCounts, SequenceTracker};
@@ -97,27 +97,110 @@ struct Downlink {
     ended: bool,
 }
 
+/// What the vehicle sent, as a link hands it to the bridge.
+pub enum Heard {
+    State(LinkState),
+    /// Something that was not a state the vehicle could have sent.
+    Corrupt(link::Corrupt),
+    /// A measured round trip of the link, µs (MAVLink's TIMESYNC).
+    RoundTrip(u64),
+}
+
+/// The bridge's end of a vehicle link, whatever it speaks: skyloop's samples over Zenoh
+/// ([`OverZenoh`]) or MAVLink to an autopilot ([`crate::mavlink::companion::Companion`]). The
+/// downlink thread receives, the uplink thread sends, both at once.
+pub trait Transport<C>: Sync {
+    /// The next thing the vehicle sent, or none within `timeout`.
+    fn receive(&self, timeout: Duration) -> anyhow::Result<Option<Heard>>;
+    /// Sends a command to the vehicle.
+    fn send(&self, c: &C) -> anyhow::Result<()>;
+    /// The link's own business, on every pass of the uplink (at least once a state period).
+    fn service(&self) -> anyhow::Result<()> {
+        Ok(())
+    }
+    fn close(self) -> anyhow::Result<()>;
+}
+
 /// Runs the bridge until the vehicle's last state (END) or shutdown.
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
-    link::check(&setup.config.hil, &setup.config.scenario)?;
-    match setup.config.hil.cut {
-        Cut::AttitudeSetpoint => run_cut::<LinkSetpoint>(setup),
-        Cut::Actuator => run_cut::<LinkActuator>(setup),
+    let hil = &setup.config.hil;
+    link::check(hil, &setup.config.scenario)?;
+    match (hil.link, hil.cut) {
+        (LinkProtocol::Mavlink, _) => {
+            let t = crate::mavlink::companion::Companion::open(&setup.config)?;
+            run_over::<LinkSetpoint, _>(setup, t)
+        }
+        (LinkProtocol::Zenoh, Cut::AttitudeSetpoint) => {
+            run_over::<LinkSetpoint, _>(setup, OverZenoh::open(setup)?)
+        }
+        (LinkProtocol::Zenoh, Cut::Actuator) => {
+            run_over::<LinkActuator, _>(setup, OverZenoh::open(setup)?)
+        }
     }
 }
 
-fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
+/// skyloop's link samples over Zenoh (docs/hil.md).
+struct OverZenoh {
+    session: zenoh::Session,
+    states: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    commands: zenoh::pubsub::Publisher<'static>,
+}
+
+impl OverZenoh {
+    fn open(setup: &Setup) -> anyhow::Result<Self> {
+        let hil = &setup.config.hil;
+        let session = zenoh::open(link::bridge_config(hil)?)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("opening the vehicle link on {}: {e}", hil.listen))?;
+        tracing::info!(listen = %hil.listen, cut = ?hil.cut, zid = %session.zid(), "vehicle link listening");
+        let states = session
+            .declare_subscriber(link::key(&setup.vehicle, LinkState::KEY))
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to the vehicle's states: {e}"))?;
+        let key = match hil.cut {
+            Cut::AttitudeSetpoint => LinkSetpoint::KEY,
+            Cut::Actuator => LinkActuator::KEY,
+        };
+        let commands = link::publisher(&session, link::key(&setup.vehicle, key))?;
+        Ok(Self {
+            session,
+            states,
+            commands,
+        })
+    }
+}
+
+impl<C: LinkCommand> Transport<C> for OverZenoh {
+    fn receive(&self, timeout: Duration) -> anyhow::Result<Option<Heard>> {
+        let received = self
+            .states
+            .recv_timeout(timeout)
+            .map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
+        Ok(received.map(
+            |sample| match LinkState::decode(&sample.payload().to_bytes()) {
+                Ok(s) => Heard::State(s),
+                Err(why) => Heard::Corrupt(why),
+            },
+        ))
+    }
+
+    fn send(&self, c: &C) -> anyhow::Result<()> {
+        self.commands
+            .put(c.encode())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("sending a command to the vehicle: {e}"))
+    }
+
+    fn close(self) -> anyhow::Result<()> {
+        self.session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("closing the vehicle link: {e}"))
+    }
+}
+
+fn run_over<C: LinkCommand, T: Transport<C>>(setup: &Setup, link: T) -> anyhow::Result<()> {
     let hil = &setup.config.hil;
-    let zcfg = link::bridge_config(hil)?;
-    let session = zenoh::open(zcfg)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("opening the vehicle link on {}: {e}", hil.listen))?;
-    tracing::info!(listen = %hil.listen, cut = ?hil.cut, zid = %session.zid(), "vehicle link listening");
-    let states = session
-        .declare_subscriber(link::key(&setup.vehicle, LinkState::KEY))
-        .wait()
-        .map_err(|e| anyhow::anyhow!("subscribing to the vehicle's states: {e}"))?;
-    let commands = link::publisher(&session, link::key(&setup.vehicle, C::KEY))?;
     let shared = Mutex::new(Downlink {
         report: LinkReport {
             endpoint: hil.listen.clone(),
@@ -129,11 +212,11 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
     let stop = AtomicBool::new(false);
     let outcome = std::thread::scope(|scope| {
         let down = scope.spawn(|| {
-            let r = downlink(setup, &states, &shared, &stop);
+            let r = downlink::<C, T>(setup, &link, &shared, &stop);
             stop.store(true, Ordering::SeqCst);
             r
         });
-        let up = uplink::<C>(setup, &commands, &shared, &stop);
+        let up = uplink::<C, T>(setup, &link, &shared, &stop);
         stop.store(true, Ordering::SeqCst);
         let down = down
             .join()
@@ -160,10 +243,7 @@ fn run_cut<C: LinkCommand>(setup: &Setup) -> anyhow::Result<()> {
         std::fs::write(&path, serde_json::to_string_pretty(&report)?)
             .with_context(|| format!("writing {}", path.display()))?;
     }
-    session
-        .close()
-        .wait()
-        .map_err(|e| anyhow::anyhow!("closing the vehicle link: {e}"))?;
+    link.close()?;
     outcome
 }
 
@@ -172,9 +252,9 @@ fn now_s() -> f64 {
 }
 
 /// Vehicle → shared memory, one state at a time as it arrives.
-fn downlink(
+fn downlink<C, T: Transport<C>>(
     setup: &Setup,
-    states: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    link: &T,
     shared: &Mutex<Downlink>,
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
@@ -193,10 +273,7 @@ fn downlink(
     let hil = &setup.config.hil;
     let end_grace_s = (hil.lease_ms + hil.open_timeout_ms + hil.retry_ms) as f64 * 1e-3;
     while !stop.load(Ordering::SeqCst) && !shutdown_requested() {
-        let received = states
-            .recv_timeout(DOWNLINK_POLL)
-            .map_err(|e| anyhow::anyhow!("the link's state subscription closed: {e}"))?;
-        let Some(sample) = received else {
+        let Some(heard) = link.receive(DOWNLINK_POLL)? else {
             let mut d = shared.lock().expect("downlink lock");
             // When the flight ends if states had kept coming, plus the time the link gets to come
             // back: without its last state (END lost on a dead line) the bridge ends then.
@@ -218,12 +295,16 @@ fn downlink(
             continue;
         };
         let arrived_ns = monotonic_ns();
-        let bytes = sample.payload().to_bytes();
         let mut d = shared.lock().expect("downlink lock");
-        let s = match LinkState::decode(&bytes) {
-            Ok(s) => s,
-            Err(why) => {
+        let s = match heard {
+            Heard::State(s) => s,
+            Heard::Corrupt(why) => {
                 link::samples::tally(&mut d.report.corrupt, "a state from the vehicle", &why);
+                continue;
+            }
+            Heard::RoundTrip(us) => {
+                d.timing.round_trip.record(us);
+                d.timing.one_way.record(us.div_ceil(2));
                 continue;
             }
         };
@@ -276,9 +357,9 @@ fn downlink(
 }
 
 /// Shared memory → vehicle, and the link watch.
-fn uplink<C: LinkCommand>(
+fn uplink<C: LinkCommand, T: Transport<C>>(
     setup: &Setup,
-    commands: &zenoh::pubsub::Publisher<'_>,
+    link: &T,
     shared: &Mutex<Downlink>,
     stop: &AtomicBool,
 ) -> anyhow::Result<()> {
@@ -310,12 +391,7 @@ fn uplink<C: LinkCommand>(
     let mut last: Option<C> = None;
     let mut last_sent_s = f64::NEG_INFINITY;
     let mut next_status_s = 0.0;
-    let send = |c: &C| {
-        commands
-            .put(c.encode())
-            .wait()
-            .map_err(|e| anyhow::anyhow!("sending a command to the vehicle: {e}"))
-    };
+    let send = |c: &C| link.send(c);
     while !stop.load(Ordering::SeqCst) {
         if let WaitOutcome::Shutdown = wake.wait(period)? {
             break;
@@ -343,6 +419,7 @@ fn uplink<C: LinkCommand>(
             send(c)?;
             (last_sent_s, held) = (now, 1);
         }
+        link.service()?;
         let mut d = shared.lock().expect("downlink lock");
         d.report.commands_sent += sent + held;
         d.report.commands_held += held;

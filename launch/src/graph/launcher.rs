@@ -17,7 +17,7 @@ use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_types::{PTY_ENDPOINT, VehicleState, flags, source, topics};
+use skyloop_types::{LinkProtocol, PTY_ENDPOINT, VehicleState, flags, source, topics};
 
 use skyloop_runtime::topology::NodeKind;
 
@@ -271,8 +271,15 @@ impl Supervisor {
         }
         let relay = Relay::open(hil.baud, &hil.faults, launch.config.seed)
             .context("opening the emulated serial line (two pseudo-terminals)")?;
-        hil.listen = serial_endpoint(relay.bridge_path(), hil.baud);
-        hil.connect = serial_endpoint(relay.vehicle_path(), hil.baud);
+        let endpoint = |path: &std::path::Path| match hil.link {
+            LinkProtocol::Zenoh => serial_endpoint(path, hil.baud),
+            // rust-mavlink's name of a serial port.
+            LinkProtocol::Mavlink => format!("serial:{}:{}", path.display(), hil.baud),
+        };
+        (hil.listen, hil.connect) = (
+            endpoint(relay.bridge_path()),
+            endpoint(relay.vehicle_path()),
+        );
         tracing::info!(bridge = %hil.listen, vehicle = %hil.connect, "emulated serial line open");
         Ok(Some(Line {
             relay,

@@ -18,12 +18,27 @@ pub enum Cut {
 /// The endpoint that asks the launcher for its emulated serial line (a paced pty pair).
 pub const PTY_ENDPOINT: &str = "pty";
 
+/// What the vehicle link speaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LinkProtocol {
+    /// skyloop's own samples over Zenoh (docs/hil.md): for firmware written against skyloop.
+    #[default]
+    Zenoh,
+    /// MAVLink 2 to a PX4 or ArduPilot autopilot, the ground acting as its offboard companion
+    /// computer (docs/mavlink.md). Endpoints are rust-mavlink addresses (`serial:DEVICE:BAUD`,
+    /// `udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpin:`, `tcpout:`) or `"pty"`.
+    Mavlink,
+}
+
 /// The vehicle link: the HIL bridge on the ground, the vehicle (or its emulator) on the other
 /// end. `[hil]` of a configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HilParams {
     pub cut: Cut,
+    /// What the link speaks: `zenoh` (skyloop's samples) or `mavlink` (an autopilot's protocol).
+    pub link: LinkProtocol,
     /// The Zenoh endpoint the bridge listens on for the vehicle: a UART
     /// (`serial//dev/ttyUSB0#baudrate=921600`), `tcp/127.0.0.1:7450`, `udp/...`, or `"pty"`
     /// for the launcher's emulated serial line (then the launcher fills in both ends).
@@ -56,6 +71,8 @@ pub struct HilParams {
     pub retry_ms: u64,
     /// Faults the emulated serial line injects (none by default).
     pub faults: LineFaults,
+    /// The MAVLink link's own settings (`link = "mavlink"`).
+    pub mavlink: HilMavlink,
     /// More Zenoh configuration for both ends, merged over skyloop's (same keys as Zenoh's JSON5).
     pub zenoh: toml::Table,
 }
@@ -64,6 +81,7 @@ impl Default for HilParams {
     fn default() -> Self {
         Self {
             cut: Cut::AttitudeSetpoint,
+            link: LinkProtocol::Zenoh,
             listen: PTY_ENDPOINT.into(),
             connect: PTY_ENDPOINT.into(),
             baud: 921_600,
@@ -75,8 +93,91 @@ impl Default for HilParams {
             open_timeout_ms: 250,
             retry_ms: 100,
             faults: LineFaults::default(),
+            mavlink: HilMavlink::default(),
             zenoh: toml::Table::new(),
         }
+    }
+}
+
+/// The vehicle link over MAVLink (`[hil.mavlink]`): the ground is the autopilot's offboard
+/// companion computer; the emulator, when it stands in for the autopilot, follows PX4's rules.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HilMavlink {
+    /// The autopilot's system id (the ground's frames carry it too, as a companion's do).
+    pub system_id: u8,
+    /// The autopilot's component id (MAV_COMP_ID_AUTOPILOT1).
+    pub autopilot_component: u8,
+    /// The ground's component id (MAV_COMP_ID_ONBOARD_COMPUTER).
+    pub companion_component: u8,
+    /// The thrust curve of SET_ATTITUDE_TARGET's normalised thrust u ∈ [0, 1]: thrust /
+    /// full thrust = f·u² + (1 − f)·u, with full thrust four times `vehicle.rotors.thrust_max_n`
+    /// (PX4's THR_MDL_FAC; 0 is linear, ArduPilot's MOT_THST_EXPO plays the same part).
+    pub thrust_model_factor: f64,
+    /// The ground streams setpoints this long before it asks for the offboard mode, s (PX4
+    /// refuses OFFBOARD without a stream already running).
+    pub stream_before_offboard_s: f64,
+    /// A refused or unanswered mode change or arming is asked again this often, s.
+    pub retry_s: f64,
+    /// The ground sends TIMESYNC this often, Hz (the round trip it measures).
+    pub timesync_hz: f64,
+    /// Emulator as autopilot: the least setpoint rate it takes as a stream, Hz (PX4: 2 Hz).
+    pub min_setpoint_rate_hz: f64,
+    /// Emulator as autopilot: arming is refused this long after boot, s (its estimator is
+    /// still converging: "not ready").
+    pub preflight_s: f64,
+}
+
+impl Default for HilMavlink {
+    fn default() -> Self {
+        Self {
+            system_id: 1,
+            autopilot_component: 1,
+            companion_component: 191,
+            thrust_model_factor: 0.0,
+            stream_before_offboard_s: 0.2,
+            retry_s: 0.5,
+            timesync_hz: 10.0,
+            min_setpoint_rate_hz: 2.0,
+            preflight_s: 0.1,
+        }
+    }
+}
+
+impl Validate for HilMavlink {
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        check::in_range(
+            path,
+            "thrust_model_factor",
+            self.thrust_model_factor,
+            0.0,
+            1.0,
+        )?;
+        check::in_range(
+            path,
+            "stream_before_offboard_s",
+            self.stream_before_offboard_s,
+            0.0,
+            60.0,
+        )?;
+        check::in_range(path, "retry_s", self.retry_s, 0.01, 60.0)?;
+        check::in_range(path, "timesync_hz", self.timesync_hz, 0.0, 100.0)?;
+        check::in_range(
+            path,
+            "min_setpoint_rate_hz",
+            self.min_setpoint_rate_hz,
+            0.1,
+            1000.0,
+        )?;
+        check::in_range(path, "preflight_s", self.preflight_s, 0.0, 600.0)?;
+        if self.system_id == 0 {
+            return Err(ConfigError::OutOfRange {
+                field: format!("{path}.system_id"),
+                value: "0".into(),
+                limit: "1..=255 (0 is MAVLink's broadcast)".into(),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -124,7 +225,9 @@ impl Validate for LineFaults {
 impl HilParams {
     /// True if the link runs over a serial line (a UART or the emulated one), whose rate is `baud`.
     pub fn is_serial(&self) -> bool {
-        self.listen == PTY_ENDPOINT || self.listen.starts_with("serial/")
+        self.listen == PTY_ENDPOINT
+            || self.listen.starts_with("serial/")
+            || self.listen.starts_with("serial:")
     }
 
     /// The line's capacity, bytes/s (8N1: ten bits a byte).
@@ -182,6 +285,16 @@ impl Validate for HilParams {
             600_000.0,
         )?;
         check::in_range(path, "retry_ms", self.retry_ms as f64, 1.0, 60_000.0)?;
+        if self.link == LinkProtocol::Mavlink && self.cut == Cut::Actuator {
+            return Err(ConfigError::OutOfRange {
+                field: format!("{path}.cut"),
+                value: "\"actuator\"".into(),
+                limit: format!(
+                    "\"attitude-setpoint\" with {path}.link = \"mavlink\": PX4 dropped SET_ACTUATOR_CONTROL_TARGET (v1.14) and ArduPilot never took it, so an autopilot flies attitude setpoints only"
+                ),
+            });
+        }
+        self.mavlink.validate(&format!("{path}.mavlink"))?;
         self.faults.validate(&format!("{path}.faults"))
     }
 }

@@ -7,7 +7,12 @@ pub mod sequence;
 pub mod stats;
 pub mod watch;
 
-use skyloop_types::{ConfigError, Cut, HilParams, LINK_OVERHEAD_BYTES, Scenario, check};
+use skyloop_types::{
+    ConfigError, Cut, HilParams, LINK_OVERHEAD_BYTES, LinkProtocol, Scenario, check,
+};
+
+/// Highest state rate over MAVLink, Hz: one state per millisecond stamp.
+pub const MAVLINK_MAX_STATE_RATE_HZ: f64 = 1000.0;
 use zenoh::Config;
 
 pub use samples::{Corrupt, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
@@ -47,6 +52,15 @@ impl Budget {
 
 /// The link's needs at `hil`'s rates with the widest encodings of its samples.
 pub fn budget(hil: &HilParams) -> Budget {
+    if hil.link == LinkProtocol::Mavlink {
+        let (state, setpoint) = crate::mavlink::offboard::widest_frames();
+        let upkeep = crate::mavlink::offboard::upkeep_bytes_per_s(hil.mavlink.timesync_hz);
+        return Budget {
+            down: state as f64 * hil.state_rate_hz + upkeep,
+            up: setpoint as f64 * hil.state_rate_hz + upkeep,
+            capacity: hil.line_bytes_per_s(),
+        };
+    }
     let state = LinkState {
         boot: u32::MAX,
         seq: u32::MAX,
@@ -81,6 +95,17 @@ pub fn budget(hil: &HilParams) -> Budget {
 /// names the field and the limit.
 pub fn check(hil: &HilParams, scenario: &Scenario) -> Result<(), ConfigError> {
     check::rate_dividing("hil", "state_rate_hz", hil.state_rate_hz, scenario.dt_s)?;
+    // MAVLink stamps a state with its time in whole milliseconds: that names the tick only if
+    // states are at least a millisecond apart.
+    if hil.link == LinkProtocol::Mavlink && hil.state_rate_hz > MAVLINK_MAX_STATE_RATE_HZ {
+        return Err(ConfigError::OutOfRange {
+            field: "hil.state_rate_hz".into(),
+            value: format!("{}", hil.state_rate_hz),
+            limit: format!(
+                "at most {MAVLINK_MAX_STATE_RATE_HZ} Hz with hil.link = \"mavlink\" (its time stamps are whole milliseconds)"
+            ),
+        });
+    }
     // The ground's controllers run on each state: their rate must divide the state rate, or
     // they would be stepped with a period the states do not have.
     let ground = match hil.cut {
@@ -204,6 +229,35 @@ pub fn vehicle_config(hil: &HilParams) -> anyhow::Result<Config> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mavlink_at_250_hz_fits_921600_baud_and_the_limit_is_named() {
+        let hil = HilParams {
+            link: LinkProtocol::Mavlink,
+            ..HilParams::default()
+        };
+        let b = budget(&hil);
+        // ATTITUDE_QUATERNION (32 B payload) and LOCAL_POSITION_NED (28 B), 12 B of MAVLink 2
+        // framing each: 84 B a state; SET_ATTITUDE_TARGET (39 B): 51 B a setpoint.
+        let (state, setpoint) = crate::mavlink::offboard::widest_frames();
+        assert_eq!((state, setpoint), (84, 51));
+        assert!(b.load() < 0.25, "{b:?}");
+        let scenario = Scenario {
+            position_rate_hz: 250.0,
+            ..Scenario::default()
+        };
+        check(&hil, &scenario).unwrap();
+        // 1 kHz of states needs 84 kB/s of 92.16: beyond the half the line may carry.
+        let fast = HilParams {
+            state_rate_hz: 1000.0,
+            ..hil.clone()
+        };
+        let e = check(&fast, &Scenario::default()).unwrap_err().to_string();
+        assert!(
+            e.contains("hil.state_rate_hz") && e.contains("at most 54"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn the_default_cut_fits_921600_baud_with_margin_and_the_actuator_cut_does_not() {
