@@ -20,6 +20,33 @@ fn free_udp_port() -> u16 {
         .port()
 }
 
+/// Runs `tests/python/<script>` with `args` beside `flight`, lands the flight, and returns what the
+/// script printed (one JSON object), once it ended cleanly, and the landed run.
+fn script_beside(python: &str, flight: Flight, script: &str, args: &[String]) -> (Value, Landed) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/python")
+        .join(script);
+    let out = std::process::Command::new(python)
+        .arg(&path)
+        .args(args)
+        .output()
+        .unwrap();
+    let landed = flight.land();
+    assert!(
+        out.status.success(),
+        "{script} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        landed.log()
+    );
+    let seen = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "{script}'s output: {e}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    });
+    (seen, landed)
+}
+
 /// MAV_RESULT values.
 const ACCEPTED: i64 = 0;
 const DENIED: i64 = 2;
@@ -48,23 +75,11 @@ fn fly_with_station(
     );
     let flight = Flight::start(vehicle, Some(&text), &[]);
     let dir = flight.dir.clone();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/mavlink_gcs.py");
-    let station = std::process::Command::new(python)
-        .arg(&script)
-        .arg(port.to_string())
-        .args(args)
-        .output()
-        .unwrap();
-    let landed = flight.land();
+    let args: Vec<String> = std::iter::once(port.to_string())
+        .chain(args.iter().map(|a| a.to_string()))
+        .collect();
+    let (seen, landed) = script_beside(python, flight, "mavlink_gcs.py", &args);
     landed.summary();
-    assert!(
-        station.status.success(),
-        "the station failed: {}\n{}",
-        String::from_utf8_lossy(&station.stderr),
-        landed.log()
-    );
-    let seen = serde_json::from_slice(&station.stdout)
-        .unwrap_or_else(|e| panic!("station output: {e}: {:?}", station.stdout));
     (seen, dir)
 }
 
@@ -271,25 +286,17 @@ fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
         &["MAVLink vehicle link open"],
         std::time::Duration::from_secs(20),
     );
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/mavlink_autopilot.py");
-    let pilot = std::process::Command::new(&python)
-        .arg(&script)
-        .args([
+    let (seen, landed) = script_beside(
+        &python,
+        flight,
+        "mavlink_autopilot.py",
+        &[
             port.to_string(),
             duration_s.to_string(),
             rate_hz.to_string(),
-        ])
-        .output()
-        .unwrap();
-    let landed = flight.land();
-    assert!(
-        pilot.status.success(),
-        "the autopilot failed: {}\n{}",
-        String::from_utf8_lossy(&pilot.stderr),
-        landed.log()
+        ],
     );
     landed.summary();
-    let seen: Value = serde_json::from_slice(&pilot.stdout).unwrap();
     let cfg = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
     let m = &cfg.hil.mavlink;
 
@@ -455,30 +462,19 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
     let yaw_ned =
         skyloop_hil_bridge::mavlink::frames::yaw(cfg.scenario.initial_euler_deg[2].to_radians());
     let hover = cfg.vehicle.mass_kg * 9.81 / (4.0 * cfg.vehicle.rotors.thrust_max_n);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/python/mavsdk_offboard.py");
-    let sdk = std::process::Command::new(&python)
-        .arg(&script)
-        .args([
+    // The emulator alone, as on a vehicle's own host: no logger, no summary, a clean exit.
+    let (seen, landed) = script_beside(
+        &python,
+        flight,
+        "mavsdk_offboard.py",
+        &[
             port.to_string(),
             yaw_ned.to_degrees().to_string(),
             hover.to_string(),
             "4".into(),
-        ])
-        .output()
-        .unwrap();
-    let landed = flight.land();
-    assert!(
-        sdk.status.success(),
-        "MAVSDK failed: {}\n{}",
-        String::from_utf8_lossy(&sdk.stderr),
-        landed.log()
+        ],
     );
-    let seen: Value = serde_json::from_slice(&sdk.stdout).unwrap_or_else(|e| {
-        panic!(
-            "MAVSDK output: {e}: {}",
-            String::from_utf8_lossy(&sdk.stdout)
-        )
-    });
+    assert!(landed.status.success(), "{}", landed.log());
     assert_ne!(
         seen["early_arm"], "accepted",
         "arming outside offboard: {seen}"

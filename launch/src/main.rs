@@ -353,6 +353,10 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     });
     let steps = launch.config.scenario.steps();
     let dt = launch.config.scenario.dt_s;
+    // A graph without a logger (the vehicle's side of a HIL link, on its own host) has no summary.
+    let logged = launch
+        .kinds()
+        .contains(&skyloop_runtime::topology::NodeKind::Logger);
     let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir, a.force)?;
     if a.file.is_some() {
         let args = a.clone();
@@ -369,6 +373,13 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
         ));
     })?;
     bar.finish_and_clear();
+    if !logged {
+        println!(
+            "run folder {} (no logger node, so no log or summary: the nodes' own reports)",
+            run_dir.display()
+        );
+        return Ok(());
+    }
     let mut summary = sup.summary()?;
     summary.wall_s = started.elapsed().as_secs_f64();
     std::fs::write(
