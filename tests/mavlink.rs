@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 use serde_json::Value;
-use skyloop_types::command_kind;
+use skyloop_types::{Autopilot, command_kind};
 
 /// A UDP port nobody uses now (the kernel's pick), where the station listens.
 fn free_udp_port() -> u16 {
@@ -267,16 +267,31 @@ fn bad_frames_and_a_flood_never_reach_shared_memory() {
 /// and every SET_ATTITUDE_TARGET is the logged setpoint of its tick in NED/FRD with thrust
 /// normalised by the configured curve.
 #[test]
-fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
-    let Some(python) = python_with("pymavlink", "pymavlink==2.4.50") else {
-        return;
-    };
-    let vehicle = "mavpilot";
+fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_px4() {
+    if let Some(python) = python_with("pymavlink", "pymavlink==2.4.50") {
+        companion_against(&python, "mavpx4", Autopilot::Px4);
+    }
+}
+
+/// The same against pymavlink playing an ArduCopter board: the ground asks for GUIDED_NOGPS.
+#[test]
+fn the_vehicle_link_is_a_guided_nogps_companion_to_a_pymavlink_ardupilot() {
+    if let Some(python) = python_with("pymavlink", "pymavlink==2.4.50") {
+        companion_against(&python, "mavardu", Autopilot::Ardupilot);
+    }
+}
+
+fn companion_against(python: &str, vehicle: &str, autopilot: Autopilot) {
     let (duration_s, rate_hz) = (6.0, 50.0);
+    let kind = match autopilot {
+        Autopilot::Px4 => "px4",
+        Autopilot::Ardupilot => "ardupilot",
+    };
     let port = free_udp_port();
     let text = format!(
         "mode = \"realtime\"\n\n[config.scenario]\nduration_s = {duration_s:.1}\nposition_rate_hz = {rate_hz:.1}\n\n\
          [config.hil]\nlink = \"mavlink\"\nlisten = \"udpin:127.0.0.1:{port}\"\nconnect = \"udpout:127.0.0.1:{port}\"\nstate_rate_hz = {rate_hz:.1}\n\n\
+         [config.hil.mavlink]\nautopilot = \"{kind}\"\n\n\
          [[nodes]]\nkind = \"hil-bridge\"\n\n[[nodes]]\nkind = \"mission\"\n\n[[nodes]]\nkind = \"position\"\n\n[[nodes]]\nkind = \"logger\"\n"
     );
     let flight = Flight::start(vehicle, Some(&text), &[]);
@@ -286,16 +301,15 @@ fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
         &["MAVLink vehicle link open"],
         std::time::Duration::from_secs(20),
     );
-    let (seen, landed) = script_beside(
-        &python,
-        flight,
-        "mavlink_autopilot.py",
-        &[
-            port.to_string(),
-            duration_s.to_string(),
-            rate_hz.to_string(),
-        ],
-    );
+    let mut args = vec![
+        port.to_string(),
+        duration_s.to_string(),
+        rate_hz.to_string(),
+    ];
+    if autopilot == Autopilot::Ardupilot {
+        args.push("--ardupilot".into());
+    }
+    let (seen, landed) = script_beside(python, flight, "mavlink_autopilot.py", &args);
     landed.summary();
     let cfg = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
     let m = &cfg.hil.mavlink;
@@ -314,7 +328,12 @@ fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
     let at = |v: &Value| v["at"].as_f64().unwrap();
     assert_eq!(commands.len(), 2, "{commands:?}");
     assert_eq!(commands[0]["command"], 176, "MAV_CMD_DO_SET_MODE first");
-    assert_eq!(commands[0]["param2"], 6.0, "PX4's OFFBOARD");
+    let mode = skyloop_hil_bridge::mavlink::offboard::offboard_request(autopilot).0;
+    assert_eq!(
+        commands[0]["param2"],
+        f64::from(mode),
+        "PX4's OFFBOARD or ArduCopter's GUIDED_NOGPS"
+    );
     assert_eq!(
         commands[1]["command"], 400,
         "MAV_CMD_COMPONENT_ARM_DISARM second"
@@ -429,7 +448,7 @@ fn the_vehicle_link_is_an_offboard_companion_to_a_pymavlink_autopilot() {
         "vertical thrust {vertical} N against a weight of {weight} N"
     );
     println!(
-        "pymavlink autopilot: {matched} of {} states logged as sent, {compared} of {} setpoints equal to the logged ones; OFFBOARD asked {:.0} ms after the first setpoint, arming {:.0} ms later; vertical thrust {vertical:.3} N for {weight:.3} N",
+        "pymavlink {kind}: {matched} of {} states logged as sent, {compared} of {} setpoints equal to the logged ones; OFFBOARD asked {:.0} ms after the first setpoint, arming {:.0} ms later; vertical thrust {vertical:.3} N for {weight:.3} N",
         sent.len(),
         setpoints.len(),
         (at(&commands[0]) - first_setpoint) * 1e3,

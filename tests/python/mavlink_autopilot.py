@@ -1,11 +1,12 @@
 """A scripted autopilot, pymavlink's, on the far end of the HIL bridge's MAVLink vehicle link:
-it plays a PX4 board in offboard as a companion computer meets one. It beats as a PX4
-quadrotor, sends ATTITUDE_QUATERNION + LOCAL_POSITION_NED of a scripted flight at RATE Hz,
-answers TIMESYNC, and judges the companion's requests by PX4's rules (OFFBOARD only with a
-setpoint stream of 2 Hz or more, arming only in OFFBOARD). It prints one JSON object with
-everything it sent and saw; tests/hil.rs judges it against the run's log.
+it plays a PX4 board in offboard (or, with --ardupilot, an ArduCopter board in GUIDED_NOGPS) as
+a companion computer meets one. It beats as that autopilot's quadrotor, sends
+ATTITUDE_QUATERNION + LOCAL_POSITION_NED of a scripted flight at RATE Hz, answers TIMESYNC, and
+judges the companion's requests by the autopilot's rules (PX4: OFFBOARD only with a setpoint
+stream of 2 Hz or more; both: arming only in the companion's mode). It prints one JSON object
+with everything it sent and saw; tests/mavlink.rs judges it against the run's log.
 
-usage: mavlink_autopilot.py PORT DURATION_S RATE_HZ
+usage: mavlink_autopilot.py PORT DURATION_S RATE_HZ [--ardupilot]
        (sends to udp 127.0.0.1:PORT, where the bridge listens)
 """
 
@@ -19,8 +20,11 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402
 
 PORT, DURATION_S, RATE_HZ = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+ARDUPILOT = "--ardupilot" in sys.argv[4:]
 MIN_STREAM_HZ = 2.0
 PX4_OFFBOARD = 6
+# ArduCopter's custom modes (ardupilotmega.xml, COPTER_MODE_*).
+COPTER_STABILIZE, COPTER_GUIDED_NOGPS = 0, 20
 
 m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{PORT}", source_system=1, source_component=1)
 mav = m.mav
@@ -66,7 +70,10 @@ def handle(msg, now):
                                   "target": [msg.target_system, msg.target_component]})
     elif kind == "COMMAND_LONG":
         c = msg.command
-        if c == mavutil.mavlink.MAV_CMD_DO_SET_MODE and int(msg.param2) == PX4_OFFBOARD:
+        if c == mavutil.mavlink.MAV_CMD_DO_SET_MODE and ARDUPILOT and int(msg.param2) == COPTER_GUIDED_NOGPS:
+            ok = True  # ArduCopter takes GUIDED_NOGPS without a stream
+            offboard = True
+        elif c == mavutil.mavlink.MAV_CMD_DO_SET_MODE and not ARDUPILOT and int(msg.param2) == PX4_OFFBOARD:
             ok = streaming(now)
             offboard = offboard or ok
         elif c == mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM and msg.param1 == 1.0:
@@ -99,8 +106,13 @@ for k in range(ticks + 1):
         base = mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if armed:
             base |= mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        mode = (PX4_OFFBOARD if offboard else 1) << 16
-        mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_QUADROTOR, mavutil.mavlink.MAV_AUTOPILOT_PX4, base, mode,
+        if ARDUPILOT:
+            autopilot = mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+            mode = COPTER_GUIDED_NOGPS if offboard else COPTER_STABILIZE
+        else:
+            autopilot = mavutil.mavlink.MAV_AUTOPILOT_PX4
+            mode = (PX4_OFFBOARD if offboard else 1) << 16
+        mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_QUADROTOR, autopilot, base, mode,
                            mavutil.mavlink.MAV_STATE_ACTIVE if armed else mavutil.mavlink.MAV_STATE_STANDBY)
         last_beat = t
     p, v, q, w = flight(t)

@@ -25,8 +25,8 @@ use skyloop_runtime::monotonic_ns;
 use skyloop_types::{HilMavlink, VehicleState, flags};
 
 use super::offboard::{
-    PX4_AUTO, PX4_AUTO_LAND, PX4_MANUAL, PX4_OFFBOARD, ThrustCurve, px4_main_mode, px4_mode,
-    setpoint_of, state_messages,
+    PX4_AUTO, PX4_AUTO_LAND, PX4_MANUAL, PX4_OFFBOARD, ThrustCurve, px4_mode, setpoint_of,
+    state_messages,
 };
 use super::telemetry::status_texts;
 use crate::vehicle::emulator::{Firmware, Flight, VehicleReport};
@@ -260,13 +260,10 @@ pub enum Fly {
     Failsafe,
 }
 
-/// Whether a heartbeat says armed, and PX4's main mode.
-pub fn armed_and_mode(h: &HEARTBEAT_DATA) -> (bool, u8) {
-    (
-        h.base_mode
-            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
-        px4_main_mode(h.custom_mode),
-    )
+/// Whether a heartbeat says armed.
+pub fn armed(h: &HEARTBEAT_DATA) -> bool {
+    h.base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
 }
 
 pub type Link = std::sync::Arc<mavlink::Connection<MavMessage>>;
@@ -496,6 +493,7 @@ pub const EVENTS_FILE: &str = "autopilot.json";
 
 #[cfg(test)]
 mod tests {
+    use super::super::offboard::px4_main_mode;
     use super::*;
 
     fn rules() -> Rules {
@@ -615,7 +613,8 @@ mod tests {
             unreachable!()
         };
         assert_eq!(h.system_status, MavState::MAV_STATE_CRITICAL);
-        assert_eq!(armed_and_mode(&h), (true, PX4_AUTO));
+        assert!(armed(&h));
+        assert_eq!(px4_main_mode(h.custom_mode), PX4_AUTO);
         // Setpoints again: still landing, until the companion asks.
         r.setpoint(2.0);
         r.setpoint(2.004);

@@ -2,7 +2,8 @@
 //! offboard companion computer to a PX4 or ArduPilot autopilot.
 //!
 //! It beats as an onboard controller at 1 Hz, streams every setpoint as SET_ATTITUDE_TARGET,
-//! and only once the stream has run `hil.mavlink.stream_before_offboard_s` asks for OFFBOARD and
+//! and only once the stream has run `hil.mavlink.stream_before_offboard_s` asks for OFFBOARD
+//! (ArduPilot: GUIDED_NOGPS) and
 //! then for arming, again every `hil.mavlink.retry_s` until the autopilot says yes (and again
 //! after a failsafe took it out of OFFBOARD). The autopilot's ATTITUDE_QUATERNION and
 //! LOCAL_POSITION_NED of one tick become one state; TIMESYNC measures the round trip. What the
@@ -16,8 +17,8 @@ use mavlink::dialects::common::*;
 use skyloop_runtime::monotonic_ns;
 use skyloop_types::{Config, HilMavlink, flags};
 
-use super::autopilot::{armed_and_mode, open_link};
-use super::offboard::{PX4_OFFBOARD, StateJoin, ThrustCurve, setpoint_message};
+use super::autopilot::{armed, open_link};
+use super::offboard::{StateJoin, ThrustCurve, in_offboard, offboard_request, setpoint_message};
 use crate::vehicle::link::{LinkSample as _, LinkSetpoint};
 use crate::vehicle::{Heard, Transport};
 
@@ -104,8 +105,8 @@ impl Companion {
         let mut h = self.handshake.lock().expect("handshake lock");
         match msg {
             MavMessage::HEARTBEAT(b) if header.component_id == self.autopilot.1 => {
-                let (armed, main) = armed_and_mode(b);
-                let offboard = main == PX4_OFFBOARD;
+                let armed = armed(b);
+                let offboard = in_offboard(self.cfg.autopilot, b.custom_mode);
                 let failsafe = matches!(
                     b.system_status,
                     MavState::MAV_STATE_CRITICAL | MavState::MAV_STATE_EMERGENCY
@@ -247,12 +248,13 @@ impl Transport<LinkSetpoint> for Companion {
         let ask = if !streaming || now < h.next_ask_s {
             None
         } else if !h.offboard {
+            let (mode, sub) = offboard_request(self.cfg.autopilot);
             Some((
                 MavCmd::MAV_CMD_DO_SET_MODE,
                 [
                     MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as f32,
-                    f32::from(PX4_OFFBOARD),
-                    0.0,
+                    mode,
+                    sub,
                 ],
             ))
         } else if !h.armed {

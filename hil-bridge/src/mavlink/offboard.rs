@@ -10,7 +10,7 @@
 
 use mavlink::dialects::common::*;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
-use skyloop_types::{HilMavlink, Vehicle};
+use skyloop_types::{Autopilot, HilMavlink, Vehicle};
 
 use super::{HEARTBEAT_PERIOD_S, frames};
 use crate::vehicle::link::{LinkSetpoint, LinkState};
@@ -23,6 +23,27 @@ pub const PX4_AUTO: u8 = 4;
 pub const PX4_AUTO_LAND: u8 = 6;
 /// PX4's main mode MANUAL, where it boots.
 pub const PX4_MANUAL: u8 = 1;
+
+/// ArduCopter's GUIDED_NOGPS, its custom mode for attitude setpoints (`COPTER_MODE_GUIDED_NOGPS`
+/// of the `ardupilotmega` dialect; HEARTBEAT and the commands are `common`, so the number is all
+/// that dialect would add here).
+pub const ARDUCOPTER_GUIDED_NOGPS: u32 = 20;
+
+/// The mode the companion asks for, as MAV_CMD_DO_SET_MODE's (param2, param3).
+pub fn offboard_request(autopilot: Autopilot) -> (f32, f32) {
+    match autopilot {
+        Autopilot::Px4 => (f32::from(PX4_OFFBOARD), 0.0),
+        Autopilot::Ardupilot => (ARDUCOPTER_GUIDED_NOGPS as f32, 0.0),
+    }
+}
+
+/// Whether a HEARTBEAT's custom mode is the mode the companion flies in.
+pub fn in_offboard(autopilot: Autopilot, custom_mode: u32) -> bool {
+    match autopilot {
+        Autopilot::Px4 => px4_main_mode(custom_mode) == PX4_OFFBOARD,
+        Autopilot::Ardupilot => custom_mode == ARDUCOPTER_GUIDED_NOGPS,
+    }
+}
 
 /// HEARTBEAT's custom mode of PX4 main mode `main` and sub mode `sub`.
 pub fn px4_mode(main: u8, sub: u8) -> u32 {

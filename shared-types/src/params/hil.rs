@@ -99,11 +99,25 @@ impl Default for HilParams {
     }
 }
 
+/// Whose offboard rules the autopilot on a MAVLink vehicle link follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Autopilot {
+    /// PX4: the ground asks for OFFBOARD.
+    #[default]
+    Px4,
+    /// ArduPilot (ArduCopter): the ground asks for GUIDED_NOGPS, its attitude-setpoint mode.
+    Ardupilot,
+}
+
 /// The vehicle link over MAVLink (`[hil.mavlink]`): the ground is the autopilot's offboard
 /// companion computer; the emulator, when it stands in for the autopilot, follows PX4's rules.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HilMavlink {
+    /// Whose modes the ground asks for: `px4` (OFFBOARD) or `ardupilot` (GUIDED_NOGPS). The
+    /// emulator plays PX4 either way.
+    pub autopilot: Autopilot,
     /// The autopilot's system id (the ground's frames carry it too, as a companion's do).
     pub system_id: u8,
     /// The autopilot's component id (MAV_COMP_ID_AUTOPILOT1).
@@ -131,6 +145,7 @@ pub struct HilMavlink {
 impl Default for HilMavlink {
     fn default() -> Self {
         Self {
+            autopilot: Autopilot::Px4,
             system_id: 1,
             autopilot_component: 1,
             companion_component: 191,
