@@ -103,8 +103,8 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
     }
     let counts: Vec<usize> = groups.values().copied().collect();
     // Three sizes per floor mode, five series per chain and for the control loop, one gateway,
-    // one HIL and one MAVLink serial hop.
-    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1, 1], "{groups:?}");
+    // one HIL and one MAVLink serial hop, one MAVLink endpoint hop.
+    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1, 1, 1], "{groups:?}");
     assert_eq!(
         v["ratios"].as_array().unwrap().len(),
         10,
@@ -126,6 +126,7 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
         "gateway-hop",
         "hil-serial-hop",
         "mavlink-serial-hop",
+        "mavlink-endpoint-hop",
     ] {
         for ext in ["svg", "png"] {
             assert!(dir.join(format!("{stem}.{ext}")).exists(), "{stem}.{ext}");

@@ -49,7 +49,8 @@ pub enum Section {
     Floor,
     /// Case 2: the control loop in real time.
     Loop,
-    /// Case 3: the chain over iceoryx2, Zenoh TCP and UDP.
+    /// Case 3: the chain over iceoryx2, Zenoh TCP and UDP, and the other hops (Zenoh gateway, HIL
+    /// link, MAVLink serial line and ground-station endpoint).
     Transports,
     /// Case 5: lockstep graph against in-process, and the Monte Carlo sweep.
     Throughput,
@@ -183,6 +184,7 @@ pub enum Group {
     Gateway,
     HilSerial,
     MavlinkSerial,
+    MavlinkEndpoint,
 }
 
 impl Group {
@@ -201,6 +203,7 @@ impl Group {
             Self::MavlinkSerial => {
                 "other hops: MAVLink over the emulated 921600-baud line, 250 Hz".into()
             }
+            Self::MavlinkEndpoint => "other hops: MAVLink endpoint telemetry to a station".into(),
         }
     }
 
@@ -218,6 +221,7 @@ impl Group {
             Self::Gateway => "gateway-hop",
             Self::HilSerial => "hil-serial-hop",
             Self::MavlinkSerial => "mavlink-serial-hop",
+            Self::MavlinkEndpoint => "mavlink-endpoint-hop",
         }
     }
 }
@@ -325,6 +329,7 @@ enum Step {
     Gateway,
     HilSerial,
     MavlinkSerial,
+    MavlinkEndpoint,
 }
 
 impl Step {
@@ -339,6 +344,7 @@ impl Step {
             Self::Gateway => "Zenoh gateway hop".into(),
             Self::HilSerial => "HIL serial hop".into(),
             Self::MavlinkSerial => "MAVLink serial hop".into(),
+            Self::MavlinkEndpoint => "MAVLink endpoint hop".into(),
         }
     }
 
@@ -351,6 +357,7 @@ impl Step {
                 | Self::Gateway
                 | Self::HilSerial
                 | Self::MavlinkSerial
+                | Self::MavlinkEndpoint
         )
     }
 }
@@ -370,7 +377,12 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
     }
     if o.runs(Section::Transports) {
         steps.extend(Transport::ALL.map(Step::Chain));
-        steps.extend([Step::Gateway, Step::HilSerial, Step::MavlinkSerial]);
+        steps.extend([
+            Step::Gateway,
+            Step::HilSerial,
+            Step::MavlinkSerial,
+            Step::MavlinkEndpoint,
+        ]);
     }
     // Idle and under load side by side, so that both meet the same background.
     let mut out: Vec<(Step, bool)> = steps
@@ -430,6 +442,9 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
             Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
             Step::HilSerial => results.cases.push(hil::case(plan, under_load)?),
             Step::MavlinkSerial => results.cases.push(mavlink::case(plan, under_load)?),
+            Step::MavlinkEndpoint => results
+                .cases
+                .push(mavlink::endpoint_case(plan, under_load)?),
         }
         bar.inc(1);
     }

@@ -1,9 +1,16 @@
-//! The MAVLink serial hop: two rust-mavlink endpoints on the emulated 921600-baud line of the HIL
-//! runs (two pty pairs and a relay that paces bytes at the baud rate, no faults), beside the
+//! MAVLink's hops.
+//!
+//! The serial hop ([`case`]): two rust-mavlink endpoints on the emulated 921600-baud line of the
+//! HIL runs (two pty pairs and a relay that paces bytes at the baud rate, no faults), beside the
 //! Zenoh serial hop of [`super::hil`]. At 250 Hz, like the HIL link, the ground side sends what a
 //! vehicle's telemetry tick carries, LOCAL_POSITION_NED and ATTITUDE_QUATERNION, then a TIMESYNC
 //! stamped with the tick's send time; the far side records, at that TIMESYNC, how long the
 //! tick's bytes took. Both ends share this process's clock, so the latency is one way.
+//!
+//! The ground-station endpoint's telemetry ([`endpoint_case`]): states published into shared
+//! memory at 1 kHz, the `mavlink` node's core on its own thread, and a rust-mavlink station on UDP
+//! loopback; each LOCAL_POSITION_NED names its state by its time stamp (the flight's time), so
+//! `received − t_pub` of that state is the hop.
 
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -16,7 +23,7 @@ use skyloop_runtime::monotonic_ns;
 use skyloop_runtime::stats::Latency;
 use skyloop_types::LineFaults;
 
-use super::{Case, Group, Plan};
+use super::{Case, Group, Plan, VEHICLE};
 
 /// The line's rate, as in `launch/hil.toml`.
 const BAUD: u32 = 921_600;
@@ -105,4 +112,92 @@ fn run(seconds: f64) -> anyhow::Result<Latency> {
     }
     done.recv_timeout(DRAIN)
         .context("the far side of the MAVLink line did not report")
+}
+
+/// The endpoint's telemetry rate in this case, Hz: QGroundControl's highest stream rate.
+const ENDPOINT_RATE_HZ: f64 = 50.0;
+/// Physics rate of the published states, Hz (the graph's).
+const STATE_RATE_HZ: f64 = 1000.0;
+
+pub fn endpoint_case(plan: &Plan, under_load: bool) -> anyhow::Result<Case> {
+    Ok(Case {
+        group: Group::MavlinkEndpoint,
+        name: format!(
+            "iceoryx2 → mavlink node → LOCAL_POSITION_NED at {ENDPOINT_RATE_HZ} Hz (udp loopback)"
+        ),
+        under_load,
+        latency: endpoint(plan.opts.realtime_s, &plan.out.join("mavlink-endpoint"))?,
+    })
+}
+
+fn endpoint(seconds: f64, dir: &std::path::Path) -> anyhow::Result<Latency> {
+    use skyloop_hil_bridge::mavlink::endpoint;
+    use skyloop_types::{VehicleState, flags, topics::STATE};
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let prefix = super::peer::Prefix::new("bench-mavlink");
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let station = mavlink::connect::<MavMessage>(&format!("udpin:127.0.0.1:{port}"))
+        .context("opening the station's socket")?;
+    let mut config = skyloop_types::Config::default();
+    config.mavlink.connect = format!("udpout:127.0.0.1:{port}");
+    config.mavlink.rates_hz.position = ENDPOINT_RATE_HZ;
+    let setup = endpoint::Setup {
+        vehicle: VEHICLE.into(),
+        prefix: prefix.0.clone(),
+        config,
+        run_dir: dir.to_path_buf(),
+    };
+    let rt = skyloop_runtime::Runtime::new(skyloop_runtime::NodeOptions::new(
+        VEHICLE,
+        &prefix.0,
+        "bench-plant",
+    ))?;
+    let states = rt.publisher(&STATE)?;
+    let node = std::thread::spawn(move || endpoint::run(&setup));
+    let (tx, heard) = mpsc::channel();
+    std::thread::spawn(move || {
+        while let Ok((_, msg)) = station.recv() {
+            if let MavMessage::LOCAL_POSITION_NED(p) = msg
+                && tx.send((p.time_boot_ms, monotonic_ns())).is_err()
+            {
+                return;
+            }
+        }
+    });
+    // The endpoint's subscription comes up before the measurement starts.
+    std::thread::sleep(Duration::from_secs(1));
+    let ticks = (seconds * STATE_RATE_HZ).round() as u64;
+    let mut sent = vec![0; ticks as usize + 1];
+    let period = Duration::from_secs_f64(1.0 / STATE_RATE_HZ);
+    let start = Instant::now();
+    for k in 0..=ticks {
+        let mut s = VehicleState::default();
+        s.header.seq = k;
+        s.header.t_sim_ns = k * 1_000_000;
+        s.header.flags = flags::VALID | if k == ticks { flags::END } else { 0 };
+        s.q = [1.0, 0.0, 0.0, 0.0];
+        s.p = [1.0, -1.0, 2.0];
+        let t_pub = monotonic_ns();
+        s.header.t_pub_ns = t_pub;
+        states.publish(s)?;
+        sent[k as usize] = t_pub;
+        std::thread::sleep(
+            (start + period * (k as u32 + 1)).saturating_duration_since(Instant::now()),
+        );
+    }
+    node.join()
+        .map_err(|_| anyhow::anyhow!("the endpoint's thread panicked"))??;
+    // Each position names its state by its stamp, one state a millisecond. The endpoint sends
+    // at its rate limit, not every state, so the positions are counted in arrival order: the
+    // states it skips are not losses.
+    let mut latency = Latency::new();
+    for (i, (ms, received)) in heard.try_iter().enumerate() {
+        if let Some(&t_pub) = sent.get(ms as usize) {
+            latency.record_stamps(i as u64, t_pub, received);
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+    Ok(latency)
 }

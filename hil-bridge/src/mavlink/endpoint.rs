@@ -11,7 +11,6 @@
 use std::collections::BTreeMap;
 use std::io::ErrorKind;
 use std::path::PathBuf;
-use std::time::Instant;
 
 use anyhow::Context as _;
 use mavlink::dialects::common::*;
@@ -103,7 +102,6 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
         stations: BTreeMap::new(),
         said: BTreeMap::new(),
         seq: 0,
-        boot: Instant::now(),
         counts: LinkCounts::default(),
         params: params(&setup.config),
         link: &link,
@@ -178,7 +176,6 @@ struct Endpoint<'a, C: MavConnection<MavMessage>> {
     /// Per kind of refusal, when it may next be said.
     said: BTreeMap<String, RateLimiter>,
     seq: u64,
-    boot: Instant,
     counts: LinkCounts,
     params: Vec<(&'static str, f32)>,
     link: &'a C,
@@ -204,10 +201,6 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
         Ok(())
     }
 
-    fn boot_ms(&self) -> u32 {
-        self.boot.elapsed().as_millis() as u32
-    }
-
     fn send(&mut self, msg: &MavMessage) {
         let cfg = &self.setup.config.mavlink;
         let header = MavHeader {
@@ -225,7 +218,6 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
     /// Telemetry, each group as its rate allows.
     fn stream(&mut self) {
         let now = monotonic_ns() as f64 * 1e-9;
-        let boot = self.boot_ms();
         let home = &self.setup.config.mavlink.home;
         if self.limits.heartbeat.ready(now) {
             self.send(&telemetry::heartbeat(&self.vehicle));
@@ -241,6 +233,10 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
         let Some(s) = self.vehicle.state else {
             return;
         };
+        // The vehicle's time since its flight began, as an autopilot stamps its estimates (it is
+        // the vehicle's boot, as far as a station can tell): a station plots the flight's own time,
+        // and one stamp names one state.
+        let boot = (s.header.t_sim_ns / 1_000_000) as u32;
         if self.limits.attitude.ready(now) {
             for m in telemetry::attitude(&s, boot) {
                 self.send(&m);
