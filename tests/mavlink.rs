@@ -179,6 +179,11 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("mavlink-link.json")).unwrap())
             .unwrap();
     assert_eq!(counts["commands_accepted"], 2);
+    assert_eq!(
+        counts["dropped"],
+        serde_json::json!({}),
+        "a clean link drops nothing: {counts}"
+    );
     assert_eq!(counts["refused"]["OutsideGeofence"], 1, "{counts}");
     assert_eq!(counts["refused"]["DisarmInFlight"], 1, "{counts}");
     assert_eq!(counts["refused"]["Unsupported"], 1, "{counts}");
@@ -210,6 +215,14 @@ fn with_a_signing_key_only_signed_commands_are_obeyed() {
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
     assert_eq!(kinds, [command_kind::HOLD], "only the signed command flew");
+    let counts: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("mavlink-link.json")).unwrap())
+            .unwrap();
+    // The unsigned command and the station's heartbeats before it signed: counted, not obeyed.
+    assert!(
+        counts["dropped"]["Unsigned"].as_u64().unwrap_or(0) >= 2,
+        "{counts}"
+    );
     assert_clean(vehicle, &dir);
 }
 
@@ -244,6 +257,14 @@ fn bad_frames_and_a_flood_never_reach_shared_memory() {
     assert_eq!(counts["commands_accepted"], log.commands.len());
     assert_eq!(counts["refused"]["NotFinite"], 1, "{counts}");
     assert_eq!(counts["refused"]["NotForUs"], 1, "{counts}");
+    // The frames that never became messages, one of each kind sent: the bad CRC, the half
+    // frame, the unknown id, and the garbage (its bytes before 0xFD, then a "frame" with flags
+    // 0xFF, which MAVLink says to drop).
+    assert_eq!(
+        counts["dropped"],
+        serde_json::json!({"BadCrc": 1, "Truncated": 1, "UnknownId": 1, "Garbage": 1, "UnknownFlags": 1}),
+        "{counts}"
+    );
     assert!(
         counts["refused"]["RateLimited"].as_u64().unwrap_or(0) >= 1,
         "{counts}"

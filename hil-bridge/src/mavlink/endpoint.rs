@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use anyhow::Context as _;
 use mavlink::dialects::common::*;
 use mavlink::error::MessageReadError;
-use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig};
+use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig, SigningData};
 use serde::Serialize;
 use skyloop_runtime::{
     HeartbeatPublisher, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions,
@@ -26,6 +26,7 @@ use skyloop_types::{Config, GuidanceCommand, command_kind, flags, source};
 
 use super::commands::{Decoder, Group, Request};
 use super::telemetry::{self, MISSION_MODE, Vehicle};
+use super::udp::UdpLink;
 use crate::gateway::command::{Checker, Context};
 use crate::gateway::rate::RateLimiter;
 use crate::unix_ns;
@@ -60,28 +61,84 @@ pub struct LinkCounts {
     /// Refused requests by reason: the checker's rejection (`OutsideGeofence`, `RateLimited`,
     /// ...), or `Unsupported`, `Invalid`, `NotForUs`.
     pub refused: BTreeMap<String, u64>,
-    /// Read errors rust-mavlink reported. It drops frames with a bad CRC, an unknown id or a
-    /// bad signature without a word, so those are not counted here.
+    /// Frames that did not become a message, by reason ([`super::udp::Dropped`]: `BadCrc`, `Truncated`,
+    /// `UnknownId`, `Unsigned`, `BadSignature`, `Garbage`, ...). Counted on UDP links, which the
+    /// endpoint frames itself; over TCP and serial rust-mavlink's reader skips them unseen.
+    pub dropped: BTreeMap<String, u64>,
+    /// Read errors of a TCP or serial link.
     pub unreadable: u64,
+}
+
+/// The endpoint's link: UDP framed here, every frame accounted for ([`UdpLink`]), or
+/// rust-mavlink's own connection for TCP and serial.
+enum Link {
+    Udp(UdpLink),
+    Other(mavlink::Connection<MavMessage>),
+}
+
+/// What one read of the link gave.
+enum Read {
+    Nothing,
+    Frames(super::udp::Frames),
+    Unreadable(String),
+}
+
+impl Link {
+    fn open(address: &str, key: Option<[u8; 32]>) -> anyhow::Result<Self> {
+        let what = || format!("opening the MAVLink link mavlink.connect = {address:?}");
+        // Link id 0: one link per endpoint. Outgoing frames are signed; unsigned ones are not read.
+        let config = key.map(|k| SigningConfig::new(k, 0, true, false));
+        if let Some(udp) = UdpLink::open(address, config.clone().map(SigningData::from_config))
+            .with_context(what)?
+        {
+            return Ok(Self::Udp(udp));
+        }
+        let mut link = mavlink::connect::<MavMessage>(address).with_context(what)?;
+        link.set_protocol_version(MavlinkVersion::V2);
+        // Sends MAVLink 2; takes both, as autopilots do (a station may start in MAVLink 1),
+        // unless frames must be signed, which MAVLink 1 cannot be.
+        link.set_allow_recv_any_version(config.is_none());
+        link.setup_signing(config);
+        Ok(Self::Other(link))
+    }
+
+    fn send(&self, header: &MavHeader, msg: &MavMessage) -> Result<(), String> {
+        match self {
+            Self::Udp(l) => l.send(header, msg).map_err(|e| e.to_string()),
+            Self::Other(l) => l.send(header, msg).map(drop).map_err(|e| e.to_string()),
+        }
+    }
+
+    fn read(&self) -> Read {
+        match self {
+            Self::Udp(l) => match l.try_recv() {
+                Ok(Some(frames)) => Read::Frames(frames),
+                Ok(None) => Read::Nothing,
+                Err(e) => Read::Unreadable(e.to_string()),
+            },
+            Self::Other(l) => match l.try_recv() {
+                Ok(m) => Read::Frames(vec![Ok(m)]),
+                Err(MessageReadError::Io(e))
+                    if matches!(
+                        e.kind(),
+                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::NotConnected
+                    ) =>
+                {
+                    // NotConnected: a TCP client that has not connected yet.
+                    Read::Nothing
+                }
+                Err(e) => Read::Unreadable(e.to_string()),
+            },
+        }
+    }
 }
 
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let cfg = &setup.config.mavlink;
     let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "mavlink"))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
-    let mut link = mavlink::connect::<MavMessage>(&cfg.connect).with_context(|| {
-        format!(
-            "opening the MAVLink link mavlink.connect = {:?}",
-            cfg.connect
-        )
-    })?;
-    link.set_protocol_version(MavlinkVersion::V2);
-    // Sends MAVLink 2; takes both, as autopilots do (a station may start in MAVLink 1), unless
-    // frames must be signed, which MAVLink 1 cannot be.
     let signing = cfg.signing_key_bytes();
-    link.set_allow_recv_any_version(signing.is_none());
-    // Link id 0: one link per endpoint. Outgoing frames are signed; unsigned ones are not read.
-    link.setup_signing(signing.map(|key| SigningConfig::new(key, 0, true, false)));
+    let link = Link::open(&cfg.connect, signing)?;
     tracing::info!(connect = %cfg.connect, system_id = cfg.system_id, signed = signing.is_some(), "MAVLink endpoint up");
     let sub = |depth| SubscriberOptions {
         buffer_size: depth,
@@ -163,7 +220,7 @@ impl Limits {
     }
 }
 
-struct Endpoint<'a, C: MavConnection<MavMessage>> {
+struct Endpoint<'a> {
     reference: Subscriber<skyloop_types::Reference>,
     /// Every command that reached the mission, from any station: the mode the heartbeat reports.
     commanded: Subscriber<GuidanceCommand>,
@@ -178,11 +235,11 @@ struct Endpoint<'a, C: MavConnection<MavMessage>> {
     seq: u64,
     counts: LinkCounts,
     params: Vec<(&'static str, f32)>,
-    link: &'a C,
+    link: &'a Link,
     setup: &'a Setup,
 }
 
-impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
+impl Endpoint<'_> {
     fn poll(&mut self) -> anyhow::Result<()> {
         if let Some(r) = self.reference.latest()? {
             self.vehicle.reference = Some(r);
@@ -210,7 +267,7 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
         };
         // A station that is not there (nothing listens on the UDP port) must not stop the graph.
         match self.link.send(&header, msg) {
-            Ok(_) => self.counts.sent += 1,
+            Ok(()) => self.counts.sent += 1,
             Err(e) => tracing::debug!("MAVLink send: {e}"),
         }
     }
@@ -249,22 +306,25 @@ impl<C: MavConnection<MavMessage>> Endpoint<'_, C> {
         }
     }
 
-    /// What the stations sent, at most [`INBOUND_PER_LOOP`] messages.
+    /// What the stations sent, at most [`INBOUND_PER_LOOP`] reads.
     fn serve(&mut self) -> anyhow::Result<()> {
         for _ in 0..INBOUND_PER_LOOP {
-            match self.link.try_recv() {
-                Ok((header, msg)) => {
-                    self.counts.received += 1;
-                    self.handle(header, &msg)?;
+            match self.link.read() {
+                Read::Nothing => break,
+                Read::Frames(frames) => {
+                    for frame in frames {
+                        match frame {
+                            Ok((header, msg)) => {
+                                self.counts.received += 1;
+                                self.handle(header, &msg)?;
+                            }
+                            Err(why) => {
+                                *self.counts.dropped.entry(why.name().into()).or_default() += 1;
+                            }
+                        }
+                    }
                 }
-                Err(MessageReadError::Io(e))
-                    if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) =>
-                {
-                    break;
-                }
-                // Nobody to read from yet (a TCP client that has not connected).
-                Err(MessageReadError::Io(e)) if e.kind() == ErrorKind::NotConnected => break,
-                Err(e) => {
+                Read::Unreadable(e) => {
                     self.counts.unreadable += 1;
                     tracing::debug!("unreadable MAVLink frame: {e}");
                 }

@@ -1,7 +1,8 @@
 //! MAVLink, the protocol of PX4, ArduPilot and their ground stations, all through the frame
 //! conversions of [`frames`]:
 //! - the ground-station endpoint ([`endpoint`], the `mavlink` node), what it sends
-//!   ([`telemetry`]) and what it accepts ([`commands`]);
+//!   ([`telemetry`]) and what it accepts ([`commands`]), over UDP with every frame accounted
+//!   for ([`udp`]);
 //! - the vehicle link to an autopilot (`hil.link = "mavlink"`): what goes on the wire
 //!   ([`offboard`]), the ground's end as offboard companion ([`companion`]) and the emulator as a
 //!   PX4 autopilot ([`autopilot`]).
@@ -13,6 +14,7 @@ pub mod endpoint;
 pub mod frames;
 pub mod offboard;
 pub mod telemetry;
+pub mod udp;
 
 /// HEARTBEAT's period on the vehicle link, s: MAVLink's convention (a link is taken as lost
 /// after about three missed beats).
