@@ -507,3 +507,145 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
     );
     assert_clean(vehicle, &dir);
 }
+
+/// The README's certificate recipe, run exactly as written (bash, openssl): its server
+/// certificate verifies against its CA under every name a station here or on the LAN dials, and
+/// `launch/remote.toml` started beside it serves `skyloop monitor` and `skyloop cmd` with the
+/// recipe's own station.toml over `tls/localhost` and `tls/127.0.0.1`, as the README says.
+#[test]
+fn the_readme_certificate_recipe_serves_stations_on_this_host() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let after = readme
+        .split("<!-- certificate recipe -->")
+        .nth(1)
+        .expect("the README marks its certificate recipe");
+    let recipe = after
+        .split("```sh\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("a sh block after the marker");
+    let (vehicle, port) = ("gwrecipe", free_port());
+    let here = std::env::temp_dir().join(format!("skyloop-recipe-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&here);
+    std::fs::create_dir_all(&here).unwrap();
+    let made = std::process::Command::new("bash")
+        .args(["-euo", "pipefail", "-c", recipe])
+        .current_dir(&here)
+        .output()
+        .unwrap();
+    assert!(
+        made.status.success(),
+        "the recipe failed: {}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let certs = here.join("certs");
+    let openssl = |args: &[&str]| {
+        let out = std::process::Command::new("openssl")
+            .args(args)
+            .current_dir(&certs)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "openssl {args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let host = String::from_utf8(
+        std::process::Command::new("hostname")
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap();
+    let lan = String::from_utf8(
+        std::process::Command::new("hostname")
+            .arg("-I")
+            .output()
+            .unwrap()
+            .stdout,
+    )
+    .unwrap();
+    let mut names = vec![
+        "localhost".to_string(),
+        "127.0.0.1".to_string(),
+        host.trim().to_string(),
+    ];
+    names.extend(lan.split_whitespace().next().map(str::to_string));
+    for name in &names {
+        let flag = if name.parse::<std::net::IpAddr>().is_ok() {
+            "-verify_ip"
+        } else {
+            "-verify_hostname"
+        };
+        let out = openssl(&["verify", "-CAfile", "ca.pem", flag, name, "server.pem"]);
+        assert!(out.contains("server.pem: OK"), "{name}: {out}");
+    }
+    // remote.toml as it is, but for its port and length; its relative paths resolve in `here`.
+    let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
+        .unwrap()
+        .replace("tls/0.0.0.0:7448", &format!("tls/0.0.0.0:{port}"))
+        .replace("duration_s = 600.0", "duration_s = 20.0");
+    let flight = Flight::start_with(vehicle, Some(&remote), &[], |c| {
+        c.current_dir(&here);
+    });
+    let dir = flight.dir.clone();
+    flight.wait_line(0, &["gateway up"], Duration::from_secs(20));
+    for at in ["localhost", "127.0.0.1"] {
+        let endpoint = format!("tls/{at}:{port}");
+        let station = |args: &[&str]| {
+            let out = skyloop()
+                .args(args)
+                .args([
+                    "--connect",
+                    &endpoint,
+                    "--vehicle",
+                    vehicle,
+                    "--zenoh",
+                    "certs/station.toml",
+                ])
+                .current_dir(&here)
+                .output()
+                .unwrap();
+            (
+                out.status.code(),
+                String::from_utf8_lossy(&out.stdout).into_owned(),
+                String::from_utf8_lossy(&out.stderr).into_owned(),
+            )
+        };
+        let (code, out, err) = station(&["monitor", "--snapshot", "2"]);
+        assert_eq!(code, Some(0), "monitor over {endpoint}: {out}\n{err}");
+        assert!(
+            out.contains("position"),
+            "monitor over {endpoint} saw no state: {out}"
+        );
+    }
+    let (code, out, err) = {
+        let out = skyloop()
+            .args([
+                "cmd",
+                "--connect",
+                &format!("tls/localhost:{port}"),
+                "--vehicle",
+                vehicle,
+                "--zenoh",
+                "certs/station.toml",
+                "mode",
+                "hold",
+            ])
+            .current_dir(&here)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    assert_eq!(code, Some(0), "the operator's command: {out}\n{err}");
+    flight.land().summary();
+    let _ = std::fs::remove_dir_all(&here);
+    assert_clean(vehicle, &dir);
+}

@@ -47,6 +47,12 @@ fn script_beside(python: &str, flight: Flight, script: &str, args: &[String]) ->
     (seen, landed)
 }
 
+/// The endpoint's counters at the end of a run (`mavlink-link.json`).
+fn link_counts(dir: &Path) -> Value {
+    let path = dir.join(skyloop_hil_bridge::mavlink::endpoint::LINK_FILE);
+    serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
 /// MAV_RESULT values.
 const ACCEPTED: i64 = 0;
 const DENIED: i64 = 2;
@@ -175,9 +181,7 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
     // Nothing refused reached shared memory: exactly the accepted commands, in order.
     let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
     assert_eq!(kinds, [command_kind::HOLD, command_kind::LAND]);
-    let counts: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("mavlink-link.json")).unwrap())
-            .unwrap();
+    let counts = link_counts(&dir);
     assert_eq!(counts["commands_accepted"], 2);
     assert_eq!(
         counts["dropped"],
@@ -215,9 +219,7 @@ fn with_a_signing_key_only_signed_commands_are_obeyed() {
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
     let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
     assert_eq!(kinds, [command_kind::HOLD], "only the signed command flew");
-    let counts: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("mavlink-link.json")).unwrap())
-            .unwrap();
+    let counts = link_counts(&dir);
     // The unsigned command and the station's heartbeats before it signed: counted, not obeyed.
     assert!(
         counts["dropped"]["Unsigned"].as_u64().unwrap_or(0) >= 2,
@@ -237,9 +239,7 @@ fn bad_frames_and_a_flood_never_reach_shared_memory() {
     let vehicle = "mavfuzz";
     let (seen, dir) = fly_with_station(&python, vehicle, 12.0, "", &["--fuzz"]);
     let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
-    let counts: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("mavlink-link.json")).unwrap())
-            .unwrap();
+    let counts = link_counts(&dir);
     // Every bad frame carried a land command: none landed the vehicle.
     assert!(
         log.commands.iter().all(|c| c.kind == command_kind::GOTO),
