@@ -511,7 +511,9 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
 /// The README's certificate recipe, run exactly as written (bash, openssl): its server
 /// certificate verifies against its CA under every name a station here or on the LAN dials, and
 /// `launch/remote.toml` started beside it serves `skyloop monitor` and `skyloop cmd` with the
-/// recipe's own station.toml over `tls/localhost` and `tls/127.0.0.1`, as the README says.
+/// recipe's own station.toml over `tls/localhost` and `tls/127.0.0.1`, as the README says. A
+/// station refused (another CA, a name the certificate lacks, a wrong password, nothing
+/// listening) exits 4 and says which.
 #[test]
 fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     let readme =
@@ -587,7 +589,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
         .unwrap()
         .replace("tls/0.0.0.0:7448", &format!("tls/0.0.0.0:{port}"))
-        .replace("duration_s = 600.0", "duration_s = 20.0");
+        .replace("duration_s = 600.0", "duration_s = 45.0");
     let flight = Flight::start_with(vehicle, Some(&remote), &[], |c| {
         c.current_dir(&here);
     });
@@ -622,29 +624,87 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
             "monitor over {endpoint} saw no state: {out}"
         );
     }
-    let (code, out, err) = {
+    let cmd = |endpoint: &str, station: &str| {
         let out = skyloop()
             .args([
                 "cmd",
                 "--connect",
-                &format!("tls/localhost:{port}"),
+                endpoint,
                 "--vehicle",
                 vehicle,
                 "--zenoh",
-                "certs/station.toml",
-                "mode",
-                "hold",
+                station,
             ])
+            .args(["mode", "hold"])
             .current_dir(&here)
             .output()
             .unwrap();
         (
             out.status.code(),
-            String::from_utf8_lossy(&out.stdout).into_owned(),
-            String::from_utf8_lossy(&out.stderr).into_owned(),
+            format!(
+                "{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            ),
         )
     };
-    assert_eq!(code, Some(0), "the operator's command: {out}\n{err}");
+    let at = |host: &str| format!("tls/{host}:{port}");
+    let (code, said) = cmd(&at("localhost"), "certs/station.toml");
+    assert_eq!(code, Some(0), "the operator's command: {said}");
+
+    // Refused stations are told why, and exit 4.
+    openssl(&[
+        "req",
+        "-x509",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-days",
+        "1",
+        "-subj",
+        "/CN=other CA",
+        "-keyout",
+        "other.key",
+        "-out",
+        "other.pem",
+    ]);
+    let station = std::fs::read_to_string(certs.join("station.toml")).unwrap();
+    for (name, text) in [
+        (
+            "foreign.toml",
+            station.replace("certs/ca.pem", "certs/other.pem"),
+        ),
+        ("wrong.toml", station.replace("change-me-too", "guess")),
+    ] {
+        std::fs::write(certs.join(name), text).unwrap();
+    }
+    let closed = free_port();
+    for (endpoint, station, cause) in [
+        (
+            at("localhost"),
+            "certs/foreign.toml",
+            "untrusted certificate",
+        ),
+        // 127.0.0.2 is loopback too, but not a name the certificate holds.
+        (at("127.0.0.2"), "certs/station.toml", "name mismatch"),
+        (
+            at("localhost"),
+            "certs/wrong.toml",
+            "authentication refused",
+        ),
+        (
+            format!("tls/127.0.0.1:{closed}"),
+            "certs/station.toml",
+            "unreachable",
+        ),
+    ] {
+        let (code, said) = cmd(&endpoint, station);
+        assert_eq!(code, Some(4), "{endpoint} with {station}: {said}");
+        assert!(
+            said.contains(cause),
+            "{endpoint} with {station} should say {cause:?}: {said}"
+        );
+    }
     flight.land().summary();
     let _ = std::fs::remove_dir_all(&here);
     assert_clean(vehicle, &dir);

@@ -38,9 +38,9 @@ enum Command {
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
-    /// Live terminal dashboard of a vehicle, from its Zenoh gateway (position, attitude, tracking error, I&I estimates, rates, link health).
+    /// Live terminal dashboard of a vehicle, from its Zenoh gateway (position, attitude, tracking error, I&I estimates, rates, link health); exit code 0, 2 bad input, 4 not connected (the likely cause said).
     Monitor(skyloop::monitor::MonitorArgs),
-    /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 3 no answer.
+    /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 2 bad input, 3 no answer, 4 not connected (the likely cause said: unreachable, untrusted certificate, name mismatch, authentication refused).
     Cmd(skyloop::remote::CmdArgs),
     /// Run one node of a graph (the launcher starts these; see `skyloop run`).
     Node(NodeArgs),
@@ -254,6 +254,9 @@ impl ConfigArgs {
     }
 }
 
+/// The exit code of `skyloop cmd` and `skyloop monitor` when no session to the gateway opened.
+const NOT_CONNECTED: u8 = 4;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // With no subcommand: the main job, the paper's scenario as a process graph.
@@ -280,7 +283,11 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::from(2)
+            if e.is::<skyloop_hil_bridge::gateway::station::NotConnected>() {
+                ExitCode::from(NOT_CONNECTED)
+            } else {
+                ExitCode::from(2)
+            }
         }
     }
 }

@@ -11,6 +11,7 @@
 //! commanded loses its liveliness token, the configured `commands.on_station_loss` applies.
 
 pub mod command;
+pub mod diagnose;
 pub mod health;
 pub mod rate;
 pub mod station;

@@ -46,6 +46,15 @@ pub struct Station {
     token: Option<LivelinessToken>,
 }
 
+/// A station that could not open its session to the gateway, with the likely cause.
+#[derive(Debug, thiserror::Error)]
+#[error("could not connect to {endpoint} (Zenoh: {zenoh}): {why}")]
+pub struct NotConnected {
+    pub endpoint: String,
+    pub zenoh: String,
+    pub why: String,
+}
+
 impl Station {
     /// Connects to the gateway at `endpoint` (e.g. `tcp/127.0.0.1:7447`). `extra` holds Zenoh
     /// settings such as TLS trust and user/password (see launch/remote.toml).
@@ -56,9 +65,11 @@ impl Station {
         extra: &toml::Table,
     ) -> anyhow::Result<Self> {
         let config = zenoh_config::station(endpoint, extra)?;
-        let session = zenoh::open(config)
-            .wait()
-            .map_err(|e| anyhow::anyhow!("connecting to {endpoint}: {e}"))?;
+        let session = zenoh::open(config).wait().map_err(|e| NotConnected {
+            endpoint: endpoint.into(),
+            zenoh: e.to_string(),
+            why: super::diagnose::why_not(endpoint, extra),
+        })?;
         // Counting from the clock in microseconds keeps one-shot stations of the same name increasing.
         let seq = crate::unix_ns() / 1_000;
         Ok(Self {
