@@ -2,8 +2,11 @@
 //! go into shared memory as `state`, with the plant's sample and name; the controllers' output
 //! at the cut (`attitude_setpoint` or `actuator`) goes to the vehicle.
 //!
+//! The link speaks skyloop's samples over Zenoh or MAVLink to an autopilot (`hil.link`); both are
+//! a [`Transport`], and everything else here is the same for both.
+//!
 //! Two threads, because each waits on a different thing and neither may wait for the other:
-//! the downlink blocks on Zenoh for the vehicle's states and publishes each the moment it
+//! the downlink blocks on the link for the vehicle's states and publishes each the moment it
 //! arrives; the uplink blocks on shared memory for the controllers' commands and sends each the
 //! moment it is published. The uplink also runs the link watch: when states stop it sends the
 //! last command again for `hil.hold_s`, then stops and flags FAILSAFE, and the vehicle's
