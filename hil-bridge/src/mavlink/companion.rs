@@ -132,8 +132,6 @@ impl Companion {
                 if yes {
                     // The next step of the handshake need not wait for the retry period.
                     h.next_ask_s = 0.0;
-                }
-                if yes {
                     tracing::info!(command = ?a.command, "the autopilot accepted");
                 } else {
                     tracing::warn!(command = ?a.command, result = ?a.result, "the autopilot refused");

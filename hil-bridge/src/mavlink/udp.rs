@@ -180,6 +180,9 @@ pub struct UdpLink {
     listens: bool,
     signing: Option<SigningData>,
     sequence: AtomicU8,
+    /// Where datagrams are read into: one buffer for the link's life, not one per read (the
+    /// endpoint reads many times a millisecond, mostly to find nothing).
+    buffer: Mutex<Box<[u8]>>,
 }
 
 impl UdpLink {
@@ -215,6 +218,7 @@ impl UdpLink {
             listens,
             signing,
             sequence: AtomicU8::new(0),
+            buffer: Mutex::new(vec![0; DATAGRAM].into_boxed_slice()),
         }))
     }
 
@@ -239,7 +243,7 @@ impl UdpLink {
 
     /// The frames of the next datagram, or none when nothing is waiting.
     pub fn try_recv(&self) -> io::Result<Option<Frames>> {
-        let mut buf = vec![0; DATAGRAM];
+        let mut buf = self.buffer.lock().expect("buffer lock");
         match self.socket.recv_from(&mut buf) {
             Ok((n, from)) => {
                 if self.listens {
