@@ -8,11 +8,14 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use common::*;
+use skyloop_bench::gateway::until_connected;
+use skyloop_bench::remote::Pki;
 use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::gateway::station::{self, Reply, Station};
 use skyloop_hil_bridge::wire;
 use skyloop_types::{Reference, VehicleState, command_kind, flags};
+use zenoh::Wait;
 
 /// A port nobody listens on now (the kernel's pick), for one test's gateway.
 fn free_port() -> u16 {
@@ -39,14 +42,24 @@ fn launch(gateway: &str, extra: &str) -> String {
 
 /// Connects once the gateway listens (its session comes up after the graph's start).
 fn connect(endpoint: &str, vehicle: &str, name: &str, extra: &toml::Table) -> Station {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        match Station::connect(endpoint, vehicle, name, extra) {
-            Ok(s) => return s,
-            Err(e) if Instant::now() > deadline => panic!("no gateway at {endpoint}: {e:#}"),
-            Err(_) => std::thread::sleep(Duration::from_millis(100)),
-        }
-    }
+    until_connected(endpoint, vehicle, name, extra)
+        .unwrap_or_else(|e| panic!("no gateway at {endpoint}: {e:#}"))
+}
+
+/// An operator and a viewer of launch/remote.toml's policy, with `pki`'s station certificate.
+fn operator_and_viewer(endpoint: &str, vehicle: &str, pki: &Pki) -> (Station, Station) {
+    let station = |name: &str, user: &str| {
+        connect(
+            endpoint,
+            vehicle,
+            name,
+            &pki.station("station", user, &format!("{user}-secret")),
+        )
+    };
+    (
+        station("operator-gcs", "operator"),
+        station("viewer-gcs", "viewer"),
+    )
 }
 
 type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
@@ -317,7 +330,7 @@ fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
             2000,
         )
         .unwrap(),
-        "rate limited",
+        "too soon",
     );
     // The transfer (1.5 m at 1 m/s, quintic: 2.8 s) ends on the target.
     let arrived = collect::<Reference>(&refs, Instant::now() + Duration::from_secs(4))
@@ -387,91 +400,41 @@ fn losing_the_commanding_station_holds_position() {
     assert_clean(vehicle, &dir);
 }
 
-/// Certificates made for this test: a CA, and a server certificate for localhost signed by it.
-struct Pki {
-    dir: std::path::PathBuf,
-}
-
-impl Pki {
-    fn new(name: &str) -> Self {
-        use rcgen::{BasicConstraints, CertificateParams, CertifiedIssuer, DnType, IsCa, KeyPair};
-        let dir = std::env::temp_dir().join(format!("skyloop-pki-{name}-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let mut ca_params = CertificateParams::new(Vec::new()).unwrap();
-        ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
-        ca_params
-            .distinguished_name
-            .push(DnType::CommonName, "skyloop test CA");
-        let ca = CertifiedIssuer::self_signed(ca_params, KeyPair::generate().unwrap()).unwrap();
-        let mut params =
-            CertificateParams::new(vec!["localhost".to_string(), "127.0.0.1".to_string()]).unwrap();
-        params
-            .distinguished_name
-            .push(DnType::CommonName, "localhost");
-        let key = KeyPair::generate().unwrap();
-        let cert = params.signed_by(&key, &ca).unwrap();
-        std::fs::write(dir.join("ca.pem"), ca.pem()).unwrap();
-        std::fs::write(dir.join("server.pem"), cert.pem()).unwrap();
-        std::fs::write(dir.join("server.key"), key.serialize_pem()).unwrap();
-        std::fs::write(
-            dir.join("users.txt"),
-            "viewer:viewer-secret\noperator:operator-secret\n",
-        )
-        .unwrap();
-        Self { dir }
-    }
-
-    fn path(&self, f: &str) -> String {
-        self.dir.join(f).display().to_string()
-    }
-
-    /// A station's Zenoh settings: trust the CA, log in as `user`.
-    fn station(&self, user: &str, password: &str) -> toml::Table {
-        toml::from_str(&format!(
-            "[transport.link.tls]\nroot_ca_certificate = {:?}\n[transport.auth.usrpwd]\nuser = {user:?}\npassword = {password:?}\n",
-            self.path("ca.pem")
-        ))
+/// Certificates made for one test (the bench's: a CA, server and station certificates signed by
+/// it, a station certificate of another CA, a users file).
+fn pki(name: &str) -> Pki {
+    Pki::new(&std::env::temp_dir().join(format!("skyloop-pki-{name}-{}", std::process::id())))
         .unwrap()
-    }
 }
 
-impl Drop for Pki {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
-
-/// launch/remote.toml's security set-up on loopback: TLS, user/password, and the access
-/// policy in which a viewer reads telemetry but cannot command.
-#[test]
-fn remote_access_needs_tls_a_password_and_the_operator_role() {
-    let (vehicle, port) = ("gwsecure", free_port());
-    let pki = Pki::new(vehicle);
-    let endpoint = format!("tls/localhost:{port}");
-    // The policy of launch/remote.toml, with this test's files and port.
-    let remote =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml")).unwrap();
-    let remote = remote
-        .replace("tls/0.0.0.0:7448", &endpoint)
+/// launch/remote.toml as it is, but for the test's certificates, endpoint and length.
+fn remote_toml(pki: &Pki, endpoint: &str, duration_s: f64) -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
+        .unwrap()
+        .replace(&format!("{DEFAULT_SCHEME}/0.0.0.0:7448"), endpoint)
         .replace("certs/ca.pem", &pki.path("ca.pem"))
         .replace("certs/server.pem", &pki.path("server.pem"))
         .replace("certs/server.key", &pki.path("server.key"))
         .replace("certs/users.txt", &pki.path("users.txt"))
-        .replace("duration_s = 600.0", "duration_s = 12.0");
-    let flight = Flight::start(vehicle, Some(&remote), &[]);
+        .replace(
+            "duration_s = 600.0",
+            &format!("duration_s = {duration_s:.1}"),
+        )
+}
+
+/// The secure transport launch/remote.toml listens on.
+const DEFAULT_SCHEME: &str = "quic";
+
+/// launch/remote.toml's security set-up on loopback: QUIC, client certificates of the vehicle's
+/// CA, user/password, and the access policy in which a viewer reads telemetry but cannot command.
+#[test]
+fn remote_access_needs_a_certificate_a_password_and_the_operator_role() {
+    let (vehicle, port) = ("gwsecure", free_port());
+    let pki = pki(vehicle);
+    let endpoint = format!("{DEFAULT_SCHEME}/localhost:{port}");
+    let flight = Flight::start(vehicle, Some(&remote_toml(&pki, &endpoint, 12.0)), &[]);
     let dir = flight.dir.clone();
-    let mut operator = connect(
-        &endpoint,
-        vehicle,
-        "operator-gcs",
-        &pki.station("operator", "operator-secret"),
-    );
-    let mut viewer = connect(
-        &endpoint,
-        vehicle,
-        "viewer-gcs",
-        &pki.station("viewer", "viewer-secret"),
-    );
+    let (mut operator, mut viewer) = operator_and_viewer(&endpoint, vehicle, &pki);
     let states = viewer.subscribe("state").unwrap();
     until_accepted(&mut operator, "mode", Mode::Hold);
     assert!(
@@ -483,20 +446,26 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
         Reply::NoReply,
         "access control drops a viewer's command"
     );
-    let wrong = Station::connect(
-        &endpoint,
-        vehicle,
-        "intruder",
-        &pki.station("operator", "guess"),
-    );
-    assert!(wrong.is_err(), "a wrong password is refused");
+    for (cert, password, what) in [
+        ("station", "guess", "a wrong password"),
+        ("foreign", "operator-secret", "a certificate of another CA"),
+        ("none", "operator-secret", "no client certificate"),
+    ] {
+        let refused = Station::connect(
+            &endpoint,
+            vehicle,
+            "intruder",
+            &pki.station(cert, "operator", password),
+        );
+        assert!(refused.is_err(), "{what} is refused");
+    }
     let plain = Station::connect(
         &format!("tcp/localhost:{port}"),
         vehicle,
         "plain",
         &toml::Table::new(),
     );
-    assert!(plain.is_err(), "plain TCP to the TLS endpoint fails");
+    assert!(plain.is_err(), "plain TCP to the secure endpoint fails");
     drop((operator, viewer));
     flight.land().summary();
     let log = read_log(&dir);
@@ -511,9 +480,9 @@ fn remote_access_needs_tls_a_password_and_the_operator_role() {
 /// The README's certificate recipe, run exactly as written (bash, openssl): its server
 /// certificate verifies against its CA under every name a station here or on the LAN dials, and
 /// `launch/remote.toml` started beside it serves `skyloop monitor` and `skyloop cmd` with the
-/// recipe's own station.toml over `tls/localhost` and `tls/127.0.0.1`, as the README says. A
-/// station refused (another CA, a name the certificate lacks, a wrong password, nothing
-/// listening) exits 4 and says which.
+/// recipe's own station.toml over `quic/localhost` and `quic/127.0.0.1`, as the README says. A
+/// station refused (another CA, a name the certificate lacks, a wrong password, a client
+/// certificate of another CA, nothing listening) exits 4 and says which.
 #[test]
 fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     let readme =
@@ -588,7 +557,10 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     // remote.toml as it is, but for its port and length; its relative paths resolve in `here`.
     let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
         .unwrap()
-        .replace("tls/0.0.0.0:7448", &format!("tls/0.0.0.0:{port}"))
+        .replace(
+            &format!("{DEFAULT_SCHEME}/0.0.0.0:7448"),
+            &format!("{DEFAULT_SCHEME}/0.0.0.0:{port}"),
+        )
         .replace("duration_s = 600.0", "duration_s = 45.0");
     let flight = Flight::start_with(vehicle, Some(&remote), &[], |c| {
         c.current_dir(&here);
@@ -596,7 +568,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     let dir = flight.dir.clone();
     flight.wait_line(0, &["gateway up"], Duration::from_secs(20));
     for at in ["localhost", "127.0.0.1"] {
-        let endpoint = format!("tls/{at}:{port}");
+        let endpoint = format!("{DEFAULT_SCHEME}/{at}:{port}");
         let station = |args: &[&str]| {
             let out = skyloop()
                 .args(args)
@@ -648,7 +620,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
             ),
         )
     };
-    let at = |host: &str| format!("tls/{host}:{port}");
+    let at = |host: &str| format!("{DEFAULT_SCHEME}/{host}:{port}");
     let (code, said) = cmd(&at("localhost"), "certs/station.toml");
     assert_eq!(code, Some(0), "the operator's command: {said}");
 
@@ -675,6 +647,12 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
             station.replace("certs/ca.pem", "certs/other.pem"),
         ),
         ("wrong.toml", station.replace("change-me-too", "guess")),
+        (
+            "stranger.toml",
+            station
+                .replace("certs/station.pem", "certs/other.pem")
+                .replace("certs/station.key", "certs/other.key"),
+        ),
     ] {
         std::fs::write(certs.join(name), text).unwrap();
     }
@@ -693,7 +671,12 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
             "authentication refused",
         ),
         (
-            format!("tls/127.0.0.1:{closed}"),
+            at("localhost"),
+            "certs/stranger.toml",
+            "certificate refused",
+        ),
+        (
+            format!("{DEFAULT_SCHEME}/127.0.0.1:{closed}"),
             "certs/station.toml",
             "unreachable",
         ),
@@ -707,5 +690,112 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     }
     flight.land().summary();
     let _ = std::fs::remove_dir_all(&here);
+    assert_clean(vehicle, &dir);
+}
+
+/// Arrival times of the state telemetry at `station`.
+fn state_arrivals(station: &Station, vehicle: &str) -> (zenoh::pubsub::Subscriber<()>, Arrivals) {
+    let seen = Arrivals::default();
+    let sink = seen.clone();
+    let sub = station
+        .session()
+        .declare_subscriber(wire::telemetry_key(vehicle, "state"))
+        .callback(move |_| sink.lock().unwrap().push(Instant::now()))
+        .wait()
+        .unwrap();
+    (sub, seen)
+}
+
+type Arrivals = std::sync::Arc<std::sync::Mutex<Vec<Instant>>>;
+
+/// A flood over launch/remote.toml's security set-up and transport: an operator sends 2,000
+/// commands as fast as it can while a viewer reads the state. Every command is answered (accepted, rejected or rate-limited), only as many as the
+/// operator's token bucket holds get through, the gateway is never restarted, and the viewer's
+/// telemetry keeps its rate before, during and after.
+#[test]
+fn a_flood_of_commands_is_answered_and_telemetry_holds() {
+    const QUERIES: usize = 2000;
+    let (vehicle, port) = ("gwflood", free_port());
+    let pki = pki(vehicle);
+    let scheme = DEFAULT_SCHEME;
+    let endpoint = format!("{scheme}/localhost:{port}");
+    let flight = Flight::start(vehicle, Some(&remote_toml(&pki, &endpoint, 14.0)), &[]);
+    let dir = flight.dir.clone();
+    let (mut operator, viewer) = operator_and_viewer(&endpoint, vehicle, &pki);
+    let (_sub, seen) = state_arrivals(&viewer, vehicle);
+    until_accepted(&mut operator, "mode", Mode::Hold);
+    let health = viewer.subscribe("health").unwrap();
+    // The bucket is full again after burst / rate (1 s by default).
+    std::thread::sleep(Duration::from_secs(2));
+    let start = Instant::now();
+    let burst = operator.burst("mode", &Mode::Hold, QUERIES, 5000).unwrap();
+    let end = Instant::now();
+    let one = Duration::from_secs(1);
+    let during_to = end.max(start + one);
+    std::thread::sleep(during_to + one * 2 - Instant::now());
+    let flood_s = (end - start).as_secs_f64();
+    eprintln!("{scheme}: {burst:?} in {flood_s:.2} s");
+    assert_eq!(
+        burst.answered(),
+        QUERIES,
+        "every command answered over {scheme}: {burst:?}"
+    );
+    // The default bucket: 20 at once, 20/s after (one more for the token that refills while counting).
+    let limits = skyloop_types::CommandLimits::default();
+    let admitted = burst.accepted + burst.rejected;
+    let most = limits.rate_limit_burst as f64 + limits.rate_limit_hz * flood_s + 1.0;
+    assert!(
+        admitted >= limits.rate_limit_burst as usize && admitted as f64 <= most,
+        "{admitted} commands past the bucket in {flood_s:.2} s, expected {} to {most:.0}",
+        limits.rate_limit_burst
+    );
+    assert_eq!(burst.rejected, 0, "holds pass every check: {burst:?}");
+    // Telemetry at 50 Hz before, during (at least a second around the flood) and after.
+    let rate = |from: Instant, to: Instant| {
+        let n = seen
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|t| **t >= from && **t < to)
+            .count();
+        n as f64 / (to - from).as_secs_f64()
+    };
+    let windows = [
+        ("before", start - Duration::from_secs(2), start),
+        ("during", start, during_to),
+        ("after", during_to + one, during_to + one * 2),
+    ];
+    let configured = skyloop_types::TelemetryRates::default().state;
+    for (what, from, to) in windows {
+        let hz = rate(from, to);
+        // 10 %, plus one sample of counting in a window.
+        let slack = 0.1 * configured + 1.0 / (to - from).as_secs_f64();
+        assert!(
+            (hz - configured).abs() <= slack,
+            "{scheme}: telemetry {what} the flood at {hz:.1} Hz, configured {configured} Hz"
+        );
+    }
+    let last: Health = collect::<Health>(&health, Instant::now() + Duration::from_secs(1))
+        .pop()
+        .expect("health telemetry");
+    assert_eq!(
+        last.link.commands_rate_limited, burst.rate_limited as u64,
+        "the gateway counts what it refused at its door"
+    );
+    drop((operator, viewer));
+    let landed = flight.land();
+    landed.summary();
+    assert_eq!(
+        landed.count(0, &["restarted node=", "gateway"]),
+        0,
+        "the gateway was restarted:\n{}",
+        landed.log()
+    );
+    let log = read_log(&dir);
+    assert_eq!(
+        log.commands.len(),
+        burst.accepted + 1,
+        "every accepted hold (and the first) reached shared memory"
+    );
     assert_clean(vehicle, &dir);
 }

@@ -1,11 +1,13 @@
 //! The gateway hop: from the plant's publication in shared memory to a Zenoh subscriber on
-//! loopback, at the graph's 1 kHz, as a latency distribution with the samples lost.
+//! loopback, at the graph's 1 kHz, as a latency distribution with the samples lost, over plain
+//! TCP and over the secure transports of [`remote`](super::remote).
 //!
-//! A real-time graph (every node, plus the gateway with the state's rate limit above 1 kHz) runs as a child `skyloop run`; this process is the ground station. Both read
+//! A real-time graph (every node, plus the gateway with the state's rate limit above 1 kHz)
+//! runs as a child `skyloop run`; this process is the ground station. Both read
 //! `CLOCK_MONOTONIC`, so `now − header.t_pub_ns` at the subscriber's callback is the hop.
 
-use std::path::Path;
-use std::process::{Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -15,82 +17,153 @@ use skyloop_hil_bridge::wire;
 use skyloop_types::VehicleState;
 use zenoh::Wait;
 
+use super::remote::{Pki, Scheme};
 use super::{Case, Group, Plan, VEHICLE};
 use skyloop_runtime::stats::Latency;
 
 /// Seconds the graph runs before the measurement starts (start-up, session, subscriptions).
 const WARM_UP_S: f64 = 2.0;
 
-fn launch_text(endpoint: &str, seconds: f64) -> String {
-    let nodes: String = [
-        "plant", "wind", "mission", "position", "attitude", "logger", "gateway",
-    ]
-    .iter()
-    .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n"))
-    .collect();
-    format!(
-        "mode = \"realtime\"\n[config.scenario]\nduration_s = {}\n[config.gateway]\nlisten = [\"{endpoint}\"]\n[config.gateway.rates_hz]\nstate = 1000000.0\n\n{nodes}",
-        seconds + WARM_UP_S + 1.0
-    )
+/// A real-time graph with a gateway, run as a child `skyloop run` in its own folder.
+pub struct Graph {
+    child: Child,
+    dir: PathBuf,
+    pub endpoint: String,
 }
 
-/// The gateway hop as a case of the suite, measured for `plan.opts.realtime_s`.
-pub fn case(plan: &Plan, under_load: bool) -> anyhow::Result<Case> {
-    let latency = run(plan.opts.realtime_s, &plan.out.join("gateway-run"))?;
-    Ok(Case {
-        group: Group::Gateway,
-        name: "iceoryx2 → gateway → Zenoh subscriber (tcp loopback)".into(),
-        under_load,
-        latency,
-    })
+impl Graph {
+    /// Every node plus a gateway on `scheme` at 127.0.0.1, for `seconds` after the warm-up;
+    /// `gateway` goes into `[config.gateway]` and `zenoh` (the gateway's Zenoh tables) after it.
+    pub fn start(
+        dir: &Path,
+        vehicle: &str,
+        scheme: Scheme,
+        seconds: f64,
+        gateway: &str,
+        zenoh: &str,
+    ) -> anyhow::Result<Self> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let port = std::net::TcpListener::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        let endpoint = format!("{}/127.0.0.1:{port}", scheme.name());
+        let nodes: String = [
+            "plant", "wind", "mission", "position", "attitude", "logger", "gateway",
+        ]
+        .iter()
+        .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n"))
+        .collect();
+        let text = format!(
+            "mode = \"realtime\"\n[config.scenario]\nduration_s = {}\n[config.gateway]\nlisten = [\"{endpoint}\"]\n{gateway}\n{zenoh}\n{nodes}",
+            seconds + WARM_UP_S + 1.0
+        );
+        let file = dir.join("gateway-bench.toml");
+        std::fs::write(&file, text)?;
+        let child = Command::new(std::env::current_exe()?)
+            .args([
+                "run",
+                file.to_str().unwrap_or_default(),
+                "--vehicle",
+                vehicle,
+                "--out",
+            ])
+            .arg(dir.join("graph-run"))
+            .arg("--json")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .context("starting the graph")?;
+        Ok(Self {
+            child,
+            dir: dir.into(),
+            endpoint,
+        })
+    }
+
+    /// Waits for the graph to end; its folder goes (a log of a few MB per second, of no use here).
+    pub fn finish(mut self) -> anyhow::Result<()> {
+        let status = self.child.wait()?;
+        anyhow::ensure!(
+            status.success(),
+            "the graph under the gateway failed ({status})"
+        );
+        let _ = std::fs::remove_dir_all(&self.dir);
+        Ok(())
+    }
+
+    /// Stops the graph before its end (SIGTERM: every node stops cleanly), then as [`finish`](Self::finish).
+    pub fn stop(mut self) -> anyhow::Result<()> {
+        let pid = nix::unistd::Pid::from_raw(self.child.id() as i32);
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        self.child.wait()?;
+        let _ = std::fs::remove_dir_all(&self.dir);
+        Ok(())
+    }
 }
 
-fn run(seconds: f64, dir: &Path) -> anyhow::Result<Latency> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let file = dir.join("gateway-bench.toml");
-    std::fs::write(&file, launch_text(&endpoint, seconds))?;
-    let vehicle = format!("{VEHICLE}gw");
-    let mut child = Command::new(std::env::current_exe()?)
-        .args([
-            "run",
-            file.to_str().unwrap_or_default(),
-            "--vehicle",
-            &vehicle,
-            "--out",
-        ])
-        .arg(dir.join("graph-run"))
-        .arg("--json")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .context("starting the graph")?;
-    let outcome = measure(&endpoint, &vehicle, seconds);
-    let status = child.wait()?;
-    let hop = outcome?;
-    anyhow::ensure!(
-        status.success(),
-        "the graph under the gateway failed ({status})"
-    );
-    // Its log is a few MB per second and of no use here.
-    let _ = std::fs::remove_dir_all(dir);
-    Ok(hop)
-}
-
-fn measure(endpoint: &str, vehicle: &str, seconds: f64) -> anyhow::Result<Latency> {
+/// Connects once the gateway listens (its session comes up after the graph's start).
+pub fn until_connected(
+    endpoint: &str,
+    vehicle: &str,
+    name: &str,
+    extra: &toml::Table,
+) -> anyhow::Result<Station> {
     let deadline = Instant::now() + Duration::from_secs(20);
-    let station = loop {
-        match Station::connect(endpoint, vehicle, "bench", &toml::Table::new()) {
-            Ok(s) => break s,
+    loop {
+        match Station::connect(endpoint, vehicle, name, extra) {
+            Ok(s) => return Ok(s),
             Err(e) if Instant::now() > deadline => {
                 return Err(e.context("the gateway never came up"));
             }
             Err(_) => std::thread::sleep(Duration::from_millis(100)),
         }
+    }
+}
+
+/// The gateway hop over `scheme` as a case of the suite, measured for `plan.opts.realtime_s`.
+pub fn case(plan: &Plan, under_load: bool, scheme: Scheme) -> anyhow::Result<Case> {
+    let dir = plan.out.join(format!("gateway-{}", scheme.name()));
+    let pki = Pki::new(&dir.join("pki"))?;
+    let (zenoh, station) = match scheme {
+        Scheme::Tcp => (String::new(), toml::Table::new()),
+        _ => (
+            pki.gateway_toml(),
+            pki.station("station", "operator", "operator-secret"),
+        ),
     };
+    let vehicle = format!("{VEHICLE}gw{}", scheme.name());
+    let seconds = plan.opts.realtime_s;
+    let graph = Graph::start(
+        &dir,
+        &vehicle,
+        scheme,
+        seconds,
+        "[config.gateway.rates_hz]\nstate = 1000000.0\n",
+        &zenoh,
+    )?;
+    let hop = measure(&graph.endpoint, &vehicle, &station, seconds);
+    graph.finish()?;
+    Ok(Case {
+        group: Group::Gateway,
+        name: match scheme {
+            Scheme::Tcp => "iceoryx2 → gateway → Zenoh subscriber (tcp loopback)".into(),
+            s => format!(
+                "iceoryx2 → gateway → Zenoh subscriber ({} loopback, mTLS + password)",
+                s.name()
+            ),
+        },
+        under_load,
+        latency: hop?,
+    })
+}
+
+fn measure(
+    endpoint: &str,
+    vehicle: &str,
+    extra: &toml::Table,
+    seconds: f64,
+) -> anyhow::Result<Latency> {
+    let station = until_connected(endpoint, vehicle, "bench", extra)?;
     let latency: Arc<Mutex<Option<Latency>>> = Arc::default();
     let sink = latency.clone();
     let key = wire::telemetry_key(vehicle, &skyloop_types::topics::STATE);

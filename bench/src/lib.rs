@@ -25,6 +25,7 @@ pub mod hil;
 pub mod mavlink;
 pub mod monte_carlo;
 pub mod peer;
+pub mod remote;
 pub mod report;
 pub mod rt;
 #[allow(unsafe_code)]
@@ -38,6 +39,7 @@ use serde::{Deserialize, Serialize};
 use self::chain::{StageSpec, Transport};
 use self::floor::{FLOOR_SIZES, FloorSpec, Wake};
 use self::peer::{PeerReport, PeerSpec, Series};
+use self::remote::Scheme;
 use self::rt::RtStatus;
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::stats::Latency;
@@ -54,6 +56,8 @@ pub enum Section {
     Transports,
     /// Case 5: lockstep graph against in-process, and the Monte Carlo sweep.
     Throughput,
+    /// Case 6: remote access under floods of commands, over QUIC and TLS.
+    Remote,
 }
 
 /// What `skyloop bench` runs. [`BenchOptions::full`] holds the defaults; [`BenchOptions::quick`]
@@ -109,6 +113,7 @@ impl BenchOptions {
                 Section::Loop,
                 Section::Transports,
                 Section::Throughput,
+                Section::Remote,
             ],
         }
     }
@@ -326,7 +331,8 @@ enum Step {
     Lockstep,
     MonteCarlo,
     Soak(f64),
-    Gateway,
+    Gateway(Scheme),
+    Floods(Scheme),
     HilSerial,
     MavlinkSerial,
     MavlinkEndpoint,
@@ -341,7 +347,8 @@ impl Step {
             Self::Lockstep => "lockstep graph vs in-process".into(),
             Self::MonteCarlo => "Monte Carlo".into(),
             Self::Soak(s) => format!("soak {s} s"),
-            Self::Gateway => "Zenoh gateway hop".into(),
+            Self::Gateway(s) => format!("Zenoh gateway hop over {}", s.name()),
+            Self::Floods(s) => format!("{} floods over {}", remote::FLOODS, s.name()),
             Self::HilSerial => "HIL serial hop".into(),
             Self::MavlinkSerial => "MAVLink serial hop".into(),
             Self::MavlinkEndpoint => "MAVLink endpoint hop".into(),
@@ -354,7 +361,7 @@ impl Step {
             Self::Floor(..)
                 | Self::Realtime
                 | Self::Chain(_)
-                | Self::Gateway
+                | Self::Gateway(_)
                 | Self::HilSerial
                 | Self::MavlinkSerial
                 | Self::MavlinkEndpoint
@@ -377,12 +384,9 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
     }
     if o.runs(Section::Transports) {
         steps.extend(Transport::ALL.map(Step::Chain));
-        steps.extend([
-            Step::Gateway,
-            Step::HilSerial,
-            Step::MavlinkSerial,
-            Step::MavlinkEndpoint,
-        ]);
+        steps.push(Step::Gateway(Scheme::Tcp));
+        steps.extend(Scheme::SECURE.map(Step::Gateway));
+        steps.extend([Step::HilSerial, Step::MavlinkSerial, Step::MavlinkEndpoint]);
     }
     // Idle and under load side by side, so that both meet the same background.
     let mut out: Vec<(Step, bool)> = steps
@@ -393,6 +397,9 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
         .collect();
     if o.runs(Section::Throughput) {
         out.extend([(Step::Lockstep, false), (Step::MonteCarlo, false)]);
+    }
+    if o.runs(Section::Remote) {
+        out.extend(Scheme::SECURE.map(|s| (Step::Floods(s), false)));
     }
     out
 }
@@ -439,7 +446,8 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
             Step::Soak(s) => results
                 .cases
                 .extend(graph::realtime(plan, s, Group::Soak, false)?),
-            Step::Gateway => results.cases.push(gateway::case(plan, under_load)?),
+            Step::Gateway(s) => results.cases.push(gateway::case(plan, under_load, s)?),
+            Step::Floods(s) => results.floods.push(remote::floods(plan, s)?),
             Step::HilSerial => results.cases.push(hil::case(plan, under_load)?),
             Step::MavlinkSerial => results.cases.push(mavlink::case(plan, under_load)?),
             Step::MavlinkEndpoint => results

@@ -11,6 +11,7 @@ use super::chain::{LOOP_SERIES, Transport};
 use super::floor::size_label;
 use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR, TICK};
 use super::monte_carlo::MonteCarlo;
+use super::remote::Floods;
 use super::rt::RtStatus;
 use super::{BenchOptions, Case, Group, Plan};
 use skyloop_runtime::BATCH_TICKS;
@@ -107,6 +108,7 @@ pub struct Results {
     pub cases: Vec<Case>,
     pub lockstep: Option<Lockstep>,
     pub monte_carlo: Option<MonteCarlo>,
+    pub floods: Vec<Floods>,
 }
 
 /// A table row.
@@ -152,6 +154,8 @@ pub struct Report {
     /// this run: a tick is three hops (state → position → attitude → plant), so 1 is the floor.
     pub tick_over_three_floor_hops: Option<f64>,
     pub monte_carlo: Option<MonteCarlo>,
+    /// Floods of commands over each secure transport (case 6).
+    pub floods: Vec<Floods>,
     pub aims: Vec<Aim>,
     #[serde(skip)]
     measured: Vec<Case>,
@@ -226,6 +230,30 @@ fn bounded(
             },
         },
     }
+}
+
+/// Issue 18's aim for every flooded transport: every command answered, the gateway never restarted.
+fn flood_aims(floods: &[Floods]) -> Vec<Aim> {
+    floods
+        .iter()
+        .map(|f| {
+            let met = f.unanswered == 0 && f.gateway_restarts == 0;
+            Aim {
+                aim: format!(
+                    "{}: 0 unanswered, 0 gateway restarts in {} floods of {}",
+                    f.transport,
+                    f.floods,
+                    f.commands / f.floods.max(1)
+                ),
+                measured: format!(
+                    "{} unanswered, {} restarts",
+                    f.unanswered, f.gateway_restarts
+                ),
+                met: Some(met),
+                verdict: if met { "met" } else { "missed" }.into(),
+            }
+        })
+        .collect()
 }
 
 /// The lockstep tick against its aims: what the critical path costs per tick, what the nodes
@@ -390,6 +418,7 @@ impl Report {
             results.lockstep.as_ref(),
             tick_over_three_floor_hops,
         ));
+        aims.extend(flood_aims(&results.floods));
         let after = Conditions::now(plan);
         Self {
             options: plan.opts.clone(),
@@ -402,6 +431,7 @@ impl Report {
             lockstep: results.lockstep,
             tick_over_three_floor_hops,
             monte_carlo: results.monte_carlo,
+            floods: results.floods,
             aims,
             measured: results.cases,
         }
@@ -553,6 +583,30 @@ impl Report {
                 m.rms_3d_m[1],
                 m.rms_3d_m[2]
             );
+        }
+        if !self.floods.is_empty() {
+            s += &format!(
+                "\n## Remote access under floods\n\nAn operator (mTLS + password) sends {} commands as fast as it can, {} times, 1.5 s apart, while a viewer reads the state.\n\n| transport | commands | answered | unanswered (worst flood) | rate-limited | gateway restarts | flood s (median / longest) | state Hz: configured / lowest second before / lowest second from a flood's start |\n|---|---|---|---|---|---|---|---|\n",
+                super::remote::FLOOD_QUERIES,
+                super::remote::FLOODS
+            );
+            for f in &self.floods {
+                s += &format!(
+                    "| {} | {} | {} | {} ({}) | {} | {} | {:.2} / {:.2} | {:.0} / {:.0} / {:.0} |\n",
+                    f.transport,
+                    f.commands,
+                    f.answered,
+                    f.unanswered,
+                    f.worst_flood_unanswered,
+                    f.rate_limited,
+                    f.gateway_restarts,
+                    f.flood_s[0],
+                    f.flood_s[1],
+                    f.telemetry_hz[0],
+                    f.telemetry_hz[1],
+                    f.telemetry_hz[2]
+                );
+            }
         }
         s += "\n## Aims (idle cases)\n\n| aim | measured | verdict |\n|---|---|---|\n";
         for a in &self.aims {

@@ -34,13 +34,13 @@ enum Command {
     Sweep(SweepArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
-    /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog.
+    /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog, and floods of commands over the secure transports.
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
     Report(ReportArgs),
     /// Live terminal dashboard of a vehicle, from its Zenoh gateway (position, attitude, tracking error, I&I estimates, rates, link health); exit code 0, 2 bad input, 4 not connected (the likely cause said).
     Monitor(skyloop::monitor::MonitorArgs),
-    /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 2 bad input, 3 no answer, 4 not connected (the likely cause said: unreachable, untrusted certificate, name mismatch, authentication refused).
+    /// Send one command (setpoint, mode, arm) to a vehicle's Zenoh gateway and print the answer; exit code 0 accepted, 1 rejected, 2 bad input, 3 no answer, 4 not connected (the likely cause said: unreachable, untrusted certificate, name mismatch, certificate refused, authentication refused).
     Cmd(skyloop::remote::CmdArgs),
     /// Run one node of a graph (the launcher starts these; see `skyloop run`).
     Node(NodeArgs),

@@ -273,11 +273,12 @@ impl Dashboard {
                     .collect();
                 let l = &h.link;
                 let title = format!(
-                    " link: {} published, {} rate-limited, commands {} ok / {} refused, stations [{}]{} ",
+                    " link: {} published, {} rate-limited, commands {} ok / {} refused / {} over the rate limit, stations [{}]{} ",
                     l.published,
                     l.rate_limited,
                     l.commands_accepted,
                     l.commands_rejected,
+                    l.commands_rate_limited,
                     l.stations.join(", "),
                     l.commanding
                         .as_ref()

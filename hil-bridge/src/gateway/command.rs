@@ -3,7 +3,7 @@
 //! and the clocks; out comes a [`GuidanceCommand`] or a reasoned [`Rejection`].
 //!
 //! The checks, in order: decodes cleanly; every number finite; inside the geofence and flight
-//! envelope; step size and rate limited; sequence number above the station's last accepted
+//! envelope; step size and spacing limited; sequence number above the station's last accepted
 //! one; not expired. The first that fails is the answer.
 
 use serde::{Deserialize, Serialize};
@@ -147,9 +147,20 @@ pub enum Rejection {
     #[error("step of {distance:.2} m from the current reference exceeds the limit of {max} m")]
     StepTooLarge { distance: f64, max: f64 },
     #[error(
-        "rate limited: {since_ms:.0} ms since the last accepted command, at least {min_ms:.0} ms required"
+        "too soon: {since_ms:.0} ms since the last accepted command, at least {min_ms:.0} ms required"
     )]
-    RateLimited { since_ms: f64, min_ms: f64 },
+    TooSoon { since_ms: f64, min_ms: f64 },
+    #[error(
+        "rate limit: station `{station}` may send {rate_hz} commands/s, {burst} at once; the next in {retry_ms:.0} ms"
+    )]
+    RateLimit {
+        station: String,
+        rate_hz: f64,
+        burst: u32,
+        retry_ms: f64,
+    },
+    #[error("rate limit: {0} commands in flight, the gateway's cap (commands.max_in_flight)")]
+    InFlight(u32),
     #[error(
         "sequence number {seq} is not above {last}, the last accepted from station `{station}`"
     )]
@@ -225,7 +236,7 @@ impl Checker {
         {
             let since = ctx.now_mono_s - last;
             if since < self.limits.min_interval_s {
-                return Err(Rejection::RateLimited {
+                return Err(Rejection::TooSoon {
                     since_ms: since * 1e3,
                     min_ms: self.limits.min_interval_s * 1e3,
                 });

@@ -30,6 +30,9 @@ pub struct LinkHealth {
     pub commanding: Option<String>,
     /// Rate at which states arrive from shared memory, Hz.
     pub state_rate_hz: f64,
+    /// Commands refused before the checks: over a station's rate limit, or past the cap on
+    /// commands in flight. Last, because postcard is positional: older stations still decode.
+    pub commands_rate_limited: u64,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

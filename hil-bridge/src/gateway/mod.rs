@@ -5,11 +5,13 @@
 //! dropped under congestion, and the shared-memory side is read with overwrite-oldest
 //! queues, so a slow or stuck remote subscriber can never hold back the graph.
 //!
-//! In: queries on `cmd/setpoint`, `cmd/mode`, `cmd/arm`, each checked by [`Checker`] and
-//! answered `accepted` or `rejected: <reason>`. Only accepted commands are published into
+//! In: queries on `cmd/setpoint`, `cmd/mode`, `cmd/arm`, admitted by [`admission`] (a rate
+//! limit per station, a cap on commands in flight), checked by [`Checker`] and answered
+//! `accepted` or `rejected: <reason>`. Only accepted commands are published into
 //! shared memory (the `command` topic, read by the mission node). When the station that last
 //! commanded loses its liveliness token, the configured `commands.on_station_loss` applies.
 
+pub mod admission;
 pub mod command;
 pub mod diagnose;
 pub mod health;
@@ -33,10 +35,10 @@ use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Publisher as ZPublisher;
 use zenoh::qos::CongestionControl;
-use zenoh::query::{Query, Queryable};
 use zenoh::sample::{Sample, SampleKind};
 
-use crate::gateway::command::{COMMANDS, Checker, Command, Context, Rejection};
+use crate::gateway::admission::{Door, Pending};
+use crate::gateway::command::{Checker, Command, Context, Rejection};
 use crate::gateway::health::{Health, LinkHealth, NodeHealth};
 use crate::gateway::rate::RateLimiter;
 use crate::unix_ns;
@@ -44,6 +46,9 @@ use crate::{wire, zenoh_config};
 
 /// The reply to an accepted command.
 pub const ACCEPTED: &str = "accepted";
+
+/// How the reason of a command refused by the rate limit or the cap on commands in flight begins.
+pub const RATE_LIMIT: &str = "rate limit";
 
 /// A sample's publication time, s: the rate limits run on the source's clock, so that samples
 /// taken from shared memory together (after a stall of the gateway) still pass when their rate allows.
@@ -211,7 +216,7 @@ struct Gateway {
     nodes: BTreeMap<u32, Heartbeat>,
     outlets: BTreeMap<&'static str, Outlet>,
     commands: Publisher<GuidanceCommand>,
-    queryables: Vec<(&'static str, Queryable<FifoChannelHandler<Query>>)>,
+    door: Door,
     liveliness: zenoh::pubsub::Subscriber<FifoChannelHandler<Sample>>,
     checker: Checker,
     stations: BTreeSet<String>,
@@ -253,15 +258,6 @@ impl Gateway {
             HEALTH,
             Outlet::new(session, setup, HEALTH, rates.health, "skyloop::Health@v1")?,
         );
-        let mut queryables = Vec::new();
-        for name in COMMANDS {
-            let key = wire::command_key(v, name);
-            let q = session
-                .declare_queryable(key.clone())
-                .wait()
-                .map_err(|e| anyhow::anyhow!("declaring the queryable {key}: {e}"))?;
-            queryables.push((name, q));
-        }
         let stations_key = wire::station_key(v, "*");
         let liveliness = session
             .liveliness()
@@ -289,7 +285,7 @@ impl Gateway {
             nodes: BTreeMap::new(),
             outlets,
             commands: rt.publisher(&COMMAND)?,
-            queryables,
+            door: Door::open(session, v, &setup.config.commands)?,
             liveliness,
             checker: Checker::new(&setup.config.commands, &setup.config.mission),
             stations: BTreeSet::new(),
@@ -377,6 +373,8 @@ impl Gateway {
         let elapsed = (now_ns - self.started_ns) as f64 * 1e-9;
         self.link.stations = self.stations.iter().cloned().collect();
         self.link.commanding = self.commanding.clone();
+        self.link.commands_rate_limited =
+            self.door.refused.load(std::sync::atomic::Ordering::Relaxed);
         self.link.state_rate_hz = if elapsed > 0.0 {
             self.states_seen as f64 / elapsed
         } else {
@@ -420,28 +418,28 @@ impl Gateway {
                 }
             }
         }
-        for i in 0..self.queryables.len() {
-            while let Ok(Some(query)) = self.queryables[i].1.try_recv() {
-                let name = self.queryables[i].0;
-                let reply = match self.command(name, &query) {
-                    Ok(()) => ACCEPTED.to_string(),
-                    Err(why) => {
-                        tracing::warn!(command = name, "rejected: {why}");
-                        self.link.commands_rejected += 1;
-                        format!("rejected: {why}")
-                    }
-                };
-                if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
-                    tracing::warn!(command = name, "could not reply: {e}");
+        while let Ok(Pending {
+            name,
+            query,
+            command,
+        }) = self.door.admitted.try_recv()
+        {
+            let reply = match command.and_then(|c| self.command(name, c)) {
+                Ok(()) => ACCEPTED.to_string(),
+                Err(why) => {
+                    tracing::warn!(command = name, "rejected: {why}");
+                    self.link.commands_rejected += 1;
+                    format!("rejected: {why}")
                 }
+            };
+            if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
+                tracing::warn!(command = name, "could not reply: {e}");
             }
         }
         Ok(())
     }
 
-    fn command(&mut self, name: &str, query: &Query) -> Result<(), Rejection> {
-        let payload = query.payload().ok_or(Rejection::NoPayload)?.to_bytes();
-        let cmd = Command::decode(name, &payload)?;
+    fn command(&mut self, name: &str, cmd: Command) -> Result<(), Rejection> {
         let station = cmd.station().to_string();
         let alive = self.stations.contains(&station);
         let ctx = Context {

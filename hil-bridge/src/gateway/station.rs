@@ -9,8 +9,8 @@ use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::sample::Sample;
 
-use crate::gateway::ACCEPTED;
 use crate::gateway::command::Envelope;
+use crate::gateway::{ACCEPTED, RATE_LIMIT};
 use crate::{wire, zenoh_config};
 
 /// How long a command waits for its answer.
@@ -120,34 +120,46 @@ impl Station {
 
     /// Sends any payload to `cmd/<command>` and waits for the answer.
     pub fn send_raw(&self, command: &str, payload: Vec<u8>) -> anyhow::Result<Reply> {
+        Ok(answer(&self.ask(command, payload)?))
+    }
+
+    /// Sends `n` copies of `body` to `cmd/<command>` back to back, each its own command (own
+    /// sequence number), without waiting for an answer in between: a flood, as a scripted or
+    /// misbehaving station sends. Then waits for every answer.
+    pub fn burst<B: Serialize + Clone>(
+        &mut self,
+        command: &str,
+        body: &B,
+        n: usize,
+        ttl_ms: u32,
+    ) -> anyhow::Result<Burst> {
+        let pending = (0..n)
+            .map(|_| {
+                let env = self.envelope(body.clone(), ttl_ms);
+                self.ask(command, wire::encode(&env))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let mut out = Burst::default();
+        for replies in &pending {
+            match answer(replies) {
+                Reply::Accepted => out.accepted += 1,
+                Reply::Rejected(why) if why.starts_with(RATE_LIMIT) => out.rate_limited += 1,
+                Reply::Rejected(_) => out.rejected += 1,
+                Reply::NoReply => out.unanswered += 1,
+            }
+        }
+        Ok(out)
+    }
+
+    /// Sends a query to `cmd/<command>`; its answer arrives on the returned channel.
+    fn ask(&self, command: &str, payload: Vec<u8>) -> anyhow::Result<Replies> {
         let key = wire::command_key(&self.vehicle, command);
-        let replies = self
-            .session
+        self.session
             .get(key.clone())
             .payload(payload)
             .timeout(REPLY_TIMEOUT)
             .wait()
-            .map_err(|e| anyhow::anyhow!("querying {key}: {e}"))?;
-        let Ok(reply) = replies.recv() else {
-            return Ok(Reply::NoReply);
-        };
-        let text = match reply.result() {
-            Ok(sample) => sample.payload().try_to_string().map(|s| s.into_owned()),
-            Err(err) => {
-                return Ok(Reply::Rejected(
-                    err.payload()
-                        .try_to_string()
-                        .map(|s| s.into_owned())
-                        .unwrap_or_default(),
-                ));
-            }
-        }
-        .unwrap_or_default();
-        Ok(match text.strip_prefix("rejected: ") {
-            None if text == ACCEPTED => Reply::Accepted,
-            Some(why) => Reply::Rejected(why.to_string()),
-            None => Reply::Rejected(format!("unexpected reply `{text}`")),
-        })
+            .map_err(|e| anyhow::anyhow!("querying {key}: {e}"))
     }
 
     /// Subscribes to `skyloop/<vehicle>/<topic>` (or any key under the vehicle, e.g. `state/json`).
@@ -164,6 +176,50 @@ impl Station {
 
     pub fn session(&self) -> &zenoh::Session {
         &self.session
+    }
+}
+
+type Replies = FifoChannelHandler<zenoh::query::Reply>;
+
+/// The first answer to a query, or [`Reply::NoReply`] when none came within [`REPLY_TIMEOUT`].
+fn answer(replies: &Replies) -> Reply {
+    let Ok(reply) = replies.recv() else {
+        return Reply::NoReply;
+    };
+    let text = match reply.result() {
+        Ok(sample) => sample.payload().try_to_string().map(|s| s.into_owned()),
+        Err(err) => {
+            return Reply::Rejected(
+                err.payload()
+                    .try_to_string()
+                    .map(|s| s.into_owned())
+                    .unwrap_or_default(),
+            );
+        }
+    }
+    .unwrap_or_default();
+    match text.strip_prefix("rejected: ") {
+        None if text == ACCEPTED => Reply::Accepted,
+        Some(why) => Reply::Rejected(why.to_string()),
+        None => Reply::Rejected(format!("unexpected reply `{text}`")),
+    }
+}
+
+/// What the answers to a [`Station::burst`] were.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Burst {
+    pub accepted: usize,
+    /// Refused by a check of the command itself.
+    pub rejected: usize,
+    /// Refused by the gateway's per-station rate limit or its cap on commands in flight.
+    pub rate_limited: usize,
+    /// No answer within [`REPLY_TIMEOUT`]: lost on the way, or dropped by access control.
+    pub unanswered: usize,
+}
+
+impl Burst {
+    pub fn answered(&self) -> usize {
+        self.accepted + self.rejected + self.rate_limited
     }
 }
 

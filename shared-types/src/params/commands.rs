@@ -47,6 +47,15 @@ pub struct CommandLimits {
     pub require_liveliness: bool,
     /// What happens when the commanding station's liveliness token disappears.
     pub on_station_loss: StationLoss,
+    /// Commands a station may send per second on average (a token bucket per station name;
+    /// holds and lands count too: a station that floods is not one to obey). Others are
+    /// answered `rejected: rate limit …` at once, without reaching the checks.
+    pub rate_limit_hz: f64,
+    /// Commands a station may send at once, on top of the rate.
+    pub rate_limit_burst: u32,
+    /// Commands admitted but not yet answered, over all stations; past this a command is
+    /// answered `rejected: rate limit …` at once, so that the gateway's queue stays short.
+    pub max_in_flight: u32,
 }
 
 impl Default for CommandLimits {
@@ -66,6 +75,9 @@ impl Default for CommandLimits {
             ground_z_m: 0.0,
             require_liveliness: false,
             on_station_loss: StationLoss::Hold,
+            rate_limit_hz: 20.0,
+            rate_limit_burst: 20,
+            max_in_flight: 64,
         }
     }
 }
@@ -97,6 +109,14 @@ impl Validate for CommandLimits {
         check::positive(path, "transfer_speed_mps", self.transfer_speed_mps)?;
         check::positive(path, "transfer_min_s", self.transfer_min_s)?;
         check::positive(path, "land_speed_mps", self.land_speed_mps)?;
-        check::finite(path, "ground_z_m", self.ground_z_m)
+        check::finite(path, "ground_z_m", self.ground_z_m)?;
+        check::in_range(path, "rate_limit_hz", self.rate_limit_hz, 1e-3, 1e6)?;
+        for (field, v) in [
+            ("rate_limit_burst", self.rate_limit_burst),
+            ("max_in_flight", self.max_in_flight),
+        ] {
+            check::in_range(path, field, f64::from(v), 1.0, 1e6)?;
+        }
+        Ok(())
     }
 }

@@ -78,6 +78,9 @@ impl Default for GatewayParams {
     }
 }
 
+/// Zenoh's encrypted, authenticated transports: TLS over TCP, and QUIC (TLS 1.3 inside).
+pub const SECURE_SCHEMES: [&str; 2] = ["quic/", "tls/"];
+
 /// True if a Zenoh locator such as `tcp/127.0.0.1:7447#iface=lo` names a loopback host.
 pub fn is_loopback_endpoint(endpoint: &str) -> bool {
     let address = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
@@ -95,12 +98,12 @@ pub fn is_loopback_endpoint(endpoint: &str) -> bool {
 impl Validate for GatewayParams {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
         for (i, e) in self.listen.iter().enumerate() {
-            let secure = e.starts_with("tls/") || is_loopback_endpoint(e);
+            let secure = SECURE_SCHEMES.iter().any(|s| e.starts_with(s)) || is_loopback_endpoint(e);
             if !secure && !self.allow_insecure_remote {
                 return Err(ConfigError::OutOfRange {
                     field: format!("{path}.listen[{i}]"),
                     value: format!("{e:?}"),
-                    limit: "a loopback address or a tls/ endpoint (set gateway.allow_insecure_remote = true to override)".into(),
+                    limit: "a loopback address, or a quic/ or tls/ endpoint (set gateway.allow_insecure_remote = true to override)".into(),
                 });
             }
         }
@@ -153,8 +156,10 @@ mod tests {
         };
         let e = g.validate("gateway").unwrap_err().to_string();
         assert!(e.contains("gateway.listen[0]") && e.contains("tls/"), "{e}");
-        g.listen = vec!["tls/0.0.0.0:7447".into()];
-        g.validate("gateway").unwrap();
+        for secure in ["tls/0.0.0.0:7447", "quic/0.0.0.0:7447"] {
+            g.listen = vec![secure.into()];
+            g.validate("gateway").unwrap();
+        }
         g.json = vec!["nope".into()];
         assert!(
             g.validate("gateway")

@@ -148,9 +148,7 @@ fn every_check_rejects_with_its_reason() {
             .contains("sequence number 1 is not above 1")
     );
     // Rate: a second command 10 ms later is refused, a hold is not.
-    assert!(
-        reason(k.check(&goto(2, [2.0, 0.0, 3.0]), &ctx(&s, &r, 10.01))).contains("rate limited")
-    );
+    assert!(reason(k.check(&goto(2, [2.0, 0.0, 3.0]), &ctx(&s, &r, 10.01))).contains("too soon"));
     k.check(&Command::Mode(env(3, Mode::Hold)), &ctx(&s, &r, 10.02))
         .unwrap();
     // Another station has a sequence of its own.
