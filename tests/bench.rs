@@ -102,9 +102,9 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
         *groups.entry(group.to_string()).or_insert(0) += 1;
     }
     let counts: Vec<usize> = groups.values().copied().collect();
-    // Three sizes per floor mode, five series per chain and for the control loop, one gateway,
-    // one HIL and one MAVLink serial hop, one MAVLink endpoint hop.
-    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1, 1, 1], "{groups:?}");
+    // Three sizes per floor mode, five series per chain and for the control loop, the gateway
+    // over tcp, quic and tls, one HIL and one MAVLink serial hop, one MAVLink endpoint hop.
+    assert_eq!(counts, [5, 5, 5, 5, 3, 3, 1, 1, 1, 3], "{groups:?}");
     assert_eq!(
         v["ratios"].as_array().unwrap().len(),
         10,

@@ -69,7 +69,8 @@ impl Buckets {
 /// The command queryables and the queue of what they admitted.
 pub struct Door {
     _queryables: Vec<Queryable<()>>,
-    pub admitted: Receiver<Pending>,
+    admitted: Receiver<Pending>,
+    max_in_flight: usize,
     /// Commands refused here (rate limit or in flight) since the start.
     pub refused: Arc<AtomicU64>,
 }
@@ -104,8 +105,15 @@ impl Door {
         Ok(Self {
             _queryables: queryables,
             admitted,
+            max_in_flight: limits.max_in_flight as usize,
             refused,
         })
+    }
+
+    /// The commands admitted so far, at most `max_in_flight`: what arrives meanwhile waits for
+    /// the next call, so that one call's work is bounded however fast stations send.
+    pub fn take(&self) -> Vec<Pending> {
+        self.admitted.try_iter().take(self.max_in_flight).collect()
     }
 }
 

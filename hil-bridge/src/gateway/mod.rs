@@ -418,11 +418,11 @@ impl Gateway {
                 }
             }
         }
-        while let Ok(Pending {
+        for Pending {
             name,
             query,
             command,
-        }) = self.door.admitted.try_recv()
+        } in self.door.take()
         {
             let reply = match command.and_then(|c| self.command(name, c)) {
                 Ok(()) => ACCEPTED.to_string(),
