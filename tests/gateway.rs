@@ -429,9 +429,19 @@ const DEFAULT_SCHEME: &str = "quic";
 /// CA, user/password, and the access policy in which a viewer reads telemetry but cannot command.
 #[test]
 fn remote_access_needs_a_certificate_a_password_and_the_operator_role() {
-    let (vehicle, port) = ("gwsecure", free_port());
+    remote_access_over(DEFAULT_SCHEME, "gwsecure");
+}
+
+/// The same over TLS, which `listen = ["tls/..."]` selects with the same certificates.
+#[test]
+fn remote_access_over_tls_needs_the_same() {
+    remote_access_over("tls", "gwsecuretls");
+}
+
+fn remote_access_over(scheme: &str, vehicle: &str) {
+    let port = free_port();
     let pki = pki(vehicle);
-    let endpoint = format!("{DEFAULT_SCHEME}/localhost:{port}");
+    let endpoint = format!("{scheme}/localhost:{port}");
     let flight = Flight::start(vehicle, Some(&remote_toml(&pki, &endpoint, 12.0)), &[]);
     let dir = flight.dir.clone();
     let (mut operator, mut viewer) = operator_and_viewer(&endpoint, vehicle, &pki);

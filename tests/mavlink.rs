@@ -266,11 +266,11 @@ fn bad_frames_and_a_flood_never_reach_shared_memory() {
         "{counts}"
     );
     assert!(
-        counts["refused"]["RateLimited"].as_u64().unwrap_or(0) >= 1,
+        counts["refused"]["TooSoon"].as_u64().unwrap_or(0) >= 1,
         "{counts}"
     );
     // Refusals of a kind are said at most twice a second (in up to two STATUSTEXT pieces): the
-    // flood did not come back as a flood of texts. Kinds said: NotFinite, RateLimited.
+    // flood did not come back as a flood of texts. Kinds said: NotFinite, TooSoon.
     let texts = seen["counts"]["STATUSTEXT"].as_f64().unwrap_or(0.0);
     assert!(
         texts <= 2.0 * 2.0 * (2.0 * (flood_s + 1.0) + 1.0),

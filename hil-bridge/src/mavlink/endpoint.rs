@@ -58,7 +58,7 @@ pub struct LinkCounts {
     pub sent: u64,
     pub received: u64,
     pub commands_accepted: u64,
-    /// Refused requests by reason: the checker's rejection (`OutsideGeofence`, `RateLimited`,
+    /// Refused requests by reason: the checker's rejection (`OutsideGeofence`, `TooSoon`,
     /// ...), or `Unsupported`, `Invalid`, `NotForUs`.
     pub refused: BTreeMap<String, u64>,
     /// Frames that did not become a message, by reason ([`super::udp::Dropped`]: `BadCrc`, `Truncated`,
@@ -402,7 +402,7 @@ impl Endpoint<'_> {
                         }
                     }
                     Err(why) => {
-                        // Counted by the rejection's name (`OutsideGeofence`, `RateLimited`, ...).
+                        // Counted by the rejection's name (`OutsideGeofence`, `TooSoon`, ...).
                         let name = format!("{why:?}");
                         let kind = name.split(['(', ' ', '{']).next().unwrap_or("Rejected");
                         self.refuse(ack, MavResult::MAV_RESULT_DENIED, kind, &why.to_string())
