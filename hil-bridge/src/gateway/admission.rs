@@ -140,33 +140,27 @@ impl Admit {
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .admit(station, now_s);
-        let refusal = match admitted {
-            Err(why) => why,
-            Ok(()) => match self.tx.try_send(Pending {
-                name: self.name,
-                query,
-                command,
-            }) {
-                Ok(()) => return,
-                Err(TrySendError::Full(p)) => {
-                    return self.refuse(&p.query, Rejection::InFlight(self.max_in_flight));
-                }
-                // The gateway is closing: the dropped query tells the station it got no answer.
-                Err(TrySendError::Disconnected(_)) => return,
-            },
-        };
-        self.refuse(&query, refusal);
+        if let Err(why) = admitted {
+            return self.refuse(&query, why);
+        }
+        match self.tx.try_send(Pending {
+            name: self.name,
+            query,
+            command,
+        }) {
+            Err(TrySendError::Full(p)) => {
+                self.refuse(&p.query, Rejection::InFlight(self.max_in_flight))
+            }
+            // Disconnected: the gateway is closing, and the dropped query tells the station it
+            // got no answer.
+            Ok(()) | Err(TrySendError::Disconnected(_)) => {}
+        }
     }
 
     fn refuse(&self, query: &Query, why: Rejection) {
         self.refused.fetch_add(1, Ordering::Relaxed);
         tracing::debug!(command = self.name, "rejected: {why}");
-        if let Err(e) = query
-            .reply(query.key_expr().clone(), format!("rejected: {why}"))
-            .wait()
-        {
-            tracing::warn!(command = self.name, "could not reply: {e}");
-        }
+        super::answer(query, self.name, &Err(why));
     }
 }
 

@@ -28,12 +28,7 @@ const ZENOH_ALPN: [&[u8]; 5] = [b"zenoh-ms-mr", b"zenoh-ms", b"zenoh-mr", b"zeno
 /// The likely cause of a failed connection to `endpoint` (a Zenoh endpoint such as
 /// `quic/host:port`), with `extra` the station's Zenoh settings.
 pub fn why_not(endpoint: &str, extra: &toml::Table) -> String {
-    let (proto, rest) = endpoint.split_once('/').unwrap_or(("", endpoint));
-    let address = rest.split('#').next().unwrap_or(rest);
-    let host = address
-        .rsplit_once(':')
-        .map_or(address, |(h, _)| h)
-        .trim_matches(['[', ']']);
+    let (proto, address, host) = skyloop_types::endpoint_parts(endpoint);
     if !matches!(proto, "tcp" | "tls" | "quic") {
         return format!(
             "likely causes: the gateway is not running or listens elsewhere, or it refused this station's login ({proto}/ endpoints are not probed)"
@@ -66,7 +61,7 @@ pub fn why_not(endpoint: &str, extra: &toml::Table) -> String {
     };
     match probe {
         Err(why) => why,
-        Ok(()) if tls_setting(extra, "enable_mtls").and_then(|v| v.as_bool()) != Some(true) => {
+        Ok(()) if !mtls(extra) => {
             format!(
                 "authentication refused: {proto} to the gateway verifies, so its login refused this station's user and password (or the gateway requires a client certificate: set enable_mtls, connect_certificate and connect_private_key), or its access policy"
             )
@@ -82,6 +77,11 @@ pub fn why_not(endpoint: &str, extra: &toml::Table) -> String {
 
 fn tls_setting<'a>(extra: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
     extra.get("transport")?.get("link")?.get("tls")?.get(key)
+}
+
+/// Whether the station shows a client certificate (Zenoh's `enable_mtls`).
+fn mtls(extra: &toml::Table) -> bool {
+    tls_setting(extra, "enable_mtls").and_then(|v| v.as_bool()) == Some(true)
 }
 
 fn usrpwd(extra: &toml::Table) -> bool {
@@ -116,9 +116,8 @@ fn client_config(
         .with_safe_default_protocol_versions()
         .map_err(|e| e.to_string())?
         .with_root_certificates(roots);
-    let mtls = tls_setting(extra, "enable_mtls").and_then(|v| v.as_bool()) == Some(true);
     let config = match (
-        mtls,
+        mtls(extra),
         path("connect_certificate"),
         path("connect_private_key"),
     ) {
@@ -226,27 +225,21 @@ fn quic_handshake(
 /// gateway's certificate, in the gateway's close when it refused this station's.
 fn explain_quic(e: &quinn::ConnectionError, host: &str) -> String {
     use quinn::ConnectionError::{ConnectionClosed, TransportError};
+    use rustls::CertificateError;
     match e {
         TransportError(t) => {
             let why = t.reason.as_str();
-            if why.contains("UnknownIssuer") {
-                explain(
-                    &rustls::Error::InvalidCertificate(rustls::CertificateError::UnknownIssuer),
-                    host,
-                )
-            } else if why.contains("NotValidForName") || why.contains("not valid for name") {
-                explain(
-                    &rustls::Error::InvalidCertificate(rustls::CertificateError::NotValidForName),
-                    host,
-                )
-            } else if why.contains("Expired") || why.contains("expired") {
-                explain(
-                    &rustls::Error::InvalidCertificate(rustls::CertificateError::Expired),
-                    host,
-                )
+            let said = |names: &[&str]| names.iter().any(|n| why.contains(n));
+            let verdict = if said(&["UnknownIssuer"]) {
+                CertificateError::UnknownIssuer
+            } else if said(&["NotValidForName", "not valid for name"]) {
+                CertificateError::NotValidForName
+            } else if said(&["Expired", "expired"]) {
+                CertificateError::Expired
             } else {
-                format!("the QUIC handshake with the gateway failed: {t}")
-            }
+                return format!("the QUIC handshake with the gateway failed: {t}");
+            };
+            explain(&rustls::Error::InvalidCertificate(verdict), host)
         }
         ConnectionClosed(close) => format!(
             "certificate refused: the gateway ended the QUIC handshake ({close}): it requires a client certificate signed by its CA"

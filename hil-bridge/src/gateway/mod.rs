@@ -50,6 +50,17 @@ pub const ACCEPTED: &str = "accepted";
 /// How the reason of a command refused by the rate limit or the cap on commands in flight begins.
 pub const RATE_LIMIT: &str = "rate limit";
 
+/// Answers a command query `accepted` or `rejected: <why>`.
+fn answer(query: &zenoh::query::Query, command: &str, outcome: &Result<(), Rejection>) {
+    let text = match outcome {
+        Ok(()) => ACCEPTED.to_string(),
+        Err(why) => format!("rejected: {why}"),
+    };
+    if let Err(e) = query.reply(query.key_expr().clone(), text).wait() {
+        tracing::warn!(command, "could not reply: {e}");
+    }
+}
+
 /// A sample's publication time, s: the rate limits run on the source's clock, so that samples
 /// taken from shared memory together (after a stall of the gateway) still pass when their rate allows.
 fn pub_time<T: Message>(sample: &T) -> f64 {
@@ -424,17 +435,12 @@ impl Gateway {
             command,
         } in self.door.take()
         {
-            let reply = match command.and_then(|c| self.command(name, c)) {
-                Ok(()) => ACCEPTED.to_string(),
-                Err(why) => {
-                    tracing::warn!(command = name, "rejected: {why}");
-                    self.link.commands_rejected += 1;
-                    format!("rejected: {why}")
-                }
-            };
-            if let Err(e) = query.reply(query.key_expr().clone(), reply).wait() {
-                tracing::warn!(command = name, "could not reply: {e}");
+            let outcome = command.and_then(|c| self.command(name, c));
+            if let Err(why) = &outcome {
+                tracing::warn!(command = name, "rejected: {why}");
+                self.link.commands_rejected += 1;
             }
+            answer(&query, name, &outcome);
         }
         Ok(())
     }

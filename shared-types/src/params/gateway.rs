@@ -81,14 +81,22 @@ impl Default for GatewayParams {
 /// Zenoh's encrypted, authenticated transports: TLS over TCP, and QUIC (TLS 1.3 inside).
 pub const SECURE_SCHEMES: [&str; 2] = ["quic/", "tls/"];
 
-/// True if a Zenoh locator such as `tcp/127.0.0.1:7447#iface=lo` names a loopback host.
-pub fn is_loopback_endpoint(endpoint: &str) -> bool {
-    let address = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+/// A Zenoh endpoint such as `tcp/127.0.0.1:7447#iface=lo` taken apart: its scheme (`tcp`),
+/// its address without metadata or configuration (`127.0.0.1:7447`) and the host of that
+/// address, brackets off (`127.0.0.1`).
+pub fn endpoint_parts(endpoint: &str) -> (&str, &str, &str) {
+    let (scheme, address) = endpoint.split_once('/').unwrap_or(("", endpoint));
     let address = address.split(['#', '?']).next().unwrap_or("");
     let host = address
         .rsplit_once(':')
         .map_or(address, |(h, _)| h)
         .trim_matches(['[', ']']);
+    (scheme, address, host)
+}
+
+/// True if a Zenoh locator such as `tcp/127.0.0.1:7447#iface=lo` names a loopback host.
+pub fn is_loopback_endpoint(endpoint: &str) -> bool {
+    let (_, _, host) = endpoint_parts(endpoint);
     host == "localhost"
         || host
             .parse::<std::net::IpAddr>()
@@ -127,6 +135,18 @@ impl Validate for GatewayParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn endpoints_come_apart_without_their_metadata() {
+        assert_eq!(
+            endpoint_parts("quic/[::1]:7448?x=1#iface=lo"),
+            ("quic", "[::1]:7448", "::1")
+        );
+        assert_eq!(
+            endpoint_parts("tls/localhost:7448"),
+            ("tls", "localhost:7448", "localhost")
+        );
+    }
 
     #[test]
     fn loopback_endpoints_are_recognised() {
