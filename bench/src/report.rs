@@ -482,6 +482,7 @@ impl Report {
                     &title,
                     "percentile (nines: 1 = p90, 2 = p99, 3 = p99.9)",
                     "latency, log10 µs (0 = 1 µs, 1 = 10 µs, 2 = 100 µs)",
+                    None,
                     &series,
                 )?);
             }

@@ -41,11 +41,20 @@ fn register_font() -> Result<()> {
     }
 }
 
+/// How a curve is drawn.
+#[derive(Clone, Copy, PartialEq)]
+enum Stroke {
+    Solid,
+    Dashed,
+    /// Points, unjoined (one per run of a sweep).
+    Dots,
+}
+
 /// One curve: a controller's (solid, coloured) or the reference (dashed, black).
 struct Curve<P = (f64, f64)> {
     name: String,
     color: RGBColor,
-    dashed: bool,
+    stroke: Stroke,
     points: Vec<P>,
 }
 
@@ -54,7 +63,7 @@ impl<P> Curve<P> {
         Self {
             name: name.to_owned(),
             color: PALETTE[i % PALETTE.len()],
-            dashed: false,
+            stroke: Stroke::Solid,
             points,
         }
     }
@@ -62,7 +71,7 @@ impl<P> Curve<P> {
         Self {
             name: name.to_owned(),
             color: BLACK,
-            dashed: true,
+            stroke: Stroke::Dashed,
             points,
         }
     }
@@ -76,14 +85,24 @@ struct Panel {
     curves: Vec<Curve>,
     /// The same span on both axes (the top view; the panel is near square).
     equal: bool,
+    /// Categories at x = 0, 1, …, named instead of numbered.
+    categories: Option<Vec<String>>,
 }
 
+// A figure is built once and drawn twice: the size of its biggest variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 enum Figure {
     /// Panels on a grid, filled row by row; the legend goes in the first panel.
     Grid {
         title: String,
         cols: usize,
         panels: Vec<Panel>,
+    },
+    /// One box per name: quartiles, whiskers to the extremes.
+    Boxes {
+        title: String,
+        y_label: String,
+        boxes: Vec<(String, Option<Quartiles>)>,
     },
     /// Fig 3: 3D view (left), top view and wind (right).
     Trajectory {
@@ -221,32 +240,85 @@ pub fn paper_figures(runs: &[&Trace], dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// Sweep plot: x values, one series per name, y label. Writes `<path_stem>.svg` and
-/// `<path_stem>.png` and returns both paths.
-pub fn line_plot(
+/// A sweep's figure against one axis: one curve per name, x numbers, or with `categories`
+/// x = 0, 1, … named by them. Writes `<path_stem>.svg` and `.png` and returns both paths.
+pub fn line_plot<S: AsRef<str>>(
     path_stem: &Path,
     title: &str,
     x_label: &str,
     y_label: &str,
-    series: &[(&str, Vec<(f64, f64)>)],
+    categories: Option<&[String]>,
+    series: &[(S, Vec<(f64, f64)>)],
 ) -> Result<Vec<PathBuf>> {
-    if let Some(parent) = path_stem.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))?;
-    }
+    let panel = xy_panel(x_label, y_label, Stroke::Solid, series);
+    let panel = Panel {
+        categories: categories.map(<[String]>::to_vec),
+        ..panel
+    };
+    save_in(path_stem, &grid(title, 1, vec![panel]))
+}
+
+/// Every run of a sweep as a point against a drawn axis, one colour per name.
+pub fn scatter_plot<S: AsRef<str>>(
+    path_stem: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[(S, Vec<(f64, f64)>)],
+) -> Result<Vec<PathBuf>> {
+    let panel = xy_panel(x_label, y_label, Stroke::Dots, series);
+    save_in(path_stem, &grid(title, 1, vec![panel]))
+}
+
+fn xy_panel<S: AsRef<str>>(
+    x_label: &str,
+    y_label: &str,
+    stroke: Stroke,
+    series: &[(S, Vec<(f64, f64)>)],
+) -> Panel {
     let curves = series
         .iter()
         .enumerate()
-        .map(|(i, (name, pts))| Curve::run(i, name, pts.clone()))
+        .map(|(i, (name, pts))| Curve {
+            stroke,
+            ..Curve::run(i, name.as_ref(), pts.clone())
+        })
         .collect();
-    let panel = Panel {
+    Panel {
         title: String::new(),
         x_label: x_label.into(),
         y_label: y_label.into(),
         curves,
         equal: false,
+        categories: None,
+    }
+}
+
+/// Five figures of a box: smallest, lower quartile, median, upper quartile, largest.
+pub type Quartiles = [f64; 5];
+
+/// Box plots, one per name (a name without values gets no box).
+pub fn box_plot(
+    path_stem: &Path,
+    title: &str,
+    y_label: &str,
+    boxes: &[(String, Option<Quartiles>)],
+) -> Result<Vec<PathBuf>> {
+    let fig = Figure::Boxes {
+        title: title.into(),
+        y_label: y_label.into(),
+        boxes: boxes.to_vec(),
     };
-    save(path_stem, (900, 600), &grid(title, 1, vec![panel]))
+    save_in(path_stem, &fig)
+}
+
+/// Draws a one-panel figure at 900 × 600 after making the folder of `path_stem`.
+fn save_in(path_stem: &Path, fig: &Figure) -> Result<Vec<PathBuf>> {
+    if let Some(parent) = path_stem.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    save(path_stem, (900, 600), fig)
 }
 
 // ---- building figures from traces ----
@@ -280,6 +352,7 @@ fn time_panel(quantity: &str, unit: &str, curves: Vec<Curve>) -> Panel {
         y_label: format!("{quantity} [{unit}]"),
         curves,
         equal: false,
+        categories: None,
     }
 }
 
@@ -325,6 +398,7 @@ fn trajectory_figure(runs: &[&Trace]) -> Figure {
         y_label: "y [m]".into(),
         curves,
         equal: true,
+        categories: None,
     };
 
     // Colours past the controllers' (5, 6, 7) so that wind is not read as a run.
@@ -424,6 +498,11 @@ impl Figure {
                     draw_panel(&area, panel, i == 0)?;
                 }
             }
+            Figure::Boxes {
+                title,
+                y_label,
+                boxes,
+            } => draw_boxes(&root.titled(title, font(26))?, y_label, boxes)?,
             Figure::Trajectory {
                 title,
                 paths,
@@ -456,6 +535,19 @@ where
     if panel.equal {
         equalize(&mut xr, &mut yr);
     }
+    if let Some(names) = &panel.categories {
+        xr = (-0.5, names.len() as f64 - 0.5);
+    }
+    // Only at whole x, the categories' places, is there a name to write.
+    let category = |x: &f64| {
+        let names = panel.categories.as_deref().unwrap_or_default();
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            names.get(i as usize).cloned().unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
     let mut builder = ChartBuilder::on(area);
     builder
         .margin(12)
@@ -465,9 +557,11 @@ where
         builder.caption(&panel.title, font(18));
     }
     let mut chart = builder.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
-    chart
-        .configure_mesh()
-        .x_desc(&panel.x_label)
+    let mut mesh = chart.configure_mesh();
+    if let Some(names) = &panel.categories {
+        mesh.x_labels(names.len() + 1).x_label_formatter(&category);
+    }
+    mesh.x_desc(&panel.x_label)
         .y_desc(&panel.y_label)
         .axis_desc_style(font(16))
         .label_style(font(13))
@@ -477,15 +571,18 @@ where
         .draw()?;
     for c in &panel.curves {
         let style = c.color.stroke_width(2);
-        let drawn = if c.dashed {
-            chart.draw_series(DashedLineSeries::new(c.points.iter().copied(), 8, 5, style))?
-        } else {
-            chart.draw_series(LineSeries::new(c.points.iter().copied(), style))?
+        let pts = c.points.iter().copied();
+        let drawn = match c.stroke {
+            Stroke::Dashed => chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?,
+            Stroke::Solid => chart.draw_series(LineSeries::new(pts, style))?,
+            Stroke::Dots => {
+                chart.draw_series(pts.map(|p| Circle::new(p, 3, c.color.mix(0.6).filled())))?
+            }
         };
-        let (color, dashed) = (c.color, c.dashed);
+        let (color, stroke) = (c.color, c.stroke);
         drawn
             .label(&c.name)
-            .legend(move |(x, y)| legend_path(x, y, color, dashed));
+            .legend(move |(x, y)| legend_path(x, y, color, stroke));
     }
     if legend && !panel.curves.is_empty() {
         chart
@@ -499,19 +596,83 @@ where
     Ok(())
 }
 
-/// The legend's sample line: solid, or dashed for the reference.
+/// The legend's sample: a line, solid or dashed (the reference), or a dot.
 fn legend_path<DB: DrawingBackend>(
     x: i32,
     y: i32,
     color: RGBColor,
-    dashed: bool,
+    stroke: Stroke,
 ) -> DynElement<'static, DB, (i32, i32)> {
     let (line, style) = (vec![(x, y), (x + 24, y)], color.stroke_width(2));
-    if dashed {
-        DashedPathElement::new(line, 6, 3, style).into_dyn()
-    } else {
-        PathElement::new(line, style).into_dyn()
+    match stroke {
+        Stroke::Dashed => DashedPathElement::new(line, 6, 3, style).into_dyn(),
+        Stroke::Solid => PathElement::new(line, style).into_dyn(),
+        Stroke::Dots => Circle::new((x + 12, y), 4, color.filled()).into_dyn(),
     }
+}
+
+/// Box plots at x = 0, 1, …: the box from the lower to the upper quartile, a bar at the
+/// median, whiskers to the smallest and largest value.
+fn draw_boxes<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    y_label: &str,
+    boxes: &[(String, Option<Quartiles>)],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let yr = range(boxes.iter().flat_map(|b| b.1.iter().flatten().copied()));
+    let n = boxes.len().max(1);
+    let mut chart = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, yr.0..yr.1)?;
+    let name = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 {
+            boxes
+                .get(i as usize)
+                .map(|b| b.0.clone())
+                .unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .x_labels(n + 1)
+        .x_label_formatter(&name)
+        .disable_x_mesh()
+        .y_desc(y_label)
+        .axis_desc_style(font(16))
+        .label_style(font(13))
+        .light_line_style(BLACK.mix(0.05))
+        .bold_line_style(BLACK.mix(0.15))
+        .draw()?;
+    for (i, (_, quartiles)) in boxes.iter().enumerate() {
+        let Some([min, q1, median, q3, max]) = *quartiles else {
+            continue;
+        };
+        let (x, w) = (i as f64, 0.3);
+        let color = PALETTE[i % PALETTE.len()];
+        let line = color.stroke_width(2);
+        chart.draw_series([
+            Rectangle::new([(x - w, q1), (x + w, q3)], color.mix(0.25).filled()),
+            Rectangle::new([(x - w, q1), (x + w, q3)], line),
+        ])?;
+        chart.draw_series([
+            PathElement::new(
+                vec![(x - w, median), (x + w, median)],
+                BLACK.stroke_width(3),
+            ),
+            PathElement::new(vec![(x, min), (x, q1)], line),
+            PathElement::new(vec![(x, q3), (x, max)], line),
+            PathElement::new(vec![(x - w / 2.0, min), (x + w / 2.0, min)], line),
+            PathElement::new(vec![(x - w / 2.0, max), (x + w / 2.0, max)], line),
+        ])?;
+    }
+    Ok(())
 }
 
 /// Fig 3's 3D view. plotters' 3D frame (X, Y, Z) is right-handed with Y up, so world
@@ -553,15 +714,15 @@ where
             c.points.iter().map(|q| (q[1], q[2], q[0])),
             c.color.stroke_width(2),
         );
-        let drawn = if c.dashed {
+        let drawn = if c.stroke == Stroke::Dashed {
             chart.draw_series(DashedLineSeries::new(pts, 8, 5, style))?
         } else {
             chart.draw_series(LineSeries::new(pts, style))?
         };
-        let (color, dashed) = (c.color, c.dashed);
+        let (color, stroke) = (c.color, c.stroke);
         drawn
             .label(&c.name)
-            .legend(move |(x, y)| legend_path(x, y, color, dashed));
+            .legend(move |(x, y)| legend_path(x, y, color, stroke));
     }
     // plotters draws no axis titles in 3D: put them beside the edges that carry the ticks
     // (with this projection: y ticks along x = max, x ticks along y = max, z up the edge
@@ -675,19 +836,60 @@ mod tests {
     }
 
     #[test]
-    fn line_plot_writes_both_formats() {
+    fn sweep_figures_write_both_formats() {
         let dir = scratch("sweep");
         let series = [
-            ("RMS 3D", vec![(0.1, 0.3), (0.5, 0.2), (1.0, 0.25)]),
-            ("flat", vec![(0.1, 1.0), (1.0, 1.0)]),
+            (
+                "RMS 3D".to_string(),
+                vec![(0.0, 0.3), (1.0, 0.2), (2.0, 0.25)],
+            ),
+            ("flat".to_string(), vec![(0.0, 1.0), (2.0, 1.0)]),
         ];
-        let written =
-            line_plot(&dir.join("sweep"), "Sweep", "width [-]", "RMS [m]", &series).unwrap();
+        let names = ["light", "moderate", "severe"].map(String::from);
+        let mut written = line_plot(
+            &dir.join("sweep"),
+            "Sweep",
+            "width [-]",
+            "RMS [m]",
+            None,
+            &series,
+        )
+        .unwrap();
         assert_eq!(written, [dir.join("sweep.svg"), dir.join("sweep.png")]);
+        written.extend(
+            line_plot(
+                &dir.join("cat"),
+                "Sweep",
+                "W20",
+                "RMS [m]",
+                Some(&names),
+                &series,
+            )
+            .unwrap(),
+        );
+        written
+            .extend(scatter_plot(&dir.join("dots"), "Draws", "m̂/m", "RMS [m]", &series).unwrap());
+        let boxes = [
+            ("iibsmc".to_string(), Some([0.1, 0.14, 0.17, 0.25, 0.4])),
+            ("pid".to_string(), Some([0.3; 5])),
+            ("none".to_string(), None),
+        ];
+        written.extend(box_plot(&dir.join("box"), "Boxes", "RMS [m]", &boxes).unwrap());
+        assert_eq!(written.len(), 8);
         assert!(
             written
                 .iter()
                 .all(|p| std::fs::metadata(p).unwrap().len() > 1000)
+        );
+        let svg = std::fs::read_to_string(dir.join("cat.svg")).unwrap();
+        assert!(
+            svg.contains("moderate") && svg.contains("severe"),
+            "category names are drawn"
+        );
+        let svg = std::fs::read_to_string(dir.join("box.svg")).unwrap();
+        assert!(
+            svg.contains("iibsmc") && svg.contains("pid"),
+            "box names are drawn"
         );
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -74,3 +74,21 @@ pub fn non_finite_error(s: &Summary) -> Option<String> {
         )
     })
 }
+
+/// A bar over `total` items (a sweep's tasks) with the rate and the time left; hidden like
+/// [`progress_bar`].
+pub fn count_bar(label: &str, total: u64, quiet: bool) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    if quiet {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>14} [{bar:40}] {pos}/{len} tasks, {per_sec}, {eta} left {msg}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_string());
+    bar
+}

@@ -30,8 +30,8 @@ enum Command {
     Sim(SimArgs),
     /// Fly every controller on the same scenario and seed and print Table II beside the paper's.
     Table2(Table2Args),
-    /// Sweep the boundary-layer width, the model mass error and the turbulence intensity.
-    Sweep(SweepArgs),
+    /// Sweeps, here or on a cluster: plan a spec into a folder, fly its tasks (on all cores, or as a Slurm array), collect the results. With no subcommand: `sweep run` (default: the paper's open questions).
+    Sweep(SweepCli),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
     /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog, and floods of commands over the secure transports.
@@ -233,13 +233,102 @@ struct Table2Args {
 }
 
 #[derive(Args)]
-struct SweepArgs {
+#[command(
+    args_conflicts_with_subcommands = true,
+    after_help = "A spec (TOML) names the sweep and its studies: each a grid of axes (controller, seed, turbulence, \
+mass_factor, inertia_factor, trajectory or any configuration key), crossed with N random draws from stated ranges. \
+With no spec: the embedded eval/sweeps/paper-gaps.toml (boundary-layer width, mass error, turbulence). \
+A folder holds the plan (manifest.json, sweep.sbatch), results/<index>.json and, after collect, summary.json, \
+sweep.csv, sweep.md, timing.json and figures/. docs/sweeps.md tells how to run one on a cluster."
+)]
+struct SweepCli {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    #[command(flatten)]
+    run: SweepRunArgs,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Expand a spec into DIR/manifest.json (every task, its configuration changes, their hash) and DIR/sweep.sbatch (a Slurm array over the tasks).
+    Plan(SweepPlanArgs),
+    /// Fly tasks of a planned sweep in this process and write DIR/results/<index>.json (what each array job runs); a task whose result is up to date is not flown again.
+    Task(SweepTaskArgs),
+    /// Aggregate a sweep folder's results per study, controller and axis value: summary.json, sweep.csv, sweep.md, timing.json, figures/.
+    Collect(SweepCollectArgs),
+    /// Plan, fly every pending task on all cores of this machine, collect.
+    Run(SweepRunArgs),
+}
+
+/// What `plan` and `run` share: the spec, the base configuration, the folder.
+#[derive(Args)]
+struct SweepPlanCommon {
+    /// The sweep spec (TOML); default: the embedded eval/sweeps/paper-gaps.toml.
+    spec: Option<PathBuf>,
+    /// The base configuration instead of the spec's `config`; --set, --seed and --duration apply after the spec's `set`.
     #[command(flatten)]
     config: ConfigArgs,
-    /// Write the sweep tables (markdown, JSON) and plots here.
+    /// Replace a different plan whose results the folder holds (a task whose hash changed flies again).
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Args)]
+struct SweepPlanArgs {
+    #[command(flatten)]
+    common: SweepPlanCommon,
+    /// The sweep folder (made if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// At most N array jobs at once (the `%` of --array), instead of the spec's slurm.throttle.
+    #[arg(long, value_name = "N")]
+    throttle: Option<usize>,
+    /// Tasks per array job, instead of the spec's slurm.tasks_per_job (0: the fewest that fit slurm.max_array_size).
+    #[arg(long, value_name = "K")]
+    tasks_per_job: Option<usize>,
+    /// The Slurm partition, instead of the spec's slurm.partition.
+    #[arg(long)]
+    partition: Option<String>,
+    /// The skyloop the array jobs run (default: this one); on a cluster, a path every node sees.
+    #[arg(long, value_name = "FILE")]
+    binary: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct SweepRunArgs {
+    #[command(flatten)]
+    common: SweepPlanCommon,
+    /// The sweep folder.
     #[arg(long, value_name = "DIR", default_value = "out/sweep")]
     out: PathBuf,
-    /// Print the results as JSON instead of markdown.
+    /// Tasks flown at once (default: one per core).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    jobs: usize,
+    /// Print summary.json instead of the tables.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct SweepTaskArgs {
+    /// The sweep folder (its manifest.json).
+    dir: PathBuf,
+    /// The task to fly (0-based, as in the manifest).
+    #[arg(long, value_name = "I")]
+    index: usize,
+    /// Fly tasks I .. I+K−1 (clipped to the plan), one after the other.
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    count: usize,
+    /// Refuse unless the folder's plan is this one (the array script passes its own).
+    #[arg(long, value_name = "HASH")]
+    manifest_hash: Option<String>,
+}
+
+#[derive(Args)]
+struct SweepCollectArgs {
+    /// The sweep folder.
+    dir: PathBuf,
+    /// Print summary.json instead of the tables.
     #[arg(long)]
     json: bool,
 }
@@ -263,7 +352,7 @@ fn main() -> ExitCode {
     let result = match cli.command.unwrap_or(Command::Run(RunArgs::default())) {
         Command::Sim(a) => cmd_sim(a),
         Command::Table2(a) => table2::command(a.config.load(), a.out, a.json),
-        Command::Sweep(a) => sweep::command(a.config.load(), &a.out, a.json),
+        Command::Sweep(a) => cmd_sweep(a),
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
         Command::Monitor(a) => skyloop::monitor::monitor(a),
@@ -289,6 +378,64 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         }
+    }
+}
+
+impl SweepPlanCommon {
+    /// The spec, and its base: the spec's (or --config's) configuration, the spec's `set`,
+    /// then the command line's.
+    fn load(&self) -> anyhow::Result<(sweep::spec::Spec, Config)> {
+        let source = sweep::SpecSource::load(self.spec.as_deref())?;
+        let base = source
+            .spec
+            .base(&source.dir, self.config.config.as_deref())?;
+        Ok((source.spec, self.config.overrides.apply(&base)?))
+    }
+}
+
+fn cmd_sweep(a: SweepCli) -> anyhow::Result<()> {
+    let this = || std::env::current_exe().context("finding this skyloop's path");
+    let print =
+        |(summary, timing): (sweep::collect::SweepSummary, _), dir: &std::path::Path, json| {
+            if json {
+                println!("{}", serde_json::to_string_pretty(&summary)?);
+            } else {
+                print!("{}", sweep::summary_text(&summary, &timing, dir));
+            }
+            anyhow::Ok(())
+        };
+    match a.command.unwrap_or(SweepCommand::Run(a.run)) {
+        SweepCommand::Run(r) => {
+            let (spec, base) = r.common.load()?;
+            let result = sweep::run_local(
+                &spec,
+                base,
+                &r.out,
+                &this()?,
+                r.common.force,
+                r.jobs,
+                r.json,
+            )?;
+            print(result, &r.out, r.json)
+        }
+        SweepCommand::Plan(p) => {
+            let (mut spec, base) = p.common.load()?;
+            let slurm = &mut spec.slurm;
+            slurm.throttle = p.throttle.unwrap_or(slurm.throttle);
+            slurm.tasks_per_job = p.tasks_per_job.unwrap_or(slurm.tasks_per_job);
+            slurm.partition = p.partition.or(slurm.partition.take());
+            let binary = match p.binary {
+                Some(b) => std::path::absolute(b)?,
+                None => this()?,
+            };
+            let m = sweep::plan(&spec, base, &p.out, &binary, p.common.force)?;
+            print!("{}", sweep::plan_text(&m, &p.out));
+            Ok(())
+        }
+        SweepCommand::Task(t) => {
+            sweep::task::command(&t.dir, t.index, t.count, t.manifest_hash.as_deref())
+        }
+        SweepCommand::Collect(c) => print(sweep::collect::command(&c.dir)?, &c.dir, c.json),
     }
 }
 

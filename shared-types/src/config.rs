@@ -97,51 +97,67 @@ impl Config {
         toml::to_string_pretty(self).expect("Config serializes to TOML")
     }
 
-    /// Applies `key=value` overrides (dotted keys, TOML values) and re-validates.
+    /// Applies `key=value` overrides (dotted keys, TOML values; a bare word is a string) and
+    /// re-validates.
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, ConfigError> {
-        if overrides.is_empty() {
+        let values = overrides
+            .iter()
+            .map(|o| parse_override(o))
+            .collect::<Result<Vec<_>, _>>()?;
+        self.with_values(&values, "override")
+    }
+
+    /// Sets each dotted key to its value and re-validates; every error starts with `origin`,
+    /// where the values came from (e.g. `override`, or a sweep's study and axis).
+    pub fn with_values(
+        &self,
+        values: &[(String, toml::Value)],
+        origin: &str,
+    ) -> Result<Self, ConfigError> {
+        if values.is_empty() {
             return Ok(self.clone());
         }
-        let mut doc: toml::Table = toml::from_str(&self.to_toml()).expect("own TOML parses");
-        for o in overrides {
-            let (key, value) = o
-                .split_once('=')
-                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
-            let key = key.trim();
-            let value: toml::Value =
-                toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
-                    .map(|mut t| t.remove("v").expect("v is set"))
-                    .or_else(|_| {
-                        Ok::<_, ConfigError>(toml::Value::String(value.trim().to_string()))
-                    })?;
+        let fail = |message: String| ConfigError::Parse {
+            origin: origin.to_string(),
+            message,
+        };
+        let mut doc = toml::Table::try_from(self).expect("Config serializes to TOML");
+        for (key, value) in values {
             let mut parts: Vec<&str> = key.split('.').collect();
             let last = parts
                 .pop()
                 .filter(|l| !l.is_empty())
-                .ok_or_else(|| ConfigError::BadOverride(o.clone()))?;
+                .ok_or_else(|| ConfigError::BadOverride(key.clone()))?;
             let mut table = &mut doc;
             for p in parts {
                 table = table
                     .get_mut(p)
                     .and_then(|v| v.as_table_mut())
-                    .ok_or_else(|| ConfigError::Parse {
-                        origin: format!("override `{o}`"),
-                        message: format!("no section `{p}`"),
-                    })?;
+                    .ok_or_else(|| fail(format!("`{key}`: no section `{p}`")))?;
             }
             if !table.contains_key(last) {
-                return Err(ConfigError::Parse {
-                    origin: format!("override `{o}`"),
-                    message: format!("unknown field `{key}`"),
-                });
+                return Err(fail(format!("unknown field `{key}`")));
             }
-            table.insert(last.to_string(), value);
+            table.insert(last.to_string(), value.clone());
         }
-        Self::from_toml(
-            &toml::to_string(&doc).expect("table serializes"),
-            "command-line overrides",
-        )
+        let cfg: Config = toml::Value::Table(doc)
+            .try_into()
+            .map_err(|e: toml::de::Error| fail(e.to_string().trim().replace('\n', " ")))?;
+        cfg.validate("").map_err(|e| fail(e.to_string()))?;
+        Ok(cfg)
     }
+}
+
+/// Splits `key=value` into the dotted key and its TOML value (a bare word is a string).
+pub fn parse_override(o: &str) -> Result<(String, toml::Value), ConfigError> {
+    let (key, value) = o
+        .split_once('=')
+        .ok_or_else(|| ConfigError::BadOverride(o.to_string()))?;
+    let value = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+    Ok((key.trim().to_string(), value))
 }
 
 impl Validate for Config {

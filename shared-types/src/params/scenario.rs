@@ -84,8 +84,15 @@ impl Validate for Scenario {
         check::all_finite(path, "initial_euler_deg", &self.initial_euler_deg)?;
         let mp = format!("{path}.model_error");
         check::non_negative(&mp, "at_s", self.model_error.at_s)?;
-        check::positive(&mp, "mass_factor", self.model_error.mass_factor)?;
-        check::positive(&mp, "inertia_factor", self.model_error.inertia_factor)?;
+        // A model off by more than ten times either way is a typo, not a robustness study.
+        check::in_range(&mp, "mass_factor", self.model_error.mass_factor, 0.1, 10.0)?;
+        check::in_range(
+            &mp,
+            "inertia_factor",
+            self.model_error.inertia_factor,
+            0.1,
+            10.0,
+        )?;
         check::non_negative(path, "rms_window_start_s", self.rms_window_start_s)
     }
 }
