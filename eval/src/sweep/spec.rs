@@ -690,3 +690,20 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod shipped_specs {
+    use super::*;
+
+    #[test]
+    fn the_specs_in_eval_sweeps_plan() {
+        for (text, n) in [
+            (super::super::DEFAULT_SPEC, 66),
+            (include_str!("../../sweeps/monte-carlo.toml"), 3000),
+        ] {
+            let spec = Spec::parse(text, "shipped").unwrap();
+            let (_, tasks) = spec.expand(&Config::default()).unwrap();
+            assert_eq!(tasks.len(), n, "{}", spec.name);
+        }
+    }
+}
