@@ -528,8 +528,8 @@ fn bad_specs_and_indices_are_refused_naming_the_field() {
         ),
         (
             "unknown key of the sweep",
-            "nmae = \"ci\"\n".into(),
-            &["unknown field `nmae`"],
+            "title = \"ci\"\n".into(),
+            &["unknown field `title`"],
         ),
         (
             "unknown configuration key",

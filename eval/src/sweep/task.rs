@@ -1,6 +1,6 @@
 //! One task flown in process, its result written atomically to `results/<index>.json`; and
 //! the local runner, which flies the pending tasks of a plan on all cores. A finished task
-//! whose hash still matches is not flown again, so retries, pre-emptions and re-runs are safe.
+//! whose hash still matches is not flown again, so retries, preemptions and re-runs are safe.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
