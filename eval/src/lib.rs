@@ -8,5 +8,6 @@
 pub mod figures;
 pub mod output;
 pub mod sim;
+pub mod suite;
 pub mod sweep;
 pub mod table2;

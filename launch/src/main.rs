@@ -32,6 +32,8 @@ enum Command {
     Table2(Table2Args),
     /// Sweeps, here or on a cluster: plan a spec into a folder, fly its tasks (on all cores, or as a Slurm array), collect the results. With no subcommand: `sweep run` (default: the paper's open questions).
     Sweep(SweepCli),
+    /// Fly every controller over the scenario suite (turbulence, model errors, aggressive trajectories, the rotor profile; eval/sweeps/suite.toml), each over several seeds, on all cores, and print one table.
+    Suite(SuiteArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
     /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog, and floods of commands over the secure transports.
@@ -310,6 +312,22 @@ struct SweepRunArgs {
 }
 
 #[derive(Args)]
+struct SuiteArgs {
+    /// Seeds of each case.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    seeds: usize,
+    /// Cases flown at once (default: one per core).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    jobs: usize,
+    /// The suite's folder (a sweep folder: results, summary.json, figures/, and suite.md, suite.json).
+    #[arg(long, value_name = "DIR", default_value = "out/suite")]
+    out: PathBuf,
+    /// Print suite.json instead of the tables.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 struct SweepTaskArgs {
     /// The sweep folder (its manifest.json).
     dir: PathBuf,
@@ -353,6 +371,7 @@ fn main() -> ExitCode {
         Command::Sim(a) => cmd_sim(a),
         Command::Table2(a) => table2::command(a.config.load(), a.out, a.json),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Suite(a) => cmd_suite(a),
         Command::Run(a) => cmd_run(a),
         Command::Node(a) => cmd_node(a),
         Command::Monitor(a) => skyloop::monitor::monitor(a),
@@ -437,6 +456,18 @@ fn cmd_sweep(a: SweepCli) -> anyhow::Result<()> {
         }
         SweepCommand::Collect(c) => print(sweep::collect::command(&c.dir)?, &c.dir, c.json),
     }
+}
+
+fn cmd_suite(a: SuiteArgs) -> anyhow::Result<()> {
+    let binary = std::env::current_exe().context("finding this skyloop's path")?;
+    let suite = skyloop_eval::suite::run(&a.out, &binary, a.seeds, a.jobs, a.json)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&suite)?);
+    } else {
+        print!("{}", skyloop_eval::suite::markdown(&suite));
+        println!("wrote {}", a.out.display());
+    }
+    Ok(())
 }
 
 fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {

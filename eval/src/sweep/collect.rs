@@ -95,6 +95,10 @@ pub struct Group {
     pub rms_3d_m: Option<Stats>,
     /// Largest 3D error, m.
     pub max_error_m: Option<Stats>,
+    /// Control effort: RMS of the collective thrust, N.
+    pub thrust_rms_n: Option<Stats>,
+    /// Control effort: RMS of ‖Γ‖, N·m.
+    pub torque_rms_nm: Option<Stats>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -161,9 +165,6 @@ impl Row<'_> {
     fn rms(&self) -> Option<f64> {
         self.sound().map(|s| s.rms.xyz)
     }
-    fn max_error(&self) -> Option<f64> {
-        self.sound().map(|s| s.max_error_m)
-    }
     fn sound(&self) -> Option<&skyloop_logger::Summary> {
         (self.result.status == Status::Ok)
             .then_some(self.result.summary.as_ref())
@@ -187,14 +188,22 @@ fn groups<'a>(rows: impl Iterator<Item = &'a Row<'a>> + Clone) -> Vec<Group> {
             for r in &mine {
                 failures.add(r.result.status);
             }
-            let rms: Vec<f64> = mine.iter().filter_map(|r| r.rms()).collect();
-            let max: Vec<f64> = mine.iter().filter_map(|r| r.max_error()).collect();
+            let stats = |f: fn(&skyloop_logger::Summary) -> f64| {
+                Stats::of(
+                    &mine
+                        .iter()
+                        .filter_map(|r| r.sound().map(f))
+                        .collect::<Vec<_>>(),
+                )
+            };
             Group {
                 controller: c.into(),
                 runs: mine.len(),
                 failures,
-                rms_3d_m: Stats::of(&rms),
-                max_error_m: Stats::of(&max),
+                rms_3d_m: stats(|s| s.rms.xyz),
+                max_error_m: stats(|s| s.max_error_m),
+                thrust_rms_n: stats(|s| s.effort.thrust_rms_n),
+                torque_rms_nm: stats(|s| s.effort.torque_rms_nm),
             }
         })
         .collect()

@@ -53,6 +53,10 @@ pub struct Spec {
 #[serde(deny_unknown_fields)]
 pub struct StudySpec {
     pub name: String,
+    /// Fields every task of the study sets (dotted keys), after the sweep's `set`: what makes
+    /// the study a scenario of its own.
+    #[serde(default)]
+    pub set: toml::Table,
     #[serde(default)]
     pub axes: toml::Table,
     #[serde(default)]
@@ -161,6 +165,7 @@ struct Range {
 #[derive(Debug, Clone)]
 struct Study {
     name: String,
+    set: Vec<(String, toml::Value)>,
     axes: Vec<Axis>,
     ranges: Vec<Range>,
     draws: usize,
@@ -391,10 +396,21 @@ fn json(v: &toml::Value) -> serde_json::Value {
     serde_json::to_value(v).expect("a TOML scalar is JSON")
 }
 
+impl StudySpec {
+    /// The configuration the study's tasks share: `base` with the study's `set`.
+    pub fn config(&self, base: &Config) -> anyhow::Result<Config> {
+        let set = flatten(&self.set, "", &|_| false);
+        Ok(base.with_values(&set, &format!("study `{}`, set", self.name))?)
+    }
+}
+
 impl Study {
     fn check(s: &StudySpec, base: &Config) -> anyhow::Result<Self> {
         check_name("study name", &s.name)?;
         let at = |what: &str| format!("study `{}`, {what}", s.name);
+        let set = flatten(&s.set, "", &|_| false);
+        // The axes and ranges are checked on the study's own base.
+        let base = &s.config(base)?;
         let mut axes = Vec::new();
         for (name, v) in flatten(&s.axes, "", &is_generated) {
             let field = at(&format!("axis `{name}`"));
@@ -478,6 +494,7 @@ impl Study {
         }
         Ok(Study {
             name: s.name.clone(),
+            set,
             axes,
             ranges,
             draws: s.draws,
@@ -524,7 +541,7 @@ impl Study {
                     study: self.name.clone(),
                     controller: String::new(),
                     point: BTreeMap::new(),
-                    set: Vec::new(),
+                    set: self.set.clone(),
                 };
                 for (axis, &pick) in self.axes.iter().zip(&picks) {
                     let v = &axis.values[pick];
