@@ -11,7 +11,15 @@ use common::*;
 /// The wind is on from 15 s, so 20 s covers the model error and the turbulence.
 #[test]
 fn lockstep_graph_is_bit_identical_to_the_in_process_run() {
-    for controller in ["iibsmc", "pid", "qism", "rabc", "geometric", "iibsmc-pid"] {
+    for controller in [
+        "iibsmc",
+        "pid",
+        "qism",
+        "rabc",
+        "geometric",
+        "iibsmc-pid",
+        "indi",
+    ] {
         let vehicle = format!("hash{}", controller.replace('-', ""));
         let dir = run_dir(&vehicle);
         let graph = json(

@@ -209,7 +209,7 @@ struct ConfigArgs {
 
 #[derive(Args)]
 struct SimArgs {
-    /// iibsmc, pid, qism, rabc, geometric or iibsmc-pid.
+    /// iibsmc, pid, qism, rabc, geometric, iibsmc-pid or indi.
     #[arg(long, default_value = "iibsmc")]
     controller: String,
     #[command(flatten)]

@@ -11,8 +11,10 @@
 
 pub mod baselines;
 pub mod failsafe;
+pub mod filter;
 pub mod ii_attitude;
 pub mod iibsmc;
+pub mod indi;
 pub mod node;
 pub mod process;
 pub mod quat;
@@ -143,6 +145,10 @@ pub fn build(kind: ControllerKind, gains: &Controllers) -> Controller {
         ControllerKind::Geometric => Controller {
             position: Box::new(geometric::GeometricPosition::new(&gains.geometric)),
             attitude: Box::new(geometric::GeometricAttitude::new(&gains.geometric)),
+        },
+        ControllerKind::Indi => Controller {
+            position: Box::new(indi::IndiPosition::new(&gains.indi)),
+            attitude: Box::new(indi::IndiAttitude::new(&gains.indi)),
         },
     }
 }

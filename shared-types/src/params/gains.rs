@@ -1,6 +1,6 @@
 use serde::{Deserialize, Serialize};
 
-use super::{GeometricGains, PidGains, QismGains, RabcGains, Validate, check};
+use super::{GeometricGains, IndiGains, PidGains, QismGains, RabcGains, Validate, check};
 use crate::ConfigError;
 
 /// The controllers skyloop can fly, by the names the command line and the reports use.
@@ -20,16 +20,19 @@ pub enum ControllerKind {
     /// The linear PID that I&I-BSMC's position law equals inside its boundary layer,
     /// with the same I&I attitude law: it shows what the gains alone achieve.
     IibsmcPid,
+    /// Incremental nonlinear dynamic inversion for position and attitude.
+    Indi,
 }
 
 impl ControllerKind {
-    pub const ALL: [ControllerKind; 6] = [
+    pub const ALL: [ControllerKind; 7] = [
         Self::Iibsmc,
         Self::Pid,
         Self::Qism,
         Self::Rabc,
         Self::Geometric,
         Self::IibsmcPid,
+        Self::Indi,
     ];
 
     pub fn name(self) -> &'static str {
@@ -40,6 +43,7 @@ impl ControllerKind {
             Self::Rabc => "rabc",
             Self::Geometric => "geometric",
             Self::IibsmcPid => "iibsmc-pid",
+            Self::Indi => "indi",
         }
     }
 }
@@ -163,6 +167,7 @@ pub struct Controllers {
     pub qism: QismGains,
     pub rabc: RabcGains,
     pub geometric: GeometricGains,
+    pub indi: IndiGains,
 }
 
 impl Validate for IiBsmcGains {
@@ -190,6 +195,7 @@ impl Validate for Controllers {
         self.pid.validate(&format!("{path}.pid"))?;
         self.qism.validate(&format!("{path}.qism"))?;
         self.rabc.validate(&format!("{path}.rabc"))?;
-        self.geometric.validate(&format!("{path}.geometric"))
+        self.geometric.validate(&format!("{path}.geometric"))?;
+        self.indi.validate(&format!("{path}.indi"))
     }
 }

@@ -1,0 +1,242 @@
+//! Incremental nonlinear dynamic inversion (INDI) for attitude (Smeur, Chu & de Croon 2016)
+//! and position (Smeur, de Croon & Chu 2018), with the reference's acceleration fed forward
+//! and the desired attitude from the thrust vector (differential flatness, Tal & Karaman 2018).
+//!
+//! Each loop asks for an acceleration ν and changes its last command by what is missing: the
+//! torque `Γ = Γ_f + Ĵ (ν_ω − ω̇_f)` and the specific thrust vector `u = u_f + (ν_a − a_f)`,
+//! where ω̇_f and a_f are the measured angular and linear accelerations and Γ_f, u_f the
+//! commands that produced them, all through one Butterworth filter. Whatever the model leaves
+//! out (wind, drag, a wrong mass or inertia) is in the measured acceleration, so it is
+//! cancelled within the filter's bandwidth without an estimator: the law needs the
+//! accelerations and a model of its actuators instead. Here the accelerations are the
+//! derivatives of the measured velocity and body rate. Gains: `docs/tuning.md`, "INDI".
+
+use nalgebra::{UnitQuaternion, Vector3};
+use skyloop_types::IndiGains;
+
+use crate::filter::Butterworth2;
+use crate::quat::angle_error;
+use crate::reference_attitude::desired_attitude;
+use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+
+/// The command as the actuators have applied it: a first-order lag of time constant `tau`.
+fn lag(applied: Vector3<f64>, command: Vector3<f64>, tau: f64, dt: f64) -> Vector3<f64> {
+    applied + (command - applied) * (dt / (tau + dt))
+}
+
+/// The measured acceleration (a filtered derivative) and the command that caused it (the
+/// same filter), side by side.
+struct Increment {
+    previous: Option<Vector3<f64>>,
+    measured: Butterworth2,
+    applied: Vector3<f64>,
+    command: Butterworth2,
+}
+
+impl Increment {
+    fn new(cutoff_hz: f64, command: Vector3<f64>) -> Self {
+        Self {
+            previous: None,
+            measured: Butterworth2::new(cutoff_hz, Vector3::zeros()),
+            applied: command,
+            command: Butterworth2::new(cutoff_hz, command),
+        }
+    }
+
+    /// `(acceleration, command)` filtered, from the rate `x` now and the command `last` that
+    /// acted since the previous step.
+    fn step(
+        &mut self,
+        x: Vector3<f64>,
+        last: Vector3<f64>,
+        tau: f64,
+        dt: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let raw = self.previous.map_or(Vector3::zeros(), |p| (x - p) / dt);
+        self.previous = Some(x);
+        self.applied = lag(self.applied, last, tau, dt);
+        (
+            self.measured.step(raw, dt),
+            self.command.step(self.applied, dt),
+        )
+    }
+}
+
+pub struct IndiPosition {
+    gains: IndiGains,
+    increment: Increment,
+    /// The specific thrust vector last commanded along the body axis it acted on, m/s².
+    last: Option<Vector3<f64>>,
+}
+
+impl IndiPosition {
+    pub fn new(gains: &IndiGains) -> Self {
+        Self {
+            gains: gains.clone(),
+            increment: Increment::new(gains.filter_cutoff_hz, Vector3::zeros()),
+            last: None,
+        }
+    }
+}
+
+impl crate::PositionLaw for IndiPosition {
+    fn step(&mut self, state: &State, r: &Reference, model: &Model, dt: f64) -> PositionOutput {
+        let g = &self.gains;
+        let hover = Vector3::z() * model.gravity;
+        if self.last.is_none() {
+            // Start as if hovering: no filter transient at take-over.
+            self.increment = Increment::new(g.filter_cutoff_hz, hover);
+        }
+        let last = self.last.unwrap_or(hover);
+        let (a_f, u_f) = self
+            .increment
+            .step(state.v, last, g.actuator_time_constant_s, dt);
+        let (kp, kd) = (Vector3::from(g.position_kp), Vector3::from(g.position_kd));
+        let nu = r.a + kp.component_mul(&(r.p - state.p)) + kd.component_mul(&(r.v - state.v));
+        let u = u_f + (nu - a_f);
+        let (q_d, thrust) = desired_attitude(&u, r.yaw, model.mass);
+        // The thrust acts along the body axis the vehicle has, not the one it was asked for.
+        self.last = Some(state.q * Vector3::z() * (thrust / model.mass));
+        PositionOutput {
+            thrust,
+            q_d,
+            omega_d: Vector3::zeros(),
+            accel_cmd: u,
+            // What the increment cancels: the measured acceleration the thrust and gravity
+            // do not explain.
+            delta_hat: a_f + hover - u_f,
+            sliding_surface: Vector3::zeros(),
+        }
+    }
+}
+
+pub struct IndiAttitude {
+    gains: IndiGains,
+    increment: Increment,
+    last: Vector3<f64>,
+}
+
+impl IndiAttitude {
+    pub fn new(gains: &IndiGains) -> Self {
+        Self {
+            gains: gains.clone(),
+            increment: Increment::new(gains.filter_cutoff_hz, Vector3::zeros()),
+            last: Vector3::zeros(),
+        }
+    }
+}
+
+impl crate::AttitudeLaw for IndiAttitude {
+    fn step(
+        &mut self,
+        state: &State,
+        q_d: &UnitQuaternion<f64>,
+        omega_d: &Vector3<f64>,
+        model: &Model,
+        dt: f64,
+    ) -> AttitudeOutput {
+        let g = &self.gains;
+        let (alpha_f, torque_f) =
+            self.increment
+                .step(state.omega, self.last, g.actuator_time_constant_s, dt);
+        let e = angle_error(q_d, &state.q, &state.omega, omega_d);
+        let (kp, kd) = (Vector3::from(g.attitude_kp), Vector3::from(g.attitude_kd));
+        let nu = -kp.component_mul(&e.theta) - kd.component_mul(&e.rate);
+        let torque = torque_f + model.inertia.component_mul(&(nu - alpha_f));
+        self.last = torque;
+        AttitudeOutput {
+            torque,
+            delta_hat: torque_f - model.inertia.component_mul(&alpha_f),
+            error: e.q.imag(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PositionLaw as _;
+    use crate::baselines::pid::rig::cubic_poles;
+    use crate::tuning::{attitude_targets, position_targets, table_i};
+
+    /// The tracking pair of each loop is the tuning rule's target without its slow root.
+    #[test]
+    fn the_gains_are_the_targets_quadratic_factor() {
+        let g = IndiGains::default();
+        let (ii, j) = table_i();
+        let quadratic = |t: &crate::tuning::Cubic| {
+            let slow = cubic_poles(t)
+                .into_iter()
+                .filter(|p| p.im.abs() < 1e-9)
+                .min_by(|a, b| a.re.abs().total_cmp(&b.re.abs()))
+                .expect("a real root")
+                .re;
+            // s³ + a2 s² + a1 s + a0 = (s − slow)(s² + b1 s + b0)
+            let b1 = t.a2 + slow;
+            (t.a1 + slow * b1, b1)
+        };
+        for i in 0..3 {
+            let (kp, kd) = quadratic(&position_targets(&ii.position)[i]);
+            assert!((kp - g.position_kp[i]).abs() < 1e-9 && (kd - g.position_kd[i]).abs() < 1e-9);
+            let (kp, kd) = quadratic(&attitude_targets(&ii.attitude, &j)[i]);
+            assert!((kp - g.attitude_kp[i]).abs() < 1e-9 && (kd - g.attitude_kd[i]).abs() < 1e-9);
+        }
+    }
+
+    /// A point mass whose thrust goes where it is asked (an ideal attitude loop), with a wrong
+    /// mass, and a 2 m/s² step of disturbance at 1 s. The increment turns the disturbance into
+    /// (1 − H) d, H the filter: a pulse of velocity of area d (√2/ω_c + dt) (the step response
+    /// of a second-order Butterworth falls short by ∫(1 − h) = 2ζ/ω_c, plus one step of delay),
+    /// which the tracking pair (ω_n = 2.5 rad/s) turns into at most that over ω_n of position.
+    /// A PD alone would hold d/kp = 0.32 m.
+    #[test]
+    fn a_step_of_disturbance_is_rejected_within_the_filters_time() {
+        let g = IndiGains::default();
+        let mut law = IndiPosition::new(&g);
+        let (m, dt, grav) = (0.65, 1e-3, 9.81);
+        let believed = Model {
+            mass: 0.8 * m,
+            inertia: Vector3::repeat(0.01),
+            gravity: grav,
+        };
+        let d = Vector3::new(2.0, 0.0, 0.0);
+        let (mut p, mut v) = (Vector3::zeros(), Vector3::zeros());
+        let r = Reference {
+            p: Vector3::zeros(),
+            v: Vector3::zeros(),
+            a: Vector3::zeros(),
+            yaw: 0.0,
+        };
+        let (mut peak, mut late): (f64, f64) = (0.0, 0.0);
+        let mut q = UnitQuaternion::identity();
+        for k in 0..8000 {
+            let t = k as f64 * dt;
+            let out = law.step(
+                &State {
+                    p,
+                    v,
+                    q,
+                    omega: Vector3::zeros(),
+                },
+                &r,
+                &believed,
+                dt,
+            );
+            q = out.q_d;
+            let dist = if t >= 1.0 { d } else { Vector3::zeros() };
+            let a = q * Vector3::z() * (out.thrust / m) - Vector3::z() * grav + dist;
+            v += a * dt;
+            p += v * dt;
+            if t > 1.0 {
+                peak = peak.max(p.norm());
+            }
+            if t > 6.0 {
+                late = late.max(p.norm());
+            }
+        }
+        let omega_c = std::f64::consts::TAU * g.filter_cutoff_hz;
+        let bound = d.norm() * (std::f64::consts::SQRT_2 / omega_c + dt) / 2.499;
+        assert!(peak < bound, "peak {peak} m, bound {bound} m");
+        assert!(late < 1e-4, "still {late} m off after 5 s");
+    }
+}
