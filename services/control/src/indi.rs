@@ -67,6 +67,8 @@ pub struct IndiPosition {
     increment: Increment,
     /// The specific thrust vector last commanded along the body axis it acted on, m/s².
     last: Option<Vector3<f64>>,
+    /// The reference's acceleration at the previous step, for its jerk.
+    last_reference_accel: Option<Vector3<f64>>,
 }
 
 impl IndiPosition {
@@ -75,6 +77,7 @@ impl IndiPosition {
             gains: gains.clone(),
             increment: Increment::new(gains.filter_cutoff_hz, Vector3::zeros()),
             last: None,
+            last_reference_accel: None,
         }
     }
 }
@@ -97,10 +100,24 @@ impl crate::PositionLaw for IndiPosition {
         let (q_d, thrust) = desired_attitude(&u, r.yaw, model.mass);
         // The thrust acts along the body axis the vehicle has, not the one it was asked for.
         self.last = Some(state.q * Vector3::z() * (thrust / model.mass));
+        // Differential flatness: the thrust axis turns as the reference's jerk turns u, and
+        // the body rate that turns it is fed forward (in the desired axes; constant heading).
+        let jerk = self
+            .last_reference_accel
+            .map_or(Vector3::zeros(), |a| (r.a - a) / dt);
+        self.last_reference_accel = Some(r.a);
+        let omega_d = match u.try_normalize(1e-9) {
+            Some(z) => {
+                let z_dot = (jerk - z * z.dot(&jerk)) / u.norm();
+                let (x_d, y_d) = (q_d * Vector3::x(), q_d * Vector3::y());
+                Vector3::new(-z_dot.dot(&y_d), z_dot.dot(&x_d), 0.0)
+            }
+            None => Vector3::zeros(),
+        };
         PositionOutput {
             thrust,
             q_d,
-            omega_d: Vector3::zeros(),
+            omega_d,
             accel_cmd: u,
             // What the increment cancels: the measured acceleration the thrust and gravity
             // do not explain.
