@@ -632,3 +632,63 @@ fn bad_specs_and_indices_are_refused_naming_the_field() {
     assert!(err.contains("--count 0"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `skyloop suite` with one seed: every scenario of the suite, every law, the peak reference
+/// accelerations it states (the 1 g trajectories: 2 m and 4.2 s a lap of the figure-eight,
+/// whose peak is 2.125 R ω² for the lemniscate of Gerono, ≈ 9.5 m/s² after the mission's
+/// ramp; 2 m and 3 s of the circle, R ω² = 8.77 m/s² plus the ramp's), and the table.
+#[test]
+fn the_suite_flies_every_law_over_every_scenario() {
+    let dir = scratch("suite");
+    let out = skyloop()
+        .args(["suite", "--seeds", "1", "--json", "--out", s(&dir)])
+        .output()
+        .unwrap();
+    let suite: Value = serde_json::from_str(&ok(out, "suite")).unwrap();
+    let scenarios = suite["scenarios"].as_array().unwrap();
+    let names: Vec<&str> = scenarios
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "paper",
+            "moderate",
+            "severe",
+            "mass_minus_30",
+            "mass_plus_30",
+            "inertia_minus_30",
+            "figure-eight",
+            "circle",
+            "rotors"
+        ]
+    );
+    let peak = |n: &str| {
+        scenarios[names.iter().position(|x| *x == n).unwrap()]["peak_accel_mps2"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(
+        (9.0..10.0).contains(&peak("figure-eight")),
+        "{}",
+        peak("figure-eight")
+    );
+    assert!((8.77..9.5).contains(&peak("circle")), "{}", peak("circle"));
+    assert!(peak("paper") < 0.1);
+    let rows = suite["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 9 * 7);
+    for r in rows {
+        // INDI's known failure (docs/results.md, "Scenario suite"): its increments wind up
+        // when the rotor profile's motors clamp.
+        if r["scenario"] == "rotors" && r["controller"] == "indi" {
+            continue;
+        }
+        assert_eq!(r["failures"], 0, "{r}");
+        assert!(r["rms_3d_m"].as_f64().unwrap() < 1.0, "{r}");
+    }
+    let md = std::fs::read_to_string(dir.join("suite.md")).unwrap();
+    assert!(md.contains("| figure-eight | 9.5"), "{md}");
+    assert!(read(&dir.join("figures/suite.png")).starts_with(b"\x89PNG"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -121,9 +121,9 @@ fn cell(v: Option<f64>, digits: usize) -> String {
 
 /// The long table (every law on every scenario), then the matrix of mean 3D RMS.
 pub fn markdown(s: &Suite) -> String {
-    let mut out = format!(
+    let mut out = String::from(
         "| scenario | law | runs | failed | 3D RMS mean (m) | × best | max error (m) | thrust RMS (N) | torque RMS (N·m) |\n\
-         |---|---|---|---|---|---|---|---|---|\n"
+         |---|---|---|---|---|---|---|---|---|\n",
     );
     for r in &s.rows {
         out += &format!(

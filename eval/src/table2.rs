@@ -162,7 +162,7 @@ pub fn markdown(t: &Table) -> String {
         }
     );
     let ii = by("iibsmc");
-    for other in ["pid", "qism", "rabc", "geometric", "iibsmc-pid"] {
+    for other in ["pid", "qism", "rabc", "geometric", "iibsmc-pid", "indi"] {
         s += &format!("- {other}: {:.2}x the 3D RMS of iibsmc\n", by(other) / ii);
     }
     s += &format!("\nReading: {}\n", t.reading);
