@@ -209,16 +209,12 @@ fn groups<'a>(rows: impl Iterator<Item = &'a Row<'a>> + Clone) -> Vec<Group> {
         .collect()
 }
 
-fn as_number(v: &serde_json::Value) -> Option<f64> {
-    v.as_f64()
-}
-
 fn axis_summary(rows: &[&Row], axis: &str, drawn: bool) -> AxisSummary {
     let mut values = Vec::new();
     if drawn {
         let xs: Vec<f64> = rows
             .iter()
-            .filter_map(|r| r.point.get(axis).and_then(as_number))
+            .filter_map(|r| r.point.get(axis).and_then(serde_json::Value::as_f64))
             .collect();
         let (lo, hi) = xs
             .iter()
@@ -238,7 +234,7 @@ fn axis_summary(rows: &[&Row], axis: &str, drawn: bool) -> AxisSummary {
             let in_bin = rows.iter().copied().filter(|r| {
                 r.point
                     .get(axis)
-                    .and_then(as_number)
+                    .and_then(serde_json::Value::as_f64)
                     .is_some_and(|x| bin_of(x) == b)
             });
             let edge = |k: usize| lo + k as f64 * width;
@@ -303,18 +299,25 @@ fn read_rows<'m>(m: &'m Manifest, dir: &Path) -> anyhow::Result<(Vec<Row<'m>>, V
         });
     }
     if !stale.is_empty() {
-        let shown: Vec<String> = stale.iter().take(10).map(usize::to_string).collect();
         bail!(
-            "{} results in {} were flown for another plan (the manifest changed under them): tasks {}{}; \
+            "{} results in {} were flown for another plan (the manifest changed under them): tasks {}; \
              fly them again (`skyloop sweep task {} --index I`, or `skyloop sweep run`) or plan into a new folder",
             stale.len(),
             dir.display(),
-            shown.join(", "),
-            if stale.len() > 10 { ", …" } else { "" },
+            first_of(&stale, 10),
             dir.display()
         );
     }
     Ok((rows, missing))
+}
+
+/// The first `n` task indices, and `…` if there are more.
+pub(super) fn first_of(indices: &[usize], n: usize) -> String {
+    let mut shown: Vec<String> = indices.iter().take(n).map(usize::to_string).collect();
+    if indices.len() > n {
+        shown.push("…".into());
+    }
+    shown.join(", ")
 }
 
 fn summarize<'m>(

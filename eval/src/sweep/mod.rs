@@ -112,12 +112,10 @@ pub fn plan_text(m: &Manifest, dir: &Path) -> String {
 pub fn summary_text(s: &SweepSummary, t: &Timing, dir: &Path) -> String {
     let mut out = collect::markdown(s);
     if !s.missing.is_empty() {
-        let shown: Vec<String> = s.missing.iter().take(20).map(usize::to_string).collect();
         out += &format!(
-            "missing: {} tasks without a result: {}{}\n",
+            "missing: {} tasks without a result: {}\n",
             s.missing.len(),
-            shown.join(", "),
-            if s.missing.len() > 20 { ", …" } else { "" }
+            collect::first_of(&s.missing, 20)
         );
     }
     if let Some(w) = &t.task_wall_s {

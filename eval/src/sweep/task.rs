@@ -104,18 +104,19 @@ pub fn fly(m: &Manifest, index: usize) -> anyhow::Result<TaskResult> {
     Ok(result(status, reason, Some(summary)))
 }
 
-/// Flies `index` unless its result is up to date, and writes the result. True if it flew.
-pub fn run_one(m: &Manifest, dir: &Path, index: usize) -> anyhow::Result<bool> {
+/// Flies `index` unless its result is up to date, and writes the result. The result if it
+/// flew, `None` if it was up to date.
+pub fn run_one(m: &Manifest, dir: &Path, index: usize) -> anyhow::Result<Option<TaskResult>> {
     m.task(index)?;
     if up_to_date(m, dir, index) {
-        return Ok(false);
+        return Ok(None);
     }
     let r = fly(m, index)?;
     write_atomic(
         &result_path(dir, index),
         serde_json::to_string_pretty(&r)?.as_bytes(),
     )?;
-    Ok(true)
+    Ok(Some(r))
 }
 
 /// `skyloop sweep task`: tasks `first .. first + count` (clipped to the plan) of the sweep in
@@ -150,11 +151,9 @@ pub fn command(
             t.planned.controller,
             point_text(&t.planned)
         );
-        if run_one(&m, dir, index)? {
-            let r = read_result(dir, index).expect("just written");
-            println!("{what}: {}", r.status.name());
-        } else {
-            println!("{what}: up to date");
+        match run_one(&m, dir, index)? {
+            Some(r) => println!("{what}: {}", r.status.name()),
+            None => println!("{what}: up to date"),
         }
     }
     Ok(())
@@ -175,10 +174,9 @@ pub fn run_pending(m: &Manifest, dir: &Path, jobs: usize, quiet: bool) -> anyhow
         for _ in 0..workers {
             scope.spawn(|| {
                 while let Some(&i) = pending.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    match run_one(m, dir, i).and_then(|_| {
-                        read_result(dir, i).ok_or_else(|| anyhow::anyhow!("result {i} vanished"))
-                    }) {
-                        Ok(r) if r.status != Status::Ok => {
+                    // Pending tasks were not up to date: each flies and has a result.
+                    match run_one(m, dir, i) {
+                        Ok(Some(r)) if r.status != Status::Ok => {
                             let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
                             bar.set_message(format!("{n} failed"));
                         }
