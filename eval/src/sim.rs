@@ -8,12 +8,16 @@ use anyhow::Context;
 
 use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
-use skyloop_types::{Config, ControllerKind, ControllerStatus, tick_time};
+use skyloop_types::{
+    Config, ControllerKind, ControllerStatus, Measurement, VehicleState, tick_time,
+};
 
-use skyloop_control::node::{AttitudeInput, PositionInput, controller_nodes};
+use skyloop_control::node::{
+    AttitudeInput, AttitudeNode, PositionInput, PositionNode, controller_nodes,
+};
 use skyloop_logger::reading;
 use skyloop_mission::node::MissionNode;
-use skyloop_plant::node::{PlantInput, PlantNode};
+use skyloop_plant::node::PlantNode;
 use skyloop_runtime::node::{Clock, Node};
 use skyloop_wind::node::WindNode;
 
@@ -48,77 +52,120 @@ impl SimResult {
 pub fn run(
     cfg: &Config,
     kind: ControllerKind,
-    mut progress: impl FnMut(f64),
+    progress: impl FnMut(f64),
 ) -> anyhow::Result<SimResult> {
+    let mut results = run_fleet(cfg, &[kind], progress)?;
+    Ok(results.pop().expect("one result per law"))
+}
+
+/// One law's flight in a fleet: its controllers, what it has measured, and its latest plant output.
+struct Flight {
+    kind: ControllerKind,
+    position: PositionNode,
+    attitude: AttitudeNode,
+    metrics: Metrics,
+    trace: Trace,
+    out: (VehicleState, Option<Measurement>),
+}
+
+/// Runs every law of `kinds` on the scenario of `cfg` at once, in the order of `kinds`: each
+/// flies its own copy of the vehicle in one plant world ([`PlantNode::fleet`]), in the same wind
+/// and on the same mission, and gets bit for bit the result [`run`] gives it alone. A fleet
+/// shares the physics engine's per-step cost, which for one vehicle is most of a run. Each
+/// summary's `wall_s` is the fleet's wall time over its size, a law's share of the cost.
+pub fn run_fleet(
+    cfg: &Config,
+    kinds: &[ControllerKind],
+    mut progress: impl FnMut(f64),
+) -> anyhow::Result<Vec<SimResult>> {
     let started = Instant::now();
     let dt = cfg.scenario.dt_s;
     let steps = cfg.scenario.steps();
     let trace_every = ((1.0 / (TRACE_RATE_HZ * dt)).round() as u64).max(1);
     let progress_every = (steps / 100).max(1);
 
-    let mut plant = PlantNode::new(cfg)?;
+    let mut plant = PlantNode::fleet(cfg, kinds.len())?;
     let mut wind = WindNode::new(cfg);
     let mut mission = MissionNode::new(cfg);
-    let (mut position, mut attitude) = controller_nodes(cfg, kind);
-    let mut metrics = Metrics::new(cfg.scenario.rms_window_start_s);
-    let mut trace = Trace {
-        controller: kind.name().to_string(),
-        rows: Vec::with_capacity((steps / trace_every + 1) as usize),
-    };
+    let mut flights: Vec<Flight> = kinds
+        .iter()
+        .enumerate()
+        .map(|(i, &kind)| {
+            let (position, attitude) = controller_nodes(cfg, kind);
+            Flight {
+                kind,
+                position,
+                attitude,
+                metrics: Metrics::new(cfg.scenario.rms_window_start_s),
+                trace: Trace {
+                    controller: kind.name().to_string(),
+                    rows: Vec::with_capacity((steps / trace_every + 1) as usize),
+                },
+                out: plant.output_of(i),
+            }
+        })
+        .collect();
 
-    let mut out = plant.output();
+    let mut cmds = Vec::with_capacity(kinds.len());
     for seq in 0..steps {
         let clock = Clock::tick(seq, dt);
-        let (state, measured) = out;
         let w = wind.step(&clock, &());
         let reference = mission.step(&clock, &Vec::new());
-        let (setpoint, mut status) = position.step(
-            &clock,
-            &PositionInput {
-                state,
-                measured,
-                reference: Some(reference),
-            },
-        );
-        let (cmd, attitude_status) = attitude.step(
-            &clock,
-            &AttitudeInput {
-                state,
-                measured,
-                setpoint: Some(setpoint),
-            },
-        );
-        status.delta_r_hat = attitude_status.delta_r_hat;
-        status.attitude_error = attitude_status.attitude_error;
         let t = clock.t_s();
-        metrics.add(t, state.p, reference.p, cmd.thrust, cmd.torque);
-        if seq % trace_every == 0 {
-            trace.rows.push(trace_row(
-                t, &state, &reference, &setpoint, &cmd, &status, &w,
-            ));
+        cmds.clear();
+        for f in &mut flights {
+            let (state, measured) = f.out;
+            let (setpoint, mut status) = f.position.step(
+                &clock,
+                &PositionInput {
+                    state,
+                    measured,
+                    reference: Some(reference),
+                },
+            );
+            let (cmd, attitude_status) = f.attitude.step(
+                &clock,
+                &AttitudeInput {
+                    state,
+                    measured,
+                    setpoint: Some(setpoint),
+                },
+            );
+            status.delta_r_hat = attitude_status.delta_r_hat;
+            status.attitude_error = attitude_status.attitude_error;
+            f.metrics
+                .add(t, state.p, reference.p, cmd.thrust, cmd.torque);
+            if seq % trace_every == 0 {
+                f.trace.rows.push(trace_row(
+                    t, &state, &reference, &setpoint, &cmd, &status, &w,
+                ));
+            }
+            cmds.push(cmd);
         }
         if seq % progress_every == 0 {
             progress(seq as f64 / steps as f64);
         }
-        out = plant.step(
-            &clock,
-            &PlantInput {
-                actuator: Some(cmd),
-                wind: Some(w),
-            },
-        );
+        plant.apply_fleet(&cmds, &w);
+        for (i, f) in flights.iter_mut().enumerate() {
+            f.out = plant.output_of(i);
+        }
     }
     progress(1.0);
-    let final_state = out.0;
-    let summary = metrics.summary(
-        kind.name(),
-        cfg.seed,
-        tick_time(steps, dt),
-        started.elapsed().as_secs_f64(),
-        &final_state,
-        reading(cfg),
-    );
-    Ok(SimResult { summary, trace })
+    let wall_s = started.elapsed().as_secs_f64() / kinds.len() as f64;
+    Ok(flights
+        .into_iter()
+        .map(|f| SimResult {
+            summary: f.metrics.summary(
+                f.kind.name(),
+                cfg.seed,
+                tick_time(steps, dt),
+                wall_s,
+                &f.out.0,
+                reading(cfg),
+            ),
+            trace: f.trace,
+        })
+        .collect())
 }
 
 fn trace_row(
@@ -153,7 +200,20 @@ pub struct Job {
     pub kind: ControllerKind,
 }
 
-/// Runs the jobs on all cores, with one progress bar each, and returns results in job order.
+/// The fleets `cfgs` fly as: the indices of each distinct configuration, in first-seen order.
+pub fn fleets<'c>(cfgs: impl IntoIterator<Item = &'c Config>) -> Vec<Vec<usize>> {
+    let mut fleets: Vec<(&Config, Vec<usize>)> = Vec::new();
+    for (i, cfg) in cfgs.into_iter().enumerate() {
+        match fleets.iter_mut().find(|(c, _)| *c == cfg) {
+            Some((_, members)) => members.push(i),
+            None => fleets.push((cfg, vec![i])),
+        }
+    }
+    fleets.into_iter().map(|(_, members)| members).collect()
+}
+
+/// Runs the jobs on all cores, those on the same configuration as one fleet ([`run_fleet`]),
+/// with one progress bar a fleet, and returns results in job order.
 pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicUsize, Ordering};
@@ -161,32 +221,89 @@ pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> 
     if quiet {
         bars.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
+    let fleets = fleets(jobs.iter().map(|j| &j.cfg));
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
-        .min(jobs.len().max(1));
+        .min(fleets.len().max(1));
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<SimResult>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    let flown: Mutex<Vec<Option<anyhow::Result<Vec<SimResult>>>>> =
+        Mutex::new((0..fleets.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(job) = jobs.get(i) else { break };
-                    let bar = bars.add(crate::output::progress_bar(&job.label, quiet));
-                    let r = run(&job.cfg, job.kind, |f| {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(fleet) = fleets.get(k) else { break };
+                    let labels: Vec<&str> = fleet.iter().map(|&i| jobs[i].label.as_str()).collect();
+                    let bar = bars.add(crate::output::progress_bar(&labels.join(", "), quiet));
+                    let kinds: Vec<ControllerKind> = fleet.iter().map(|&i| jobs[i].kind).collect();
+                    let r = run_fleet(&jobs[fleet[0]].cfg, &kinds, |f| {
                         bar.set_position((f * 1000.0) as u64)
                     });
                     bar.finish_and_clear();
-                    results.lock().expect("no panics while locked")[i] = Some(r);
+                    flown.lock().expect("no panics while locked")[k] = Some(r);
                 }
             });
         }
     });
-    results
-        .into_inner()
-        .expect("no panics while locked")
+    let mut results: Vec<Option<SimResult>> = (0..jobs.len()).map(|_| None).collect();
+    let flown = flown.into_inner().expect("no panics while locked");
+    for (fleet, r) in fleets.iter().zip(flown) {
+        for (&i, r) in fleet.iter().zip(r.expect("every fleet flew")?) {
+            results[i] = Some(r);
+        }
+    }
+    Ok(results
         .into_iter()
         .map(|r| r.expect("every job ran"))
-        .collect()
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_fleet_gives_each_law_its_solo_result() {
+        // Sensors on and the rotor profile: each vehicle's noise and motors are its own.
+        let mut cfg = Config::default();
+        cfg.scenario.duration_s = 20.0;
+        cfg.sensors.preset = "gnss-imu".parse().unwrap();
+        cfg.vehicle.rotors.enabled = true;
+        let kinds = [
+            ControllerKind::Indi,
+            ControllerKind::Iibsmc,
+            ControllerKind::Pid,
+        ];
+        let fleet = run_fleet(&cfg, &kinds, |_| {}).unwrap();
+        assert_eq!(fleet.len(), kinds.len());
+        let hashes: Vec<&str> = fleet
+            .iter()
+            .map(|r| r.summary.final_state_hash.as_str())
+            .collect();
+        for (r, &kind) in fleet.iter().zip(&kinds) {
+            let alone = run(&cfg, kind, |_| {}).unwrap();
+            assert_eq!(r.summary.controller, kind.name());
+            let mut a = alone.summary.clone();
+            a.wall_s = r.summary.wall_s;
+            assert_eq!(r.summary, a, "{}", kind.name());
+            assert_eq!(r.trace.to_csv(), alone.trace.to_csv(), "{}", kind.name());
+        }
+        // The laws flew differently: the fleet did not hand one flight to all.
+        assert!(
+            hashes[0] != hashes[1] && hashes[1] != hashes[2],
+            "{hashes:?}"
+        );
+    }
+
+    #[test]
+    fn fleets_group_equal_configurations_in_first_seen_order() {
+        let a = Config::default();
+        let mut b = Config::default();
+        b.seed += 1;
+        assert_eq!(
+            fleets([&a, &b, &a, &b, &b]),
+            vec![vec![0, 2], vec![1, 3, 4]]
+        );
+    }
 }

@@ -1,5 +1,6 @@
-//! One task flown in process, its result written atomically to `results/<index>.json`; and
-//! the local runner, which flies the pending tasks of a plan on all cores. A finished task
+//! Tasks flown in process, those on one configuration together as a fleet (`sim::run_fleet`),
+//! each result written atomically to `results/<index>.json`; and the local runner, which flies
+//! the pending tasks of a plan on all cores. A finished task
 //! whose hash still matches is not flown again, so retries, preemptions and re-runs are safe.
 
 use std::path::{Path, PathBuf};
@@ -10,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use skyloop_logger::Summary;
 use skyloop_types::ControllerKind;
 
-use super::manifest::{Manifest, RESULTS, point_text, write_atomic};
+use super::manifest::{Manifest, RESULTS, Task, point_text, write_atomic};
 use crate::output::non_finite_error;
 
 /// How a task ended. Every one but `Ok` is a failure that `collect` counts.
@@ -66,57 +67,90 @@ fn up_to_date(m: &Manifest, dir: &Path, index: usize) -> bool {
     read_result(dir, index).is_some_and(|r| r.hash == m.tasks[index].hash)
 }
 
-/// Flies task `index` of `m` (no I/O).
-pub fn fly(m: &Manifest, index: usize) -> anyhow::Result<TaskResult> {
-    let task = m.task(index)?;
-    let kind: ControllerKind = task.planned.controller.parse()?;
-    let cfg = m.config(index)?;
-    let result = |status, reason, summary| TaskResult {
-        index,
+/// Flies the tasks `fleet` of `m`, which share one configuration, as one fleet (no I/O):
+/// each result is the one the task gets flown alone.
+pub fn fly(m: &Manifest, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
+    let tasks = fleet
+        .iter()
+        .map(|&i| m.task(i))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let kinds = tasks
+        .iter()
+        .map(|t| t.planned.controller.parse())
+        .collect::<Result<Vec<ControllerKind>, _>>()?;
+    let cfg = m.config(fleet[0])?;
+    let result = |task: &Task, status, reason, summary| TaskResult {
+        index: task.index,
         hash: task.hash.clone(),
         status,
         reason,
         summary,
     };
     if let Err(e) = skyloop_mission::feasibility::check(&cfg) {
-        return Ok(result(Status::Infeasible, Some(e.to_string()), None));
+        let why = e.to_string();
+        return Ok(tasks
+            .iter()
+            .map(|t| result(t, Status::Infeasible, Some(why.clone()), None))
+            .collect());
     }
-    let summary = crate::sim::run(&cfg, kind, |_| {})?.summary;
+    let flown = crate::sim::run_fleet(&cfg, &kinds, |_| {})?;
     let limit = m.failure.diverged_max_error_m;
-    let (status, reason) = if let Some(e) = non_finite_error(&summary) {
-        (Status::Nan, Some(e))
-    } else if !(summary.rms.xyz.is_finite() && summary.max_error_m.is_finite()) {
-        (
-            Status::Nan,
-            Some("the tracking error was not finite".into()),
-        )
-    } else if summary.max_error_m > limit {
-        (
-            Status::Diverged,
-            Some(format!(
-                "largest 3D error {:.3} m at some tick, beyond failure.diverged_max_error_m = {limit} m",
-                summary.max_error_m
-            )),
-        )
-    } else {
-        (Status::Ok, None)
-    };
-    Ok(result(status, reason, Some(summary)))
+    Ok(tasks
+        .iter()
+        .zip(flown)
+        .map(|(task, r)| {
+            let summary = r.summary;
+            let (status, reason) = if let Some(e) = non_finite_error(&summary) {
+                (Status::Nan, Some(e))
+            } else if !(summary.rms.xyz.is_finite() && summary.max_error_m.is_finite()) {
+                (
+                    Status::Nan,
+                    Some("the tracking error was not finite".into()),
+                )
+            } else if summary.max_error_m > limit {
+                (
+                    Status::Diverged,
+                    Some(format!(
+                        "largest 3D error {:.3} m at some tick, beyond failure.diverged_max_error_m = {limit} m",
+                        summary.max_error_m
+                    )),
+                )
+            } else {
+                (Status::Ok, None)
+            };
+            result(task, status, reason, Some(summary))
+        })
+        .collect())
 }
 
-/// Flies `index` unless its result is up to date, and writes the result. The result if it
-/// flew, `None` if it was up to date.
-pub fn run_one(m: &Manifest, dir: &Path, index: usize) -> anyhow::Result<Option<TaskResult>> {
-    m.task(index)?;
-    if up_to_date(m, dir, index) {
-        return Ok(None);
+/// The tasks of `indices` (in range) without an up-to-date result, grouped into fleets:
+/// those on one configuration fly together.
+fn pending_fleets(m: &Manifest, dir: &Path, indices: &[usize]) -> anyhow::Result<Vec<Vec<usize>>> {
+    let pending: Vec<usize> = indices
+        .iter()
+        .copied()
+        .filter(|&i| !up_to_date(m, dir, i))
+        .collect();
+    let cfgs = pending
+        .iter()
+        .map(|&i| m.config(i))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(crate::sim::fleets(&cfgs)
+        .into_iter()
+        .map(|fleet| fleet.into_iter().map(|k| pending[k]).collect())
+        .collect())
+}
+
+/// Flies `fleet` and writes each task's result.
+fn fly_and_write(m: &Manifest, dir: &Path, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
+    let results = fly(m, fleet)?;
+    for r in &results {
+        write_atomic(
+            &result_path(dir, r.index),
+            serde_json::to_string_pretty(r)?.as_bytes(),
+        )?;
     }
-    let r = fly(m, index)?;
-    write_atomic(
-        &result_path(dir, index),
-        serde_json::to_string_pretty(&r)?.as_bytes(),
-    )?;
-    Ok(Some(r))
+    Ok(results)
 }
 
 /// `skyloop sweep task`: tasks `first .. first + count` (clipped to the plan) of the sweep in
@@ -143,7 +177,14 @@ pub fn command(
         bail!("--count 0 runs nothing: it must be >= 1");
     }
     m.task(first)?;
-    for index in first..(first.saturating_add(count)).min(m.tasks.len()) {
+    let indices: Vec<usize> = (first..first.saturating_add(count).min(m.tasks.len())).collect();
+    let mut status: Vec<Option<Status>> = vec![None; m.tasks.len()];
+    for fleet in pending_fleets(&m, dir, &indices)? {
+        for r in fly_and_write(&m, dir, &fleet)? {
+            status[r.index] = Some(r.status);
+        }
+    }
+    for index in indices {
         let t = &m.tasks[index];
         let what = format!(
             "task {index} ({} {}, {})",
@@ -151,8 +192,8 @@ pub fn command(
             t.planned.controller,
             point_text(&t.planned)
         );
-        match run_one(&m, dir, index)? {
-            Some(r) => println!("{what}: {}", r.status.name()),
+        match status[index] {
+            Some(s) => println!("{what}: {}", s.name()),
             None => println!("{what}: up to date"),
         }
     }
@@ -162,35 +203,35 @@ pub fn command(
 /// Flies every task of `m` without an up-to-date result on `jobs` threads (0: all cores),
 /// with one progress bar. Returns how many flew.
 pub fn run_pending(m: &Manifest, dir: &Path, jobs: usize, quiet: bool) -> anyhow::Result<usize> {
-    let pending: Vec<usize> = (0..m.tasks.len())
-        .filter(|&i| !up_to_date(m, dir, i))
-        .collect();
+    let fleets = pending_fleets(m, dir, &(0..m.tasks.len()).collect::<Vec<_>>())?;
+    let pending: usize = fleets.iter().map(Vec::len).sum();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let workers = if jobs == 0 { cores } else { jobs }.min(pending.len().max(1));
-    let bar = crate::output::count_bar(&format!("sweep {}", m.name), pending.len() as u64, quiet);
+    let workers = if jobs == 0 { cores } else { jobs }.min(fleets.len().max(1));
+    let bar = crate::output::count_bar(&format!("sweep {}", m.name), pending as u64, quiet);
     let (next, failed) = (AtomicUsize::new(0), AtomicUsize::new(0));
     let first_error = std::sync::Mutex::new(None);
     std::thread::scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|| {
-                while let Some(&i) = pending.get(next.fetch_add(1, Ordering::Relaxed)) {
-                    // Pending tasks were not up to date: each flies and has a result.
-                    match run_one(m, dir, i) {
-                        Ok(Some(r)) if r.status != Status::Ok => {
-                            let n = failed.fetch_add(1, Ordering::Relaxed) + 1;
-                            bar.set_message(format!("{n} failed"));
+                while let Some(fleet) = fleets.get(next.fetch_add(1, Ordering::Relaxed)) {
+                    match fly_and_write(m, dir, fleet) {
+                        Ok(results) => {
+                            let bad = results.iter().filter(|r| r.status != Status::Ok).count();
+                            if bad > 0 {
+                                let n = failed.fetch_add(bad, Ordering::Relaxed) + bad;
+                                bar.set_message(format!("{n} failed"));
+                            }
                         }
-                        Ok(_) => {}
                         Err(e) => {
                             first_error
                                 .lock()
                                 .expect("no panics while locked")
                                 .get_or_insert(e);
-                            // The other workers finish the task at hand and stop.
-                            next.store(pending.len(), Ordering::Relaxed);
+                            // The other workers finish the fleet at hand and stop.
+                            next.store(fleets.len(), Ordering::Relaxed);
                         }
                     }
-                    bar.inc(1);
+                    bar.inc(fleet.len() as u64);
                 }
             });
         }
@@ -198,6 +239,6 @@ pub fn run_pending(m: &Manifest, dir: &Path, jobs: usize, quiet: bool) -> anyhow
     bar.finish_and_clear();
     match first_error.into_inner().expect("no panics while locked") {
         Some(e) => Err(e),
-        None => Ok(pending.len()),
+        None => Ok(pending),
     }
 }

@@ -35,6 +35,15 @@
 //! update itself (it turns the body with the end-of-substep ω), a bounded lag of
 //! `(h_s/2)(ω(t) − ω(0))` that tilts `L` by ~2e-4 at 1 kHz, the rotational twin of the free-fall
 //! offset `½ g h_s t`. `tests/physics.rs` measures all three schemes.
+//!
+//! # Fleets
+//!
+//! One world can fly several copies of the vehicle ([`Plant::fleet`]), each on its own
+//! commands, collision-filtered from one another so that each touches only the ground. Each
+//! one's trajectory is bit for bit the one it flies alone (rapier integrates every body on its
+//! own and solves each contact on its own bodies), while rapier's per-step cost, nearly all of
+//! it fixed overhead for a single body, is shared: the suite flies every law of a case in one
+//! world.
 
 #![forbid(unsafe_code)]
 
@@ -153,7 +162,7 @@ pub enum GyroScheme {
     Midpoint,
 }
 
-/// The vehicle and its world.
+/// The vehicle (or a fleet of copies of it) and its world.
 pub struct Plant {
     dt: f64,
     inertia: Vector3<f64>,
@@ -162,7 +171,6 @@ pub struct Plant {
     drag_r: Vector3<f64>,
     cop_m: f64,
     half_extents: Vector3<f64>,
-    rotors: Option<RotorLayer>,
     gyro: GyroScheme,
     /// `(S − 1)/(2S)` for S rapier substeps: see [`Plant::step`].
     torque_lead: f64,
@@ -179,7 +187,29 @@ pub struct Plant {
     multibody_joints: rp::MultibodyJointSet,
     soft_bodies: rp::SoftBodySet,
     ccd: rp::CCDSolver,
+    airframes: Vec<Airframe>,
+}
+
+/// One vehicle of the world: its rigid body and, with the rotor profile on, its motors.
+struct Airframe {
     body: rp::RigidBodyHandle,
+    rotors: Option<RotorLayer>,
+}
+
+/// Collision groups: the ground meets every vehicle, a vehicle meets only the ground.
+fn ground_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_1,
+        rp::Group::ALL,
+        rp::InteractionTestMode::And,
+    )
+}
+fn vehicle_groups() -> rp::InteractionGroups {
+    rp::InteractionGroups::new(
+        rp::Group::GROUP_2,
+        rp::Group::GROUP_1,
+        rp::InteractionTestMode::And,
+    )
 }
 
 // The plant's edge: nalgebra inside, glam at rapier's API.
@@ -200,7 +230,21 @@ fn rot_from_rp(r: &rp::Rotation) -> UnitQuaternion<f64> {
 impl Plant {
     /// A plant at `initial` (its `on_ground` is ignored: the plant derives it) stepping by `dt`.
     pub fn new(vehicle: &Vehicle, initial: &PlantState, dt: f64) -> Result<Plant, PlantError> {
-        Self::with_gyro_scheme(vehicle, initial, dt, GyroScheme::Midpoint)
+        Self::build(vehicle, initial, dt, GyroScheme::Midpoint, 1)
+    }
+
+    /// `n` copies of the vehicle, all at `initial`, each flown on its own commands
+    /// ([`Plant::step_fleet`]) and each touching only the ground (see the module's "Fleets").
+    pub fn fleet(
+        vehicle: &Vehicle,
+        initial: &PlantState,
+        dt: f64,
+        n: usize,
+    ) -> Result<Plant, PlantError> {
+        if n == 0 {
+            return Err(PlantError::new("fleet size", n, ">= 1"));
+        }
+        Self::build(vehicle, initial, dt, GyroScheme::Midpoint, n)
     }
 
     #[doc(hidden)]
@@ -209,6 +253,16 @@ impl Plant {
         initial: &PlantState,
         dt: f64,
         gyro: GyroScheme,
+    ) -> Result<Plant, PlantError> {
+        Self::build(vehicle, initial, dt, gyro, 1)
+    }
+
+    fn build(
+        vehicle: &Vehicle,
+        initial: &PlantState,
+        dt: f64,
+        gyro: GyroScheme,
+        n: usize,
     ) -> Result<Plant, PlantError> {
         vehicle.validate("vehicle")?;
         if !(dt.is_finite() && (MIN_DT_S..=MAX_DT_S).contains(&dt)) {
@@ -275,48 +329,53 @@ impl Plant {
             rp::ColliderBuilder::cuboid(g, g, 1.0)
                 .translation(rp::Vector::new(0.0, 0.0, -1.0))
                 .friction(FRICTION)
+                .collision_groups(ground_groups())
                 .build(),
         );
         let inertia = Vector3::from(vehicle.inertia_kgm2);
-        let body = bodies.insert(
-            rp::RigidBodyBuilder::dynamic()
-                .pose(rp::Pose::from_parts(
-                    to_rp(&initial.p),
-                    rot_to_rp(&initial.q),
-                ))
-                .linvel(to_rp(&initial.v))
-                .angvel(to_rp(&(initial.q * initial.omega)))
-                // Mass and inertia are the vehicle's, not the box's (its collider has no density).
-                .additional_mass_properties(rp::MassProperties::new(
-                    rp::Vector::ZERO,
-                    vehicle.mass_kg,
-                    to_rp(&inertia),
-                ))
-                .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
-                // A sleeping body would ignore a small thrust change; a plant never sleeps.
-                .can_sleep(false)
-                // rapier caps a body's rotation at 45° per step unless told otherwise; the plant
-                // must not silently clip physics (at 1 kHz the cap is 785 rad/s anyway).
-                .allow_fast_rotation(true),
-        );
         let e = &half_extents;
-        colliders.insert_with_parent(
-            rp::ColliderBuilder::cuboid(e.x, e.y, e.z)
-                .density(0.0)
-                .friction(FRICTION)
-                .build(),
-            body,
-            &mut bodies,
-        );
-
-        let rotors = r.enabled.then(|| {
+        let mut airframe = || {
+            let body = bodies.insert(
+                rp::RigidBodyBuilder::dynamic()
+                    .pose(rp::Pose::from_parts(
+                        to_rp(&initial.p),
+                        rot_to_rp(&initial.q),
+                    ))
+                    .linvel(to_rp(&initial.v))
+                    .angvel(to_rp(&(initial.q * initial.omega)))
+                    // Mass and inertia are the vehicle's, not the box's (its collider has no density).
+                    .additional_mass_properties(rp::MassProperties::new(
+                        rp::Vector::ZERO,
+                        vehicle.mass_kg,
+                        to_rp(&inertia),
+                    ))
+                    .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
+                    // A sleeping body would ignore a small thrust change; a plant never sleeps.
+                    .can_sleep(false)
+                    // rapier caps a body's rotation at 45° per step unless told otherwise; the plant
+                    // must not silently clip physics (at 1 kHz the cap is 785 rad/s anyway).
+                    .allow_fast_rotation(true),
+            );
+            colliders.insert_with_parent(
+                rp::ColliderBuilder::cuboid(e.x, e.y, e.z)
+                    .density(0.0)
+                    .friction(FRICTION)
+                    .collision_groups(vehicle_groups())
+                    .build(),
+                body,
+                &mut bodies,
+            );
             // Start at hover trim so a plant started in the air does not drop while the motors spin up.
-            RotorLayer::new(
-                r,
-                vehicle.arm_m,
-                vehicle.mass_kg * vehicle.gravity_mps2 / 4.0,
-            )
-        });
+            let rotors = r.enabled.then(|| {
+                RotorLayer::new(
+                    r,
+                    vehicle.arm_m,
+                    vehicle.mass_kg * vehicle.gravity_mps2 / 4.0,
+                )
+            });
+            Airframe { body, rotors }
+        };
+        let airframes = (0..n).map(|_| airframe()).collect();
         Ok(Plant {
             dt,
             inertia,
@@ -324,7 +383,6 @@ impl Plant {
             drag_r: Vector3::from(vehicle.drag_rotational) * vehicle.drag_radius_m,
             cop_m: vehicle.center_of_pressure_m,
             half_extents,
-            rotors,
             gyro,
             torque_lead: (substeps - 1.0) / (2.0 * substeps),
             gravity: rp::Vector::new(0.0, 0.0, -vehicle.gravity_mps2),
@@ -339,7 +397,7 @@ impl Plant {
             multibody_joints: rp::MultibodyJointSet::new(),
             soft_bodies: rp::SoftBodySet::new(),
             ccd: rp::CCDSolver::new(),
-            body,
+            airframes,
         })
     }
 
@@ -363,19 +421,57 @@ impl Plant {
     /// 3. Thrust `U_T R e3` is applied at the mid-step attitude `R Exp(½ h ω̄)`, the second-order
     ///    quadrature of a body-fixed force over the step.
     pub fn step(&mut self, cmd: &Command, wind: &Vector3<f64>) {
-        let s = self.state();
+        self.step_fleet(std::iter::once(*cmd), wind);
+    }
+
+    /// Advances every vehicle one step, vehicle `i` on `cmds[i]`, all in the same wind (as
+    /// [`Plant::step`] does one).
+    ///
+    /// # Panics
+    /// If `cmds` does not hold one command per vehicle.
+    pub fn step_fleet<I>(&mut self, cmds: I, wind: &Vector3<f64>)
+    where
+        I: IntoIterator<Item = Command>,
+        I::IntoIter: ExactSizeIterator,
+    {
+        let cmds = cmds.into_iter();
+        assert_eq!(cmds.len(), self.airframes.len(), "one command per vehicle");
+        let wind = if wind.iter().all(|x| x.is_finite()) {
+            *wind
+        } else {
+            Vector3::zeros()
+        };
+        for (i, cmd) in cmds.enumerate() {
+            self.load(i, &cmd, &wind);
+        }
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+    }
+
+    /// Hands vehicle `i`'s loads of the coming step to rapier.
+    fn load(&mut self, i: usize, cmd: &Command, wind: &Vector3<f64>) {
+        let s = self.state_of(i);
         let finite = cmd.thrust.is_finite() && cmd.torque.iter().all(|x| x.is_finite());
         let (thrust, torque) = if finite {
             (cmd.thrust, cmd.torque)
         } else {
             (0.0, Vector3::zeros())
         };
-        let wind = if wind.iter().all(|x| x.is_finite()) {
-            *wind
-        } else {
-            Vector3::zeros()
-        };
-        let (thrust, torque) = match &mut self.rotors {
+        let airframe = &mut self.airframes[i];
+        let (thrust, torque) = match &mut airframe.rotors {
             Some(r) => r.step(thrust, &torque, self.dt),
             None => (thrust, torque),
         };
@@ -405,30 +501,26 @@ impl Plant {
             }
         };
 
-        let rb = &mut self.bodies[self.body];
+        let rb = &mut self.bodies[self.airframes[i].body];
         rb.reset_forces(false);
         rb.reset_torques(false);
         rb.add_force(to_rp(&force_w), true);
         rb.add_torque(to_rp(&torque_w), true);
-        self.pipeline.step(
-            self.gravity,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.soft_bodies,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
     }
 
+    /// How many vehicles fly in this world.
+    pub fn fleet_size(&self) -> usize {
+        self.airframes.len()
+    }
+
+    /// The (first) vehicle's state.
     pub fn state(&self) -> PlantState {
-        let rb = &self.bodies[self.body];
+        self.state_of(0)
+    }
+
+    /// Vehicle `i`'s state.
+    pub fn state_of(&self, i: usize) -> PlantState {
+        let rb = &self.bodies[self.airframes[i].body];
         let p = from_rp(rb.translation());
         let q = rot_from_rp(rb.rotation());
         PlantState {
@@ -442,7 +534,7 @@ impl Plant {
 
     /// With the rotor profile on: the four rotor thrusts actually produced (after lag and limits). None otherwise.
     pub fn rotor_thrusts(&self) -> Option<[f64; 4]> {
-        self.rotors.as_ref().map(RotorLayer::thrusts)
+        self.airframes[0].rotors.as_ref().map(RotorLayer::thrusts)
     }
 }
 

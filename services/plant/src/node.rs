@@ -1,5 +1,7 @@
 //! The plant node: owns time. It gives the state of a tick (and, with the sensor stage on,
 //! what the sensors make of it) and steps on the tick's actuator command and wind to the next.
+//! In process it can fly a fleet ([`PlantNode::fleet`]): copies of the vehicle in one world,
+//! each with its own sensors, on one clock and one wind.
 
 use nalgebra::Vector3;
 use skyloop_runtime::node::{Clock, Node};
@@ -11,8 +13,8 @@ use crate::{Command, Plant, PlantState};
 
 pub struct PlantNode {
     plant: Plant,
-    /// `[sensors]` on: the stage that measures each tick's state.
-    sensors: Option<SensorStage>,
+    /// `[sensors]` on: one stage per vehicle, measuring its state each tick; none when off.
+    sensors: Vec<SensorStage>,
     dt: f64,
     seq: u64,
     /// Real time: a state is flagged STALE_INPUT when no new command came for this long, ns.
@@ -32,6 +34,12 @@ pub struct PlantInput {
 
 impl PlantNode {
     pub fn new(cfg: &Config) -> anyhow::Result<Self> {
+        Self::fleet(cfg, 1)
+    }
+
+    /// `n` copies of the scenario's vehicle in one world, each with its own sensor stage (all
+    /// seeded alike: each draws what it would draw flying alone).
+    pub fn fleet(cfg: &Config, n: usize) -> anyhow::Result<Self> {
         let s = &cfg.scenario;
         let [r, p, y] = s.initial_euler_deg.map(f64::to_radians);
         let initial = PlantState {
@@ -41,7 +49,7 @@ impl PlantNode {
             omega: Vector3::zeros(),
             on_ground: false,
         };
-        Self::at(cfg, &initial, 0)
+        Self::at(cfg, &initial, 0, n)
     }
 
     /// A plant that continues from `last`, a state its crashed predecessor published: the
@@ -55,15 +63,19 @@ impl PlantNode {
             omega: vec3(last.omega),
             on_ground: false,
         };
-        Self::at(cfg, &initial, last.header.seq + 1)
+        Self::at(cfg, &initial, last.header.seq + 1, 1)
     }
 
-    fn at(cfg: &Config, initial: &PlantState, seq: u64) -> anyhow::Result<Self> {
-        let plant = Plant::new(&cfg.vehicle, initial, cfg.scenario.dt_s)?;
-        let sensors = cfg
-            .sensors
-            .model()
-            .map(|m| SensorStage::new(&m, cfg.scenario.dt_s, cfg.vehicle.gravity_mps2, cfg.seed));
+    fn at(cfg: &Config, initial: &PlantState, seq: u64, n: usize) -> anyhow::Result<Self> {
+        let plant = Plant::fleet(&cfg.vehicle, initial, cfg.scenario.dt_s, n)?;
+        let sensors = match cfg.sensors.model() {
+            Some(m) => (0..n)
+                .map(|_| {
+                    SensorStage::new(&m, cfg.scenario.dt_s, cfg.vehicle.gravity_mps2, cfg.seed)
+                })
+                .collect(),
+            None => Vec::new(),
+        };
         Ok(Self {
             plant,
             sensors,
@@ -82,7 +94,12 @@ impl PlantNode {
 
     /// The state sample of the current tick.
     pub fn state(&self) -> VehicleState {
-        let st = self.plant.state();
+        self.state_of(0)
+    }
+
+    /// Vehicle `i`'s state sample of the current tick.
+    pub fn state_of(&self, i: usize) -> VehicleState {
+        let st = self.plant.state_of(i);
         let mut h = Clock::tick(self.seq, self.dt).header(source::PLANT);
         if st.on_ground {
             h.flags |= flags::ON_GROUND;
@@ -102,8 +119,13 @@ impl PlantNode {
     /// The current tick's state and, with the sensor stage on, its measurement. Once per tick:
     /// the stage draws its noise as it measures.
     pub fn output(&mut self) -> (VehicleState, Option<Measurement>) {
-        let state = self.state();
-        let measurement = self.sensors.as_mut().map(|stage| {
+        self.output_of(0)
+    }
+
+    /// Vehicle `i`'s [`PlantNode::output`].
+    pub fn output_of(&mut self, i: usize) -> (VehicleState, Option<Measurement>) {
+        let state = self.state_of(i);
+        let measurement = self.sensors.get_mut(i).map(|stage| {
             let r = stage.measure(
                 vec3(state.p),
                 vec3(state.v),
@@ -130,13 +152,17 @@ impl PlantNode {
 
     /// Applies the command and wind of the current tick and advances to the next.
     pub fn apply(&mut self, cmd: &ActuatorCommand, wind: &Wind) {
-        self.plant.step(
-            &Command {
-                thrust: cmd.thrust,
-                torque: vec3(cmd.torque),
-            },
-            &vec3(wind.velocity),
-        );
+        self.apply_fleet(std::slice::from_ref(cmd), wind);
+    }
+
+    /// Applies vehicle `i`'s command `cmds[i]` (one per vehicle) and the wind, and advances
+    /// every vehicle to the next tick.
+    pub fn apply_fleet(&mut self, cmds: &[ActuatorCommand], wind: &Wind) {
+        let cmds = cmds.iter().map(|c| Command {
+            thrust: c.thrust,
+            torque: vec3(c.torque),
+        });
+        self.plant.step_fleet(cmds, &vec3(wind.velocity));
         self.seq += 1;
     }
 

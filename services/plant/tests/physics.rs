@@ -469,42 +469,101 @@ fn dropped_vehicle_lands_rests_and_takes_off() {
     }
 }
 
-#[test]
-fn same_inputs_give_bit_identical_states() {
+fn bits(s: &PlantState) -> Vec<u64> {
+    let mut v: Vec<u64> =
+        s.p.iter()
+            .chain(s.v.iter())
+            .chain(s.omega.iter())
+            .map(|x| x.to_bits())
+            .collect();
+    v.extend(s.q.coords.iter().map(|x| x.to_bits()));
+    v
+}
+
+/// The vehicle with its rotors, tilted, 0.3 m above the ground.
+fn tumbling_start() -> (Vehicle, PlantState) {
     let mut veh = Vehicle::default();
     veh.rotors.enabled = true;
     let init = PlantState {
         q: UnitQuaternion::from_euler_angles(0.2, -0.1, 0.4),
         ..PlantState::at_rest(Vector3::new(0.0, 0.0, 0.3))
     };
+    (veh, init)
+}
+
+/// Falls, hits the ground, then lifts off and tumbles in gusty wind; `k` scales the command.
+fn drop_and_tumble(t: f64, k: f64) -> (Command, Vector3<f64>) {
+    let cmd = Command {
+        thrust: if t < 1.0 {
+            0.0
+        } else {
+            8.0 + k * (7.0 * t).sin()
+        },
+        torque: Vector3::new(
+            0.01 * k * (3.0 * t).sin(),
+            -0.01 * (5.0 * t).cos(),
+            0.002 * k,
+        ),
+    };
+    let wind = Vector3::new(
+        2.0 + (1.3 * t).sin(),
+        (0.7 * t).cos(),
+        0.3 * (2.1 * t).sin(),
+    );
+    (cmd, wind)
+}
+
+#[test]
+fn a_fleet_flies_each_vehicle_as_it_flies_alone() {
+    // All start in the same place: were they not filtered from one another they would collide
+    // at once. Each lands, slides and lifts off on its own commands, through its own contacts
+    // with the ground and its own motors.
+    let (veh, init) = tumbling_start();
+    let gains = [1.0, -0.5, 2.0, 0.0];
+    let mut fleet = Plant::fleet(&veh, &init, DT, gains.len()).unwrap();
+    let mut alone: Vec<Plant> = gains
+        .iter()
+        .map(|_| Plant::new(&veh, &init, DT).unwrap())
+        .collect();
+    let mut touched = [false; 4];
+    for k in 0..5000 {
+        let t = k as f64 * DT;
+        let (_, wind) = drop_and_tumble(t, 0.0);
+        let cmds = gains.map(|g| drop_and_tumble(t, g).0);
+        fleet.step_fleet(cmds, &wind);
+        for (i, plant) in alone.iter_mut().enumerate() {
+            plant.step(&cmds[i], &wind);
+            touched[i] |= plant.state().on_ground;
+            assert_eq!(
+                bits(&fleet.state_of(i)),
+                bits(&plant.state()),
+                "vehicle {i} left its solo flight at step {k}"
+            );
+        }
+    }
+    // The flights did what they are for: every one met the ground, and some left it again.
+    assert!(
+        touched.iter().all(|&t| t),
+        "every vehicle lands: {touched:?}"
+    );
+    let lifted = alone.iter().filter(|p| !p.state().on_ground).count();
+    assert!(
+        lifted >= 2,
+        "the flights must lift off again ({lifted} did)"
+    );
+    assert!(Plant::fleet(&veh, &init, DT, 0).is_err());
+}
+
+#[test]
+fn same_inputs_give_bit_identical_states() {
+    let (veh, init) = tumbling_start();
     let mut a = Plant::new(&veh, &init, DT).unwrap();
     let mut b = Plant::new(&veh, &init, DT).unwrap();
     for k in 0..5000 {
-        let t = k as f64 * DT;
-        // Falls, hits the ground, then lifts off and tumbles in gusty wind.
-        let cmd = Command {
-            thrust: if t < 1.0 { 0.0 } else { 8.0 + (7.0 * t).sin() },
-            torque: Vector3::new(0.01 * (3.0 * t).sin(), -0.01 * (5.0 * t).cos(), 0.002),
-        };
-        let wind = Vector3::new(
-            2.0 + (1.3 * t).sin(),
-            (0.7 * t).cos(),
-            0.3 * (2.1 * t).sin(),
-        );
+        let (cmd, wind) = drop_and_tumble(k as f64 * DT, 1.0);
         a.step(&cmd, &wind);
         b.step(&cmd, &wind);
-        let (sa, sb) = (a.state(), b.state());
-        let bits = |s: &PlantState| {
-            let mut v: Vec<u64> =
-                s.p.iter()
-                    .chain(s.v.iter())
-                    .chain(s.omega.iter())
-                    .map(|x| x.to_bits())
-                    .collect();
-            v.extend(s.q.coords.iter().map(|x| x.to_bits()));
-            v
-        };
-        assert_eq!(bits(&sa), bits(&sb), "diverged at step {k}");
+        assert_eq!(bits(&a.state()), bits(&b.state()), "diverged at step {k}");
         assert_eq!(
             a.rotor_thrusts().map(|f| f.map(f64::to_bits)),
             b.rotor_thrusts().map(|f| f.map(f64::to_bits))
