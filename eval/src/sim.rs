@@ -1,6 +1,7 @@
 //! The in-process run: every core composed in one loop at the physics rate, in the order a
 //! lockstep tick of the process graph takes (state → reference, wind → position → attitude → plant).
 
+use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
 
@@ -152,6 +153,7 @@ pub fn run_fleet(
     }
     progress(1.0);
     let wall_s = started.elapsed().as_secs_f64() / kinds.len() as f64;
+    let reading = reading(cfg);
     Ok(flights
         .into_iter()
         .map(|f| SimResult {
@@ -161,7 +163,7 @@ pub fn run_fleet(
                 tick_time(steps, dt),
                 wall_s,
                 &f.out.0,
-                reading(cfg),
+                reading.clone(),
             ),
             trace: f.trace,
         })
@@ -201,15 +203,20 @@ pub struct Job {
 }
 
 /// The fleets `cfgs` fly as: the indices of each distinct configuration, in first-seen order.
+/// Configurations are told apart by their JSON, as a sweep task's hash tells them apart, so
+/// grouping stays linear in a sweep's 10⁵ tasks.
 pub fn fleets<'c>(cfgs: impl IntoIterator<Item = &'c Config>) -> Vec<Vec<usize>> {
-    let mut fleets: Vec<(&Config, Vec<usize>)> = Vec::new();
+    let mut seen: HashMap<Vec<u8>, usize> = HashMap::new();
+    let mut fleets: Vec<Vec<usize>> = Vec::new();
     for (i, cfg) in cfgs.into_iter().enumerate() {
-        match fleets.iter_mut().find(|(c, _)| *c == cfg) {
-            Some((_, members)) => members.push(i),
-            None => fleets.push((cfg, vec![i])),
-        }
+        let key = serde_json::to_vec(cfg).expect("a config is JSON");
+        let k = *seen.entry(key).or_insert_with(|| {
+            fleets.push(Vec::new());
+            fleets.len() - 1
+        });
+        fleets[k].push(i);
     }
-    fleets.into_iter().map(|(_, members)| members).collect()
+    fleets
 }
 
 /// Runs the jobs on all cores, those on the same configuration as one fleet ([`run_fleet`]),

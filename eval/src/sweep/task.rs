@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
 use skyloop_logger::Summary;
-use skyloop_types::ControllerKind;
+use skyloop_types::{Config, ControllerKind};
 
 use super::manifest::{Manifest, RESULTS, Task, point_text, write_atomic};
 use crate::output::non_finite_error;
@@ -67,9 +67,9 @@ fn up_to_date(m: &Manifest, dir: &Path, index: usize) -> bool {
     read_result(dir, index).is_some_and(|r| r.hash == m.tasks[index].hash)
 }
 
-/// Flies the tasks `fleet` of `m`, which share one configuration, as one fleet (no I/O):
-/// each result is the one the task gets flown alone.
-pub fn fly(m: &Manifest, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
+/// Flies the tasks `fleet` of `m`, which all fly `cfg`, as one fleet (no I/O): each result is
+/// the one the task gets flown alone.
+pub fn fly(m: &Manifest, cfg: &Config, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
     let tasks = fleet
         .iter()
         .map(|&i| m.task(i))
@@ -78,7 +78,6 @@ pub fn fly(m: &Manifest, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
         .iter()
         .map(|t| t.planned.controller.parse())
         .collect::<Result<Vec<ControllerKind>, _>>()?;
-    let cfg = m.config(fleet[0])?;
     let result = |task: &Task, status, reason, summary| TaskResult {
         index: task.index,
         hash: task.hash.clone(),
@@ -86,14 +85,14 @@ pub fn fly(m: &Manifest, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
         reason,
         summary,
     };
-    if let Err(e) = skyloop_mission::feasibility::check(&cfg) {
+    if let Err(e) = skyloop_mission::feasibility::check(cfg) {
         let why = e.to_string();
         return Ok(tasks
             .iter()
             .map(|t| result(t, Status::Infeasible, Some(why.clone()), None))
             .collect());
     }
-    let flown = crate::sim::run_fleet(&cfg, &kinds, |_| {})?;
+    let flown = crate::sim::run_fleet(cfg, &kinds, |_| {})?;
     let limit = m.failure.diverged_max_error_m;
     Ok(tasks
         .iter()
@@ -123,9 +122,13 @@ pub fn fly(m: &Manifest, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
         .collect())
 }
 
-/// The tasks of `indices` (in range) without an up-to-date result, grouped into fleets:
-/// those on one configuration fly together.
-fn pending_fleets(m: &Manifest, dir: &Path, indices: &[usize]) -> anyhow::Result<Vec<Vec<usize>>> {
+/// The tasks of `indices` (in range) without an up-to-date result, grouped into fleets (those
+/// on one configuration fly together), each with the configuration it flies.
+fn pending_fleets(
+    m: &Manifest,
+    dir: &Path,
+    indices: &[usize],
+) -> anyhow::Result<Vec<(Config, Vec<usize>)>> {
     let pending: Vec<usize> = indices
         .iter()
         .copied()
@@ -137,13 +140,20 @@ fn pending_fleets(m: &Manifest, dir: &Path, indices: &[usize]) -> anyhow::Result
         .collect::<anyhow::Result<Vec<_>>>()?;
     Ok(crate::sim::fleets(&cfgs)
         .into_iter()
-        .map(|fleet| fleet.into_iter().map(|k| pending[k]).collect())
+        .map(|fleet| {
+            let cfg = cfgs[fleet[0]].clone();
+            (cfg, fleet.into_iter().map(|k| pending[k]).collect())
+        })
         .collect())
 }
 
-/// Flies `fleet` and writes each task's result.
-fn fly_and_write(m: &Manifest, dir: &Path, fleet: &[usize]) -> anyhow::Result<Vec<TaskResult>> {
-    let results = fly(m, fleet)?;
+/// Flies `fleet` on `cfg` and writes each task's result.
+fn fly_and_write(
+    m: &Manifest,
+    dir: &Path,
+    (cfg, fleet): &(Config, Vec<usize>),
+) -> anyhow::Result<Vec<TaskResult>> {
+    let results = fly(m, cfg, fleet)?;
     for r in &results {
         write_atomic(
             &result_path(dir, r.index),
@@ -204,7 +214,7 @@ pub fn command(
 /// with one progress bar. Returns how many flew.
 pub fn run_pending(m: &Manifest, dir: &Path, jobs: usize, quiet: bool) -> anyhow::Result<usize> {
     let fleets = pending_fleets(m, dir, &(0..m.tasks.len()).collect::<Vec<_>>())?;
-    let pending: usize = fleets.iter().map(Vec::len).sum();
+    let pending: usize = fleets.iter().map(|(_, f)| f.len()).sum();
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let workers = if jobs == 0 { cores } else { jobs }.min(fleets.len().max(1));
     let bar = crate::output::count_bar(&format!("sweep {}", m.name), pending as u64, quiet);
@@ -231,7 +241,7 @@ pub fn run_pending(m: &Manifest, dir: &Path, jobs: usize, quiet: bool) -> anyhow
                             next.store(fleets.len(), Ordering::Relaxed);
                         }
                     }
-                    bar.inc(fleet.len() as u64);
+                    bar.inc(fleet.1.len() as u64);
                 }
             });
         }

@@ -508,11 +508,6 @@ impl Plant {
         rb.add_torque(to_rp(&torque_w), true);
     }
 
-    /// How many vehicles fly in this world.
-    pub fn fleet_size(&self) -> usize {
-        self.airframes.len()
-    }
-
     /// The (first) vehicle's state.
     pub fn state(&self) -> PlantState {
         self.state_of(0)

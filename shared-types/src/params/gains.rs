@@ -62,14 +62,7 @@ impl std::fmt::Display for ControllerKind {
 impl std::str::FromStr for ControllerKind {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, ConfigError> {
-        Self::ALL
-            .into_iter()
-            .find(|k| k.name() == s)
-            .ok_or_else(|| ConfigError::OutOfRange {
-                field: "controller".into(),
-                value: format!("{s:?}"),
-                limit: format!("one of {}", Self::ALL.map(|k| k.name()).join(", ")),
-            })
+        check::named("controller", Self::ALL, Self::name, s)
     }
 }
 

@@ -54,14 +54,7 @@ impl SensorPreset {
 impl std::str::FromStr for SensorPreset {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, ConfigError> {
-        Self::ALL
-            .into_iter()
-            .find(|p| p.name() == s)
-            .ok_or_else(|| ConfigError::OutOfRange {
-                field: "sensors.preset".into(),
-                value: format!("{s:?}"),
-                limit: format!("one of {}", Self::ALL.map(|p| p.name()).join(", ")),
-            })
+        check::named("sensors.preset", Self::ALL, Self::name, s)
     }
 }
 

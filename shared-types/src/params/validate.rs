@@ -24,6 +24,23 @@ pub mod check {
         }
     }
 
+    /// The member of `all` that `name` calls `s`, or an error naming `field` and every name.
+    pub fn named<T: Copy, const N: usize>(
+        field: &str,
+        all: [T; N],
+        name: fn(T) -> &'static str,
+        s: &str,
+    ) -> Result<T, ConfigError> {
+        all.into_iter().find(|&t| name(t) == s).ok_or_else(|| {
+            fail(
+                "",
+                field,
+                s,
+                &format!("one of {}", all.map(name).join(", ")),
+            )
+        })
+    }
+
     pub fn finite(path: &str, field: &str, v: f64) -> Result<(), ConfigError> {
         if v.is_finite() {
             Ok(())
