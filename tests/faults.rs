@@ -641,6 +641,15 @@ fn a_full_disk_stops_the_log_not_the_flight() {
         logged > 100 && logged < flown,
         "{logged} ticks logged of {flown}"
     );
+    // The summary counts what the log lacks: every tick flown is in the log or counted lost.
+    let lost: skyloop_logger::TopicLoss =
+        serde_json::from_value(summary["log_lost"]["state"].clone()).expect("states counted lost");
+    assert!(lost.unwritten > 0 && lost.overflowed == 0, "{lost:?}");
+    assert!(
+        logged + lost.ticks_lost() >= flown,
+        "{logged} ticks logged, {} counted lost, of {flown}",
+        lost.ticks_lost()
+    );
     assert!(std::fs::metadata(&log).unwrap().len() <= limit);
     assert_eq!(
         landed.count(0, &["restarting in"]) + landed.count(0, &["killed by signal"]),

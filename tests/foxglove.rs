@@ -1,7 +1,8 @@
 //! Foxglove, as its own tools meet skyloop: a headless client of the Foxglove WebSocket protocol
 //! (Python's `websockets` and Foxglove's published protobuf schemas, tests/python/foxglove_client.py)
 //! on the live node, and Foxglove's MCAP readers (`mcap` with its ROS 2 and protobuf decoders,
-//! tests/python/mcap_check.py) on the log. What they decode is judged against the run's log.
+//! tests/python/mcap_check.py) and the ROS 2 readers (rosbags and `mcap-ros2-support`,
+//! tests/python/ros2_check.py) on the log. What they decode is judged against the run's log.
 
 mod common;
 
@@ -10,7 +11,9 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use serde_json::Value;
+use skyloop_bench::net::{self, Protocol};
 use skyloop_hil_bridge::foxglove::{SERVER_FILE, Served};
+use skyloop_runtime::Message;
 use skyloop_types::Config;
 
 fn python_json(python: &str, script: &str, args: &[&str]) -> Value {
@@ -385,4 +388,131 @@ fn over_tls_the_client_must_trust_the_server_s_certificate() {
     );
     assert_clean(vehicle, &dir);
     std::fs::remove_dir_all(&certs).ok();
+}
+
+/// ROS 2's own readers on a log with every kind of channel: a real-time HIL flight over the
+/// emulated serial link (so the log has the link's status), the ground flying both laws in the
+/// wind, with a gateway that takes a command
+/// from `skyloop cmd` (so it has the command), read by rosbags and by `mcap-ros2-support`
+/// (tests/python/ros2_check.py). Both must parse every schema by ROS 2's rules and decode every
+/// message of every skyloop channel, as many as skyloop's reader holds.
+#[test]
+fn ros_2_readers_decode_every_channel_of_a_flight_with_a_command_and_a_link() {
+    let Some(python) = python_with("rosbags", "rosbags==0.11.9") else {
+        return;
+    };
+    python_with("mcap_ros2", "mcap-ros2-support==0.6.0");
+    let vehicle = "ros2read";
+    let port = net::free_port(Protocol::Tcp).unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    // launch/hil.toml with the actuator cut (3 Mbaud, every tick), so that the ground flies the
+    // attitude law and the log has its channels too, and with the wind and a gateway.
+    let mut launch = include_str!("../launch/hil.toml").to_string();
+    for (from, to) in [
+        (
+            "[config.scenario]\n",
+            "[config.scenario]\nduration_s = 8.0\n",
+        ),
+        ("position_rate_hz = 250.0", "position_rate_hz = 1000.0"),
+        ("state_rate_hz = 250.0", "state_rate_hz = 1000.0"),
+        ("cut = \"attitude-setpoint\"", "cut = \"actuator\""),
+        ("baud = 921600", "baud = 3000000"),
+    ] {
+        assert!(launch.contains(from), "launch/hil.toml has no {from:?}");
+        launch = launch.replacen(from, to, 1);
+    }
+    launch += &format!(
+        "\n[config.gateway]\nlisten = [\"{endpoint}\"]\n\n[[nodes]]\nkind = \"attitude\"\n\n\
+         [[nodes]]\nkind = \"wind\"\n\n[[nodes]]\nkind = \"gateway\"\n"
+    );
+    let flight = Flight::start(vehicle, Some(&launch), &[]);
+    let dir = flight.dir.clone();
+    flight.wait_line(0, &["gateway up"], Duration::from_secs(30));
+    // A station that connects at once may query before the gateway's queryables reach it (no
+    // answer, exit 3) or before the vehicle's first state (rejected, saying so): it asks again,
+    // as an operator would.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let out = loop {
+        let out = skyloop()
+            .args(["cmd", "--connect", &endpoint, "--vehicle", vehicle])
+            .args(["mode", "hold"])
+            .output()
+            .unwrap();
+        let early = out.status.code() == Some(3)
+            || String::from_utf8_lossy(&out.stdout).contains("no state and reference");
+        if !early || Instant::now() > deadline {
+            break out;
+        }
+    };
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "skyloop cmd: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let landed = flight.land();
+    assert!(landed.status.success(), "{}", landed.log());
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    assert_eq!(log.recovery.undecodable, 0);
+    // Beside the skyloop channels, only the 3D ones.
+    assert!(
+        log.other_topics
+            .keys()
+            .all(|t| WELL_KNOWN.iter().any(|(w, _)| w == t)),
+        "{:?}",
+        log.other_topics
+    );
+
+    let seen = python_json(
+        &python,
+        "ros2_check.py",
+        &[dir.join("run.mcap").to_str().unwrap()],
+    );
+    // Each channel's messages in skyloop's reader, and the last one's tick.
+    fn held<T: Message>(samples: &[T]) -> (usize, Option<u64>) {
+        (samples.len(), samples.last().map(|s| s.header().seq))
+    }
+    let held = [
+        ("state", held(&log.states)),
+        ("wind", held(&log.winds)),
+        ("reference", held(&log.references)),
+        ("attitude_setpoint", held(&log.setpoints)),
+        ("controller_status", held(&log.position_status)),
+        ("attitude_status", held(&log.attitude_status)),
+        ("actuator", held(&log.actuators)),
+        ("command", held(&log.commands)),
+        ("link_status", held(&log.link_status)),
+    ];
+    let channels: Vec<&String> = seen.as_object().unwrap().keys().collect();
+    assert_eq!(
+        channels.len(),
+        held.len(),
+        "the ROS 2 channels of the log: {channels:?}"
+    );
+    for (topic, (count, last_seq)) in held {
+        let t = &seen[format!("skyloop/{vehicle}/{topic}")];
+        assert!(count > 0, "{topic}: the flight logged none");
+        for reader in ["rosbags", "mcap_ros2"] {
+            assert_eq!(
+                t[reader].as_u64(),
+                Some(count as u64),
+                "{topic} by {reader}: {t}"
+            );
+        }
+        assert_eq!(t["last_seq"].as_u64(), last_seq, "{topic}: {t}");
+        assert_eq!(t["mcap_ros2_last_seq"].as_u64(), last_seq, "{topic}: {t}");
+    }
+    let command = &seen[format!("skyloop/{vehicle}/command")];
+    assert!(
+        command["fields"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| !f.as_str().unwrap().starts_with('_')),
+        "{command}"
+    );
+    assert_eq!(log.commands[0].kind, skyloop_types::command_kind::HOLD);
+    assert_clean(vehicle, &dir);
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use skyloop_bench::gateway::until_connected;
+use skyloop_bench::net::{self, Protocol};
 use skyloop_bench::remote::Pki;
 use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
@@ -17,13 +18,10 @@ use skyloop_hil_bridge::wire;
 use skyloop_types::{Reference, VehicleState, command_kind, flags};
 use zenoh::Wait;
 
-/// A port nobody listens on now (the kernel's pick), for one test's gateway.
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// A port nobody holds now for the transport of `scheme` (UDP for QUIC), for one test's gateway.
+fn free_port(scheme: &str) -> u16 {
+    let protocol = Protocol::of_scheme(scheme).expect("a scheme over TCP or UDP");
+    net::free_port(protocol).unwrap()
 }
 
 /// Every node of the paper's graph plus the gateway, in real time, with `gateway` as the
@@ -111,7 +109,7 @@ fn read_log(dir: &Path) -> skyloop_logger::RunLog {
 /// shared-memory sample bit for bit; the JSON mirror carries the same values.
 #[test]
 fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
-    let (vehicle, port) = ("gwtelemetry", free_port());
+    let (vehicle, port) = ("gwtelemetry", free_port("tcp"));
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let text = launch(
         &format!("listen = [\"{endpoint}\"]\njson = [\"state\"]\n"),
@@ -203,7 +201,7 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
 /// memory (the log's command channel holds exactly the accepted ones); valid ones are flown.
 #[test]
 fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
-    let (vehicle, port) = ("gwcommands", free_port());
+    let (vehicle, port) = ("gwcommands", free_port("tcp"));
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let flight = Flight::start(
         vehicle,
@@ -354,7 +352,7 @@ fn commands_are_checked_and_only_valid_ones_reach_the_vehicle() {
 /// was, well short of the target.
 #[test]
 fn losing_the_commanding_station_holds_position() {
-    let (vehicle, port) = ("gwliveliness", free_port());
+    let (vehicle, port) = ("gwliveliness", free_port("tcp"));
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let flight = Flight::start(
         vehicle,
@@ -439,7 +437,7 @@ fn remote_access_over_tls_needs_the_same() {
 }
 
 fn remote_access_over(scheme: &str, vehicle: &str) {
-    let port = free_port();
+    let port = free_port(scheme);
     let pki = pki(vehicle);
     let endpoint = format!("{scheme}/localhost:{port}");
     let flight = Flight::start(vehicle, Some(&remote_toml(&pki, &endpoint, 12.0)), &[]);
@@ -506,7 +504,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
         .nth(1)
         .and_then(|b| b.split("```").next())
         .expect("a sh block after the marker");
-    let (vehicle, port) = ("gwrecipe", free_port());
+    let (vehicle, port) = ("gwrecipe", free_port(DEFAULT_SCHEME));
     let here = std::env::temp_dir().join(format!("skyloop-recipe-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&here);
     std::fs::create_dir_all(&here).unwrap();
@@ -666,7 +664,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
     ] {
         std::fs::write(certs.join(name), text).unwrap();
     }
-    let closed = free_port();
+    let closed = free_port(DEFAULT_SCHEME);
     for (endpoint, station, cause) in [
         (
             at("localhost"),
@@ -725,7 +723,7 @@ type Arrivals = std::sync::Arc<std::sync::Mutex<Vec<Instant>>>;
 #[test]
 fn a_flood_of_commands_is_answered_and_telemetry_holds() {
     const QUERIES: usize = 2000;
-    let (vehicle, port) = ("gwflood", free_port());
+    let (vehicle, port) = ("gwflood", free_port(DEFAULT_SCHEME));
     let pki = pki(vehicle);
     let scheme = DEFAULT_SCHEME;
     let endpoint = format!("{scheme}/localhost:{port}");

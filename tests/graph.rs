@@ -182,18 +182,42 @@ fn killing_a_node_in_lockstep_stops_the_run_with_a_clear_error() {
     assert_clean("killls", &dir);
 }
 
+/// A stop asked for by SIGINT (Ctrl-C) or SIGTERM is the normal end of a long run, not a
+/// failure: every node stops as at the end of a flight, the summary and the log keep what flew,
+/// and the exit code is the shell's for the signal (128 + its number), never 2.
 #[test]
-fn ctrl_c_stops_every_node_and_leaves_nothing_behind() {
-    let dir = run_dir("sigint");
-    let child = spawn_run("sigint", &dir, &["--duration", "100"]);
-    wait_for_node(&dir, "logger");
-    std::thread::sleep(Duration::from_millis(500));
-    signal(child.id(), Signal::SIGINT);
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("interrupted"), "{err}");
-    assert_clean("sigint", &dir);
+fn a_signal_stops_every_node_keeps_log_and_summary_and_exits_128_plus_it() {
+    for (sig, code) in [(Signal::SIGINT, 130), (Signal::SIGTERM, 143)] {
+        let vehicle = format!("sig{}", sig as i32);
+        let dir = run_dir(&vehicle);
+        let child = spawn_run(&vehicle, &dir, &["--realtime", "--duration", "100"]);
+        wait_for_node(&dir, "logger");
+        std::thread::sleep(Duration::from_millis(1500));
+        signal(child.id(), sig);
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{sig}: {err}");
+        assert!(err.contains(&format!("stopped by {sig}")), "{err}");
+        let summary: serde_json::Value =
+            serde_json::from_slice(&out.stdout).expect("the summary on stdout");
+        let steps = summary["steps"].as_u64().unwrap();
+        assert!(
+            steps > 0 && steps < 100_000,
+            "{sig}: a part of the flight was scored: {steps}"
+        );
+        let written: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(written["final_state_hash"], summary["final_state_hash"]);
+        let report = skyloop()
+            .args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"])
+            .output()
+            .unwrap();
+        let report = json(&report, "skyloop report of the stopped run");
+        assert_eq!(report["steps"], summary["steps"], "{sig}");
+        assert_eq!(report["final_state_hash"], summary["final_state_hash"]);
+        assert_clean(&vehicle, &dir);
+    }
 }
 
 #[test]
@@ -236,6 +260,115 @@ fn bad_launch_files_name_file_line_and_field() {
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Processes that keep a core busy until dropped: the load a flight recorder must keep up under.
+struct CpuHogs(Vec<std::process::Child>);
+
+impl CpuHogs {
+    fn start(n: usize) -> Self {
+        Self(
+            (0..n)
+                .map(|_| {
+                    std::process::Command::new("sh")
+                        .args(["-c", "while :; do :; done"])
+                        .spawn()
+                        .unwrap()
+                })
+                .collect(),
+        )
+    }
+}
+
+impl Drop for CpuHogs {
+    fn drop(&mut self) {
+        for h in &mut self.0 {
+            h.kill().ok();
+            h.wait().ok();
+        }
+    }
+}
+
+/// A real-time run with a CPU-bound process beside it on each of two cores: the log holds every
+/// state of every tick, and every setpoint and actuator command the controllers published, or
+/// the summary's `log_lost` names exactly what is missing; `skyloop report` on the log agrees
+/// with the summary.
+#[test]
+fn a_loaded_real_time_run_logs_every_tick_it_counts() {
+    let vehicle = "loaded";
+    let dir = run_dir(vehicle);
+    let hogs = CpuHogs::start(2);
+    let summary = json(
+        &run(vehicle, &dir, &["--realtime", "--duration", "8"]),
+        "the loaded real-time run",
+    );
+    drop(hogs);
+    let lost: std::collections::BTreeMap<String, skyloop_logger::TopicLoss> =
+        serde_json::from_value(summary["log_lost"].clone()).unwrap_or_default();
+    let loss = |topic: &str| lost.get(topic).cloned().unwrap_or_default();
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    assert_eq!(log.lost(), lost, "the log's own record of its losses");
+
+    // Every tick of the plant: in the log, or counted lost.
+    let ticks: Vec<u64> = (log.states.iter())
+        .filter(|s| s.header.flags & skyloop_types::flags::END == 0)
+        .map(|s| s.header.seq)
+        .collect();
+    let last = *ticks.last().expect("states in the log");
+    assert!(last >= 7000, "the run flew {last} ticks of 8000");
+    assert_eq!(
+        ticks.len() as u64 + loss("state").ticks_lost(),
+        last + 1,
+        "states logged and states counted lost: {:?}",
+        loss("state")
+    );
+    assert!(summary["steps"].as_u64().unwrap() <= ticks.len() as u64);
+
+    // Every setpoint and actuator command the controllers published, less what is counted.
+    let published = |node: &str, topic: &str| -> u64 {
+        let counts: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("ipc-{node}.json"))).unwrap(),
+        )
+        .unwrap();
+        counts["published"][format!("skyloop/{vehicle}/{topic}")]
+            .as_u64()
+            .unwrap_or_else(|| panic!("ipc-{node}.json: no count of {topic}: {counts}"))
+    };
+    for (node, topic, logged) in [
+        ("position", "attitude_setpoint", log.setpoints.len() as u64),
+        ("attitude", "actuator", log.actuators.len() as u64),
+    ] {
+        let (sent, l) = (published(node, topic), loss(topic));
+        assert!(logged <= sent, "{topic}: {logged} logged of {sent}");
+        assert!(
+            sent - logged <= l.overflowed + l.unwritten,
+            "{topic}: {logged} logged of {sent} published, lost {l:?}"
+        );
+        if l == Default::default() {
+            assert_eq!(logged, sent, "{topic}");
+        }
+    }
+
+    let report = json(
+        &skyloop()
+            .args(["report", dir.join("run.mcap").to_str().unwrap(), "--json"])
+            .output()
+            .unwrap(),
+        "report of the loaded run",
+    );
+    for key in [
+        "rms",
+        "rms_window_start_s",
+        "max_error_m",
+        "effort",
+        "steps",
+        "sim_s",
+        "final_state_hash",
+    ] {
+        assert_eq!(report[key], summary[key], "{key}");
+    }
+    assert_eq!(report["log_lost"], summary["log_lost"]);
+    assert_clean(vehicle, &dir);
 }
 
 /// `skyloop report` recomputes the summary from the MCAP log alone and agrees with the run.

@@ -29,6 +29,7 @@ use skyloop_types::{Header, flags, source, topics};
 
 use super::peer::{Peer, Prefix, Series, reports};
 use super::{Case, Group, Plan, Role, VEHICLE};
+use crate::net::Protocol;
 use skyloop_runtime::stats::{Latency, LoopReturns};
 
 /// The transports compared.
@@ -119,30 +120,6 @@ impl StageSpec {
     }
 }
 
-/// Free ports on 127.0.0.1 (the kernel's choice, released for the stages to bind).
-fn free_ports(transport: Transport) -> anyhow::Result<[u16; 3]> {
-    let mut ports = [0; 3];
-    let mut held_tcp = Vec::new();
-    let mut held_udp = Vec::new();
-    for p in &mut ports {
-        *p = match transport {
-            Transport::Udp => {
-                let s = UdpSocket::bind("127.0.0.1:0")?;
-                let port = s.local_addr()?.port();
-                held_udp.push(s);
-                port
-            }
-            _ => {
-                let l = std::net::TcpListener::bind("127.0.0.1:0")?;
-                let port = l.local_addr()?.port();
-                held_tcp.push(l);
-                port
-            }
-        };
-    }
-    Ok(ports)
-}
-
 /// The bench side: the chain on `transport`, one case per series.
 pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Result<Vec<Case>> {
     let prefix = Prefix::new("bench-chain");
@@ -150,7 +127,11 @@ pub fn cases(plan: &Plan, transport: Transport, under_load: bool) -> anyhow::Res
         transport,
         stage: Stage::Plant,
         prefix: prefix.0.clone(),
-        ports: free_ports(transport).context("choosing loopback ports")?,
+        ports: crate::net::free_ports(match transport {
+            Transport::Udp => Protocol::Udp,
+            _ => Protocol::Tcp,
+        })
+        .context("choosing loopback ports")?,
         rate_hz: plan.rate_hz,
         warmup: plan.opts.warmup,
         ticks: plan.opts.chain_ticks,

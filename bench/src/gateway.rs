@@ -43,9 +43,7 @@ impl Graph {
         zenoh: &str,
     ) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let port = std::net::TcpListener::bind("127.0.0.1:0")?
-            .local_addr()?
-            .port();
+        let port = crate::net::free_port(scheme.protocol())?;
         let endpoint = format!("{}/127.0.0.1:{port}", scheme.name());
         let nodes: String = [
             "plant", "wind", "mission", "position", "attitude", "logger", "gateway",

@@ -24,6 +24,7 @@ pub mod graph;
 pub mod hil;
 pub mod mavlink;
 pub mod monte_carlo;
+pub mod net;
 pub mod peer;
 pub mod remote;
 pub mod report;

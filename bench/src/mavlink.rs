@@ -135,9 +135,7 @@ fn endpoint(seconds: f64, dir: &std::path::Path) -> anyhow::Result<Latency> {
     use skyloop_types::{VehicleState, flags, topics::STATE};
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let prefix = super::peer::Prefix::new("bench-mavlink");
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
+    let port = crate::net::free_port(crate::net::Protocol::Udp)?;
     let station = mavlink::connect::<MavMessage>(&format!("udpin:127.0.0.1:{port}"))
         .context("opening the station's socket")?;
     let mut config = skyloop_types::Config::default();

@@ -47,6 +47,14 @@ impl Scheme {
             Self::Quic => "quic",
         }
     }
+
+    /// QUIC runs over UDP: its gateway's port must be free for UDP, not TCP.
+    pub fn protocol(self) -> crate::net::Protocol {
+        match self {
+            Self::Tcp | Self::Tls => crate::net::Protocol::Tcp,
+            Self::Quic => crate::net::Protocol::Udp,
+        }
+    }
 }
 
 /// Certificates made with rcgen: a CA; a server certificate for `localhost` and `127.0.0.1`

@@ -60,6 +60,15 @@ pub fn summary_text(s: &Summary) -> String {
     if let Some(e) = non_finite_error(s) {
         out += &format!("  FAILED: {e}\n");
     }
+    for (topic, l) in &s.log_lost {
+        out += &format!(
+            "  LOG LOST {topic}: {} ticks ({} overflowed, {} unwritten), the first at tick {}\n",
+            l.ticks_lost(),
+            l.overflowed,
+            l.unwritten,
+            l.ticks.first().map_or(0, |r| r[0])
+        );
+    }
     out
 }
 

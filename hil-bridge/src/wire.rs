@@ -10,19 +10,19 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use zenoh::bytes::Encoding;
 
-/// The format version that leads every binary payload. Bumped with any change of a payload's
-/// fields; a receiver refuses versions it does not know.
-pub const WIRE_VERSION: u8 = 1;
+/// The format version that leads every binary payload the gateway sends or takes. Bumped with
+/// any change of a payload's fields (the layouts docs/zenoh.md lists, generated from the types
+/// and tied to this number by `tests/wire_layouts.rs`); a receiver refuses versions it does not
+/// know. 2: `LinkHealth` gained `commands_rate_limited`.
+pub const WIRE_VERSION: u8 = 2;
 
 /// Why a payload could not be decoded.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WireError {
     #[error("empty payload")]
     Empty,
-    #[error(
-        "format version {found} is not supported (this gateway speaks version {WIRE_VERSION}, or JSON)"
-    )]
-    Version { found: u8 },
+    #[error("format version {found} is not supported (this end speaks version {speaks})")]
+    Version { found: u8, speaks: u8 },
     #[error("malformed postcard payload: {0}")]
     Postcard(String),
     #[error("malformed JSON payload: {0}")]
@@ -31,7 +31,12 @@ pub enum WireError {
 
 /// `[WIRE_VERSION] ++ postcard(value)`.
 pub fn encode<T: Serialize>(value: &T) -> Vec<u8> {
-    let mut out = vec![WIRE_VERSION];
+    encode_as(WIRE_VERSION, value)
+}
+
+/// `[version] ++ postcard(value)`: a contract with a version of its own (the vehicle link's).
+pub fn encode_as<T: Serialize>(version: u8, value: &T) -> Vec<u8> {
+    let mut out = vec![version];
     // postcard only fails on types serde cannot describe, none of which are sent.
     out.extend(postcard::to_stdvec(value).expect("wire types serialize"));
     out
@@ -46,8 +51,20 @@ pub fn encode_json<T: Serialize>(value: &T) -> Vec<u8> {
 /// after a postcard value are refused: a payload is exactly one value.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
     match bytes.first() {
+        Some(b'{') => serde_json::from_slice(bytes).map_err(|e| WireError::Json(e.to_string())),
+        _ => decode_as(WIRE_VERSION, bytes),
+    }
+}
+
+/// Decodes a binary payload of a contract at `version`; no JSON.
+pub fn decode_as<T: DeserializeOwned>(version: u8, bytes: &[u8]) -> Result<T, WireError> {
+    match bytes.first() {
         None => Err(WireError::Empty),
-        Some(&WIRE_VERSION) => match postcard::take_from_bytes(&bytes[1..]) {
+        Some(&found) if found != version => Err(WireError::Version {
+            found,
+            speaks: version,
+        }),
+        Some(_) => match postcard::take_from_bytes(&bytes[1..]) {
             Ok((value, [])) => Ok(value),
             Ok((_, rest)) => Err(WireError::Postcard(format!(
                 "{} trailing bytes",
@@ -55,8 +72,6 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, WireError> {
             ))),
             Err(e) => Err(WireError::Postcard(e.to_string())),
         },
-        Some(b'{') => serde_json::from_slice(bytes).map_err(|e| WireError::Json(e.to_string())),
-        Some(&found) => Err(WireError::Version { found }),
     }
 }
 
@@ -120,7 +135,10 @@ mod tests {
         assert_eq!(decode::<VehicleState>(&[]), Err(WireError::Empty));
         assert_eq!(
             decode::<VehicleState>(&[9, 1, 2]),
-            Err(WireError::Version { found: 9 })
+            Err(WireError::Version {
+                found: 9,
+                speaks: WIRE_VERSION
+            })
         );
         assert!(matches!(
             decode::<VehicleState>(&s[..s.len() - 1]),

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
+use skyloop::graph::launcher::Interrupted;
 use skyloop_types::{Config, ControllerKind, SensorPreset, Validate};
 
 #[derive(Parser)]
@@ -398,6 +399,12 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // A stop asked for is no error.
+        Err(e) if e.is::<Interrupted>() => {
+            eprintln!("{e}");
+            e.downcast_ref::<Interrupted>()
+                .map_or(ExitCode::from(2), |stop| ExitCode::from(stop.exit_code()))
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             if e.is::<skyloop_hil_bridge::gateway::station::NotConnected>() {
@@ -558,15 +565,23 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     }
     let bar = output::progress_bar("run", a.json);
     let started = std::time::Instant::now();
-    sup.run(|ticks| {
+    let ran = sup.run(|ticks| {
         bar.set_position(ticks * 1000 / steps.max(1));
         let rtf = ticks as f64 * dt / started.elapsed().as_secs_f64().max(1e-9);
         bar.set_message(format!(
             "{:.1} s sim, {rtf:.0}x real time",
             ticks as f64 * dt
         ));
-    })?;
+    });
     bar.finish_and_clear();
+    // A run stopped by a signal still reports what flew, then says it was stopped.
+    let interrupted = match ran {
+        Err(e) if e.is::<Interrupted>() && logged => Some(e),
+        other => {
+            other?;
+            None
+        }
+    };
     if !logged {
         println!(
             "run folder {} (no logger node, so no log or summary: the nodes' own reports)",
@@ -574,7 +589,11 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let mut summary = sup.summary()?;
+    // Stopped before the logger could write it: the stop is the news.
+    let mut summary = match sup.summary() {
+        Ok(s) => s,
+        Err(e) => return Err(interrupted.unwrap_or(e)),
+    };
     summary.wall_s = started.elapsed().as_secs_f64();
     std::fs::write(
         run_dir.join(skyloop_logger::node::SUMMARY_FILE),
@@ -586,7 +605,10 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
         print!("{}", output::summary_text(&summary));
         println!("run folder {}", run_dir.display());
     }
-    sound(&summary)
+    match interrupted {
+        Some(e) => Err(e),
+        None => sound(&summary),
+    }
 }
 
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
@@ -673,6 +695,12 @@ fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {
         });
     let (summary, trace) =
         skyloop_logger::replay(&log, window, &log.meta.controller, log.meta.seed);
+    if !summary.log_lost.is_empty() {
+        eprintln!(
+            "warning: the recording of {} lost samples (log_lost, below): the figures are of what it holds",
+            a.log.display()
+        );
+    }
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(

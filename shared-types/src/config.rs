@@ -178,6 +178,7 @@ impl Validate for Config {
         self.mavlink.validate("mavlink")?;
         self.hil.validate("hil")?;
         self.log.validate("log")?;
+        self.log.check_queue("log", self.scenario.dt_s)?;
         self.foxglove.validate("foxglove")
     }
 }
@@ -230,6 +231,12 @@ mod tests {
         );
         let e = Config::from_toml("[sensors.mocap]\nfix_delay_s = -0.1", "t").unwrap_err();
         assert!(field_of(e).starts_with("sensors.mocap.fix_delay_s"));
+        // The logger's queues hold at most 2048 samples a topic: 1.984 s at 1 kHz.
+        let e = Config::from_toml("[log]\nstall_budget_s = 5.0", "t").unwrap_err();
+        assert_eq!(
+            field_of(e),
+            "log.stall_budget_s: finite and in [0.001, 1.984]"
+        );
     }
 
     #[test]

@@ -203,7 +203,9 @@ pub struct GuidanceCommand {
     pub yaw: f64,
     /// [`command_kind::ARM`]: 1 arms, 0 disarms.
     pub armed: u32,
-    pub _pad: u32,
+    /// Zero: keeps `station_seq` 8-byte aligned. Named as ROS 2 requires of a field (a lower-case
+    /// letter first), since the log's schemas are read off these names.
+    pub reserved: u32,
     /// The ground station's sequence number of the command.
     pub station_seq: u64,
 }

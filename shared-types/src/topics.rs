@@ -118,6 +118,12 @@ topic!(
     LINK_STATUS: LinkStatus = "link_status"
 );
 
+/// The deepest queue a subscriber of any topic may ask for. Every topic's service is created
+/// allowing it (iceoryx2 fixes the limit at creation, so every process must agree), and the
+/// logger's queues ([`LogParams::queue_depth`](crate::LogParams::queue_depth)) must fit in it:
+/// 2 s of a topic at 1 kHz.
+pub const MAX_QUEUE_DEPTH: usize = 2048;
+
 /// Every topic of a graph's shared memory, by name.
 pub const SHARED_MEMORY: [&str; 11] = [
     STATE.name(),

@@ -50,6 +50,29 @@ struct Line {
     opened_s: f64,
 }
 
+/// A run stopped by SIGINT or SIGTERM: not a failure. Every node was stopped as at the end of a
+/// flight, so the log and the summary hold what flew until then; the process exits 128 + the
+/// signal's number (130 for Ctrl-C, 143 for SIGTERM), as shells report a process the signal
+/// ended.
+#[derive(Debug, thiserror::Error)]
+#[error("stopped by {signal}: every node stopped, the log and summary keep what flew")]
+pub struct Interrupted {
+    pub signal: Signal,
+}
+
+impl Interrupted {
+    fn now() -> Self {
+        Self {
+            signal: skyloop_runtime::shutdown_signal().unwrap_or(Signal::SIGINT),
+        }
+    }
+
+    /// `128 + signal`, the shell's code for a process the signal ended.
+    pub fn exit_code(&self) -> u8 {
+        128 + self.signal as u8
+    }
+}
+
 /// Environment an external node gets, so that it can join the run.
 pub const ENV_PREFIX: &str = "SKYLOOP_PREFIX";
 pub const ENV_VEHICLE: &str = "SKYLOOP_VEHICLE";
@@ -416,7 +439,7 @@ impl Supervisor {
         let mut plant_ticks = 0;
         loop {
             if let WaitOutcome::Shutdown = list.wait(POLL)? {
-                bail!("interrupted: stopped every node");
+                return Err(Interrupted::now().into());
             }
             while let Some(hb) = heartbeats.next()? {
                 if hb.header.source == source::PLANT || hb.header.source == source::VEHICLE_LINK {
@@ -430,7 +453,7 @@ impl Supervisor {
                 self.last_state = Some(s);
             }
             if shutdown_requested() {
-                bail!("interrupted: stopped every node");
+                return Err(Interrupted::now().into());
             }
             if crate::sys::take_hangup() {
                 self.reload();

@@ -5,6 +5,8 @@
 #![forbid(unsafe_code)]
 
 pub mod error;
+pub mod join;
+pub mod lost;
 pub mod mcap_log;
 pub mod metrics;
 pub mod node;
@@ -17,6 +19,7 @@ pub mod scene;
 pub mod trace;
 
 pub use error::LogError;
+pub use lost::{LogLost, TopicLoss};
 pub use mcap_log::{McapWriter, RunMetadata, WriterOptions};
 pub use metrics::{Metrics, NonFinite, Rms, Summary};
 pub use reading::reading;

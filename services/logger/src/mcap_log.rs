@@ -39,6 +39,9 @@ pub mod records {
     pub const LAUNCH: &str = "launch";
     pub const BUILD: &str = "build";
     pub const RUN: &str = "run";
+    /// Written as the log is finished: what the recording lost ([`crate::lost::LogLost`]), as
+    /// JSON under `json`; `{}` when nothing was.
+    pub const LOG_LOST: &str = "log_lost";
 }
 
 /// What is known about a run before its first sample; stored as the log's metadata records.
@@ -191,6 +194,9 @@ pub struct McapWriter {
     open_bytes: u64,
     open_since_ns: Option<u64>,
     messages: u64,
+    /// Chunks handed to the OS: a message written while this stays the same is in the open
+    /// chunk, which a failed write loses with it.
+    chunks: u64,
 }
 
 impl McapWriter {
@@ -242,6 +248,7 @@ impl McapWriter {
             open_bytes: 0,
             open_since_ns: None,
             messages: 0,
+            chunks: 0,
         })
     }
 
@@ -387,12 +394,28 @@ impl McapWriter {
         self.inner.flush().map_err(LogError::mcap(&self.path))?;
         self.open_bytes = 0;
         self.open_since_ns = None;
+        self.chunks += 1;
         Ok(())
     }
 
     /// Messages written so far.
     pub fn messages(&self) -> u64 {
         self.messages
+    }
+
+    /// Chunks handed to the OS so far.
+    pub fn chunks(&self) -> u64 {
+        self.chunks
+    }
+
+    /// Writes a metadata record (name → key → value) after the messages so far.
+    pub fn write_metadata(&mut self, name: &str, map: BTreeMap<String, String>) -> Result<()> {
+        self.inner
+            .write_metadata(&Metadata {
+                name: name.to_string(),
+                metadata: map,
+            })
+            .map_err(LogError::mcap(&self.path))
     }
 
     /// Writes the last chunk, the summary section (indexes, statistics) and the footer.

@@ -4,6 +4,8 @@
 use serde::{Deserialize, Serialize};
 use skyloop_types::VehicleState;
 
+use crate::lost::LogLost;
+
 /// JSON has no NaN or infinity: serde_json writes them as `null`, read back here as NaN, so
 /// that a failed run's summary still reads (and still shows it failed).
 fn null_is_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -114,6 +116,9 @@ pub struct Summary {
     /// Ticks whose control output was not finite (none in a sound run).
     #[serde(default)]
     pub non_finite_output: NonFinite,
+    /// What the recording lost, by topic ([`crate::lost`]); absent when nothing was.
+    #[serde(default, skip_serializing_if = "LogLost::is_empty")]
+    pub log_lost: LogLost,
 }
 
 impl Metrics {
@@ -185,6 +190,7 @@ impl Metrics {
             final_state_hash: state_hash(final_state),
             reading,
             non_finite_output: self.non_finite,
+            log_lost: LogLost::new(),
         }
     }
 }

@@ -1,14 +1,15 @@
 //! The logger node's process entry. In lockstep the plant publishes state(k+1) only after every
 //! sample of tick k, so the logger is woken by the state alone and reads tick k then; in real
-//! time it takes every sample as it comes.
+//! time it takes every sample as it comes, from queues that hold its stall budget
+//! ([`LogParams::queue_depth`](skyloop_types::LogParams::queue_depth)), woken a batch at a time.
 
-use std::cell::{Cell, RefCell};
+use std::cell::Cell;
 use std::path::Path;
 
 use skyloop_runtime::launch::Launch;
-use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Outlet, Process, Shell};
+use skyloop_runtime::shell::{self, At, Outlet, Process, Shell};
 use skyloop_runtime::topology::NodeKind;
-use skyloop_runtime::{Message, Publisher, Subscriber, Wake, Wakeable};
+use skyloop_runtime::{Publisher, Subscriber, Wakeable};
 use skyloop_types::topics::*;
 use skyloop_types::{
     ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
@@ -20,13 +21,6 @@ use crate::node::{LoggerInput, LoggerNode, Scored};
 /// The logger reports its progress every this many ticks: once per batch it is woken for, well
 /// inside the plant's [`LOGGER_SLACK`](skyloop_runtime::shell::LOGGER_SLACK).
 const ACK_EVERY: u64 = skyloop_runtime::BATCH_TICKS;
-
-/// The newest sample of each topic, for scoring.
-#[derive(Default, Clone, Copy)]
-struct Newest {
-    reference: Reference,
-    actuator: ActuatorCommand,
-}
 
 pub struct LoggerPorts {
     progress: Publisher<Heartbeat>,
@@ -45,7 +39,6 @@ pub struct LoggerPorts {
     steps: u64,
     dt_s: f64,
     previous: Cell<Option<VehicleState>>,
-    newest: RefCell<Newest>,
 }
 
 impl LoggerPorts {
@@ -66,41 +59,46 @@ impl LoggerPorts {
     fn tick(&self, input: &mut LoggerInput, prev: &VehicleState, at: &At) -> anyhow::Result<()> {
         let j = prev.header.seq;
         let [w_on, m_on, p_on, a_on] = self.has;
-        let mut newest = self.newest.borrow_mut();
         if let Some(m) = &self.measurement {
             input.measurement.push(at.exact(m, j)?);
         }
         if w_on {
             input.wind.push(at.exact(&self.wind, j)?);
         }
-        if m_on {
-            newest.reference = at.exact(&self.reference, j)?;
-            input.reference.push(newest.reference);
-        }
+        let reference = if m_on {
+            let r = at.exact(&self.reference, j)?;
+            input.reference.push(r);
+            r
+        } else {
+            Reference::default()
+        };
         if p_on {
             input.status.push(at.exact(&self.status, j)?);
             input.setpoint.push(at.exact(&self.setpoint, j)?);
         }
-        if a_on {
+        let actuator = if a_on {
             input
                 .attitude_status
                 .push(at.exact(&self.attitude_status, j)?);
-            newest.actuator = at.exact(&self.actuator, j)?;
-            input.actuator.push(newest.actuator);
-        }
+            let a = at.exact(&self.actuator, j)?;
+            input.actuator.push(a);
+            a
+        } else {
+            ActuatorCommand::default()
+        };
         input.scored = Some(Scored {
+            tick: j,
             t: tick_time(j, self.dt_s),
             p: prev.p,
-            p_ref: newest.reference.p,
-            thrust: newest.actuator.thrust,
-            torque: newest.actuator.torque,
+            p_ref: reference.p,
+            thrust: actuator.thrust,
+            torque: actuator.torque,
         });
         Ok(())
     }
 
-    /// Real time: whatever arrived, scored against the newest state.
-    fn arrived(&self, input: &mut LoggerInput, s: &VehicleState, at: &At) -> anyhow::Result<()> {
-        let mut newest = self.newest.borrow_mut();
+    /// Real time: whatever arrived; the node scores it once each tick is answered.
+    fn arrived(&self, input: &mut LoggerInput, at: &At) -> anyhow::Result<()> {
         input.wind = at.queued(&self.wind)?;
         input.reference = at.queued(&self.reference)?;
         input.setpoint = at.queued(&self.setpoint)?;
@@ -110,18 +108,6 @@ impl LoggerPorts {
         input.link = at.queued(&self.link)?;
         if let Some(m) = &self.measurement {
             input.measurement = at.queued(m)?;
-        }
-        keep_newest(&input.reference, &mut newest.reference);
-        keep_newest(&input.actuator, &mut newest.actuator);
-        // Before the first reference there is nothing to track (the zero default is not one).
-        if newest.reference.header.flags & flags::VALID != 0 {
-            input.scored = Some(Scored {
-                t: tick_time(s.header.seq, self.dt_s),
-                p: s.p,
-                p_ref: newest.reference.p,
-                thrust: newest.actuator.thrust,
-                torque: newest.actuator.torque,
-            });
         }
         Ok(())
     }
@@ -141,34 +127,32 @@ fn lockstep_ack(k: u64, steps: u64) -> Option<u64> {
     }
 }
 
-fn keep_newest<T: Message>(arrived: &[T], newest: &mut T) {
-    if let Some(x) = arrived.last() {
-        *newest = *x;
-    }
-}
-
 impl Process for LoggerNode {
     const KIND: NodeKind = NodeKind::Logger;
     const SOURCE: u32 = source::LOGGER;
     const EVERY_STATE: bool = true;
-    const STATE_QUEUE: usize = DEEP_QUEUE;
-    const STATE_WAKE: Wake = Wake::Batch;
     type Ports = LoggerPorts;
+
+    fn state_queue(launch: &Launch) -> usize {
+        let cfg = &launch.config;
+        cfg.log.queue_depth(cfg.scenario.dt_s)
+    }
 
     fn open(&self, sh: &Shell) -> anyhow::Result<LoggerPorts> {
         let cfg = &sh.launch().config;
+        let depth = Self::state_queue(sh.launch());
         Ok(LoggerPorts {
             progress: sh.publisher(&LOGGER_PROGRESS)?,
-            wind: sh.batched(&WIND, DEEP_QUEUE)?,
-            reference: sh.batched(&REFERENCE, DEEP_QUEUE)?,
-            setpoint: sh.batched(&ATTITUDE_SETPOINT, DEEP_QUEUE)?,
-            status: sh.batched(&CONTROLLER_STATUS, DEEP_QUEUE)?,
-            attitude_status: sh.batched(&ATTITUDE_STATUS, DEEP_QUEUE)?,
-            actuator: sh.batched(&ACTUATOR, DEEP_QUEUE)?,
-            commands: sh.batched(&COMMAND, DEEP_QUEUE)?,
-            link: sh.batched(&LINK_STATUS, DEEP_QUEUE)?,
+            wind: sh.recorded(&WIND, depth)?,
+            reference: sh.recorded(&REFERENCE, depth)?,
+            setpoint: sh.recorded(&ATTITUDE_SETPOINT, depth)?,
+            status: sh.recorded(&CONTROLLER_STATUS, depth)?,
+            attitude_status: sh.recorded(&ATTITUDE_STATUS, depth)?,
+            actuator: sh.recorded(&ACTUATOR, depth)?,
+            commands: sh.recorded(&COMMAND, depth)?,
+            link: sh.recorded(&LINK_STATUS, depth)?,
             measurement: (cfg.sensors.on())
-                .then(|| sh.batched(&MEASUREMENT, DEEP_QUEUE))
+                .then(|| sh.recorded(&MEASUREMENT, depth))
                 .transpose()?,
             has: [
                 NodeKind::Wind,
@@ -180,7 +164,6 @@ impl Process for LoggerNode {
             steps: cfg.scenario.steps(),
             dt_s: cfg.scenario.dt_s,
             previous: Cell::new(None),
-            newest: Default::default(),
         })
     }
 
@@ -206,9 +189,7 @@ impl Process for LoggerNode {
             p.previous.set(Some(*s));
             input.ack = lockstep_ack(k, p.steps);
         } else {
-            if k < p.steps {
-                p.arrived(&mut input, s, at)?;
-            }
+            p.arrived(&mut input, at)?;
             if k.is_multiple_of(ACK_EVERY) || s.header.flags & flags::END != 0 {
                 input.ack = Some(k);
             }

@@ -4,13 +4,15 @@
 //! ticks are fed to the same [`Metrics`] in the same order as the in-process runner does, and
 //! the log holds the runner's floats bit for bit (serde_json writes the shortest exact digits
 //! and, with `float_roundtrip`, parses them back exactly), so the RMS agree to the last bit.
-//! Joining by seq assumes lockstep; in a real-time log seq is each publisher's own counter.
+//! A real-time tick is joined as the logger joined it ([`NewestBefore`]), so the summary of a
+//! real-time run and the report on its log agree too, on what the log holds.
 
 use std::collections::HashMap;
 
 use skyloop_types::convert::{euler_zyx, quat};
-use skyloop_types::{Header, Scenario, VehicleState};
+use skyloop_types::{ActuatorCommand, Header, Reference, Scenario, VehicleState};
 
+use crate::join::NewestBefore;
 use crate::metrics::{Metrics, Summary};
 use crate::run_log::RunLog;
 use crate::trace::{Trace, TraceRow};
@@ -38,8 +40,18 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
         }
         same
     });
-    let references = by_seq(&log.references, |s| &s.header);
-    let actuators = by_seq(&log.actuators, |s| &s.header);
+    let ticks = if log.meta.mode == "realtime" {
+        newest_before(&states, log)
+    } else {
+        let references = by_seq(&log.references, |s| &s.header);
+        let actuators = by_seq(&log.actuators, |s| &s.header);
+        (states.iter())
+            .filter_map(|s| {
+                let k = s.header.seq;
+                Some((**s, **references.get(&k)?, **actuators.get(&k)?))
+            })
+            .collect()
+    };
     let setpoints = by_seq(&log.setpoints, |s| &s.header);
     let position_status = by_seq(&log.position_status, |s| &s.header);
     let attitude_status = by_seq(&log.attitude_status, |s| &s.header);
@@ -51,11 +63,8 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
         rows: Vec::new(),
     };
     let mut last_tick = None;
-    for s in &states {
+    for (s, r, cmd) in &ticks {
         let k = s.header.seq;
-        let (Some(r), Some(cmd)) = (references.get(&k), actuators.get(&k)) else {
-            continue;
-        };
         let t = k as f64 * dt; // the runner's tick_time
         metrics.add(t, s.p, r.p, cmd.thrust, cmd.torque);
         last_tick = Some(k);
@@ -100,7 +109,7 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
         (Some(a), Some(b)) => (b - a) as f64 * 1e-9,
         _ => 0.0,
     };
-    let summary = metrics.summary(
+    let mut summary = metrics.summary(
         controller,
         seed,
         sim_s,
@@ -108,7 +117,26 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
         &final_state,
         log.meta.reading.clone(),
     );
+    summary.log_lost = log.lost();
     (summary, trace)
+}
+
+/// The ticks of a real-time log, joined as its logger joined them.
+fn newest_before(
+    states: &[&VehicleState],
+    log: &RunLog,
+) -> Vec<(VehicleState, Reference, ActuatorCommand)> {
+    let mut references: Vec<&Reference> = log.references.iter().collect();
+    let mut actuators: Vec<&ActuatorCommand> = log.actuators.iter().collect();
+    references.sort_by_key(|r| r.header.seq);
+    actuators.sort_by_key(|a| a.header.seq);
+    let mut join = NewestBefore::new(usize::MAX);
+    states.iter().for_each(|s| join.state(s));
+    references.iter().for_each(|r| join.reference(r));
+    actuators.iter().for_each(|a| join.actuator(a));
+    let mut ticks = Vec::with_capacity(states.len());
+    join.settle(true, |s, r, a| ticks.push((*s, *r, *a)));
+    ticks
 }
 
 /// The physics step: the scenario's `dt_s` when the log carries a configuration that parses;

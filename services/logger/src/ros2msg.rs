@@ -64,6 +64,38 @@ impl Ty {
         }
     }
 
+    /// ROS 2's rules for a message's names (its `rosidl` parser, which rosbags and Foxglove's
+    /// readers follow): a type is `[A-Z][A-Za-z0-9]*`; a field is lower case, letters, digits
+    /// and single underscores, a letter first and no underscore last. A definition that breaks
+    /// them is one no ROS 2 tool reads, so it is refused here rather than written.
+    fn check_names(&self) -> Result<(), Unsupported> {
+        let Self::Struct(name, fields) = self else {
+            return Ok(());
+        };
+        let mut chars = name.chars();
+        if !(chars.next().is_some_and(|c| c.is_ascii_uppercase())
+            && chars.all(|c| c.is_ascii_alphanumeric()))
+        {
+            return Err(Unsupported(format!(
+                "type name `{name}` is not a ROS 2 type name ([A-Z][A-Za-z0-9]*)"
+            )));
+        }
+        for (field, _) in fields {
+            let legal = field.starts_with(|c: char| c.is_ascii_lowercase())
+                && field
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+                && !field.contains("__")
+                && !field.ends_with('_');
+            if !legal {
+                return Err(Unsupported(format!(
+                    "field `{name}.{field}` is not a ROS 2 field name (a lower-case letter first, then lower-case letters, digits and single underscores, none last)"
+                )));
+            }
+        }
+        Ok(())
+    }
+
     fn lines(&self) -> String {
         match self {
             Self::Struct(_, fields) => fields
@@ -84,6 +116,9 @@ pub fn definition<T: Serialize + Default>() -> Result<(&'static str, String), Un
     };
     let mut nested = Vec::new();
     ty.nested(&mut nested);
+    for t in &nested {
+        t.check_names()?;
+    }
     let mut text = ty.lines();
     for t in nested.iter().skip(1) {
         text.push_str(&"=".repeat(80));
@@ -290,5 +325,32 @@ mod tests {
             xs: Vec<f64>,
         }
         assert!(definition::<Listed>().is_err());
+    }
+
+    #[test]
+    fn names_that_ros_2_refuses_are_refused() {
+        #[derive(Serialize, Default)]
+        struct Padded {
+            _pad: u32,
+        }
+        let e = definition::<Padded>().unwrap_err().to_string();
+        assert!(e.contains("`Padded._pad`"), "{e}");
+        #[derive(Serialize, Default)]
+        #[allow(non_snake_case)]
+        struct Shouting {
+            Loud: u32,
+        }
+        assert!(definition::<Shouting>().is_err());
+        #[derive(Serialize, Default)]
+        #[allow(non_snake_case)]
+        struct Doubled {
+            a__b: u32,
+        }
+        assert!(definition::<Doubled>().is_err());
+        #[derive(Serialize, Default)]
+        struct Fine {
+            rotor_thrust_2: u32,
+        }
+        assert!(definition::<Fine>().is_ok());
     }
 }

@@ -22,7 +22,8 @@ use skyloop_types::{
 };
 
 use crate::error::{LogError, Result};
-use crate::mcap_log::RunMetadata;
+use crate::lost::LogLost;
+use crate::mcap_log::{RunMetadata, records};
 
 /// A run as its log tells it. Samples keep the order of the file (per topic, publication order).
 #[derive(Debug, Clone, Default)]
@@ -92,6 +93,16 @@ impl RunLog {
         (!self.meta.scenario_toml.is_empty())
             .then(|| Config::from_toml(&self.meta.scenario_toml, "log metadata").ok())
             .flatten()
+    }
+
+    /// What its recording lost, as the logger wrote it down when it finished
+    /// ([`records::LOG_LOST`]); nothing when the log has no such record (the logger was killed, or
+    /// the log predates the record).
+    pub fn lost(&self) -> LogLost {
+        (self.metadata.get(records::LOG_LOST))
+            .and_then(|m| m.get("json"))
+            .and_then(|j| serde_json::from_str(j).ok())
+            .unwrap_or_default()
     }
 }
 

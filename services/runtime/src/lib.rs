@@ -88,5 +88,7 @@ pub use message::{HasHeader, Message, type_name};
 pub use names::unique_prefix;
 pub use ports::{BATCH_TICKS, Publisher, ServiceLimits, Subscriber, SubscriberOptions, Wake};
 pub use runtime::{NodeOptions, Runtime};
-pub use shutdown::{install_shutdown_handler, request_shutdown, shutdown_requested};
+pub use shutdown::{
+    install_shutdown_handler, request_shutdown, shutdown_requested, shutdown_signal,
+};
 pub use wait::{MAX_ATTACHED, ReadySet, WaitList, WaitOutcome, Waiter, Wakeable, wait_for_seq};

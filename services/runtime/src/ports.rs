@@ -10,6 +10,9 @@
 //! ([`Subscriber::next_with`] reads a large sample in place instead).
 
 use std::cell::Cell;
+use std::sync::Arc;
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::Relaxed;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -83,9 +86,11 @@ impl Default for ServiceLimits {
     fn default() -> Self {
         Self {
             history_size: 1,
-            // A data segment holds about max_subscribers * (buffer + 2) samples of < 200 B:
-            // ~200 kB per publisher, enough for a logger that lags 64 ticks behind.
-            subscriber_max_buffer_size: 64,
+            // A data segment holds about max_subscribers * (buffer + 2) samples of < 300 B,
+            // ~10 MB of address space per publisher, of which only the samples in flight are
+            // ever touched: room for the logger's queues of a stall budget
+            // (`LogParams::queue_depth`).
+            subscriber_max_buffer_size: skyloop_types::topics::MAX_QUEUE_DEPTH,
             max_subscribers: 16,
             max_publishers: 16,
             max_nodes: 32,
@@ -144,6 +149,8 @@ pub struct Publisher<T: Message> {
     batch_notifier: Notifier<ipc::Service>,
     /// What its notifications count as: the tick's, or supervision's (heartbeats).
     counted: [Notified; 2],
+    /// Samples sent, for the node's counts ([`crate::stats::NodeCounts`]); none for heartbeats.
+    published: Option<Arc<AtomicU64>>,
     data: PubSubService<T>,
     _wake: [EventService; 2],
 }
@@ -165,6 +172,7 @@ impl<T: Message> Publisher<T> {
         let notifier = notifier_on(&wake, &services.event)?;
         let batch_notifier = notifier_on(&batch, &services.batch)?;
         let publisher = Self {
+            published: Some(crate::stats::published_counter(&service_name)),
             service_name,
             publisher,
             notifier,
@@ -183,6 +191,7 @@ impl<T: Message> Publisher<T> {
     /// Its notifications are supervision's, not the tick's ([`IpcCounts`](crate::stats::IpcCounts)).
     pub(crate) fn for_supervision(mut self) -> Self {
         self.counted = [Notified::Supervision; 2];
+        self.published = None;
         self
     }
 
@@ -219,6 +228,9 @@ impl<T: Message> Publisher<T> {
         let delivered = slot
             .send()
             .map_err(|e| RuntimeError::ipc(format!("publishing on {}", self.service_name), e))?;
+        if let Some(n) = &self.published {
+            n.fetch_add(1, Relaxed);
+        }
         // Notify after the send: a subscriber woken by this event is sure to find the sample.
         self.count(&self.notifier, self.counted[0])?;
         if batch_due {

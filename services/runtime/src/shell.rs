@@ -20,7 +20,7 @@ use skyloop_types::{Heartbeat, VehicleState, flags};
 
 use crate::launch::{Launch, Mode};
 use crate::node::{Clock, Node};
-use crate::stats::IpcCounts;
+use crate::stats::{IpcCounts, NodeCounts};
 use crate::topology::{NodeKind, built_in_readers, readers};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
@@ -114,7 +114,18 @@ impl Shell {
         self.subscriber_woken(topic, depth, Wake::Batch)
     }
 
-    /// In real time every subscriber is woken by every sample: its input's freshness matters.
+    /// A recorder's subscriber, woken per batch in both modes: it wants every sample, not the
+    /// newest at once, and drains its queue a batch at a time (the logger).
+    pub fn recorded<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+    ) -> anyhow::Result<Subscriber<T>> {
+        self.subscribed(topic, depth, Wake::Batch)
+    }
+
+    /// In real time every subscriber but a recorder's is woken by every sample: its input's
+    /// freshness matters.
     fn subscriber_woken<T: Message>(
         &self,
         topic: &Topic<T>,
@@ -126,6 +137,15 @@ impl Shell {
         } else {
             Wake::EverySample
         };
+        self.subscribed(topic, depth, wake)
+    }
+
+    fn subscribed<T: Message>(
+        &self,
+        topic: &Topic<T>,
+        depth: usize,
+        wake: Wake,
+    ) -> anyhow::Result<Subscriber<T>> {
         Ok(self.rt.subscriber_with::<T>(
             topic,
             SubscriberOptions {
@@ -210,7 +230,10 @@ impl Shell {
             .join(IpcCounts::file(self.rt.options().name.as_str()));
         std::fs::write(
             &path,
-            serde_json::to_string(&IpcCounts::now().since(start))?,
+            serde_json::to_string(&NodeCounts {
+                ipc: IpcCounts::now().since(start),
+                published: crate::stats::published(),
+            })?,
         )
         .with_context(|| format!("writing {}", path.display()))
     }
@@ -323,8 +346,9 @@ pub trait Process: Node + Sized {
     /// function of time (wind, mission) leads by [`AHEAD`], off the critical path; its first
     /// ticks go out before the first state, and it is handed no state.
     const LEAD: u64 = 0;
-    /// The logger: every state, the last one (END) too. Other nodes take the newest state in
-    /// real time and stop at END.
+    /// The logger: every state, the last one (END) too, from a queue of
+    /// [`state_queue`](Self::state_queue) drained a batch at a time in both modes
+    /// ([`Shell::recorded`]). Other nodes take the newest state in real time and stop at END.
     const EVERY_STATE: bool = false;
     /// Depth of the state queue.
     const STATE_QUEUE: usize = 4;
@@ -334,6 +358,11 @@ pub trait Process: Node + Sized {
     const STATE_WAKE: Wake = Wake::EverySample;
     type Ports;
 
+    /// Depth of the state queue in `launch`: [`STATE_QUEUE`](Self::STATE_QUEUE) unless the
+    /// node sizes it from the run (the logger, from its stall budget).
+    fn state_queue(_: &Launch) -> usize {
+        Self::STATE_QUEUE
+    }
     fn open(&self, shell: &Shell) -> anyhow::Result<Self::Ports>;
     /// The publishers whose readers must be there before the first tick (lockstep).
     fn outlets(ports: &Self::Ports) -> Vec<&dyn Outlet>;
@@ -366,7 +395,12 @@ pub trait Process: Node + Sized {
 pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow::Result<()> {
     let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
     let ports = node.open(&sh)?;
-    let state = sh.subscriber_woken(&STATE, N::STATE_QUEUE, N::STATE_WAKE)?;
+    let depth = N::state_queue(launch);
+    let state = if N::EVERY_STATE {
+        sh.recorded(&STATE, depth)?
+    } else {
+        sh.subscriber_woken(&STATE, depth, N::STATE_WAKE)?
+    };
     let mut attached: Vec<&dyn Wakeable> = vec![&state];
     let mut pace = Reacting {
         state: &state,

@@ -27,7 +27,7 @@
 use std::ffi::c_int;
 use std::os::fd::{IntoRawFd, OwnedFd};
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 use iceoryx2::prelude::{FileDescriptor, FileDescriptorBased, SynchronousMultiplexing};
 use nix::errno::Errno;
@@ -38,6 +38,8 @@ use crate::error::{Result, RuntimeError};
 use crate::sys;
 
 static SHUTDOWN: AtomicBool = AtomicBool::new(false);
+/// The first SIGINT or SIGTERM taken (0: none), for the exit code a stopped run gives.
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
 /// Write end of the wake pipe. The signal handler reads it: `OnceLock::get` never blocks, and it
 /// is set before the handler is installed.
 static WAKE_WRITE: OnceLock<OwnedFd> = OnceLock::new();
@@ -62,6 +64,11 @@ pub fn shutdown_requested() -> bool {
     SHUTDOWN.load(Ordering::SeqCst)
 }
 
+/// The signal that requested the shutdown, if one did (not [`request_shutdown`]).
+pub fn shutdown_signal() -> Option<Signal> {
+    Signal::try_from(SIGNAL.load(Ordering::SeqCst)).ok()
+}
+
 /// Ask the process to stop as a signal would: sets the flag and wakes every waiter.
 /// Process-wide and irreversible — meant for a shell's own fatal conditions, not for tests
 /// that share a process with others.
@@ -83,6 +90,7 @@ fn wake_all() {
 extern "C" fn on_termination_signal(signal: c_int) {
     // Restored on the way out, so the interrupted code does not see our write's errno.
     let errno = Errno::last_raw();
+    let _ = SIGNAL.compare_exchange(0, signal, Ordering::SeqCst, Ordering::SeqCst);
     if SHUTDOWN.swap(true, Ordering::SeqCst) {
         // Second request: the process did not stop after the first, let the default act.
         if let Ok(signal) = Signal::try_from(signal) {

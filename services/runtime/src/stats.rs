@@ -1,9 +1,11 @@
 //! The suite's statistics, pure: latencies from monotonic stamps accumulated in an HDR
 //! histogram, and the samples that never arrived, counted from their sequence numbers.
 
+use std::collections::BTreeMap;
 use std::ops::RangeInclusive;
 use std::sync::atomic::AtomicU64;
 use std::sync::atomic::Ordering::Relaxed;
+use std::sync::{Arc, Mutex};
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
@@ -446,6 +448,42 @@ pub(crate) enum Notified {
     Sample,
     Batch,
     Supervision,
+}
+
+/// What a node leaves in the run folder ([`IpcCounts::file`]): its IPC counts, and the
+/// samples each of its publishers sent, by service name, which a recorder's log is checked
+/// against.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NodeCounts {
+    #[serde(flatten)]
+    pub ipc: IpcCounts,
+    #[serde(default)]
+    pub published: BTreeMap<String, u64>,
+}
+
+/// Every data publisher of this process and its count of samples sent.
+static PUBLISHED: Mutex<Vec<(String, Arc<AtomicU64>)>> = Mutex::new(Vec::new());
+
+/// The counter a new publisher on `service` adds its samples to; publishers on one service
+/// share it.
+pub(crate) fn published_counter(service: &str) -> Arc<AtomicU64> {
+    let mut all = PUBLISHED.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, c)) = all.iter().find(|(s, _)| s == service) {
+        return c.clone();
+    }
+    let c = Arc::new(AtomicU64::new(0));
+    all.push((service.to_owned(), c.clone()));
+    c
+}
+
+/// Samples sent so far by this process's publishers, by service name (heartbeats' publishers,
+/// which count nothing, left out).
+pub fn published() -> BTreeMap<String, u64> {
+    let all = PUBLISHED.lock().unwrap_or_else(|e| e.into_inner());
+    all.iter()
+        .map(|(s, c)| (s.clone(), c.load(Relaxed)))
+        .filter(|&(_, n)| n > 0)
+        .collect()
 }
 
 static NOTIFIED: AtomicU64 = AtomicU64::new(0);

@@ -181,7 +181,7 @@ fn generated() -> String {
             p,
             yaw,
             armed,
-            _pad,
+            reserved,
             station_seq
         }),
         &mut out,

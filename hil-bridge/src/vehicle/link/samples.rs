@@ -10,6 +10,11 @@ use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Header, VehicleState, fla
 
 use crate::wire::{self, WireError};
 
+/// The format version that leads every link payload (docs/hil.md), the link's own: the
+/// gateway's payloads are versioned apart ([`wire::WIRE_VERSION`]). Bumped with any change of
+/// the samples' fields, which `tests/wire_layouts.rs` ties to this number.
+pub const LINK_VERSION: u8 = 1;
+
 /// The header bits the link carries; anything else set in a received sample is a corruption.
 pub const LINK_FLAGS: u32 = flags::VALID
     | flags::FAILSAFE
@@ -140,19 +145,12 @@ pub trait LinkSample: Serialize + serde::de::DeserializeOwned + Copy {
     fn check(&self) -> Result<(), Corrupt>;
 
     fn encode(&self) -> Vec<u8> {
-        wire::encode(self)
+        wire::encode_as(LINK_VERSION, self)
     }
 
-    /// Decodes and checks a payload.
+    /// Decodes and checks a payload; binary only (JSON is for ground stations).
     fn decode(bytes: &[u8]) -> Result<Self, Corrupt> {
-        if bytes.first() != Some(&wire::WIRE_VERSION) {
-            // JSON is for ground stations; the link is binary only.
-            return Err(WireError::Version {
-                found: bytes.first().copied().unwrap_or_default(),
-            }
-            .into());
-        }
-        let s: Self = wire::decode(bytes)?;
+        let s: Self = wire::decode_as(LINK_VERSION, bytes)?;
         s.check()?;
         Ok(s)
     }
