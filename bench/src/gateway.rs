@@ -28,6 +28,8 @@ const WARM_UP_S: f64 = 2.0;
 pub struct Graph {
     child: Child,
     dir: PathBuf,
+    /// What the graph's processes said (stderr), for an error's explanation.
+    said: PathBuf,
     pub endpoint: String,
 }
 
@@ -57,6 +59,9 @@ impl Graph {
         );
         let file = dir.join("gateway-bench.toml");
         std::fs::write(&file, text)?;
+        let said = dir.join("graph.log");
+        let log =
+            std::fs::File::create(&said).with_context(|| format!("creating {}", said.display()))?;
         let child = Command::new(std::env::current_exe()?)
             .args([
                 "run",
@@ -68,14 +73,27 @@ impl Graph {
             .arg(dir.join("graph-run"))
             .arg("--json")
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(log)
             .spawn()
             .context("starting the graph")?;
         Ok(Self {
             child,
             dir: dir.into(),
+            said,
             endpoint,
         })
+    }
+
+    /// `e` with the last lines the graph's processes said: why a gateway never came up is
+    /// there, not in the station's timeout.
+    pub fn explain(&self, e: anyhow::Error) -> anyhow::Error {
+        let text = std::fs::read_to_string(&self.said).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let last = lines[lines.len().saturating_sub(12)..].join("\n");
+        e.context(format!(
+            "the graph's last words ({}):\n{last}",
+            self.said.display()
+        ))
     }
 
     /// Waits for the graph to end; its folder goes (a log of a few MB per second, of no use here).
@@ -139,7 +157,7 @@ pub fn case(plan: &Plan, under_load: bool, scheme: Scheme) -> anyhow::Result<Cas
         "[config.gateway.rates_hz]\nstate = 1000000.0\n",
         &zenoh,
     )?;
-    let hop = measure(&graph.endpoint, &vehicle, &station, seconds);
+    let hop = measure(&graph.endpoint, &vehicle, &station, seconds).map_err(|e| graph.explain(e));
     graph.finish()?;
     Ok(Case {
         group: Group::Gateway,

@@ -62,7 +62,7 @@ pub enum Section {
 }
 
 /// What `skyloop bench` runs. [`BenchOptions::full`] holds the defaults; [`BenchOptions::quick`]
-/// scales them down to finish in under a minute.
+/// scales them down to finish in about two minutes on two cores.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchOptions {
     /// Floor sample sizes, header included, each one of [`FLOOR_SIZES`]. Default: all six
@@ -92,6 +92,11 @@ pub struct BenchOptions {
     pub soak_s: Option<f64>,
     /// The parts that run. Default: all of them.
     pub sections: Vec<Section>,
+    /// The transports the command floods go over (the remote part). Default: QUIC and TLS;
+    /// quick: QUIC alone, the default transport, since zenoh 1.10.2's TLS link can abort the
+    /// station inside rustls under a flood (eclipse-zenoh/zenoh#2557, docs/zenoh.md), which
+    /// the full suite is there to show.
+    pub flood_transports: Vec<Scheme>,
 }
 
 impl BenchOptions {
@@ -116,10 +121,11 @@ impl BenchOptions {
                 Section::Throughput,
                 Section::Remote,
             ],
+            flood_transports: Scheme::SECURE.to_vec(),
         }
     }
 
-    /// Under a minute.
+    /// About two minutes on two cores.
     pub fn quick(scenario_s: f64) -> Self {
         Self {
             floor_sizes: vec![64, 4096, 65536],
@@ -129,6 +135,7 @@ impl BenchOptions {
             chain_ticks: 1_000,
             lockstep_s: scenario_s.min(10.0),
             monte_carlo_runs: 4,
+            flood_transports: vec![Scheme::Quic],
             ..Self::full(scenario_s)
         }
     }
@@ -400,7 +407,7 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
         out.extend([(Step::Lockstep, false), (Step::MonteCarlo, false)]);
     }
     if o.runs(Section::Remote) {
-        out.extend(Scheme::SECURE.map(|s| (Step::Floods(s), false)));
+        out.extend(o.flood_transports.iter().map(|&s| (Step::Floods(s), false)));
     }
     out
 }

@@ -165,7 +165,7 @@ pub fn floods(plan: &Plan, scheme: Scheme) -> anyhow::Result<Floods> {
     let seconds = FLOODS as f64 * per_flood.as_secs_f64() + 10.0;
     let vehicle = format!("{VEHICLE}flood{}", scheme.name());
     let graph = Graph::start(&dir, &vehicle, scheme, seconds, "", &pki.gateway_toml())?;
-    let outcome = flood_run(&graph, &pki, &vehicle, GAP);
+    let outcome = flood_run(&graph, &pki, &vehicle, GAP).map_err(|e| graph.explain(e));
     graph.stop()?;
     let mut f = outcome?;
     f.transport = scheme.name().into();

@@ -99,7 +99,7 @@ struct BenchArgs {
     file: Option<PathBuf>,
     #[command(flatten)]
     overrides: Overrides,
-    /// Fewer sizes, samples, ticks and runs: done in under a minute.
+    /// Fewer sizes, samples, ticks and runs, floods over QUIC alone: about two minutes on two cores.
     #[arg(long)]
     quick: bool,
     /// Instead of the suite, the zero-drop soak: the real-time graph at 1 kHz for S seconds.
