@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 use serde_json::Value;
+use skyloop_hil_bridge::mavlink::profile;
 use skyloop_types::{Autopilot, command_kind};
 
 /// A UDP port nobody uses now (the kernel's pick), where the station listens.
@@ -74,16 +75,19 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
     let vehicle = "mavgcs";
     let (seen, dir) = fly_with_station(&python, vehicle, 16.0, "", &[]);
 
-    // The handshake: a quadrotor with a generic autopilot, its version, its parameters, an
-    // empty mission list.
+    // The handshake: a quadrotor with a PX4 autopilot, its version, its parameters (every one
+    // listed, integers bytewise as PX4 sends them), an empty mission list.
     assert_eq!(seen["heartbeat"]["type"], 2, "MAV_TYPE_QUADROTOR: {seen}");
-    assert_eq!(seen["heartbeat"]["autopilot"], 0, "MAV_AUTOPILOT_GENERIC");
+    assert_eq!(seen["heartbeat"]["autopilot"], 12, "MAV_AUTOPILOT_PX4");
     assert_eq!(seen["heartbeat"]["system"], 1);
     assert_eq!(seen["version_ack"], ACCEPTED, "{seen}");
     assert!(seen["version"].as_u64().unwrap() >= 1, "AUTOPILOT_VERSION");
     let params = seen["params"].as_object().unwrap();
-    assert_eq!(params.len(), 3, "{params:?}");
-    assert_eq!(params["SYSID_THISMAV"][0], 1.0);
+    let listed =
+        skyloop_hil_bridge::mavlink::params::Params::new(&skyloop_types::Config::default());
+    assert_eq!(params.len(), listed.len(), "{params:?}");
+    assert_eq!(params["MAV_SYS_ID"][0], 1);
+    assert_eq!(params["MIS_TAKEOFF_ALT"][0], 2.5);
     assert_eq!(seen["mission_count"], 0);
 
     // Telemetry at the configured rates: never more than the limiter lets through (rate ×
@@ -133,6 +137,7 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
     // Refusals are acked with the reason said; the two good commands are accepted.
     assert_eq!(seen["terminate_ack"], UNSUPPORTED);
     assert_eq!(seen["disarm_ack"], DENIED);
+    assert_eq!(seen["guided_ack"], UNSUPPORTED);
     assert_eq!(seen["hold_ack"], ACCEPTED);
     assert_eq!(seen["land_ack"], ACCEPTED);
     // A reason longer than one STATUSTEXT comes in pieces, in order.
@@ -147,19 +152,35 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
         "target y = 1000 m is outside the geofence",
         "disarm refused: the vehicle is not on the ground",
         "MAV_CMD_DO_FLIGHTTERMINATION is not supported",
+        "custom mode 4.0 is not a PX4 multicopter mode",
     ] {
         assert!(
             said.contains(reason),
             "no STATUSTEXT says {reason:?}: {said}"
         );
     }
-    assert_eq!(seen["custom_mode_after"], u64::from(command_kind::LAND));
+    assert_eq!(
+        seen["custom_mode_after"],
+        u64::from(profile::Flight::Land.custom_mode()),
+        "PX4's AUTO.LAND"
+    );
 
-    // Nothing refused reached shared memory: exactly the accepted commands, in order.
+    // Nothing refused reached shared memory: exactly the accepted commands, in order (and, if
+    // the landing ended within the run, the disarm on the ground that follows it).
     let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
-    assert_eq!(kinds, [command_kind::HOLD, command_kind::LAND]);
+    assert_eq!(
+        kinds[..2],
+        [command_kind::HOLD, command_kind::LAND],
+        "{kinds:?}"
+    );
+    assert!(
+        log.commands[2..]
+            .iter()
+            .all(|c| c.kind == command_kind::ARM && c.armed == 0),
+        "{kinds:?}"
+    );
     let counts = link_counts(&dir);
-    assert_eq!(counts["commands_accepted"], 2);
+    assert_eq!(counts["commands_accepted"], log.commands.len());
     assert_eq!(
         counts["dropped"],
         serde_json::json!({}),
@@ -167,7 +188,7 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
     );
     assert_eq!(counts["refused"]["OutsideGeofence"], 1, "{counts}");
     assert_eq!(counts["refused"]["DisarmInFlight"], 1, "{counts}");
-    assert_eq!(counts["refused"]["Unsupported"], 1, "{counts}");
+    assert_eq!(counts["refused"]["Unsupported"], 2, "{counts}");
     assert_clean(vehicle, &dir);
 }
 
@@ -601,6 +622,242 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
             .iter()
             .any(|e| e.what == "MAV_CMD_COMPONENT_ARM_DISARM" && e.result == "MAV_RESULT_DENIED"),
         "{events:?}"
+    );
+    assert_clean(vehicle, &dir);
+}
+
+/// A real-time graph that starts on the ground, disarmed, at home (the world origin), as a
+/// ground station meets an autopilot, with a `mavlink` node sending to `port`. No wind: what is
+/// judged is what each command flies, not how well the controllers reject gusts.
+fn landed_launch(port: u16, duration_s: f64) -> String {
+    let nodes: String = [
+        "plant", "mission", "position", "attitude", "logger", "mavlink",
+    ]
+    .iter()
+    .map(|k| format!("[[nodes]]\nkind = \"{k}\"\n\n"))
+    .collect();
+    // The collision box's half height: resting on the ground.
+    let z = skyloop_types::Config::default()
+        .vehicle
+        .collision_half_extents_m[2];
+    format!(
+        "mode = \"realtime\"\n\n[config.scenario]\nduration_s = {duration_s:.1}\n\
+         initial_position_m = [0.0, 0.0, {z}]\ninitial_euler_deg = [0.0, 0.0, 0.0]\n\n\
+         [config.mission]\nstart_landed = true\nhover_position_m = [0.0, 0.0, {z}]\nyaw_rad = 0.0\n\n\
+         [config.wind]\nenabled = false\n\n\
+         [config.mavlink]\nconnect = \"udpout:127.0.0.1:{port}\"\n\n{nodes}"
+    )
+}
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_f64().unwrap())
+        .collect()
+}
+
+/// MAVSDK-Python (mavsdk 4.1.0) as a ground station, flying the endpoint as the PX4 multicopter
+/// it announces (tests/python/mavsdk_gcs.py): it reads every mode by PX4's numbers, reads and
+/// sets parameters, is refused an unsupported mode and a go-to outside the geofence (each with
+/// its reason), arms, takes off to 2.5 m above home, holds, goes to a point, uploads a mission
+/// that downloads back equal and flies in order, returns to launch and lands, disarmed each
+/// time.
+#[test]
+fn mavsdk_as_a_ground_station_flies_the_endpoint_as_a_px4_multicopter() {
+    let Some(python) = python_with("mavsdk", "mavsdk==4.1.0") else {
+        return;
+    };
+    let vehicle = "mavsdkgcs";
+    let port = free_udp_port();
+    let flight = Flight::start(vehicle, Some(&landed_launch(port, 150.0)), &[]);
+    let dir = flight.dir.clone();
+    let (seen, landed) = script_beside(&python, flight, "mavsdk_gcs.py", &[port.to_string()]);
+    landed.summary();
+    let steps = &seen["steps"];
+    for (step, came) in steps.as_object().unwrap() {
+        assert_eq!(came, true, "{step} did not happen: {seen}");
+    }
+    let said = seen["texts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t.as_str().unwrap())
+        .collect::<Vec<_>>()
+        .join(" | ");
+
+    // Connected: waiting on the ground in PX4's hold; parameters read, set, bounds kept.
+    assert_eq!(seen["mode_connected"], "HOLD", "{seen}");
+    assert_eq!(seen["in_air_connected"], false);
+    assert_eq!(seen["takeoff_alt"], 2.5);
+    assert!((seen["acceptance_radius"].as_f64().unwrap() - 0.25).abs() < 1e-6);
+    assert_ne!(seen["param_out_of_bounds"], "accepted");
+    assert!(said.contains("MIS_TAKEOFF_ALT = 500 is outside"), "{said}");
+    assert_eq!(seen["takeoff_alt_after"], 2.5);
+    assert_eq!(seen["sys_id"], 1);
+    // An unsupported mode is refused with its reason.
+    assert_ne!(seen["follow_me"], "accepted");
+    assert!(
+        said.contains("AUTO.FOLLOW_TARGET: no target to follow"),
+        "{said}"
+    );
+
+    // Takeoff: AUTO.TAKEOFF to 2.5 m above home, then AUTO.LOITER; the hold holds.
+    let alt = seen["takeoff_altitude"].as_f64().unwrap();
+    assert!((alt - 2.5).abs() < 0.2, "took off to {alt} m");
+    assert_eq!(seen["in_air"], true);
+    assert_eq!(seen["mode_hold"], "HOLD");
+    assert_eq!(seen["mode_after_hold"], "HOLD");
+    let drift = seen["hold_drift"].as_f64().unwrap();
+    assert!(drift < 0.2, "the hold drifted {drift} m in 5 s");
+    // The go-to: reached, holding there as PX4's reposition does; the far one refused.
+    assert_eq!(seen["mode_goto"], "HOLD");
+    assert_ne!(seen["far_goto"], "accepted");
+    assert!(said.contains("outside the geofence"), "{said}");
+
+    // The mission: downloaded back as uploaded, flown in order, item after item.
+    assert_eq!(seen["upload"], "SUCCESS", "{seen}");
+    assert_eq!(
+        seen["mission_downloaded"], seen["mission_uploaded"],
+        "the mission downloaded is not the one uploaded"
+    );
+    let counts = link_counts(&dir);
+    assert_eq!(
+        counts["mission_reached"],
+        serde_json::json!([0, 1, 2]),
+        "{counts}"
+    );
+    let progress: Vec<Vec<f64>> = seen["progress"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f64s)
+        .collect();
+    assert!(
+        progress
+            .windows(2)
+            .all(|w| w[0][0] <= w[1][0] || w[1][0] == 0.0)
+            && progress.iter().any(|p| p[0] >= 2.0 && p[1] == 3.0),
+        "mission progress {progress:?}"
+    );
+    assert_eq!(seen["mode_after_mission"], "HOLD");
+
+    // Every mode was read as PX4's: the sequence MAVSDK saw.
+    let modes: Vec<&str> = seen["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    for mode in ["HOLD", "TAKEOFF", "MISSION", "RETURN_TO_LAUNCH", "LAND"] {
+        assert!(modes.contains(&mode), "{mode} never seen: {modes:?}");
+    }
+    assert!(!modes.contains(&"UNKNOWN"), "{modes:?}");
+    // Returned home: landed there.
+    let home = f64s(&seen["rtl_end"]);
+    assert!(home[0].hypot(home[1]) < 0.3, "landed at {home:?}, not home");
+
+    // What flew is what the checker passed, in order: every command in the log, and each
+    // disarm on the ground after a landing.
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    let kinds: Vec<u32> = log.commands.iter().map(|c| c.kind).collect();
+    let disarms = log
+        .commands
+        .iter()
+        .filter(|c| c.kind == command_kind::ARM && c.armed == 0)
+        .count();
+    assert_eq!(disarms, 2, "{kinds:?}");
+    for kind in [
+        command_kind::TAKEOFF,
+        command_kind::HOLD,
+        command_kind::GOTO,
+        command_kind::RTL,
+        command_kind::LAND,
+    ] {
+        assert!(kinds.contains(&kind), "{kind} not flown: {kinds:?}");
+    }
+    assert_eq!(counts["commands_accepted"], log.commands.len());
+    assert_eq!(counts["dropped"], serde_json::json!({}), "{counts}");
+    assert_clean(vehicle, &dir);
+}
+
+/// MAVProxy 1.8.75 (from PyPI) as the ground station, driven through its standard input
+/// (tests/python/mavproxy_gcs.py): it fetches the parameters without waiting out MAVLink-FTP
+/// (NAKed at once), shows PX4's mode names, sets a parameter, uploads and lists a mission, arms
+/// with `arm throttle`, takes off with `takeoff`, is refused POSCTL with the reason, and
+/// returns to launch, landing disarmed.
+#[test]
+fn mavproxy_as_a_ground_station_flies_the_endpoint() {
+    let Some(python) = python_with("MAVProxy", "mavproxy==1.8.75") else {
+        return;
+    };
+    let vehicle = "mavproxygcs";
+    let port = free_udp_port();
+    let flight = Flight::start(vehicle, Some(&landed_launch(port, 90.0)), &[]);
+    let dir = flight.dir.clone();
+    let work = dir.join("mavproxy");
+    std::fs::create_dir_all(&work).unwrap();
+    let home = skyloop_types::Home::default();
+    let (seen, landed) = script_beside(
+        &python,
+        flight,
+        "mavproxy_gcs.py",
+        &[
+            port.to_string(),
+            home.lat_deg.to_string(),
+            home.lon_deg.to_string(),
+            work.to_string_lossy().into_owned(),
+        ],
+    );
+    landed.summary();
+    let output = seen["output"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect::<Vec<_>>()
+        .join("\n");
+    for (step, came) in seen["steps"].as_object().unwrap() {
+        assert_eq!(
+            came, true,
+            "{step} did not happen; MAVProxy said:\n{output}"
+        );
+    }
+    // The parameters came at once: no FTP timeout, no fence breach, no ArduPilot mode names.
+    let lower = output.to_lowercase();
+    for wrong in [
+        "timeout",
+        "timed out",
+        "fence breach",
+        "guided",
+        "mode auto",
+    ] {
+        assert!(!lower.contains(wrong), "MAVProxy said {wrong:?}:\n{output}");
+    }
+    // Its `takeoff 3` is read as PX4 reads it (an altitude above mean sea level, below home):
+    // raised to MIS_TAKEOFF_ALT, set to 3 m just before, and said so.
+    assert!(
+        output.contains("Using minimum takeoff altitude: 3.00 m"),
+        "{output}"
+    );
+    assert!(
+        output.contains("POSCTL: needs a pilot's sticks"),
+        "{output}"
+    );
+    let log = skyloop_logger::read_log(dir.join("run.mcap")).unwrap();
+    let takeoff = log
+        .commands
+        .iter()
+        .find(|c| c.kind == command_kind::TAKEOFF)
+        .expect("a takeoff flown");
+    assert!((takeoff.p[2] - 3.0).abs() < 1e-6, "{takeoff:?}");
+    let top = log.states.iter().map(|s| s.p[2]).fold(f64::MIN, f64::max);
+    assert!((top - 3.0).abs() < 0.2, "climbed to {top} m");
+    let counts = link_counts(&dir);
+    assert_eq!(counts["dropped"], serde_json::json!({}), "{counts}");
+    assert!(
+        counts["refused"]["Unsupported"].as_u64().unwrap_or(0) >= 1,
+        "{counts}"
     );
     assert_clean(vehicle, &dir);
 }

@@ -93,10 +93,12 @@ fn run(seconds: f64) -> anyhow::Result<Latency> {
                 rollspeed: 0.01,
                 pitchspeed: -0.02,
                 yawspeed: 0.03,
+                ..Default::default()
             }),
             MavMessage::TIMESYNC(TIMESYNC_DATA {
                 tc1: k as i64,
                 ts1: t_ns,
+                ..Default::default()
             }),
         ];
         for m in &sent {
@@ -107,7 +109,10 @@ fn run(seconds: f64) -> anyhow::Result<Latency> {
     }
     // The end marker, more than once: the line is faultless, but a marker lost would hang it.
     for _ in 0..3 {
-        let end = MavMessage::TIMESYNC(TIMESYNC_DATA { tc1: END, ts1: 0 });
+        let end = MavMessage::TIMESYNC(TIMESYNC_DATA {
+            tc1: END,
+            ..Default::default()
+        });
         ground.send(&header, &end).context("writing to the line")?;
     }
     done.recv_timeout(DRAIN)

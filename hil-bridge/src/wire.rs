@@ -13,7 +13,8 @@ use zenoh::bytes::Encoding;
 /// The format version that leads every binary payload the gateway sends or takes. Bumped with
 /// any change of a payload's fields (the layouts docs/zenoh.md lists, generated from the types
 /// and tied to this number by `tests/wire_layouts.rs`); a receiver refuses versions it does not
-/// know. 2: `LinkHealth` gained `commands_rate_limited`.
+/// know. 2: `LinkHealth` gained `commands_rate_limited`, `Setpoint` its `takeoff` and `Mode` its
+/// `rtl`.
 pub const WIRE_VERSION: u8 = 2;
 
 /// Why a payload could not be decoded.

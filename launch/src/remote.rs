@@ -75,7 +75,13 @@ enum What {
         #[arg(long)]
         trajectory: Option<String>,
     },
-    /// hold, land, mission (track the configured mission) or resume (what was flown before the last hold).
+    /// Climb straight up to height Z (world frame, m) where the reference is, then hold.
+    Takeoff {
+        #[arg(value_name = "Z")]
+        z: f64,
+    },
+    /// hold, land, mission (track the configured mission), resume (what was flown before the
+    /// last hold) or rtl (return above home at the current height, then land).
     Mode { mode: ModeArg },
     /// Arm (on) or disarm (off; only on the ground).
     Arm { state: OnOff },
@@ -87,6 +93,7 @@ enum ModeArg {
     Land,
     Mission,
     Resume,
+    Rtl,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -122,12 +129,14 @@ pub fn cmd(a: CmdArgs) -> anyhow::Result<std::process::ExitCode> {
         What::Setpoint { .. } => {
             anyhow::bail!("setpoint needs --position X,Y,Z or --trajectory NAME")
         }
+        What::Takeoff { z } => station.send("setpoint", Setpoint::Takeoff { z }, a.ttl_ms)?,
         What::Mode { mode } => {
             let m = match mode {
                 ModeArg::Hold => Mode::Hold,
                 ModeArg::Land => Mode::Land,
                 ModeArg::Mission => Mode::Mission,
                 ModeArg::Resume => Mode::Resume,
+                ModeArg::Rtl => Mode::Rtl,
             };
             station.send("mode", m, a.ttl_ms)?
         }

@@ -75,6 +75,12 @@ pub mod command_kind {
     pub const RESUME: u32 = 6;
     /// Arm (`armed` = 1) or disarm (`armed` = 0).
     pub const ARM: u32 = 7;
+    /// Climb to `p` (straight up from where the reference is) and hold there: a go-to that
+    /// says it is a takeoff, so that a ground station can show it as one.
+    pub const TAKEOFF: u32 = 8;
+    /// Return to launch: fly to above home (the world origin) at the current height, then
+    /// land there, as PX4's RTL does below its return altitude.
+    pub const RTL: u32 = 9;
 }
 
 /// Rigid-body state of the vehicle (world frame z up, body frame z along thrust).
@@ -197,9 +203,9 @@ pub struct GuidanceCommand {
     pub kind: u32,
     /// [`command_kind::TRAJECTORY`]: the trajectory's code.
     pub trajectory: u32,
-    /// [`command_kind::GOTO`]: target position, world frame, m.
+    /// [`command_kind::GOTO`] and [`command_kind::TAKEOFF`]: target position, world frame, m.
     pub p: [f64; 3],
-    /// [`command_kind::GOTO`]: target heading, rad.
+    /// [`command_kind::GOTO`] and [`command_kind::TAKEOFF`]: target heading, rad.
     pub yaw: f64,
     /// [`command_kind::ARM`]: 1 arms, 0 disarms.
     pub armed: u32,

@@ -10,6 +10,7 @@ usage: mavlink_gcs.py PORT             (listens on udp 127.0.0.1:PORT, where the
 
 import json
 import os
+import struct
 import sys
 import time
 
@@ -19,6 +20,9 @@ from pymavlink import mavutil  # noqa: E402
 
 PORT = int(sys.argv[1])
 TELEMETRY_WINDOW_S = 2.0
+# PX4's custom modes: main mode in byte 2, sub-mode in byte 3 (px4_custom_mode.h).
+AUTO, LOITER, LAND = 4, 3, 6
+AUTO_LAND = (AUTO << 16) | (LAND << 24)
 
 m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{PORT}", source_system=255, source_component=190)
 mav = m.mav
@@ -109,12 +113,12 @@ if sys.argv[2:3] == ["--fuzz"]:
 
 if sys.argv[2:3] == ["--signed"]:
     key = bytes.fromhex(sys.argv[3])
-    seen["unsigned_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, 3.0)
+    seen["unsigned_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, AUTO, LOITER)
     # From here on pymavlink signs what it sends and takes only frames signed with the key.
     m.setup_signing(key, sign_outgoing=True)
     hb = pump(time.monotonic() + 3.0, "HEARTBEAT")
     seen["heartbeat_signed"] = hb is not None and hb.get_signed()
-    seen["signed_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, 3.0)
+    seen["signed_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, AUTO, LOITER)
     print(json.dumps(seen))
     sys.exit(0)
 seen["heartbeat"] = {"type": hb.type, "autopilot": hb.autopilot, "base_mode": hb.base_mode,
@@ -131,7 +135,11 @@ while time.monotonic() < deadline:
     p = pump(deadline, "PARAM_VALUE")
     if p is None:
         break
-    params[p.param_id] = (p.param_value, p.param_count)
+    value = p.param_value
+    if p.param_type == mavutil.mavlink.MAV_PARAM_TYPE_INT32:
+        # PX4's bytewise encoding: the integer's bytes in the float.
+        value = struct.unpack("<i", struct.pack("<f", value))[0]
+    params[p.param_id] = (value, p.param_count, p.param_type)
     if len(params) == p.param_count:
         break
 seen["params"] = params
@@ -160,13 +168,16 @@ mav.set_position_target_local_ned_send(0, m.target_system, m.target_component,
 pump(time.monotonic() + 1.0)
 seen["terminate_ack"] = command(mavutil.mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)
 seen["disarm_ack"] = command(mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
-seen["hold_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, 3.0)
+# An unknown custom mode (ArduCopter's GUIDED is 4 with no sub-mode): refused, not guessed at.
+time.sleep(0.6)  # refusals of one kind are said at most twice a second
+seen["guided_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, AUTO, 0)
+seen["hold_ack"] = command(mavutil.mavlink.MAV_CMD_DO_SET_MODE, 1.0, AUTO, LOITER)
 time.sleep(0.2)
 seen["land_ack"] = command(mavutil.mavlink.MAV_CMD_NAV_LAND)
-# The heartbeat reports the mode flown: land (skyloop's command kind 4) within a beat or two.
+# The heartbeat reports the mode flown: PX4's AUTO.LAND within a beat or two.
 deadline = time.monotonic() + 2.5
 seen["custom_mode_after"] = None
-while time.monotonic() < deadline and seen["custom_mode_after"] != 4:
+while time.monotonic() < deadline and seen["custom_mode_after"] != AUTO_LAND:
     hb = pump(deadline, "HEARTBEAT")
     if hb is not None:
         seen["custom_mode_after"] = hb.custom_mode

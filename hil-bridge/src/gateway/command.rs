@@ -45,6 +45,9 @@ pub enum Setpoint {
     Position { p: [f64; 3], yaw: f64 },
     /// Fly the named trajectory (`hover`, `square`, `circle`, `figure-eight`) from where the reference is.
     Trajectory { name: String },
+    /// Climb straight up to height `z` (world frame, m) above where the reference is, keeping
+    /// its heading, then hold.
+    Takeoff { z: f64 },
 }
 
 /// `cmd/mode`.
@@ -59,6 +62,8 @@ pub enum Mode {
     Mission,
     /// Return to what was flown before the last hold or landing.
     Resume,
+    /// Return to launch: to above home (the world origin) at the current height, then land.
+    Rtl,
 }
 
 /// `cmd/arm`.
@@ -100,14 +105,17 @@ impl Command {
         self.meta().0
     }
 
-    /// Safety commands skip the rate limit: they must never wait behind one.
-    fn is_safety(&self) -> bool {
-        matches!(
+    /// Whether the command waits out `min_interval_s`. Safety commands never wait behind a rate
+    /// limit, and arming or disarming moves nothing (a station may switch mode and arm at once,
+    /// as MAVSDK's `arm()` does after a landing); what the spacing keeps gentle is a stream of
+    /// new targets and modes.
+    fn is_paced(&self) -> bool {
+        !matches!(
             self,
             Command::Mode(Envelope {
-                body: Mode::Hold | Mode::Land,
+                body: Mode::Hold | Mode::Land | Mode::Rtl,
                 ..
-            })
+            }) | Command::Arm(_)
         )
     }
 }
@@ -231,7 +239,7 @@ impl Checker {
             return Err(Rejection::NoTelemetry);
         };
         let out = self.envelope_checks(cmd, state, reference)?;
-        if !cmd.is_safety()
+        if cmd.is_paced()
             && let Some(last) = self.last_accepted_s
         {
             let since = ctx.now_mono_s - last;
@@ -295,17 +303,7 @@ impl Checker {
                         return Err(Rejection::NotFinite(name));
                     }
                 }
-                if disarmed {
-                    return Err(Rejection::Disarmed);
-                }
-                self.inside(p)?;
-                let distance = (vec3(*p) - vec3(reference.p)).norm();
-                if distance > self.limits.max_step_m {
-                    return Err(Rejection::StepTooLarge {
-                        distance,
-                        max: self.limits.max_step_m,
-                    });
-                }
+                self.position(p, disarmed, reference)?;
                 Ok(GuidanceCommand {
                     kind: command_kind::GOTO,
                     p: *p,
@@ -330,12 +328,36 @@ impl Checker {
                     ..Default::default()
                 })
             }
+            Command::Setpoint(Envelope {
+                body: Setpoint::Takeoff { z },
+                ..
+            }) => {
+                if !z.is_finite() {
+                    return Err(Rejection::NotFinite("z"));
+                }
+                let p = [reference.p[0], reference.p[1], *z];
+                self.position(&p, disarmed, reference)?;
+                Ok(GuidanceCommand {
+                    kind: command_kind::TAKEOFF,
+                    p,
+                    yaw: reference.yaw,
+                    ..Default::default()
+                })
+            }
             Command::Mode(e) => Ok(kind(match e.body {
                 Mode::Hold => command_kind::HOLD,
                 Mode::Land => command_kind::LAND,
-                Mode::Mission | Mode::Resume if disarmed => return Err(Rejection::Disarmed),
+                Mode::Mission | Mode::Resume | Mode::Rtl if disarmed => {
+                    return Err(Rejection::Disarmed);
+                }
                 Mode::Mission => command_kind::MISSION,
                 Mode::Resume => command_kind::RESUME,
+                Mode::Rtl => {
+                    // Home at the current height must be inside the fence; the distance is
+                    // not limited: returning is what a station asks when things go wrong.
+                    self.inside(&[0.0, 0.0, reference.p[2]])?;
+                    command_kind::RTL
+                }
             })),
             Command::Arm(e) => {
                 if !e.body.armed && state.header.flags & flags::ON_GROUND == 0 {
@@ -348,6 +370,33 @@ impl Checker {
                 })
             }
         }
+    }
+
+    /// A target to fly to: armed, inside the geofence and envelope, one step away.
+    fn position(
+        &self,
+        p: &[f64; 3],
+        disarmed: bool,
+        reference: &Reference,
+    ) -> Result<(), Rejection> {
+        if disarmed {
+            return Err(Rejection::Disarmed);
+        }
+        self.inside(p)?;
+        let distance = (vec3(*p) - vec3(reference.p)).norm();
+        if distance > self.limits.max_step_m {
+            return Err(Rejection::StepTooLarge {
+                distance,
+                max: self.limits.max_step_m,
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether `p` (world frame, m) is inside the geofence and above the envelope's minimum
+    /// altitude: what an uploaded mission's waypoints are checked against before they fly.
+    pub fn fence(&self, p: &[f64; 3]) -> Result<(), Rejection> {
+        self.inside(p)
     }
 
     /// Inside the geofence box and above the envelope's minimum altitude.

@@ -417,6 +417,7 @@ impl Px4 {
                 self.put(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                     command: c.command,
                     result: v.result,
+                    ..Default::default()
                 }))?;
                 if let Some(why) = &v.reason {
                     self.say(MavSeverity::MAV_SEVERITY_WARNING, why)?;
@@ -432,6 +433,7 @@ impl Px4 {
                 self.put(&MavMessage::TIMESYNC(TIMESYNC_DATA {
                     tc1: monotonic_ns() as i64,
                     ts1: t.ts1,
+                    ..Default::default()
                 }))?;
             }
             _ => {}

@@ -149,6 +149,7 @@ impl Companion {
                 self.put(&MavMessage::TIMESYNC(TIMESYNC_DATA {
                     tc1: monotonic_ns() as i64,
                     ts1: t.ts1,
+                    ..Default::default()
                 }))?;
             }
             MavMessage::TIMESYNC(t) => {
@@ -236,6 +237,7 @@ impl Transport<LinkSetpoint> for Companion {
             out.push(MavMessage::TIMESYNC(TIMESYNC_DATA {
                 tc1: 0,
                 ts1: monotonic_ns() as i64,
+                ..Default::default()
             }));
         }
         // Ask only while the stream runs: without it the autopilot must refuse.

@@ -120,6 +120,7 @@ pub fn state_messages(s: &LinkState, dt_s: f64) -> [MavMessage; 2] {
             rollspeed,
             pitchspeed,
             yawspeed,
+            ..Default::default()
         }),
         MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
             time_boot_ms,
@@ -202,6 +203,7 @@ pub fn setpoint_message(
         target_system: target.0,
         target_component: target.1,
         type_mask: AttitudeTargetTypemask::empty(),
+        ..Default::default()
     })
 }
 
@@ -242,6 +244,7 @@ pub fn upkeep_bytes_per_s(timesync_hz: f64) -> f64 {
     let sync = frame_len(&MavMessage::TIMESYNC(TIMESYNC_DATA {
         tc1: i64::MAX,
         ts1: i64::MAX,
+        ..Default::default()
     }));
     beat as f64 / HEARTBEAT_PERIOD_S + sync as f64 * timesync_hz
 }

@@ -2,30 +2,42 @@
 //! message is a function of the vehicle's latest samples, the home and the boot time.
 
 use mavlink::dialects::common::*;
-use skyloop_types::{Home, Reference, VehicleState, command_kind, flags};
+use skyloop_types::{CommandLimits, Home, Reference, VehicleState, flags};
 
 use super::frames;
+use super::profile::{self, Flight};
 
 /// Mean Earth radius, m: the map position is the world frame's ENU offset from home on a
 /// sphere, exact to well under a centimetre over the few hundred metres a flight spans.
 const EARTH_RADIUS_M: f64 = 6_371_000.0;
 
 /// The vehicle as the endpoint last heard of it.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 pub struct Vehicle {
     pub state: Option<VehicleState>,
     pub reference: Option<Reference>,
-    /// The kind of the last command that reached the mission ([`command_kind`]), reported as
-    /// the custom mode; the mission flies its own trajectory until the first.
-    pub mode: u32,
+    /// What it flies, as the heartbeat reports it (one of the profile's modes).
+    pub flight: Flight,
     /// The failsafe flag of the last sample that carried one.
     pub failsafe: bool,
 }
 
-/// The custom mode before any command: the configured mission.
-pub const MISSION_MODE: u32 = command_kind::MISSION;
-
 impl Vehicle {
+    /// Before any command: waiting on the ground in AUTO.LOITER (`landed`), or flying the
+    /// launch file's trajectory as AUTO.MISSION.
+    pub fn new(landed: bool) -> Self {
+        Self {
+            state: None,
+            reference: None,
+            flight: if landed {
+                Flight::Hold
+            } else {
+                Flight::Mission
+            },
+            failsafe: false,
+        }
+    }
+
     pub fn armed(&self) -> bool {
         self.reference
             .is_some_and(|r| r.header.flags & flags::DISARMED == 0)
@@ -36,8 +48,9 @@ impl Vehicle {
             .is_none_or(|s| s.header.flags & flags::ON_GROUND != 0)
     }
 
+    /// Where the vehicle is landing: AUTO.LAND, off the ground.
     fn landing(&self) -> bool {
-        self.mode == command_kind::LAND
+        self.flight == Flight::Land
     }
 }
 
@@ -57,10 +70,10 @@ pub fn heartbeat(v: &Vehicle) -> MavMessage {
         MavState::MAV_STATE_STANDBY
     };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-        custom_mode: v.mode,
+        custom_mode: v.flight.custom_mode(),
         mavtype: MavType::MAV_TYPE_QUADROTOR,
-        // Generic: skyloop's modes are its own, not PX4's or ArduPilot's.
-        autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+        // PX4's: the custom mode is one of PX4's (profile.rs), as every station reads it.
+        autopilot: profile::AUTOPILOT,
         base_mode: base,
         system_status: status,
         mavlink_version: 3,
@@ -91,6 +104,7 @@ pub fn attitude(s: &VehicleState, boot_ms: u32) -> [MavMessage; 2] {
             rollspeed: p,
             pitchspeed: q,
             yawspeed: r,
+            ..Default::default()
         }),
     ]
 }
@@ -158,22 +172,34 @@ pub fn home_position(home: &Home) -> MavMessage {
 }
 
 /// SYS_STATUS and EXTENDED_SYS_STATE. The simulated vehicle has no battery: its voltage and
-/// current are "unknown" (u16::MAX, -1) as MAVLink spells it.
-pub fn status(v: &Vehicle) -> [MavMessage; 2] {
+/// current are "unknown" (u16::MAX, -1) as MAVLink spells it. The geofence is the checker's
+/// box (`limits`): present and enabled, and healthy while the vehicle is inside it (a station
+/// shows a breach only when there is one).
+pub fn status(v: &Vehicle, limits: &CommandLimits) -> [MavMessage; 2] {
+    let fence = MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE;
     let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL;
-    let healthy = if v.failsafe {
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | fence;
+    let inside = v.state.is_none_or(|s| {
+        (0..3).all(|i| (limits.geofence_min_m[i]..=limits.geofence_max_m[i]).contains(&s.p[i]))
+    });
+    let mut healthy = if v.failsafe {
         MavSysStatusSensor::empty()
     } else {
-        sensors
+        sensors - fence
     };
+    if inside {
+        healthy |= fence;
+    }
     let landed = if v.on_ground() {
         MavLandedState::MAV_LANDED_STATE_ON_GROUND
     } else if v.landing() {
         MavLandedState::MAV_LANDED_STATE_LANDING
+    } else if v.flight == Flight::Takeoff {
+        MavLandedState::MAV_LANDED_STATE_TAKEOFF
     } else {
         MavLandedState::MAV_LANDED_STATE_IN_AIR
     };
@@ -194,22 +220,50 @@ pub fn status(v: &Vehicle) -> [MavMessage; 2] {
     ]
 }
 
-/// AUTOPILOT_VERSION: what a ground station asks first. `version` is the crate's.
-pub fn autopilot_version(system_id: u8, version: &str) -> MavMessage {
+/// What the endpoint supports, exactly: MAVLink 2, the mission protocol with MISSION_INT (and
+/// its float twin, which MAVProxy still uses), COMMAND_INT, the parameter protocol encoded
+/// bytewise as PX4's, and position targets, local and global. Not: MAVLink-FTP (answered with
+/// a NAK), geofence and rally uploads, attitude targets, terrain, flight termination.
+#[allow(deprecated)]
+pub fn capabilities() -> MavProtocolCapability {
+    MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+        | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+}
+
+/// FIRMWARE_VERSION_TYPE_OFFICIAL in AUTOPILOT_VERSION's version words.
+const RELEASE_OFFICIAL: u32 = 0xFF;
+
+/// The stable unique id of a vehicle: FNV-1a (64 bits) of its name and system id, the same
+/// every run, so that a station that remembers vehicles by uid recognises this one.
+pub fn uid(vehicle: &str, system_id: u8) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0100_0000_01b3;
+    vehicle
+        .bytes()
+        .chain([0, system_id])
+        .fold(OFFSET, |h, b| (h ^ u64::from(b)).wrapping_mul(PRIME))
+}
+
+/// AUTOPILOT_VERSION: what a ground station asks first. `version` is skyloop's (the crate's,
+/// `major.minor.patch`), `uid` the vehicle's ([`uid`]).
+pub fn autopilot_version(version: &str, uid: u64) -> MavMessage {
     let mut parts = version.split('.').map(|p| p.parse::<u32>().unwrap_or(0));
     let (major, minor, patch) = (
         parts.next().unwrap_or(0),
         parts.next().unwrap_or(0),
         parts.next().unwrap_or(0),
     );
-    // MAVLink's layout: major, minor, patch, release type (0xFF: official release).
-    let flight_sw_version = (major << 24) | (minor << 16) | (patch << 8) | 0xFF;
+    // MAVLink's layout: major, minor, patch, release type.
+    let flight_sw_version = (major << 24) | (minor << 16) | (patch << 8) | RELEASE_OFFICIAL;
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-        capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST,
-        uid: u64::from(system_id),
+        capabilities: capabilities(),
+        uid,
         flight_sw_version,
         ..Default::default()
     })
@@ -222,6 +276,7 @@ fn status_text(severity: MavSeverity, text: &str) -> MavMessage {
     MavMessage::STATUSTEXT(STATUSTEXT_DATA {
         severity,
         text: text.into(),
+        ..Default::default()
     })
 }
 
@@ -322,8 +377,7 @@ mod tests {
         let mut v = Vehicle {
             state: Some(hovering()),
             reference: Some(Reference::default()),
-            mode: MISSION_MODE,
-            failsafe: false,
+            ..Vehicle::new(false)
         };
         let MavMessage::HEARTBEAT(h) = heartbeat(&v) else {
             panic!()
@@ -333,7 +387,8 @@ mod tests {
                 .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
         );
         assert_eq!(h.system_status, MavState::MAV_STATE_ACTIVE);
-        assert_eq!(h.custom_mode, command_kind::MISSION);
+        assert_eq!(h.custom_mode, Flight::Mission.custom_mode());
+        assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
         v.reference.as_mut().unwrap().header.flags = flags::DISARMED;
         v.state.as_mut().unwrap().header.flags |= flags::ON_GROUND;
         let MavMessage::HEARTBEAT(h) = heartbeat(&v) else {

@@ -113,7 +113,17 @@ enum Goal {
 // One plan per mission node, replaced a few times a flight: boxing the transfer buys nothing.
 #[allow(clippy::large_enum_variant)]
 enum Plan {
-    Transfer { transfer: Transfer, then: Goal },
+    Transfer {
+        transfer: Transfer,
+        then: Goal,
+    },
+    /// A transfer, then a second one from where the first ends (a return: home at the same
+    /// height, then down).
+    TwoLegs {
+        first: Transfer,
+        second: Transfer,
+        then: Goal,
+    },
     Steady(Goal),
 }
 
@@ -143,16 +153,26 @@ pub enum GuidanceError {
 }
 
 impl Guidance {
-    /// Flies `params`' mission, armed, until told otherwise.
+    /// Flies `params`' mission, armed, until told otherwise; or, with `params.start_landed`,
+    /// waits disarmed on the ground at the hover point.
     pub fn new(params: &MissionParams, limits: &CommandLimits) -> Self {
+        let plan = if params.start_landed {
+            Plan::Steady(Goal::Point {
+                p: Vector3::from(params.hover_position_m),
+                yaw: params.yaw_rad,
+                landed: true,
+            })
+        } else {
+            Plan::Steady(Goal::Mission { offset: 0.0 })
+        };
         Self {
             params: params.clone(),
             limits: limits.clone(),
             mission: Mission::new(params),
-            plan: Plan::Steady(Goal::Mission { offset: 0.0 }),
+            plan,
             before_hold: None,
             mission_tau: 0.0,
-            armed: true,
+            armed: !params.start_landed,
         }
     }
 
@@ -169,7 +189,11 @@ impl Guidance {
     pub fn reference(&self, t: f64) -> ReferencePoint {
         match self.plan {
             Plan::Transfer { transfer, .. } if t < transfer.end() => transfer.at(t),
-            Plan::Transfer { then, .. } | Plan::Steady(then) => self.goal_at(&then, t),
+            Plan::TwoLegs { first, .. } if t < first.end() => first.at(t),
+            Plan::TwoLegs { second, .. } if t < second.end() => second.at(t),
+            Plan::Transfer { then, .. } | Plan::TwoLegs { then, .. } | Plan::Steady(then) => {
+                self.goal_at(&then, t)
+            }
         }
     }
 
@@ -187,6 +211,18 @@ impl Guidance {
 
     /// Settles a finished transfer into its goal, so the plan reads what is flown.
     fn settle(&mut self, t: f64) {
+        if let Plan::TwoLegs {
+            first,
+            second,
+            then,
+        } = self.plan
+            && t >= first.end()
+        {
+            self.plan = Plan::Transfer {
+                transfer: second,
+                then,
+            };
+        }
         if let Plan::Transfer { transfer, then } = self.plan
             && t >= transfer.end()
         {
@@ -197,7 +233,7 @@ impl Guidance {
     /// The goal being flown or flown towards.
     fn goal(&self) -> Goal {
         match self.plan {
-            Plan::Transfer { then, .. } | Plan::Steady(then) => then,
+            Plan::Transfer { then, .. } | Plan::TwoLegs { then, .. } | Plan::Steady(then) => then,
         }
     }
 
@@ -217,12 +253,55 @@ impl Guidance {
         speed: f64,
         then: impl FnOnce(&Transfer) -> Goal,
     ) {
-        let distance = (target.p - from.p).norm();
-        let duration = (PEAK_OVER_MEAN * distance / speed).max(self.limits.transfer_min_s);
-        let transfer = Transfer::new(t, duration, from, target);
+        let transfer = self.transfer(t, from, target, speed);
         self.plan = Plan::Transfer {
             transfer,
             then: then(&transfer),
+        };
+    }
+
+    /// From `from` at `t` to `target` at `speed`, never shorter than the configured minimum.
+    fn transfer(
+        &self,
+        t: f64,
+        from: &ReferencePoint,
+        target: &ReferencePoint,
+        speed: f64,
+    ) -> Transfer {
+        let distance = (target.p - from.p).norm();
+        let duration = (PEAK_OVER_MEAN * distance / speed).max(self.limits.transfer_min_s);
+        Transfer::new(t, duration, from, target)
+    }
+
+    /// Return to launch: above home (the world origin) at the height of `here`, then down to
+    /// the ground there at the landing speed.
+    fn return_to_launch(&mut self, t: f64, here: &ReferencePoint) {
+        let above = Goal::Point {
+            p: Vector3::new(0.0, 0.0, here.p.z),
+            yaw: here.yaw,
+            landed: false,
+        };
+        let first = self.transfer(
+            t,
+            here,
+            &self.goal_at(&above, t),
+            self.limits.transfer_speed_mps,
+        );
+        let ground = Goal::Point {
+            p: Vector3::new(0.0, 0.0, self.limits.ground_z_m),
+            yaw: here.yaw,
+            landed: true,
+        };
+        let second = self.transfer(
+            first.end(),
+            &first.at(first.end()),
+            &self.goal_at(&ground, t),
+            self.limits.land_speed_mps,
+        );
+        self.plan = Plan::TwoLegs {
+            first,
+            second,
+            then: ground,
         };
     }
 
@@ -256,9 +335,16 @@ impl Guidance {
         let here = self.reference(t);
         let on_mission = matches!(self.goal(), Goal::Mission { .. });
         match cmd.kind {
-            command_kind::GOTO => {
+            command_kind::GOTO | command_kind::TAKEOFF => {
                 self.leave(t);
                 self.go_to(t, &here, Vector3::from(cmd.p), cmd.yaw, false, speed);
+            }
+            command_kind::RTL => {
+                if !self.landed() {
+                    self.before_hold = Some(self.goal());
+                }
+                self.leave(t);
+                self.return_to_launch(t, &here);
             }
             command_kind::TRAJECTORY => {
                 let trajectory = Trajectory::from_code(cmd.trajectory)
@@ -332,212 +418,4 @@ pub fn switched_params(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn cmd(kind: u32) -> GuidanceCommand {
-        GuidanceCommand {
-            kind,
-            ..Default::default()
-        }
-    }
-
-    fn goto(p: [f64; 3], yaw: f64) -> GuidanceCommand {
-        GuidanceCommand {
-            kind: command_kind::GOTO,
-            p,
-            yaw,
-            ..Default::default()
-        }
-    }
-
-    fn guidance() -> Guidance {
-        Guidance::new(&MissionParams::default(), &CommandLimits::default())
-    }
-
-    /// The reference is C² across a change of plan at `t`: what was flown just before equals
-    /// what is flown just after (to the change over one microsecond of the smooth parts).
-    fn assert_continuous(before: &ReferencePoint, after: &ReferencePoint) {
-        for (a, b, what) in [
-            (before.p, after.p, "p"),
-            (before.v, after.v, "v"),
-            (before.a, after.a, "a"),
-        ] {
-            assert!((a - b).norm() < 1e-9, "{what} jumps from {a:?} to {b:?}");
-        }
-        assert!(wrap_angle(before.yaw - after.yaw).abs() < 1e-9);
-    }
-
-    #[test]
-    fn transfer_meets_both_ends() {
-        let from = ReferencePoint {
-            p: Vector3::new(1.0, -2.0, 3.0),
-            v: Vector3::new(0.5, 0.0, -0.2),
-            a: Vector3::new(0.0, 0.1, 0.0),
-            yaw: 3.0,
-        };
-        let to = ReferencePoint {
-            p: Vector3::new(4.0, 1.0, 2.0),
-            v: Vector3::new(0.0, 0.3, 0.0),
-            a: Vector3::zeros(),
-            yaw: -3.0,
-        };
-        let tr = Transfer::new(10.0, 4.0, &from, &to);
-        assert_continuous(&tr.at(10.0), &from);
-        assert_continuous(
-            &tr.at(14.0),
-            &ReferencePoint {
-                yaw: wrap_angle(to.yaw),
-                ..to
-            },
-        );
-        // The short way round from 3.0 to −3.0 passes through π, not through 0.
-        assert!(tr.at(12.0).yaw.abs() > 3.0);
-    }
-
-    #[test]
-    fn untouched_guidance_is_the_mission() {
-        let g = guidance();
-        let m = Mission::new(&MissionParams::default());
-        for t in [0.0, 17.3, 31.0, 95.5] {
-            assert_eq!(g.reference(t), m.reference(t));
-        }
-    }
-
-    #[test]
-    fn goto_is_smooth_reaches_the_target_and_keeps_to_the_cruise_speed() {
-        let mut g = guidance();
-        let t = 42.0; // on the square's first leg, moving
-        let before = g.reference(t);
-        g.apply(&goto([3.0, 0.0, 3.0], 0.5), t).unwrap();
-        assert_continuous(&before, &g.reference(t));
-        let end = t + 60.0;
-        let r = g.reference(end);
-        assert!((r.p - Vector3::new(3.0, 0.0, 3.0)).norm() < 1e-12 && r.v.norm() < 1e-12);
-        assert!((r.yaw - 0.5).abs() < 1e-12);
-        // From rest, a transfer never exceeds the cruise speed.
-        let mut g = guidance();
-        g.apply(&goto([5.0, 3.0, 6.0], 0.0), 1.0).unwrap();
-        let vmax = (0..4000)
-            .map(|i| g.reference(1.0 + i as f64 * 0.01).v.norm())
-            .fold(0.0, f64::max);
-        let cruise = CommandLimits::default().transfer_speed_mps;
-        assert!(
-            vmax <= cruise * (1.0 + 1e-9) && vmax > 0.99 * cruise,
-            "{vmax}"
-        );
-    }
-
-    #[test]
-    fn hold_then_resume_rejoins_the_mission_where_it_was_left() {
-        let mut g = guidance();
-        let m = Mission::new(&MissionParams::default());
-        let t_hold = 50.0;
-        g.apply(&cmd(command_kind::HOLD), t_hold).unwrap();
-        let held = g.reference(t_hold + 30.0);
-        assert!(held.v.norm() < 1e-12, "it stops");
-        assert!(
-            (held.p - m.reference(t_hold).p).norm() < 2.0,
-            "near where it was"
-        );
-        let t_resume = 100.0;
-        let before = g.reference(t_resume);
-        g.apply(&cmd(command_kind::RESUME), t_resume).unwrap();
-        assert_continuous(&before, &g.reference(t_resume));
-        // After the join the mission continues from its time at the hold.
-        let Plan::Transfer { transfer, .. } = g.plan else {
-            panic!("a transfer first")
-        };
-        let later = transfer.end() + 5.0;
-        assert_eq!(g.reference(later), m.reference(t_hold + 5.0));
-        assert_eq!(
-            g.apply(&cmd(command_kind::RESUME), later),
-            Err(GuidanceError::NothingToResume)
-        );
-    }
-
-    #[test]
-    fn land_ends_on_the_ground_and_mission_rejoins() {
-        let mut g = guidance();
-        g.apply(&cmd(command_kind::LAND), 10.0).unwrap();
-        assert!(!g.landed());
-        let r = g.reference(100.0);
-        g.settle(100.0);
-        assert!(g.landed());
-        assert_eq!(r.p.z, CommandLimits::default().ground_z_m);
-        assert_eq!((r.p.x, r.p.y), (1.0, -1.0));
-        g.apply(
-            &GuidanceCommand {
-                kind: command_kind::ARM,
-                armed: 0,
-                ..Default::default()
-            },
-            100.0,
-        )
-        .unwrap();
-        assert!(!g.armed());
-        g.apply(
-            &GuidanceCommand {
-                kind: command_kind::ARM,
-                armed: 1,
-                ..Default::default()
-            },
-            101.0,
-        )
-        .unwrap();
-        assert!(g.armed());
-        let before = g.reference(102.0);
-        g.apply(&cmd(command_kind::MISSION), 102.0).unwrap();
-        assert_continuous(&before, &g.reference(102.0));
-        // Rejoined at the mission time of the landing (10 s), after the transfer.
-        let offset = 102.0 + transfer_len(&g) - 10.0;
-        assert_eq!(
-            g.reference(200.0),
-            Mission::new(&MissionParams::default()).reference(200.0 - offset)
-        );
-    }
-
-    fn transfer_len(g: &Guidance) -> f64 {
-        match g.plan {
-            Plan::Transfer { transfer, .. } => transfer.duration,
-            Plan::Steady(_) => 0.0,
-        }
-    }
-
-    #[test]
-    fn trajectory_switch_is_smooth_and_flies_the_new_curve() {
-        let mut g = guidance();
-        let t = 45.0;
-        let here = g.reference(t);
-        let before = here;
-        g.apply(
-            &GuidanceCommand {
-                kind: command_kind::TRAJECTORY,
-                trajectory: Trajectory::Circle.code(),
-                ..Default::default()
-            },
-            t,
-        )
-        .unwrap();
-        assert_continuous(&before, &g.reference(t));
-        let circle = Mission::new(&switched_params(
-            &MissionParams::default(),
-            Trajectory::Circle,
-            &here,
-        ));
-        let end = t + transfer_len(&g);
-        assert_eq!(g.reference(end + 7.0), circle.reference(7.0));
-        assert_eq!(
-            g.apply(
-                &GuidanceCommand {
-                    kind: command_kind::TRAJECTORY,
-                    trajectory: 99,
-                    ..Default::default()
-                },
-                end
-            ),
-            Err(GuidanceError::UnknownTrajectory(99))
-        );
-        assert_eq!(g.apply(&cmd(42), end), Err(GuidanceError::UnknownKind(42)));
-    }
-}
+mod tests;

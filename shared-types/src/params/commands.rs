@@ -28,8 +28,9 @@ pub struct CommandLimits {
     pub min_altitude_m: f64,
     /// Largest distance between the current reference and a go-to target, m.
     pub max_step_m: f64,
-    /// Commands closer together than this are refused, s. Hold and land are exempt: a safety
-    /// command must never wait behind a rate limit.
+    /// Commands closer together than this are refused, s. Hold, land and return to launch are
+    /// exempt (a safety command must never wait behind a rate limit), and so are arming and
+    /// disarming, which move nothing.
     pub min_interval_s: f64,
     /// Largest time-to-live a command may ask for, s.
     pub max_ttl_s: f64,

@@ -88,6 +88,72 @@ pub struct MavlinkParams {
     /// wrongly signed ones are dropped. A passphrase's key, as MAVProxy's `signing setup`
     /// makes it: `printf %s PASSPHRASE | sha256sum`.
     pub signing_key: String,
+    /// The PX4 parameters the endpoint flies by, as they start (a station may set them).
+    pub px4: Px4Params,
+    /// The mission protocol's limits.
+    pub mission: MissionProtocol,
+}
+
+/// PX4's parameters that the endpoint keeps and flies by, under PX4's names in the parameter
+/// protocol, at their start values. Defaults: PX4's own, but for the acceptance radius, which is
+/// sized to the few metres of the default geofence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Px4Params {
+    /// `MIS_TAKEOFF_ALT`: a takeoff without an altitude (NAV_TAKEOFF's param7 NaN, AUTO.TAKEOFF)
+    /// climbs this high above home, and one below it is raised to it, m (PX4: 2.5).
+    pub takeoff_alt_m: f64,
+    /// `NAV_ACC_RAD`: a mission item (or a takeoff) is reached once the vehicle is this close to
+    /// it, m, unless the item's param2 gives its own (PX4: 2 m; here 0.3 m, for a fence a few
+    /// metres wide).
+    pub acceptance_radius_m: f64,
+    /// `COM_DISARM_LAND`: after a landing (AUTO.LAND, AUTO.RTL, a mission's land item) the
+    /// vehicle disarms once it has been on the ground this long, s; 0 or less never (PX4: 2).
+    pub disarm_land_s: f64,
+}
+
+impl Px4Params {
+    /// PX4's bounds of `MIS_TAKEOFF_ALT`, m: the launch file and a station's PARAM_SET alike.
+    pub const TAKEOFF_ALT_RANGE_M: (f64, f64) = (0.0, 80.0);
+    /// PX4's bounds of `NAV_ACC_RAD`, m.
+    pub const ACCEPTANCE_RADIUS_RANGE_M: (f64, f64) = (0.05, 200.0);
+    /// PX4's bounds of `COM_DISARM_LAND`, s.
+    pub const DISARM_LAND_RANGE_S: (f64, f64) = (-1.0, 20.0);
+}
+
+impl Default for Px4Params {
+    fn default() -> Self {
+        Self {
+            takeoff_alt_m: 2.5,
+            acceptance_radius_m: 0.3,
+            disarm_land_s: 2.0,
+        }
+    }
+}
+
+/// The mission protocol (MISSION_COUNT, MISSION_REQUEST_INT, MISSION_ITEM_INT, ...).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionProtocol {
+    /// Most items a mission may have; a longer upload is refused with MAV_MISSION_NO_SPACE.
+    pub max_items: u16,
+    /// An upload asks again for an item that has not come within this time, s (MAVLink's
+    /// mission protocol: the receiver times out and re-requests).
+    pub item_timeout_s: f64,
+    /// ... this many times, then cancels the upload (MAV_MISSION_OPERATION_CANCELLED).
+    pub retries: u32,
+}
+
+impl Default for MissionProtocol {
+    fn default() -> Self {
+        // PX4's mission protocol: 250 ms between retries, 5 retries (MAVSDK's sender waits
+        // longer, so a lost request is asked again before the station gives up).
+        Self {
+            max_items: 500,
+            item_timeout_s: 0.25,
+            retries: 5,
+        }
+    }
 }
 
 impl MavlinkParams {
@@ -115,6 +181,8 @@ impl Default for MavlinkParams {
             rates_hz: MavlinkRates::default(),
             command_ttl_ms: 1000,
             signing_key: String::new(),
+            px4: Px4Params::default(),
+            mission: MissionProtocol::default(),
         }
     }
 }
@@ -166,6 +234,35 @@ impl Validate for MavlinkParams {
             f64::from(self.command_ttl_ms),
             1.0,
             60_000.0,
-        )
+        )?;
+        let px4 = format!("{path}.px4");
+        for (name, v, (lo, hi)) in [
+            (
+                "takeoff_alt_m",
+                self.px4.takeoff_alt_m,
+                Px4Params::TAKEOFF_ALT_RANGE_M,
+            ),
+            (
+                "acceptance_radius_m",
+                self.px4.acceptance_radius_m,
+                Px4Params::ACCEPTANCE_RADIUS_RANGE_M,
+            ),
+            (
+                "disarm_land_s",
+                self.px4.disarm_land_s,
+                Px4Params::DISARM_LAND_RANGE_S,
+            ),
+        ] {
+            check::in_range(&px4, name, v, lo, hi)?;
+        }
+        let mission = format!("{path}.mission");
+        check::in_range(
+            &mission,
+            "max_items",
+            f64::from(self.mission.max_items),
+            1.0,
+            f64::from(u16::MAX - 1),
+        )?;
+        check::positive(&mission, "item_timeout_s", self.mission.item_timeout_s)
     }
 }

@@ -84,6 +84,11 @@ pub struct MissionParams {
     /// What the reference may ask of the vehicle; a mission beyond them is refused before it
     /// flies (`skyloop_mission::feasibility`).
     pub limits: MissionLimits,
+    /// Start disarmed and landed at `hover_position_m`, holding there until a station arms the
+    /// vehicle and takes off (as an autopilot waits on the ground), instead of flying the
+    /// trajectory armed from the first tick (the paper's flights). Put `hover_position_m` and
+    /// `scenario.initial_position_m` on the ground for it.
+    pub start_landed: bool,
 }
 
 /// The feasibility limits of a mission. The reference alone sets the demand (no drag, no
@@ -137,6 +142,7 @@ impl Default for MissionParams {
             radius_m: 2.0,
             period_s: 20.0,
             limits: MissionLimits::default(),
+            start_landed: false,
         }
     }
 }
