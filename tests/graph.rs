@@ -262,34 +262,7 @@ fn bad_launch_files_name_file_line_and_field() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// Processes that keep a core busy until dropped: the load a flight recorder must keep up under.
-struct CpuHogs(Vec<std::process::Child>);
-
-impl CpuHogs {
-    fn start(n: usize) -> Self {
-        Self(
-            (0..n)
-                .map(|_| {
-                    std::process::Command::new("sh")
-                        .args(["-c", "while :; do :; done"])
-                        .spawn()
-                        .unwrap()
-                })
-                .collect(),
-        )
-    }
-}
-
-impl Drop for CpuHogs {
-    fn drop(&mut self) {
-        for h in &mut self.0 {
-            h.kill().ok();
-            h.wait().ok();
-        }
-    }
-}
-
-/// A real-time run with a CPU-bound process beside it on each of two cores: the log holds every
+/// A real-time run with a CPU-bound hog (the bench's) on each of two cores: the log holds every
 /// state of every tick, and every setpoint and actuator command the controllers published, or
 /// the summary's `log_lost` names exactly what is missing; `skyloop report` on the log agrees
 /// with the summary.
@@ -297,7 +270,7 @@ impl Drop for CpuHogs {
 fn a_loaded_real_time_run_logs_every_tick_it_counts() {
     let vehicle = "loaded";
     let dir = run_dir(vehicle);
-    let hogs = CpuHogs::start(2);
+    let hogs = [0, 1].map(|cpu| skyloop_bench::rt::Hog::start(cpu).unwrap());
     let summary = json(
         &run(vehicle, &dir, &["--realtime", "--duration", "8"]),
         "the loaded real-time run",
