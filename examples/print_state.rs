@@ -5,9 +5,9 @@
 //!
 //! ```toml
 //! [[nodes]]
-//! kind = "external"
+//! id = "print-state"
 //! exec = "target/release/print-state"
-//! reads = ["state"]   # the plant then waits for it before tick 0
+//! inputs = ["state"]   # the plant then waits for it before tick 0
 //! ```
 //!
 //! Or run it by hand beside a graph, with `SKYLOOP_VEHICLE` and `SKYLOOP_PREFIX` set to the run's

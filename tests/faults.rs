@@ -491,7 +491,7 @@ fn a_slow_subscriber_slows_nobody_down() {
     let _one = one_at_a_time();
     let exe = std::env::current_exe().unwrap();
     let slow = format!(
-        "[[nodes]]\nkind = \"external\"\nexec = {exe:?}\nargs = [\"slow_subscriber_node\", \"--exact\", \"--ignored\", \"--test-threads=1\", \"-q\"]\n"
+        "[[nodes]]\nid = \"slow\"\nexec = {exe:?}\nargs = [\"slow_subscriber_node\", \"--exact\", \"--ignored\", \"--test-threads=1\", \"-q\"]\n"
     );
     let flight = Flight::start("slowsub", Some(&graph(&slow)), &["--duration", DURATION]);
     let up = settled(&flight);

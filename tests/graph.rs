@@ -228,16 +228,28 @@ fn bad_launch_files_name_file_line_and_field() {
         (
             "kind.toml",
             "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n",
-            vec!["kind.toml", "line 4", "rocket"],
+            vec!["kind.toml:3", "nodes[1].kind", "rocket"],
+        ),
+        (
+            "graph.toml",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\n",
+            vec![
+                "graph.toml",
+                "node plant reads \"actuator\", which no node publishes",
+            ],
         ),
         (
             "plants.toml",
             "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"plant\"\n",
-            vec!["plants.toml:3", "nodes[1].kind", "second plant"],
+            vec![
+                "plants.toml:3",
+                "nodes[1].id",
+                "a second node named \"plant\"",
+            ],
         ),
         (
             "exec.toml",
-            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"external\"\nexec = \"./nope\"\n",
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nid = \"mine\"\nexec = \"./nope\"\n",
             vec!["exec.toml:3", "nodes[1].exec", "not found"],
         ),
         (
@@ -394,7 +406,7 @@ fn external_node_is_started_and_stopped_with_the_run() {
     let dir = run_dir("external");
     std::fs::create_dir_all(&dir).unwrap();
     let marker = format!("{}.{}", 600, std::process::id());
-    let node = format!("kind = \"external\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
+    let node = format!("id = \"sleeper\"\nexec = \"sleep\"\nargs = [\"{marker}\"]\n");
     let out_dir = dir.join("run");
     let out = run_with_node(&dir, &node, "external", "1", &out_dir);
     json(&out, "run with an external node");
@@ -577,7 +589,7 @@ fn a_python_node_declared_as_a_reader_receives_every_state_bit_for_bit() {
     std::fs::create_dir_all(&dir).unwrap();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/read_state.py");
     let node = format!(
-        "kind = \"external\"\nexec = {python:?}\nargs = [{:?}]\nreads = [\"state\"]\n",
+        "id = \"read-state\"\nexec = {python:?}\nargs = [{:?}]\ninputs = [\"state\"]\n",
         script.to_str().unwrap()
     );
     let out_dir = dir.join("run");

@@ -19,7 +19,6 @@ use skyloop_logger::node::LOG_FILE;
 use skyloop_plant::process::{LOOP_FILE, STARTUP_TICKS};
 use skyloop_runtime::launch::{Launch, Mode};
 use skyloop_runtime::stats::{IpcCounts, Latency, LoopReturns};
-use skyloop_runtime::topology::NodeKind;
 
 /// Publication stamps by tick of one topic.
 fn stamps(headers: impl Iterator<Item = Header>) -> HashMap<u64, u64> {
@@ -83,7 +82,7 @@ struct GraphRun {
 /// Runs the graph of `launch` in `dir` (removed afterwards); with `--rt` the launcher and
 /// the nodes it starts run SCHED_FIFO.
 fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Result<GraphRun> {
-    let kinds = launch.kinds();
+    let ids: Vec<String> = launch.nodes.iter().map(|n| n.id.clone()).collect();
     let guard = plan.opts.rt.then(|| {
         FifoGuard::new(&format!(
             "{what} (the launcher, whose nodes inherit SCHED_FIFO)"
@@ -104,11 +103,11 @@ fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Res
         }
         Err(_) => None,
     };
-    let ipc = kinds
+    let ipc = ids
         .iter()
         .filter_map(|k| {
-            let text = std::fs::read_to_string(dir.join(IpcCounts::file(k.name()))).ok()?;
-            Some(serde_json::from_str(&text).map(|c| (k.name().to_string(), c)))
+            let text = std::fs::read_to_string(dir.join(IpcCounts::file(k))).ok()?;
+            Some(serde_json::from_str(&text).map(|c| (k.clone(), c)))
         })
         .collect::<Result<_, _>>()
         .context("reading the nodes' port counts")?;
@@ -196,7 +195,7 @@ pub struct NodeIpc {
 }
 
 /// The nodes a lockstep tick waits for, one after the other.
-const CRITICAL_PATH: [NodeKind; 3] = [NodeKind::Plant, NodeKind::Position, NodeKind::Attitude];
+const CRITICAL_PATH: [&str; 3] = ["plant", "position", "attitude"];
 
 /// Case 5, first half: the same scenario in one process and as the lockstep graph, with the
 /// graph's per-hop latencies.
@@ -221,7 +220,7 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
         .iter()
         .map(|(node, c)| NodeIpc {
             node: node.clone(),
-            critical: CRITICAL_PATH.iter().any(|k| k.name() == node),
+            critical: CRITICAL_PATH.contains(&node.as_str()),
             notified_per_tick: c.notified as f64 / ticks,
             batch_notified_per_tick: c.batch_notified as f64 / ticks,
             wakeups_per_tick: c.blocked as f64 / ticks,

@@ -4,13 +4,13 @@ a run and appends its bytes to `python-states.bin` in the run folder.
 Declare it in a launch file, and the plant waits for it before tick 0:
 
     [[nodes]]
-    kind = "external"
+    id = "read-state"
     exec = "python3"
     args = ["examples/python/read_state.py"]
-    reads = ["state"]
+    inputs = ["state"]
 
 The launcher hands it the run in its environment (SKYLOOP_VEHICLE, SKYLOOP_PREFIX,
-SKYLOOP_LAUNCH) and stops it with SIGTERM when the run ends. docs/other-languages.md has the
+SKYLOOP_LAUNCH) and stops it with SIGTERM when the run ends. docs/nodes.md has the
 layouts, service settings and rules this follows.
 """
 

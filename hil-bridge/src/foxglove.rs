@@ -194,7 +194,11 @@ fn serve(
 
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let cfg = &setup.config.foxglove;
-    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "foxglove"))?;
+    let rt = Runtime::new(NodeOptions::new(
+        &setup.vehicle,
+        &setup.prefix,
+        skyloop_runtime::launch::node_name("foxglove"),
+    ))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
     let ctx = Context::new();
     let state = rt.subscriber_with(&sky::STATE, queue(16))?;

@@ -13,6 +13,7 @@
 pub mod foxglove;
 pub mod gateway;
 pub mod mavlink;
+pub mod nodes;
 pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;

@@ -37,6 +37,10 @@ enum Command {
     Suite(SuiteArgs),
     /// Launch the process graph of a launch file (default: launch/sim.toml, embedded): every node its own process over iceoryx2 shared memory.
     Run(RunArgs),
+    /// Check a launch file's graph and print it resolved, without starting anything: every node
+    /// with the inputs (and how each wakes it) and outputs its kind, role and declarations give
+    /// it (TOML, or JSON with --json). A graph that cannot fly is refused, naming its nodes and topics.
+    Graph(RunArgs),
     /// The latency and performance suite: the iceoryx2 floor, the control loop at 1 kHz, the same chain over Zenoh TCP and UDP, throughput, each latency under a CPU hog, and floods of commands over the secure transports.
     Bench(BenchArgs),
     /// Recompute a run's summary (and with --out its figures) from its MCAP log alone.
@@ -383,6 +387,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => cmd_sweep(a),
         Command::Suite(a) => cmd_suite(a),
         Command::Run(a) => cmd_run(a),
+        Command::Graph(a) => cmd_graph(a),
         Command::Node(a) => cmd_node(a),
         Command::Monitor(a) => skyloop::monitor::monitor(a),
         Command::Cmd(a) => match skyloop::remote::cmd(a) {
@@ -532,9 +537,8 @@ fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Lau
     }
     launch.config = a.overrides.apply(&launch.config)?;
     launch
-        .check_link()
-        .map_err(|e| anyhow::anyhow!("{e} (from the command line)"))?;
-    Ok(launch)
+        .settle()
+        .map_err(|e| anyhow::anyhow!("{e} (from the command line)"))
 }
 
 fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
@@ -555,9 +559,7 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     let steps = launch.config.scenario.steps();
     let dt = launch.config.scenario.dt_s;
     // A graph without a logger (the vehicle's side of a HIL link, on its own host) has no summary.
-    let logged = launch
-        .kinds()
-        .contains(&skyloop_runtime::topology::NodeKind::Logger);
+    let logged = launch.has_kind(skyloop_logger::process::NODE.name);
     let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir, a.force)?;
     if a.file.is_some() {
         let args = a.clone();
@@ -611,23 +613,37 @@ fn cmd_run(a: RunArgs) -> anyhow::Result<()> {
     }
 }
 
+fn cmd_graph(a: RunArgs) -> anyhow::Result<()> {
+    #[derive(serde::Serialize)]
+    struct Graph {
+        nodes: Vec<skyloop_runtime::launch::NodeSpec>,
+    }
+    let graph = Graph {
+        nodes: resolve_launch(&a)?.nodes,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&graph)?);
+    } else {
+        print!("{}", toml::to_string(&graph)?);
+    }
+    Ok(())
+}
+
 fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
-    use skyloop_runtime::topology::NodeKind;
-    let kind = NodeKind::RUNNABLE
-        .into_iter()
-        .find(|k| k.name() == a.kind)
-        .ok_or_else(|| {
-            anyhow::anyhow!(
-                "unknown node kind {:?}: one of {}",
-                a.kind,
-                NodeKind::RUNNABLE.map(NodeKind::name).join(", ")
-            )
-        })?;
-    skyloop_runtime::init_tracing(kind.name());
+    use skyloop::graph::registry;
+    let built_in = registry::find(&a.kind).ok_or_else(|| {
+        anyhow::anyhow!(
+            "unknown node kind {:?}: one of {} (a node of your own is an executable of its own)",
+            a.kind,
+            registry::names()
+        )
+    })?;
+    let name = skyloop_runtime::launch::node_name(built_in.kind.name);
+    skyloop_runtime::init_tracing(&name);
     let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
     let resume = match &a.resume {
         None => None,
-        Some(p) if matches!(kind, NodeKind::Plant | NodeKind::VehicleEmulator) => {
+        Some(p) if built_in.resumes => {
             let text =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             Some(
@@ -637,47 +653,15 @@ fn cmd_node(a: NodeArgs) -> anyhow::Result<()> {
         }
         Some(_) => anyhow::bail!("--resume is for the plant and the vehicle emulator only"),
     };
-    let dir = a.run_dir.as_path();
-    let beside = || skyloop_hil_bridge::Setup {
-        vehicle: launch.vehicle.clone(),
-        prefix: launch.prefix.clone(),
-        config: launch.config.clone(),
-        run_dir: a.run_dir.clone(),
-    };
+    (built_in.run)(&registry::NodeRun {
+        launch: &launch,
+        run_dir: &a.run_dir,
+        resume,
+        record: a.record,
+    })
     // The launcher's stderr interleaves every node's: say whose error it is.
-    let name = kind.name();
-    match kind {
-        NodeKind::Plant => skyloop_plant::process::run(&launch, dir, resume),
-        NodeKind::Wind => skyloop_wind::process::run(&launch, dir),
-        NodeKind::Mission => skyloop_mission::process::run(&launch, dir),
-        NodeKind::Position => skyloop_control::process::run_position(&launch, dir),
-        NodeKind::Attitude => skyloop_control::process::run_attitude(&launch, dir),
-        NodeKind::Logger => skyloop_logger::process::run(&launch, dir),
-        NodeKind::Gateway => {
-            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup {
-                vehicle: launch.vehicle.clone(),
-                prefix: launch.prefix.clone(),
-                config: launch.config.clone(),
-            })
-        }
-        NodeKind::Mavlink => skyloop_hil_bridge::mavlink::endpoint::run(&beside()),
-        NodeKind::Foxglove => skyloop_hil_bridge::foxglove::run(&beside()),
-        NodeKind::HilBridge => {
-            skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
-                vehicle: launch.vehicle.clone(),
-                prefix: launch.prefix.clone(),
-                config: launch.config.clone(),
-                out_dir: Some(a.run_dir.clone()),
-            })
-        }
-        NodeKind::VehicleEmulator => {
-            skyloop_hil_bridge::vehicle::emulator::run(&launch, dir, resume, a.record)
-        }
-        NodeKind::External => anyhow::bail!(
-            "external nodes are executables of their own, not `skyloop node external`"
-        ),
-    }
     .with_context(|| format!("node {name}"))
+    .inspect_err(|e| skyloop_runtime::launch::report_failure(&a.run_dir, &name, e))
 }
 
 fn cmd_report(a: ReportArgs) -> anyhow::Result<()> {

@@ -35,6 +35,8 @@ pub mod source {
     pub const LAUNCHER: u32 = 8;
     /// The HIL bridge: samples that came over the vehicle link.
     pub const VEHICLE_LINK: u32 = 9;
+    /// A node of the user's own that takes no built-in's role.
+    pub const EXTERNAL: u32 = 10;
 }
 
 /// Bits of [`Header::flags`].

@@ -176,7 +176,11 @@ impl<T: Message> Latest<T> {
 
 /// Runs the gateway until shutdown or the end of the run.
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
-    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "gateway"))?;
+    let rt = Runtime::new(NodeOptions::new(
+        &setup.vehicle,
+        &setup.prefix,
+        skyloop_runtime::launch::node_name("gateway"),
+    ))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
     let zcfg = zenoh_config::gateway(&setup.config.gateway)?;
     let session = zenoh::open(zcfg).wait().map_err(|e| {

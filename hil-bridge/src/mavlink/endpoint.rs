@@ -137,7 +137,11 @@ impl Link {
 
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let cfg = &setup.config.mavlink;
-    let rt = Runtime::new(NodeOptions::new(&setup.vehicle, &setup.prefix, "mavlink"))?;
+    let rt = Runtime::new(NodeOptions::new(
+        &setup.vehicle,
+        &setup.prefix,
+        skyloop_runtime::launch::node_name("mavlink"),
+    ))?;
     let mut heartbeat = HeartbeatPublisher::new(&rt, source::BRIDGE, shell::HEARTBEAT_PERIOD)?;
     let signing = cfg.signing_key_bytes();
     let link = Link::open(&cfg.connect, signing)?;

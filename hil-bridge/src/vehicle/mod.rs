@@ -265,7 +265,10 @@ fn downlink<C, T: Transport<C>>(
     let rt = Runtime::new(NodeOptions::new(
         &setup.vehicle,
         &setup.prefix,
-        "hil-bridge-downlink",
+        format!(
+            "{}-downlink",
+            skyloop_runtime::launch::node_name("hil-bridge")
+        ),
     ))?;
     let publisher = rt.publisher(&STATE)?;
     let mut tracker = SequenceTracker::new(link::state_stride(
@@ -370,7 +373,7 @@ fn uplink<C: LinkCommand, T: Transport<C>>(
     let rt = Runtime::new(NodeOptions::new(
         &setup.vehicle,
         &setup.prefix,
-        "hil-bridge",
+        skyloop_runtime::launch::node_name("hil-bridge"),
     ))?;
     let mut heartbeat = HeartbeatPublisher::new(
         &rt,

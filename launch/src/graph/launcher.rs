@@ -19,9 +19,11 @@ use skyloop_runtime::{
 };
 use skyloop_types::{LinkProtocol, PTY_ENDPOINT, VehicleState, flags, source, topics};
 
-use skyloop_runtime::topology::NodeKind;
+use skyloop_runtime::graph::EXTERNAL_READS;
+use skyloop_runtime::launch::failure_file;
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
+use super::registry;
 
 /// How often the launcher looks at its children when nothing else wakes it.
 const POLL: Duration = Duration::from_millis(20);
@@ -73,10 +75,7 @@ impl Interrupted {
     }
 }
 
-/// Environment an external node gets, so that it can join the run.
-pub const ENV_PREFIX: &str = "SKYLOOP_PREFIX";
-pub const ENV_VEHICLE: &str = "SKYLOOP_VEHICLE";
-pub const ENV_LAUNCH: &str = "SKYLOOP_LAUNCH";
+pub use skyloop_runtime::launch::{ENV_LAUNCH, ENV_NODE, ENV_PREFIX, ENV_VEHICLE};
 
 struct Node {
     spec: NodeSpec,
@@ -110,8 +109,25 @@ impl Node {
 
     fn label(&self) -> String {
         match &self.spec.exec {
-            Some(e) => format!("external {e}"),
-            None => self.spec.kind.to_string(),
+            Some(e) => format!("{} ({e})", self.spec.id),
+            None => self.spec.id.clone(),
+        }
+    }
+
+    /// Whether it sends heartbeats: a built-in that joins shared memory, or a node in a role
+    /// (the contract asks it to beat, as the built-in it replaces does).
+    fn beats(&self) -> bool {
+        match &self.spec.kind {
+            Some(kind) => registry::find(kind).is_some_and(|b| b.kind.beats),
+            None => self.spec.role.is_some(),
+        }
+    }
+
+    /// The parts of a launch it is restarted for on a reload.
+    fn reads(&self) -> &'static [&'static str] {
+        match &self.spec.kind {
+            Some(kind) => registry::find(kind).map_or(EXTERNAL_READS, |b| b.kind.reads),
+            None => EXTERNAL_READS,
         }
     }
 }
@@ -284,11 +300,8 @@ impl Supervisor {
     /// them, paced to `hil.baud` and injecting `hil.faults` from the run's seed; the bridge and
     /// the emulator are given its two ends.
     fn open_line(launch: &mut Launch) -> anyhow::Result<Option<Line>> {
+        let uses_link = registry::uses_link(launch);
         let hil = &mut launch.config.hil;
-        let uses_link = launch
-            .nodes
-            .iter()
-            .any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator));
         if !uses_link || hil.listen != PTY_ENDPOINT {
             return Ok(None);
         }
@@ -349,10 +362,11 @@ impl Supervisor {
         let mut cmd = match &spec.exec {
             Some(exec) => Command::new(exec),
             None => {
+                let kind = spec.kind.as_deref().unwrap_or_default();
                 let mut c =
                     Command::new(std::env::current_exe().context("locating the skyloop binary")?);
                 c.arg("node")
-                    .arg(spec.kind.name())
+                    .arg(kind)
                     .arg("--launch")
                     .arg(&self.launch_path)
                     .arg("--run-dir")
@@ -360,9 +374,10 @@ impl Supervisor {
                 // A restarted plant continues the flight from the last state its predecessor
                 // published, instead of starting it over at t = 0 from the initial state.
                 // A restarted emulator likewise: the vehicle's physics went on while its software restarted.
-                if let (NodeKind::Plant | NodeKind::VehicleEmulator, Some(s)) =
-                    (spec.kind, &self.last_state)
-                {
+                if let (true, Some(s)) = (
+                    registry::find(kind).is_some_and(|b| b.resumes),
+                    &self.last_state,
+                ) {
                     let path = self.run_dir.join(RESUME_FILE);
                     std::fs::write(&path, serde_json::to_string(s)?)
                         .with_context(|| format!("writing {}", path.display()))?;
@@ -375,13 +390,15 @@ impl Supervisor {
             .env(ENV_PREFIX, &self.launch.prefix)
             .env(ENV_VEHICLE, &self.launch.vehicle)
             .env(ENV_LAUNCH, &self.launch_path)
+            .env(ENV_NODE, &spec.id)
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         skyloop_runtime::signals::terminate_with_parent(&mut cmd);
         cmd.spawn().with_context(|| {
             format!(
-                "starting {:?}",
-                spec.exec.as_deref().unwrap_or(spec.kind.name())
+                "starting node {} ({})",
+                spec.id,
+                spec.exec.as_deref().unwrap_or("skyloop node")
             )
         })
     }
@@ -514,11 +531,7 @@ impl Supervisor {
             Duration::from_millis(self.launch.supervision.heartbeat_timeout_ms),
             Duration::from_millis(self.launch.supervision.startup_timeout_ms),
         );
-        for node in self
-            .nodes
-            .iter_mut()
-            .filter(|n| n.spec.kind.in_shared_memory() && !n.silent)
-        {
+        for node in self.nodes.iter_mut().filter(|n| n.beats() && !n.silent) {
             let Some(pid) = node.child.as_ref().map(Child::id) else {
                 continue;
             };
@@ -543,14 +556,9 @@ impl Supervisor {
             Ok(restarted) if restarted.is_empty() => {
                 tracing::info!("reloaded the launch: nothing that a node reads changed")
             }
-            Ok(restarted) => tracing::warn!(
-                "reloaded the launch: restarting {}",
-                restarted
-                    .iter()
-                    .map(|k| k.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
+            Ok(restarted) => {
+                tracing::warn!("reloaded the launch: restarting {}", restarted.join(", "))
+            }
             Err(e) => tracing::error!("reload refused, the run goes on unchanged: {e:#}"),
         }
     }
@@ -558,7 +566,7 @@ impl Supervisor {
     /// Takes a valid reloaded launch: the supervision settings at once, and the nodes that
     /// read a changed part restarted (a restarted plant resumes the flight). What shapes the
     /// graph itself cannot change during a run.
-    fn apply(&mut self, mut new: Launch) -> anyhow::Result<Vec<NodeKind>> {
+    fn apply(&mut self, mut new: Launch) -> anyhow::Result<Vec<String>> {
         new.prefix = self.launch.prefix.clone();
         // The emulated line stays: its ends are this run's.
         if self.line.is_some() && new.config.hil.listen == PTY_ENDPOINT {
@@ -578,18 +586,19 @@ impl Supervisor {
             }
         }
         let (before, after) = (old.to_value(), new.to_value());
-        let changed = |kind: NodeKind| {
-            kind.reads()
-                .iter()
-                .any(|key| value_at(&before, key) != value_at(&after, key))
+        let changed = |node: &Node| {
+            (node.reads().iter()).any(|key| value_at(&before, key) != value_at(&after, key))
         };
-        let restart: Vec<NodeKind> = new.kinds().into_iter().filter(|&k| changed(k)).collect();
+        let restart: Vec<String> = (self.nodes.iter())
+            .filter(|n| changed(n))
+            .map(|n| n.spec.id.clone())
+            .collect();
         self.launch = new;
         self.write_launch()?;
         for node in self
             .nodes
             .iter_mut()
-            .filter(|n| restart.contains(&n.spec.kind))
+            .filter(|n| restart.contains(&n.spec.id))
         {
             if let Some(c) = node.child.as_mut() {
                 node.reloading = true;
@@ -599,11 +608,10 @@ impl Supervisor {
         Ok(restart)
     }
 
-    /// Built-in nodes end with the run; external nodes are stopped then.
+    /// Built-in nodes end with the run; the user's own nodes are stopped then.
     fn run_is_over(&self) -> bool {
-        self.nodes
-            .iter()
-            .filter(|n| n.spec.kind != NodeKind::External)
+        (self.nodes.iter())
+            .filter(|n| n.spec.kind.is_some())
             .all(|n| n.finished)
     }
 
@@ -627,10 +635,7 @@ impl Supervisor {
             let flight_over = self
                 .last_state
                 .is_some_and(|s| s.header.flags & flags::END != 0)
-                || self
-                    .nodes
-                    .iter()
-                    .any(|n| n.spec.kind.owns_time() && n.finished);
+                || self.nodes.iter().any(|n| n.spec.owns_time() && n.finished);
             let node = &mut self.nodes[i];
             let Some(child) = node.child.as_mut() else {
                 continue;
@@ -649,8 +654,12 @@ impl Supervisor {
                 node.finished = true;
                 continue;
             }
+            // What the node said of its end, if it could say it.
+            let said = std::fs::read_to_string(failure_file(&self.run_dir, &node.spec.id))
+                .map(|e| format!(": {}", e.trim()))
+                .unwrap_or_default();
             let what = format!(
-                "node {} (pid {pid}) {} at t = {t_sim:.3} s",
+                "node {} (pid {pid}) {} at t = {t_sim:.3} s{said}",
                 node.label(),
                 describe(status)
             );
@@ -701,7 +710,7 @@ impl Supervisor {
                     std::thread::sleep(Duration::from_millis(10));
                 }
                 if c.try_wait().ok().flatten().is_none() {
-                    tracing::warn!(node = %n.spec.kind, "did not stop within {GRACE:?}: SIGKILL");
+                    tracing::warn!(node = %n.spec.id, "did not stop within {GRACE:?}: SIGKILL");
                     terminate(c, Signal::SIGKILL);
                     let _ = c.wait();
                 }

@@ -4,11 +4,12 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
-use skyloop_types::{Config, ControllerKind, Validate, topics};
+use skyloop_runtime::graph;
+use skyloop_types::{Config, ControllerKind, Validate, source};
 use toml::Spanned;
 
+use super::registry;
 pub use skyloop_runtime::launch::{Launch, Mode, NodeSpec, OnExit, Supervision, Waiting};
-use skyloop_runtime::topology::NodeKind;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -94,9 +95,11 @@ pub trait LaunchFile: Sized {
     fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Self, LaunchError>;
     /// Reads a launch file, or the embedded default when `path` is None.
     fn load(path: Option<&Path>) -> Result<Self, LaunchError>;
-    /// A graph with a vehicle link: its configuration against the scenario and the line (also
-    /// after command-line changes to the configuration).
-    fn check_link(&self) -> Result<(), skyloop_types::ConfigError>;
+    /// The launch as its nodes read it, once its configuration is final (also after changes
+    /// from the command line): every node's ports resolved from its kind, role and
+    /// declarations, the graph checked ([`graph::check`]), and a vehicle link's configuration
+    /// against the scenario and the line.
+    fn settle(self) -> anyhow::Result<Self>;
 }
 
 impl LaunchFile for Launch {
@@ -158,109 +161,122 @@ impl LaunchFile for Launch {
             ));
         }
         let mut nodes = Vec::new();
-        let mut plants = 0;
         for (i, spanned) in raw.nodes.iter().enumerate() {
             let at = spanned.span().start;
-            let node = spanned.get_ref().clone();
-            if let Some(rate) = node.rate_hz {
-                if !(rate.is_finite() && rate > 0.0) {
-                    return Err(field_err(
-                        at,
-                        format!("nodes[{i}].rate_hz"),
-                        format!("{rate} is out of range: it must be finite and > 0"),
-                    ));
-                }
-                match node.kind {
-                    NodeKind::Position => config.scenario.position_rate_hz = rate,
-                    NodeKind::Attitude => config.scenario.attitude_rate_hz = rate,
-                    k => {
-                        return Err(field_err(
-                            at,
-                            format!("nodes[{i}].rate_hz"),
+            let err = |field: &str, message: String| {
+                field_err(at, format!("nodes[{i}].{field}"), message)
+            };
+            let mut node = spanned.get_ref().clone();
+            match (&node.kind, &node.exec) {
+                (Some(kind), None) => {
+                    let Some(b) = registry::find(kind) else {
+                        return Err(err(
+                            "kind",
                             format!(
-                                "a {k} node runs at the physics rate; only position and attitude take a rate"
+                                "no built-in kind {kind:?}: one of {} (a node of your own has `exec` instead)",
+                                registry::names()
+                            ),
+                        ));
+                    };
+                    if b.kind.realtime_only && mode != Mode::Realtime {
+                        return Err(err(
+                            "kind",
+                            format!(
+                                "a {kind} node runs on the wall clock: set mode = \"realtime\""
                             ),
                         ));
                     }
+                    for (field, set) in [
+                        ("role", node.role.is_some()),
+                        ("inputs", !node.inputs.is_empty()),
+                        ("outputs", !node.outputs.is_empty()),
+                    ] {
+                        if set {
+                            return Err(err(
+                                field,
+                                format!(
+                                    "a built-in {kind} node declares its own ports and takes no role; only a node with `exec` takes `{field}`"
+                                ),
+                            ));
+                        }
+                    }
+                }
+                (None, Some(exec)) => {
+                    if find_executable(exec, base_dir).is_none() {
+                        return Err(err("exec", format!("executable {exec:?} not found")));
+                    }
+                    if let Some(role) = &node.role
+                        && registry::find(role).is_none_or(|b| !b.kind.role)
+                    {
+                        return Err(err(
+                            "role",
+                            format!("no role {role:?}: one of {}", registry::roles()),
+                        ));
+                    }
+                    let topics = (node.inputs.iter().map(|i| &i.topic))
+                        .chain(node.outputs.iter().map(|o| &o.topic));
+                    for topic in topics {
+                        skyloop_runtime::names::validate_topic(topic)
+                            .map_err(|e| err("inputs", e.to_string()))?;
+                    }
+                    if node.role.is_none() && node.id.is_empty() {
+                        return Err(err(
+                            "id",
+                            "a node of your own with no `role` needs an `id`, its name in the graph".into(),
+                        ));
+                    }
+                }
+                (Some(_), Some(_)) => {
+                    return Err(err(
+                        "exec",
+                        "a node is a built-in `kind` or an `exec` of your own, not both".into(),
+                    ));
+                }
+                (None, None) => {
+                    return Err(err(
+                        "kind",
+                        format!(
+                            "a node needs a built-in `kind` (one of {}) or an `exec`",
+                            registry::names()
+                        ),
+                    ));
                 }
             }
-            if matches!(node.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator)
-                && mode != Mode::Realtime
-            {
-                return Err(field_err(
-                    at,
-                    format!("nodes[{i}].kind"),
+            if node.id.is_empty() {
+                node.id = node.kind_or_role().unwrap_or_default().to_string();
+            }
+            if let Err(e) = skyloop_runtime::names::validate_node(&node.id) {
+                return Err(err("id", e.to_string()));
+            }
+            if nodes.iter().any(|n: &NodeSpec| n.id == node.id) {
+                return Err(err(
+                    "id",
                     format!(
-                        "a {} node runs on the wall clock: set mode = \"realtime\"",
-                        node.kind
+                        "a second node named {:?}: give each node its own `id`",
+                        node.id
                     ),
                 ));
             }
-            match node.kind {
-                k if k.owns_time() => {
-                    plants += 1;
-                    if plants > 1 {
-                        return Err(field_err(
-                            at,
-                            format!("nodes[{i}].kind"),
+            if let Some(rate) = node.rate_hz {
+                if !(rate.is_finite() && rate > 0.0) {
+                    return Err(err(
+                        "rate_hz",
+                        format!("{rate} is out of range: it must be finite and > 0"),
+                    ));
+                }
+                match node.kind_or_role() {
+                    Some("position") => config.scenario.position_rate_hz = rate,
+                    Some("attitude") => config.scenario.attitude_rate_hz = rate,
+                    k => {
+                        return Err(err(
+                            "rate_hz",
                             format!(
-                                "a second plant or hil-bridge for vehicle {:?}: one vehicle has one source of state",
-                                raw.vehicle.as_deref().unwrap_or("uav1")
+                                "a {} node runs at the physics rate; only position and attitude take a rate",
+                                k.unwrap_or("own")
                             ),
                         ));
                     }
                 }
-                NodeKind::External => {
-                    let exec = node.exec.as_deref().ok_or_else(|| {
-                        field_err(
-                            at,
-                            format!("nodes[{i}].exec"),
-                            "an external node needs `exec`".into(),
-                        )
-                    })?;
-                    if find_executable(exec, base_dir).is_none() {
-                        return Err(field_err(
-                            at,
-                            format!("nodes[{i}].exec"),
-                            format!("executable {exec:?} not found"),
-                        ));
-                    }
-                    if let Some(t) = node
-                        .reads
-                        .iter()
-                        .find(|t| !topics::SHARED_MEMORY.contains(&t.as_str()))
-                    {
-                        return Err(field_err(
-                            at,
-                            format!("nodes[{i}].reads"),
-                            format!(
-                                "no topic {t:?}: expected one of {}",
-                                topics::SHARED_MEMORY.join(", ")
-                            ),
-                        ));
-                    }
-                }
-                _ if !node.reads.is_empty() => {
-                    return Err(field_err(
-                        at,
-                        format!("nodes[{i}].reads"),
-                        format!(
-                            "only external nodes declare `reads`; a {} node's are built in",
-                            node.kind
-                        ),
-                    ));
-                }
-                _ if node.exec.is_some() => {
-                    return Err(field_err(
-                        at,
-                        format!("nodes[{i}].exec"),
-                        format!(
-                            "only external nodes take `exec`; a {} node is built in",
-                            node.kind
-                        ),
-                    ));
-                }
-                _ => {}
             }
             nodes.push(node);
         }
@@ -277,23 +293,33 @@ impl LaunchFile for Launch {
             nodes,
             config,
         };
-        launch
-            .check_link()
-            .map_err(|e| parse_err(format!("[config] {e}")))?;
-        Ok(launch)
+        launch.settle().map_err(|e| parse_err(e.to_string()))
     }
 
-    /// A graph with a vehicle link: its configuration against the scenario and the line (also
-    /// after command-line changes to the configuration).
-    fn check_link(&self) -> Result<(), skyloop_types::ConfigError> {
-        if self
-            .nodes
-            .iter()
-            .any(|n| matches!(n.kind, NodeKind::HilBridge | NodeKind::VehicleEmulator))
-        {
-            skyloop_hil_bridge::vehicle::link::check(&self.config.hil, &self.config.scenario)?;
+    fn settle(mut self) -> anyhow::Result<Self> {
+        for node in &mut self.nodes {
+            let b = node.kind_or_role().and_then(registry::find);
+            let ports = b.map(|b| (b.kind.ports)(&self.config)).unwrap_or_default();
+            // Its own declarations after the role's, once each (a launch settles again after
+            // changes from the command line).
+            let own_inputs = node
+                .inputs
+                .iter()
+                .filter(|i| !ports.inputs.iter().any(|p| p.topic == i.topic));
+            let own_outputs = node
+                .outputs
+                .iter()
+                .filter(|o| !ports.outputs.iter().any(|p| p.topic == o.topic));
+            node.inputs = ports.inputs.iter().chain(own_inputs).cloned().collect();
+            node.outputs = ports.outputs.iter().chain(own_outputs).cloned().collect();
+            node.source = b.map_or(source::EXTERNAL, |b| b.kind.source);
         }
-        Ok(())
+        graph::check(&self.nodes).map_err(|e| anyhow::anyhow!("the graph cannot fly: {e}"))?;
+        if registry::uses_link(&self) {
+            skyloop_hil_bridge::vehicle::link::check(&self.config.hil, &self.config.scenario)
+                .map_err(|e| anyhow::anyhow!("[config] {e}"))?;
+        }
+        Ok(self)
     }
 
     /// Reads a launch file, or the embedded default when `path` is None.
@@ -323,14 +349,20 @@ mod tests {
         Launch::parse(text, "t.toml", Path::new("."))
     }
 
-    const NODES: &str = "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\n";
+    /// The closed loop: the plant, the mission, both controllers.
+    const NODES: &str = "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"mission\"\n[[nodes]]\nkind = \"position\"\n[[nodes]]\nkind = \"attitude\"\n";
 
     #[test]
     fn default_launch_is_the_six_node_lockstep_graph() {
         let l = Launch::load(None).unwrap();
         assert_eq!(l.mode, Mode::Lockstep);
-        assert_eq!(l.kinds(), NodeKind::BUILT_IN.to_vec());
+        assert_eq!(l.kinds(), registry::SIMULATION);
         assert_eq!(l.config, Config::default());
+        // Resolved: each node's ports are its kind's.
+        let position = l.node("position").unwrap();
+        assert_eq!(position.source, source::POSITION);
+        assert!(position.reads("reference") && !position.owns_time());
+        assert!(l.node("plant").unwrap().owns_time());
     }
 
     fn field_error(text: &str) -> (usize, String, String) {
@@ -345,59 +377,115 @@ mod tests {
         }
     }
 
+    fn graph_error(text: &str) -> String {
+        match parse(text).unwrap_err() {
+            LaunchError::Parse { message, .. } => message,
+            e => panic!("expected a graph error, got {e}"),
+        }
+    }
+
     #[test]
     fn unknown_kind_names_file_and_line() {
         let e = parse("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"rocket\"\n")
             .unwrap_err()
             .to_string();
         assert!(
-            e.starts_with("t.toml:") && e.contains("line 4") && e.contains("rocket"),
+            e.starts_with("t.toml:3: `nodes[1].kind`") && e.contains("rocket"),
             "{e}"
         );
     }
 
     #[test]
-    fn reads_are_an_external_nodes_and_name_known_topics() {
+    fn ports_are_declared_by_nodes_of_your_own_only() {
         let (line, field, msg) = field_error(&format!(
-            "{NODES}[[nodes]]\nkind = \"logger\"\nreads = [\"state\"]\n"
+            "{NODES}[[nodes]]\nkind = \"logger\"\ninputs = [\"state\"]\n"
         ));
-        assert_eq!((line, field.as_str()), (5, "nodes[2].reads"));
-        assert!(msg.contains("only external nodes"), "{msg}");
-        let (_, field, msg) = field_error(&format!(
-            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"sh\"\nreads = [\"state\", \"sate\"]\n"
+        assert_eq!((line, field.as_str()), (9, "nodes[4].inputs"));
+        assert!(msg.contains("only a node with `exec`"), "{msg}");
+        let msg = graph_error(&format!(
+            "{NODES}[[nodes]]\nid = \"mine\"\nexec = \"sh\"\ninputs = [\"state\", \"sate\"]\n"
         ));
-        assert_eq!(field, "nodes[2].reads");
         assert!(
-            msg.contains("\"sate\"") && msg.contains("attitude_setpoint"),
+            msg.contains("node mine reads \"sate\", which no node publishes"),
             "{msg}"
         );
         let ok = parse(&format!(
-            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"sh\"\nreads = [\"state\"]\n"
+            "{NODES}[[nodes]]\nid = \"mine\"\nexec = \"sh\"\ninputs = [\"state\"]\n"
         ))
         .unwrap();
-        assert_eq!(ok.nodes[2].subscribes(), ["state"]);
-        // The state then has two readers in this graph: position and the external node.
-        assert_eq!(skyloop_runtime::topology::readers(&ok.nodes, "state"), 2);
-        // ... of which the plant waits for position by name, for the external node by count.
         assert_eq!(
-            skyloop_runtime::topology::built_in_readers(&ok.nodes, "state"),
-            ["position"]
+            ok.nodes[4].inputs,
+            [graph::Input::new("state", graph::Arrival::Trigger)]
+        );
+        assert_eq!(ok.nodes[4].source, source::EXTERNAL);
+        // The state then has four readers: the mission, both controllers and the node of your own.
+        assert_eq!(graph::readers(&ok.nodes, "state"), 4);
+        let (_, field, msg) = field_error(&format!("{NODES}[[nodes]]\nexec = \"sh\"\n"));
+        assert_eq!(field, "nodes[4].id");
+        assert!(msg.contains("needs an `id`"), "{msg}");
+    }
+
+    #[test]
+    fn a_node_of_your_own_takes_a_roles_ports_and_its_place() {
+        let text = "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"mission\"\n[[nodes]]\nrole = \"position\"\nexec = \"sh\"\noutputs = [{ topic = \"gust\", type = \"Wind\" }]\n[[nodes]]\nkind = \"attitude\"\n";
+        let l = parse(text).unwrap();
+        let mine = l.node("position").unwrap();
+        assert_eq!(mine.kind, None);
+        assert_eq!(mine.source, source::POSITION);
+        let position = (registry::find("position").unwrap().kind.ports)(&l.config);
+        assert_eq!(mine.inputs, position.inputs);
+        assert_eq!(mine.outputs[..2], position.outputs[..]);
+        assert_eq!(mine.outputs[2].topic, "gust");
+        // Settling again (after command-line changes) declares nothing twice.
+        assert_eq!(l.clone().settle().unwrap(), l);
+        let (_, field, msg) = field_error(
+            "[[nodes]]\nkind = \"plant\"\n[[nodes]]\nrole = \"logger\"\nexec = \"sh\"\n",
+        );
+        assert_eq!(field, "nodes[1].role");
+        assert!(
+            msg.contains("no role \"logger\"") && msg.contains("position"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn a_graph_that_cannot_fly_is_refused_naming_nodes_and_topics() {
+        let msg = graph_error("[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"position\"\n");
+        assert!(
+            msg.contains("node plant reads \"actuator\", which no node publishes"),
+            "{msg}"
+        );
+        let msg = graph_error("[[nodes]]\nkind = \"position\"\n[[nodes]]\nkind = \"attitude\"\n");
+        assert!(msg.contains("no node owns time"), "{msg}");
+        let msg = graph_error(&format!(
+            "{NODES}[[nodes]]\nid = \"second\"\nexec = \"sh\"\noutputs = [\"actuator\"]\n"
+        ));
+        assert!(
+            msg.contains("\"actuator\" has two publishers, attitude and second"),
+            "{msg}"
+        );
+        let msg = graph_error(&format!(
+            "{NODES}[[nodes]]\nid = \"mine\"\nexec = \"sh\"\ninputs = [{{ topic = \"state\", type = \"Wind\" }}]\n"
+        ));
+        assert!(
+            msg.contains("carries skyloop::VehicleState@v1, but node mine declares Wind"),
+            "{msg}"
         );
     }
 
     #[test]
     fn two_plants_are_refused_at_the_second() {
         let (line, field, msg) = field_error(&format!("{NODES}[[nodes]]\nkind = \"plant\"\n"));
-        assert_eq!((line, field.as_str()), (5, "nodes[2].kind"));
-        assert!(msg.contains("second plant"), "{msg}");
+        assert_eq!((line, field.as_str()), (9, "nodes[4].id"));
+        assert!(msg.contains("a second node named \"plant\""), "{msg}");
     }
 
     #[test]
     fn missing_executable_is_refused() {
         let (line, field, msg) = field_error(&format!(
-            "{NODES}[[nodes]]\nkind = \"external\"\nexec = \"/no/such/tool\"\n"
+            "{NODES}[[nodes]]\nid = \"mine\"\nexec = \"/no/such/tool\"\n"
         ));
-        assert_eq!((line, field.as_str()), (5, "nodes[2].exec"));
+        assert_eq!((line, field.as_str()), (9, "nodes[4].exec"));
         assert!(msg.contains("not found"), "{msg}");
     }
 
@@ -412,7 +500,10 @@ mod tests {
 
     #[test]
     fn inline_config_and_rates_apply() {
-        let l = parse("controller = \"pid\"\n[config.scenario]\nduration_s = 5.0\n[[nodes]]\nkind = \"plant\"\n[[nodes]]\nkind = \"attitude\"\nrate_hz = 500\n").unwrap();
+        let l = parse(&format!(
+            "controller = \"pid\"\n[config.scenario]\nduration_s = 5.0\n{NODES}rate_hz = 500\n"
+        ))
+        .unwrap();
         assert_eq!(l.controller, ControllerKind::Pid);
         assert_eq!(l.config.scenario.duration_s, 5.0);
         assert_eq!(l.config.scenario.attitude_rate_hz, 500.0);
@@ -424,8 +515,11 @@ mod tests {
     #[test]
     fn every_part_a_node_reads_is_in_a_launch() {
         let launch = Launch::load(None).unwrap().to_value();
-        for kind in NodeKind::BUILT_IN.into_iter().chain([NodeKind::External]) {
-            for key in kind.reads() {
+        let kinds = registry::BUILT_IN
+            .iter()
+            .map(|b| (b.kind.name, b.kind.reads));
+        for (kind, reads) in kinds.chain([("external", graph::EXTERNAL_READS)]) {
+            for key in reads {
                 assert!(
                     value_at(&launch, key).is_some(),
                     "{kind} reads {key}, which a launch does not have"
@@ -439,17 +533,17 @@ mod tests {
         let hil =
             Launch::parse(include_str!("../../hil.toml"), "hil.toml", Path::new(".")).unwrap();
         assert_eq!(hil.mode, Mode::Realtime);
-        assert!(
-            hil.kinds().contains(&NodeKind::HilBridge) && !hil.kinds().contains(&NodeKind::Plant)
-        );
+        assert!(hil.has_kind("hil-bridge") && !hil.has_kind("plant"));
         let (line, field, msg) = field_error("[[nodes]]\nkind = \"hil-bridge\"\n");
         assert_eq!((line, field.as_str()), (1, "nodes[0].kind"));
         assert!(msg.contains("realtime"), "{msg}");
-        let (_, field, msg) = field_error(
+        let msg = graph_error(
             "mode = \"realtime\"\n[[nodes]]\nkind = \"hil-bridge\"\n[[nodes]]\nkind = \"plant\"\n",
         );
-        assert_eq!(field, "nodes[1].kind");
-        assert!(msg.contains("one source of state"), "{msg}");
+        assert!(
+            msg.contains("\"state\" has two publishers, hil-bridge and plant"),
+            "{msg}"
+        );
     }
 
     #[test]

@@ -123,33 +123,51 @@ pub struct AttitudeInput {
 /// Both controller nodes of `kind`, configured from `cfg`.
 pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, AttitudeNode) {
     let Controller { position, attitude } = crate::build(kind, &cfg.controllers, &cfg.vehicle);
-    let s = &cfg.scenario;
-    let belief = |rate_hz| Belief {
-        vehicle: cfg.vehicle.clone(),
-        model_error: s.model_error.clone(),
-        every: s.ticks_per_update(rate_hz),
-    };
     (
-        PositionNode {
-            law: position,
-            estimator: cfg
-                .sensors
-                .model()
+        PositionNode::new(cfg, position),
+        AttitudeNode::new(cfg, attitude),
+    )
+}
+
+impl Belief {
+    fn of(cfg: &Config, rate_hz: f64) -> Self {
+        Self {
+            vehicle: cfg.vehicle.clone(),
+            model_error: cfg.scenario.model_error.clone(),
+            every: cfg.scenario.ticks_per_update(rate_hz),
+        }
+    }
+}
+
+impl PositionNode {
+    /// The position node of `cfg` flying `law`: a built-in's, or a law of your own.
+    pub fn new(cfg: &Config, law: Box<dyn PositionLaw>) -> Self {
+        let s = &cfg.scenario;
+        Self {
+            law,
+            estimator: (cfg.sensors.model())
                 .map(|m| Estimator::new(&m, s.dt_s, cfg.vehicle.gravity_mps2)),
-            belief: belief(s.position_rate_hz),
+            belief: Belief::of(cfg, s.position_rate_hz),
             non_finite: NonFinite::default(),
             last: Default::default(),
-        },
-        AttitudeNode {
-            law: attitude,
+        }
+    }
+}
+
+impl AttitudeNode {
+    /// The attitude node of `cfg` flying `law`, with the failsafe around it.
+    pub fn new(cfg: &Config, law: Box<dyn AttitudeLaw>) -> Self {
+        let s = &cfg.scenario;
+        Self {
+            law,
             attitude_filter: cfg.sensors.model().map(|m| AttitudeFilter::new(&m, s.dt_s)),
-            belief: belief(s.attitude_rate_hz),
+            belief: Belief::of(cfg, s.attitude_rate_hz),
             failsafe: cfg.failsafe.clone(),
             in_failsafe: false,
             non_finite: NonFinite::default(),
             last: Default::default(),
-        },
-    )
+        }
+    }
 }
 
 impl Node for PositionNode {

@@ -2,16 +2,16 @@
 
 use std::path::Path;
 
+use skyloop_runtime::graph::{Arrival, Input, Kind, Output, Ports};
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Latest, Outlet, Process, Shell};
-use skyloop_runtime::topology::NodeKind;
-use skyloop_runtime::{Publisher, Wake, Wakeable};
+use skyloop_runtime::{Publisher, Wakeable};
 use skyloop_types::topics::{
-    ACTUATOR, ATTITUDE_SETPOINT, ATTITUDE_STATUS, CONTROLLER_STATUS, MEASUREMENT, REFERENCE,
+    ACTUATOR, ATTITUDE_SETPOINT, ATTITUDE_STATUS, CONTROLLER_STATUS, MEASUREMENT, REFERENCE, STATE,
 };
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, Measurement, Reference, VehicleState,
-    source,
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, Measurement, Reference,
+    VehicleState, source,
 };
 
 use crate::node::{AttitudeInput, AttitudeNode, PositionInput, PositionNode, controller_nodes};
@@ -34,6 +34,75 @@ fn read_measurement(
     })
 }
 
+/// What both controllers reread on a reload.
+const CONTROLLER_READS: [&str; 4] = [
+    "controller",
+    "config.scenario",
+    "config.vehicle",
+    "config.controllers",
+];
+
+/// The sensor stage's measurement, with it on, read at the tick (it goes out just before the
+/// state).
+fn measured(config: &Config) -> Option<Input> {
+    (config.sensors.on()).then(|| Input::new(&MEASUREMENT, Arrival::Polled))
+}
+
+/// The position controller: the state of a tick (and its measurement) and the reference,
+/// published ahead, to the attitude setpoint of the tick.
+pub const POSITION: Kind = Kind {
+    name: "position",
+    ports: |config: &Config| Ports {
+        inputs: [Input::new(&STATE, Arrival::Trigger)]
+            .into_iter()
+            .chain(measured(config))
+            .chain([Input::new(&REFERENCE, Arrival::Polled)])
+            .collect(),
+        // Status first, as they are written.
+        outputs: vec![
+            Output::new(&CONTROLLER_STATUS),
+            Output::new(&ATTITUDE_SETPOINT),
+        ],
+    },
+    reads: &[
+        CONTROLLER_READS[0],
+        CONTROLLER_READS[1],
+        CONTROLLER_READS[2],
+        CONTROLLER_READS[3],
+        "config.sensors",
+    ],
+    source: source::POSITION,
+    realtime_only: false,
+    beats: true,
+    role: true,
+};
+
+/// The attitude controller: the setpoint of a tick (which says the tick's state is out too)
+/// to the actuator command of the tick.
+pub const ATTITUDE: Kind = Kind {
+    name: "attitude",
+    ports: |config: &Config| Ports {
+        inputs: [Input::new(&STATE, Arrival::Polled)]
+            .into_iter()
+            .chain(measured(config))
+            .chain([Input::new(&ATTITUDE_SETPOINT, Arrival::Trigger)])
+            .collect(),
+        outputs: vec![Output::new(&ATTITUDE_STATUS), Output::new(&ACTUATOR)],
+    },
+    reads: &[
+        CONTROLLER_READS[0],
+        CONTROLLER_READS[1],
+        CONTROLLER_READS[2],
+        CONTROLLER_READS[3],
+        "config.failsafe",
+        "config.sensors",
+    ],
+    source: source::ATTITUDE,
+    realtime_only: false,
+    beats: true,
+    role: true,
+};
+
 pub struct PositionPorts {
     setpoint: Publisher<AttitudeSetpoint>,
     status: Publisher<ControllerStatus>,
@@ -42,9 +111,12 @@ pub struct PositionPorts {
 }
 
 impl Process for PositionNode {
-    const KIND: NodeKind = NodeKind::Position;
-    const SOURCE: u32 = source::POSITION;
+    const KIND: &'static str = POSITION.name;
     type Ports = PositionPorts;
+
+    fn source(&self) -> u32 {
+        POSITION.source
+    }
 
     fn open(&self, sh: &Shell) -> anyhow::Result<PositionPorts> {
         Ok(PositionPorts {
@@ -94,10 +166,12 @@ pub struct AttitudePorts {
 }
 
 impl Process for AttitudeNode {
-    const KIND: NodeKind = NodeKind::Attitude;
-    const SOURCE: u32 = source::ATTITUDE;
-    const STATE_WAKE: Wake = Wake::Polled;
+    const KIND: &'static str = ATTITUDE.name;
     type Ports = AttitudePorts;
+
+    fn source(&self) -> u32 {
+        ATTITUDE.source
+    }
 
     fn open(&self, sh: &Shell) -> anyhow::Result<AttitudePorts> {
         Ok(AttitudePorts {
@@ -140,6 +214,30 @@ impl Process for AttitudeNode {
         p.actuator.publish(*actuator)?;
         Ok(())
     }
+}
+
+/// A position law of your own as the position node, in the built-in node's shell (its estimator,
+/// rate, believed model and output checks): the process a launch file's `role = "position"`
+/// node starts.
+/// `law` makes the law from the run's configuration.
+pub fn run_position_law(
+    law: impl FnOnce(&Config) -> Box<dyn crate::PositionLaw>,
+) -> anyhow::Result<()> {
+    let (launch, run_dir) = skyloop_runtime::contract::started_run()?;
+    skyloop_runtime::init_tracing(&skyloop_runtime::launch::node_name(POSITION.name));
+    let node = PositionNode::new(&launch.config, law(&launch.config));
+    shell::drive(&launch, &run_dir, node)
+}
+
+/// An attitude law of your own as the attitude node (with the failsafe around it), for a
+/// launch file's `role = "attitude"` node.
+pub fn run_attitude_law(
+    law: impl FnOnce(&Config) -> Box<dyn crate::AttitudeLaw>,
+) -> anyhow::Result<()> {
+    let (launch, run_dir) = skyloop_runtime::contract::started_run()?;
+    skyloop_runtime::init_tracing(&skyloop_runtime::launch::node_name(ATTITUDE.name));
+    let node = AttitudeNode::new(&launch.config, law(&launch.config));
+    shell::drive(&launch, &run_dir, node)
 }
 
 /// `skyloop node position`.

@@ -6,14 +6,14 @@
 use std::cell::Cell;
 use std::path::Path;
 
+use skyloop_runtime::graph::{Arrival, Input, Kind, Output, Ports};
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::shell::{self, At, Outlet, Process, Shell};
-use skyloop_runtime::topology::NodeKind;
 use skyloop_runtime::{Publisher, Subscriber, Wakeable};
 use skyloop_types::topics::*;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
-    LinkStatus, Measurement, Reference, VehicleState, Wind, flags, source, tick_time,
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Header,
+    Heartbeat, LinkStatus, Measurement, Reference, VehicleState, Wind, flags, source, tick_time,
 };
 
 use crate::node::{LoggerInput, LoggerNode, Scored};
@@ -21,6 +21,42 @@ use crate::node::{LoggerInput, LoggerNode, Scored};
 /// The logger reports its progress every this many ticks: once per batch it is woken for, well
 /// inside the plant's [`LOGGER_SLACK`](skyloop_runtime::shell::LOGGER_SLACK).
 const ACK_EVERY: u64 = skyloop_runtime::BATCH_TICKS;
+
+/// The topics of a tick the logger records, if the graph publishes them: in lockstep it waits
+/// for each of them at every tick.
+const RECORDED: [&str; 6] = [
+    WIND.name(),
+    REFERENCE.name(),
+    CONTROLLER_STATUS.name(),
+    ATTITUDE_SETPOINT.name(),
+    ATTITUDE_STATUS.name(),
+    ACTUATOR.name(),
+];
+
+/// The logger: every state and every sample of each tick, whoever publishes them, and the
+/// commands and link status as they come.
+pub const NODE: Kind = Kind {
+    name: "logger",
+    ports: |config: &Config| Ports {
+        inputs: [STATE.name()]
+            .into_iter()
+            .map(|t| Input::new(t, Arrival::Batch))
+            .chain(
+                (RECORDED.into_iter())
+                    .chain((config.sensors.on()).then(|| MEASUREMENT.name()))
+                    .chain([COMMAND.name(), LINK_STATUS.name()])
+                    .map(|t| Input::new(t, Arrival::Batch).optional()),
+            )
+            .collect(),
+        outputs: vec![Output::new(&LOGGER_PROGRESS)],
+    },
+    // It records the whole launch in its metadata: a new one starts a new file.
+    reads: &["controller", "config"],
+    source: source::LOGGER,
+    realtime_only: false,
+    beats: true,
+    role: false,
+};
 
 pub struct LoggerPorts {
     progress: Publisher<Heartbeat>,
@@ -34,8 +70,8 @@ pub struct LoggerPorts {
     link: Subscriber<LinkStatus>,
     /// `[sensors]` on: the plant's measurement, logged beside the truth.
     measurement: Option<Subscriber<Measurement>>,
-    /// Which of the tick's publishers the graph has (lockstep waits for theirs only).
-    has: [bool; 4],
+    /// Which of the [`RECORDED`] topics the graph publishes (lockstep waits for those only).
+    has: [bool; 6],
     steps: u64,
     dt_s: f64,
     previous: Cell<Option<VehicleState>>,
@@ -58,7 +94,7 @@ impl LoggerPorts {
     /// Lockstep: every sample of tick `j`, scored against state `j`.
     fn tick(&self, input: &mut LoggerInput, prev: &VehicleState, at: &At) -> anyhow::Result<()> {
         let j = prev.header.seq;
-        let [w_on, m_on, p_on, a_on] = self.has;
+        let [w_on, m_on, status_on, p_on, a_status_on, a_on] = self.has;
         if let Some(m) = &self.measurement {
             input.measurement.push(at.exact(m, j)?);
         }
@@ -72,14 +108,18 @@ impl LoggerPorts {
         } else {
             Reference::default()
         };
-        if p_on {
+        if status_on {
             input.status.push(at.exact(&self.status, j)?);
+        }
+        if p_on {
             input.setpoint.push(at.exact(&self.setpoint, j)?);
         }
-        let actuator = if a_on {
+        if a_status_on {
             input
                 .attitude_status
                 .push(at.exact(&self.attitude_status, j)?);
+        }
+        let actuator = if a_on {
             let a = at.exact(&self.actuator, j)?;
             input.actuator.push(a);
             a
@@ -128,10 +168,13 @@ fn lockstep_ack(k: u64, steps: u64) -> Option<u64> {
 }
 
 impl Process for LoggerNode {
-    const KIND: NodeKind = NodeKind::Logger;
-    const SOURCE: u32 = source::LOGGER;
+    const KIND: &'static str = NODE.name;
     const EVERY_STATE: bool = true;
     type Ports = LoggerPorts;
+
+    fn source(&self) -> u32 {
+        NODE.source
+    }
 
     fn state_queue(launch: &Launch) -> usize {
         let cfg = &launch.config;
@@ -154,13 +197,7 @@ impl Process for LoggerNode {
             measurement: (cfg.sensors.on())
                 .then(|| sh.recorded(&MEASUREMENT, depth))
                 .transpose()?,
-            has: [
-                NodeKind::Wind,
-                NodeKind::Mission,
-                NodeKind::Position,
-                NodeKind::Attitude,
-            ]
-            .map(|k| sh.has(k)),
+            has: RECORDED.map(|t| sh.published(t)),
             steps: cfg.scenario.steps(),
             dt_s: cfg.scenario.dt_s,
             previous: Cell::new(None),

@@ -2,12 +2,12 @@
 
 use std::path::Path;
 
+use skyloop_runtime::graph::{Arrival, Input, Kind, Output, Ports};
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::shell::{self, AHEAD, At, DEEP_QUEUE, Outlet, Process, Shell};
-use skyloop_runtime::topology::NodeKind;
 use skyloop_runtime::{Publisher, Subscriber, Wake};
-use skyloop_types::topics::{COMMAND, REFERENCE};
-use skyloop_types::{GuidanceCommand, Reference, VehicleState, source};
+use skyloop_types::topics::{COMMAND, REFERENCE, STATE};
+use skyloop_types::{Config, GuidanceCommand, Reference, VehicleState, source};
 
 use crate::node::MissionNode;
 
@@ -16,13 +16,37 @@ pub struct MissionPorts {
     commands: Subscriber<GuidanceCommand>,
 }
 
+/// The mission node: the reference of each tick, computed ahead, and the checked commands of
+/// the ground stations, if the graph has any.
+pub const NODE: Kind = Kind {
+    name: "mission",
+    ports: |_: &Config| Ports {
+        inputs: vec![
+            Input::new(&STATE, Arrival::Batch),
+            Input::new(&COMMAND, Arrival::Batch).optional(),
+        ],
+        outputs: vec![Output::new(&REFERENCE)],
+    },
+    reads: &["config.scenario", "config.mission", "config.commands"],
+    source: source::MISSION,
+    realtime_only: false,
+    beats: true,
+    role: true,
+};
+
 impl Process for MissionNode {
-    const KIND: NodeKind = NodeKind::Mission;
-    const SOURCE: u32 = source::MISSION;
+    const KIND: &'static str = NODE.name;
     const LEAD: u64 = AHEAD;
-    const STATE_WAKE: Wake = Wake::Batch;
     const STATE_QUEUE: usize = DEEP_QUEUE;
     type Ports = MissionPorts;
+
+    fn source(&self) -> u32 {
+        NODE.source
+    }
+
+    fn state_wake(_: &Self::Ports) -> Wake {
+        Wake::Batch
+    }
 
     fn open(&self, sh: &Shell) -> anyhow::Result<MissionPorts> {
         Ok(MissionPorts {

@@ -4,13 +4,13 @@ use std::cell::RefCell;
 use std::path::Path;
 
 use anyhow::Context;
+use skyloop_runtime::graph::{Arrival, Input, Kind, Output, Ports};
 use skyloop_runtime::launch::{Launch, Mode};
 use skyloop_runtime::shell::{self, At, DEEP_QUEUE, Latest, Outlet, Process, Shell};
 use skyloop_runtime::stats::LoopReturns;
-use skyloop_runtime::topology::NodeKind;
 use skyloop_runtime::{Publisher, Wakeable, monotonic_ns};
-use skyloop_types::topics::{ACTUATOR, MEASUREMENT, STATE, WIND};
-use skyloop_types::{ActuatorCommand, Measurement, VehicleState, Wind, source};
+use skyloop_types::topics::{ACTUATOR, LOGGER_PROGRESS, MEASUREMENT, STATE, WIND};
+use skyloop_types::{ActuatorCommand, Config, Measurement, VehicleState, Wind, source};
 
 use crate::node::{PlantInput, PlantNode};
 
@@ -19,6 +19,37 @@ use crate::node::{PlantInput, PlantNode};
 pub const LOOP_FILE: &str = "plant-loop.json";
 /// Ticks of a real-time run before [`LOOP_FILE`] counts: the nodes are still connecting.
 pub const STARTUP_TICKS: u64 = 100;
+
+/// The plant: the graph's time. It publishes the state of a tick, takes the tick's actuator
+/// command and wind, and steps to the next; in lockstep it stays a few batches ahead of the
+/// logger's progress.
+pub const NODE: Kind = Kind {
+    name: "plant",
+    ports: |config: &Config| Ports {
+        inputs: vec![
+            Input::new(&ACTUATOR, Arrival::Trigger),
+            Input::new(&WIND, Arrival::Polled).optional(),
+            Input::new(&LOGGER_PROGRESS, Arrival::Polled).optional(),
+        ],
+        // The measurement first, as it is written.
+        outputs: (config.sensors.on())
+            .then(|| Output::new(&MEASUREMENT))
+            .into_iter()
+            .chain([Output::new(&STATE)])
+            .collect(),
+    },
+    reads: &[
+        "config.seed",
+        "config.scenario",
+        "config.vehicle",
+        "config.failsafe",
+        "config.sensors",
+    ],
+    source: source::PLANT,
+    realtime_only: false,
+    beats: true,
+    role: true,
+};
 
 pub struct PlantPorts {
     state: Publisher<VehicleState>,
@@ -33,9 +64,12 @@ pub struct PlantPorts {
 }
 
 impl Process for PlantNode {
-    const KIND: NodeKind = NodeKind::Plant;
-    const SOURCE: u32 = source::PLANT;
+    const KIND: &'static str = NODE.name;
     type Ports = PlantPorts;
+
+    fn source(&self) -> u32 {
+        NODE.source
+    }
 
     fn open(&self, sh: &Shell) -> anyhow::Result<PlantPorts> {
         let steps = sh.launch().config.scenario.steps();
@@ -47,7 +81,7 @@ impl Process for PlantNode {
                 .transpose()?,
             actuator: sh.latest(&ACTUATOR, 4)?,
             wind: sh.latest_ahead(&WIND, if sh.lockstep() { DEEP_QUEUE } else { 4 })?,
-            with_wind: sh.has(NodeKind::Wind),
+            with_wind: sh.published(&WIND),
             returns: (!sh.lockstep()).then(|| {
                 (
                     RefCell::new(LoopReturns::expecting(counted)),

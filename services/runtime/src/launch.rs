@@ -7,7 +7,31 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use skyloop_types::{Config, ControllerKind};
 
-use crate::topology::NodeKind;
+use crate::graph::{Declared, Input, Output};
+
+/// What the launcher hands every node it starts, so that it can join the run: its name in the
+/// graph, the vehicle, the run's iceoryx2 prefix and the resolved launch (whose folder is the
+/// run folder).
+pub const ENV_NODE: &str = "SKYLOOP_NODE";
+pub const ENV_VEHICLE: &str = "SKYLOOP_VEHICLE";
+pub const ENV_PREFIX: &str = "SKYLOOP_PREFIX";
+pub const ENV_LAUNCH: &str = "SKYLOOP_LAUNCH";
+
+/// This process's node name in the graph: what the launcher set ([`ENV_NODE`]), or its kind's
+/// name when started by hand.
+pub fn node_name(kind: &str) -> String {
+    std::env::var(ENV_NODE).unwrap_or_else(|_| kind.to_string())
+}
+
+/// Where a node that fails leaves its error for the launcher to quote.
+pub fn failure_file(run_dir: &Path, id: &str) -> std::path::PathBuf {
+    run_dir.join(format!("failed-{id}.txt"))
+}
+
+/// Leaves `error` where the launcher reads it when the node's process ends in failure.
+pub fn report_failure(run_dir: &Path, id: &str, error: &anyhow::Error) {
+    let _ = std::fs::write(failure_file(run_dir, id), format!("{error:#}"));
+}
 
 /// How time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -105,33 +129,85 @@ impl Default for Supervision {
     }
 }
 
-/// One node of the graph.
+/// One node of the graph: a built-in `kind`, or an executable of the user's own (`exec`) that
+/// may take a built-in's `role`; the launcher resolves its ports ([`crate::graph`]) into the
+/// run's `launch.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NodeSpec {
-    pub kind: NodeKind,
+    /// Its name in the graph (and its iceoryx2 node's): unique; by default its kind or role.
+    #[serde(default)]
+    pub id: String,
+    /// A built-in kind (`plant`, `position`, ...).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kind: Option<String>,
+    /// For `exec`: the built-in whose place it takes, with that kind's inputs and outputs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub role: Option<String>,
     /// Update rate for the controllers, Hz (overrides scenario.position_rate_hz / attitude_rate_hz).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rate_hz: Option<f64>,
-    /// For `external`: the executable (a path, or a name on PATH).
+    /// A node of the user's own: the executable (a path, or a name on PATH).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exec: Option<String>,
-    /// Extra arguments (for `external`, the whole command line after the executable).
+    /// Extra arguments (for `exec`, the whole command line after the executable).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub args: Vec<String>,
-    /// For `external`: the topics it subscribes to. The publishers of these wait for it before
-    /// their first sample, as for the built-in readers, so it sees every tick from tick 0.
+    /// The topics it reads (beyond its role's), each with how it wakes the node. In lockstep
+    /// the publishers of these wait for it before their first sample, as for the built-in
+    /// readers, so that it sees every tick from tick 0.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub reads: Vec<String>,
+    pub inputs: Vec<Input>,
+    /// The topics it writes (beyond its role's).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outputs: Vec<Output>,
+    /// The `source` of its samples and heartbeats (resolved: its kind's or role's).
+    #[serde(default)]
+    pub source: u32,
 }
 
 impl NodeSpec {
-    /// Topics the node reads: its kind's, or an external node's declared `reads`.
-    pub fn subscribes(&self) -> Vec<&str> {
-        match self.kind {
-            NodeKind::External => self.reads.iter().map(String::as_str).collect(),
-            kind => kind.subscribes(),
+    /// A built-in node of `kind`, ports unresolved.
+    pub fn built_in(kind: &str) -> Self {
+        Self {
+            id: kind.to_string(),
+            kind: Some(kind.to_string()),
+            role: None,
+            rate_hz: None,
+            exec: None,
+            args: Vec::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            source: 0,
         }
+    }
+
+    /// Its kind, or the role it takes.
+    pub fn kind_or_role(&self) -> Option<&str> {
+        self.kind.as_deref().or(self.role.as_deref())
+    }
+
+    /// Whether its ticks are the flight's: it publishes the state.
+    pub fn owns_time(&self) -> bool {
+        self.outputs
+            .iter()
+            .any(|o| o.topic == skyloop_types::topics::STATE.name())
+    }
+
+    pub fn reads(&self, topic: &str) -> bool {
+        self.inputs.iter().any(|i| i.topic == topic)
+    }
+}
+
+impl Declared for NodeSpec {
+    fn id(&self) -> &str {
+        &self.id
+    }
+    fn inputs(&self) -> &[Input] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[Output] {
+        &self.outputs
     }
 }
 
@@ -151,8 +227,22 @@ pub struct Launch {
 }
 
 impl Launch {
-    pub fn kinds(&self) -> Vec<NodeKind> {
-        self.nodes.iter().map(|n| n.kind).collect()
+    /// The nodes' kinds (a node of the user's own: its role, or `external`).
+    pub fn kinds(&self) -> Vec<&str> {
+        self.nodes
+            .iter()
+            .map(|n| n.kind_or_role().unwrap_or("external"))
+            .collect()
+    }
+
+    /// Whether the graph has a built-in node of `kind`.
+    pub fn has_kind(&self, kind: &str) -> bool {
+        self.nodes.iter().any(|n| n.kind.as_deref() == Some(kind))
+    }
+
+    /// The node named `id`.
+    pub fn node(&self, id: &str) -> Option<&NodeSpec> {
+        self.nodes.iter().find(|n| n.id == id)
     }
 
     pub fn on_exit(&self) -> OnExit {

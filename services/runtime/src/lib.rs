@@ -13,8 +13,11 @@
 //! * [`init_tracing`] — RUST_LOG, compact, stderr.
 //! * [`node::Node`] and [`node::Clock`] — the interface of every node's core; [`shell`] — the
 //!   loops that drive a node behind shared memory in lockstep and in real time.
-//! * [`launch::Launch`] — the resolved launch every node of a run reads; [`topology`] — who
-//!   reads and writes which topic.
+//! * [`launch::Launch`] — the resolved launch every node of a run reads; [`graph`] — who reads
+//!   and writes which topic, from the nodes' declarations, and the checks of a graph.
+//! * [`contract`] — the node contract as a library: a node whose ports its declaration gives,
+//!   stepping a function per tick (what the Python and C bindings run); [`sample`] — every
+//!   sample type, chosen by name at run time.
 //! * [`stats`] — latency histograms from monotonic stamps.
 //! * [`cleanup_dead_nodes`] / [`remove_prefix_files`] — resource hygiene for a prefix;
 //!   [`reclaim_stale_runs`] for what crashed runs of a vehicle left.
@@ -57,7 +60,9 @@
 #![deny(unsafe_code)]
 
 mod clock;
+pub mod contract;
 mod error;
+pub mod graph;
 mod heartbeat;
 mod hygiene;
 pub mod launch;
@@ -67,13 +72,13 @@ pub mod names;
 pub mod node;
 mod ports;
 mod runtime;
+pub mod sample;
 pub mod shell;
 mod shutdown;
 pub mod signals;
 pub mod stats;
 #[allow(unsafe_code)]
 mod sys;
-pub mod topology;
 mod wait;
 
 pub use clock::{RateLimiter, monotonic_ns};

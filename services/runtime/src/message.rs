@@ -5,10 +5,7 @@
 use std::fmt::Debug;
 
 use iceoryx2::prelude::ZeroCopySend;
-use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
-    LinkStatus, Measurement, Probe, Reference, VehicleState, Wind,
-};
+use skyloop_types::*;
 
 /// Access to the leading [`Header`] of a sample.
 pub trait HasHeader {
@@ -40,18 +37,7 @@ macro_rules! header_first {
     )*};
 }
 
-header_first!(
-    VehicleState,
-    Measurement,
-    Wind,
-    Reference,
-    AttitudeSetpoint,
-    ActuatorCommand,
-    ControllerStatus,
-    Heartbeat,
-    GuidanceCommand,
-    LinkStatus,
-);
+crate::each_sample!(header_first);
 
 impl<const N: usize> HasHeader for Probe<N> {
     fn header(&self) -> &Header {

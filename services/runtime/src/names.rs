@@ -27,14 +27,23 @@ fn invalid(what: &'static str, value: &str, reason: &str) -> RuntimeError {
 
 /// A vehicle is one path segment of the service name.
 pub fn validate_vehicle(vehicle: &str) -> Result<()> {
-    if vehicle.is_empty() {
-        return Err(invalid("vehicle", vehicle, "must not be empty"));
+    word("vehicle", vehicle)
+}
+
+/// A node's name in the graph (its iceoryx2 node's), one word as a vehicle's.
+pub fn validate_node(id: &str) -> Result<()> {
+    word("node id", id)
+}
+
+fn word(what: &'static str, value: &str) -> Result<()> {
+    if value.is_empty() {
+        return Err(invalid(what, value, "must not be empty"));
     }
-    if !vehicle
+    if !value
         .bytes()
         .all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-')
     {
-        return Err(invalid("vehicle", vehicle, "only [A-Za-z0-9_-] is allowed"));
+        return Err(invalid(what, value, "only [A-Za-z0-9_-] is allowed"));
     }
     Ok(())
 }

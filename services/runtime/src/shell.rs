@@ -18,10 +18,10 @@ use anyhow::{Context, bail};
 use skyloop_types::topics::{LOGGER_PROGRESS, STATE, Topic};
 use skyloop_types::{Heartbeat, VehicleState, flags};
 
-use crate::launch::{Launch, Mode};
+use crate::graph::{published, publishers, readers};
+use crate::launch::{Launch, Mode, NodeSpec, node_name};
 use crate::node::{Clock, Node};
 use crate::stats::{IpcCounts, NodeCounts};
-use crate::topology::{NodeKind, built_in_readers, readers};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
     Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wake, Wakeable,
@@ -51,17 +51,10 @@ pub struct Shell {
 }
 
 impl Shell {
-    pub fn new(
-        kind: NodeKind,
-        launch: &Launch,
-        run_dir: &Path,
-        source: u32,
-    ) -> anyhow::Result<Self> {
-        let rt = Runtime::new(NodeOptions::new(
-            &launch.vehicle,
-            &launch.prefix,
-            kind.name(),
-        ))?;
+    /// The shell of a node of kind `kind`, named as the launcher says ([`node_name`]).
+    pub fn new(kind: &str, launch: &Launch, run_dir: &Path, source: u32) -> anyhow::Result<Self> {
+        let id = node_name(kind);
+        let rt = Runtime::new(NodeOptions::new(&launch.vehicle, &launch.prefix, &id))?;
         let heartbeat = HeartbeatPublisher::new(&rt, source, HEARTBEAT_PERIOD)?;
         Ok(Self {
             rt,
@@ -85,9 +78,14 @@ impl Shell {
         &self.run_dir
     }
 
-    /// Whether the graph has a node of `kind`.
-    pub fn has(&self, kind: NodeKind) -> bool {
-        self.launch.nodes.iter().any(|n| n.kind == kind)
+    /// This node's name in the graph.
+    pub fn id(&self) -> &str {
+        self.rt.options().name.as_str()
+    }
+
+    /// Whether a node of the graph publishes `topic`.
+    pub fn published(&self, topic: &str) -> bool {
+        published(&self.launch.nodes, topic)
     }
 
     pub fn publisher<T: Message>(&self, topic: &Topic<T>) -> anyhow::Result<Publisher<T>> {
@@ -184,7 +182,11 @@ impl Shell {
     pub fn await_readers(&self, publisher: &dyn Outlet) -> anyhow::Result<()> {
         let topic = publisher.topic();
         let want = readers(&self.launch.nodes, topic);
-        let named = built_in_readers(&self.launch.nodes, topic);
+        // A built-in reader by its name; a node of the user's own names itself as it likes.
+        let named: Vec<&str> = (self.launch.nodes.iter())
+            .filter(|n| n.kind.is_some() && n.reads(topic))
+            .map(|n| n.id.as_str())
+            .collect();
         let timeout_ms = self.launch.supervision.startup_timeout_ms;
         let deadline = Instant::now() + Duration::from_millis(timeout_ms);
         loop {
@@ -278,6 +280,7 @@ impl<T: Message> Latest<T> {
 
 /// Where a step reads its inputs: the tick of the state it answers and the wait lists.
 pub struct At<'a, 'w> {
+    nodes: &'a [NodeSpec],
     waits: &'a WaitList<'w>,
     late: Option<&'a WaitList<'w>>,
     tick: u64,
@@ -304,11 +307,9 @@ impl At<'_, '_> {
                 .late
                 .filter(|l| l.holds(&input.sub))
                 .unwrap_or(self.waits);
-            return Ok(Some(list.wait_for_seq(
-                &input.sub,
-                self.tick,
-                self.timeout,
-            )?));
+            return (list.wait_for_seq(&input.sub, self.tick, self.timeout))
+                .map(Some)
+                .map_err(|e| blame(self.nodes, e));
         }
         if let Some(x) = input.sub.latest()? {
             input.newest.set(Some(x));
@@ -322,7 +323,7 @@ impl At<'_, '_> {
         let Some(late) = self.late else {
             bail!("{} is read late but not declared so", sub.service_name());
         };
-        Ok(late.wait_for_seq(sub, tick, self.timeout)?)
+        (late.wait_for_seq(sub, tick, self.timeout)).map_err(|e| blame(self.nodes, e))
     }
 
     /// Every sample that arrived since the last step, oldest first; never waits.
@@ -339,9 +340,11 @@ impl At<'_, '_> {
 /// A node's side of shared memory: its ports, how a step's input is read from them and how its
 /// output is written.
 pub trait Process: Node + Sized {
-    const KIND: NodeKind;
+    /// Its kind's name: the node's name unless the launcher gives it another
+    /// ([`node_name`](crate::launch::node_name)).
+    const KIND: &'static str;
     /// The `source` of its samples and heartbeats.
-    const SOURCE: u32;
+    fn source(&self) -> u32;
     /// Lockstep: how many ticks ahead of the state the node computes. A node whose output is a
     /// function of time (wind, mission) leads by [`AHEAD`], off the critical path; its first
     /// ticks go out before the first state, and it is handed no state.
@@ -352,11 +355,18 @@ pub trait Process: Node + Sized {
     const EVERY_STATE: bool = false;
     /// Depth of the state queue.
     const STATE_QUEUE: usize = 4;
+    type Ports;
+
     /// Lockstep: what wakes the node for a state. A node that computes ahead, or records, is
     /// woken per batch ([`Wake::Batch`]), one that has a [`trigger`](Self::trigger) only polls
     /// it ([`Wake::Polled`]), the position node is woken by every state.
-    const STATE_WAKE: Wake = Wake::EverySample;
-    type Ports;
+    fn state_wake(ports: &Self::Ports) -> Wake {
+        if Self::trigger(ports).is_some() {
+            Wake::Polled
+        } else {
+            Wake::EverySample
+        }
+    }
 
     /// Depth of the state queue in `launch`: [`STATE_QUEUE`](Self::STATE_QUEUE) unless the
     /// node sizes it from the run (the logger, from its stall budget).
@@ -393,13 +403,13 @@ pub trait Process: Node + Sized {
 /// Runs a node that reacts to the state until the flight ends or shutdown is requested: in
 /// lockstep every tick in order, in real time the newest state (every state for the logger).
 pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow::Result<()> {
-    let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
+    let mut sh = Shell::new(N::KIND, launch, run_dir, node.source())?;
     let ports = node.open(&sh)?;
     let depth = N::state_queue(launch);
     let state = if N::EVERY_STATE {
         sh.recorded(&STATE, depth)?
     } else {
-        sh.subscriber_woken(&STATE, depth, N::STATE_WAKE)?
+        sh.subscriber_woken(&STATE, depth, N::state_wake(&ports))?
     };
     let mut attached: Vec<&dyn Wakeable> = vec![&state];
     let mut pace = Reacting {
@@ -422,7 +432,7 @@ pub fn drive<N: Process>(launch: &Launch, run_dir: &Path, mut node: N) -> anyhow
 
 /// What the time owner's step gives: the state of the next tick, with the samples that go out
 /// with it (the plant's measurement).
-pub trait Ticked: Copy {
+pub trait Ticked {
     fn state(&self) -> &VehicleState;
     fn state_mut(&mut self) -> &mut VehicleState;
 }
@@ -449,7 +459,7 @@ pub fn own_time<N: Process>(
 where
     N::Output: Ticked,
 {
-    let mut sh = Shell::new(N::KIND, launch, run_dir, N::SOURCE)?;
+    let mut sh = Shell::new(N::KIND, launch, run_dir, node.source())?;
     let ports = node.open(&sh)?;
     let progress = sh.subscriber(&LOGGER_PROGRESS, 4)?;
     let barrier: anyhow::Result<()> = N::outlets(&ports)
@@ -462,7 +472,7 @@ where
     // A wait list of its own: a level-triggered wait that also watched the inputs (the wind
     // runs ahead) would spin while the plant waits for the logger.
     let mut logger_waiter = Waiter::new()?;
-    let logger = if sh.lockstep() && sh.has(NodeKind::Logger) {
+    let logger = if sh.lockstep() && sh.published(&LOGGER_PROGRESS) {
         Some((logger_waiter.attach(&[&progress])?, &progress))
     } else {
         None
@@ -546,7 +556,9 @@ fn fly<N: Process, P: Pace<N>>(
     let scenario = &sh.launch.config.scenario;
     let (steps, dt_s) = (scenario.steps(), scenario.dt_s);
     let lead = if lockstep { N::LEAD } else { 0 };
+    let nodes = sh.launch.nodes.clone();
     let at = |tick| At {
+        nodes: &nodes,
         waits: &waits,
         late: (!late_ports.is_empty()).then_some(&late),
         tick,
@@ -619,7 +631,7 @@ impl<N: Process> Pace<N> for Reacting<'_> {
                 match state {
                     Ok(s) => break s,
                     Err(RuntimeError::Shutdown { .. }) => return Ok(None),
-                    Err(e) => return Err(e.into()),
+                    Err(e) => return Err(blame(&fl.sh.launch.nodes, e)),
                 }
             }
             // Bounded by the heartbeat period: a node whose input stops (the plant is down)
@@ -758,6 +770,34 @@ where
 /// behind the state and `LOGGER_SLACK + AHEAD` behind the inputs published ahead.
 fn logger_must_have(k: u64) -> Option<u64> {
     k.checked_sub(LOGGER_SLACK)
+}
+
+/// A lockstep wait that timed out, said as what it is: a node that did not answer a tick, named
+/// with the tick and the topic it did not publish.
+fn blame(nodes: &[NodeSpec], e: RuntimeError) -> anyhow::Error {
+    let RuntimeError::Timeout {
+        service,
+        seq,
+        timeout,
+        ..
+    } = &e
+    else {
+        return e.into();
+    };
+    // `skyloop/<vehicle>/<topic>`
+    let topic = service.splitn(3, '/').nth(2).unwrap_or(service);
+    let by: Vec<&str> = publishers(nodes, topic)
+        .iter()
+        .map(|n| n.id.as_str())
+        .collect();
+    anyhow::anyhow!(
+        "node {} did not answer tick {seq} within {timeout:?}: no {topic:?} ({e})",
+        if by.is_empty() {
+            "(none publishes it)".to_string()
+        } else {
+            by.join(", ")
+        }
+    )
 }
 
 /// Reads the pending wake-ups of ports read late (never waited on unless a sample is late), so

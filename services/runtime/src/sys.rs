@@ -68,3 +68,18 @@ pub(crate) fn terminate_with_parent(cmd: &mut Command) {
         });
     }
 }
+
+/// A sample's bytes as they lie in shared memory.
+pub(crate) fn bytes_of<T: crate::Message>(s: &T) -> &[u8] {
+    // SAFETY: every `Message` is a shared-types sample: `#[repr(C)]`, made of integers, floats
+    // and arrays of them, with its padding named as `reserved` fields (its size is checked at
+    // compile time), so all of its bytes are initialised; the slice borrows `s` and has its size.
+    unsafe { std::slice::from_raw_parts((s as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// A sample's bytes, to be written in place (by a node in C).
+pub(crate) fn bytes_of_mut<T: crate::Message>(s: &mut T) -> &mut [u8] {
+    // SAFETY: as `bytes_of`; and any bit pattern is a valid value of every field (integers and
+    // floats, no bool, enum or pointer), so whatever is written leaves a valid sample.
+    unsafe { std::slice::from_raw_parts_mut((s as *mut T).cast::<u8>(), std::mem::size_of::<T>()) }
+}

@@ -1,4 +1,4 @@
-//! The sample layouts that `docs/other-languages.md` gives to nodes written in other
+//! The sample layouts that `docs/nodes.md` gives to nodes written in other
 //! languages, generated from the Rust types: the test fails when the document and the types
 //! differ (`SKYLOOP_BLESS=1 cargo test -p skyloop-runtime --test layouts` rewrites it).
 
@@ -228,8 +228,7 @@ const END: &str = "<!-- generated: end -->";
 
 #[test]
 fn other_languages_doc_has_the_layouts_of_the_rust_types() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/other-languages.md");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/nodes.md");
     let doc = std::fs::read_to_string(&path).unwrap();
     let (head, rest) = doc.split_once(BEGIN).expect("the begin marker");
     let (_, tail) = rest.split_once(END).expect("the end marker");
@@ -239,7 +238,7 @@ fn other_languages_doc_has_the_layouts_of_the_rust_types() {
     } else {
         assert!(
             doc == fresh,
-            "docs/other-languages.md differs from the Rust types: SKYLOOP_BLESS=1 cargo test -p skyloop-runtime --test layouts"
+            "docs/nodes.md differs from the Rust types: SKYLOOP_BLESS=1 cargo test -p skyloop-runtime --test layouts"
         );
     }
 }
