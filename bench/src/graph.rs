@@ -194,6 +194,73 @@ pub struct NodeIpc {
     pub wakeups_per_tick: f64,
 }
 
+/// The lockstep graph flying the PID with its position law built in, and in Python, back to back.
+#[derive(Debug, Clone, Serialize)]
+pub struct PythonLaw {
+    pub sim_s: f64,
+    pub ticks: u64,
+    pub built_in_wall_s: f64,
+    pub python_wall_s: f64,
+    /// What the Python node adds to a tick: the difference of the two walls, per tick.
+    pub extra_per_tick_us: f64,
+    /// Both flights end in the same state, bit for bit.
+    pub same_hash: bool,
+}
+
+/// The Python position law, as the bench writes it into its run folder (the binary carries it).
+const PYTHON_POSITION: &str = include_str!("../../examples/python/pid_position.py");
+
+/// `SKYLOOP_PYTHON`, else `python3`, if it imports the skyloop package.
+pub fn python_with_skyloop() -> Option<String> {
+    let python = std::env::var("SKYLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
+    imports_skyloop(&python).then_some(python)
+}
+
+pub fn imports_skyloop(python: &str) -> bool {
+    std::process::Command::new(python)
+        .args(["-c", "import skyloop"])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// Case 5, the Python law: the PID's lockstep graph as built, then with `python` flying its
+/// position law in the built-in position node's place.
+pub fn python_law(plan: &Plan, sim_s: f64, python: &str) -> anyhow::Result<PythonLaw> {
+    let mut launch = plan.launch.clone();
+    launch.mode = Mode::Lockstep;
+    launch.controller = skyloop_types::ControllerKind::Pid;
+    launch.config.scenario.duration_s = sim_s;
+    let dir = plan.out.join("python-law");
+    std::fs::create_dir_all(&dir)?;
+    let script = dir.join("pid_position.py");
+    std::fs::write(&script, PYTHON_POSITION)?;
+    let ticks = launch.config.scenario.steps();
+    let built_in = run_graph(plan, launch.clone(), &dir.join("built-in"), "PID graph")?;
+    let position = (launch.nodes.iter_mut())
+        .find(|n| n.kind.as_deref() == Some("position"))
+        .context("the bench's launch has no position node")?;
+    // The role's ports are the built-in's, already resolved.
+    position.kind = None;
+    position.role = Some("position".into());
+    position.exec = Some(python.into());
+    position.args = vec![script.to_string_lossy().into_owned()];
+    let own = run_graph(
+        plan,
+        launch,
+        &dir.join("python"),
+        "PID graph with the Python law",
+    )?;
+    let hash = |run: &GraphRun| run.log.states.last().map(skyloop_logger::state_hash);
+    Ok(PythonLaw {
+        sim_s,
+        ticks,
+        built_in_wall_s: built_in.wall_s,
+        python_wall_s: own.wall_s,
+        extra_per_tick_us: (own.wall_s - built_in.wall_s) / ticks as f64 * 1e6,
+        same_hash: hash(&built_in) == hash(&own),
+    })
+}
+
 /// The nodes a lockstep tick waits for, one after the other.
 const CRITICAL_PATH: [&str; 3] = ["plant", "position", "attitude"];
 

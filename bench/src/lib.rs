@@ -97,6 +97,10 @@ pub struct BenchOptions {
     /// station inside rustls under a flood (eclipse-zenoh/zenoh#2557, docs/zenoh.md), which
     /// the full suite is there to show.
     pub flood_transports: Vec<Scheme>,
+    /// A Python interpreter with the skyloop package (`pip install ./python`), for the lockstep
+    /// graph with the position law in Python; without one that row is left out, saying so.
+    /// Default: `SKYLOOP_PYTHON`, else `python3`, if it imports skyloop.
+    pub python: Option<String>,
 }
 
 impl BenchOptions {
@@ -122,6 +126,7 @@ impl BenchOptions {
                 Section::Remote,
             ],
             flood_transports: Scheme::SECURE.to_vec(),
+            python: graph::python_with_skyloop(),
         }
     }
 
@@ -176,6 +181,13 @@ impl BenchOptions {
         }
         if self.warmup > 100_000 {
             return Err(out_of_range("warmup", &self.warmup, "≤ 100000"));
+        }
+        if let Some(p) = &self.python
+            && !graph::imports_skyloop(p)
+        {
+            anyhow::bail!(
+                "`python` (--python) = {p:?} cannot import skyloop: pip install ./python into it"
+            );
         }
         Ok(())
     }
@@ -337,6 +349,7 @@ enum Step {
     Realtime,
     Chain(Transport),
     Lockstep,
+    PythonLaw,
     MonteCarlo,
     Soak(f64),
     Gateway(Scheme),
@@ -353,6 +366,7 @@ impl Step {
             Self::Realtime => "real-time graph".into(),
             Self::Chain(t) => format!("chain over {}", t.name()),
             Self::Lockstep => "lockstep graph vs in-process".into(),
+            Self::PythonLaw => "lockstep graph with the position law in Python".into(),
             Self::MonteCarlo => "Monte Carlo".into(),
             Self::Soak(s) => format!("soak {s} s"),
             Self::Gateway(s) => format!("Zenoh gateway hop over {}", s.name()),
@@ -404,7 +418,11 @@ fn steps(o: &BenchOptions) -> Vec<(Step, bool)> {
         })
         .collect();
     if o.runs(Section::Throughput) {
-        out.extend([(Step::Lockstep, false), (Step::MonteCarlo, false)]);
+        out.extend([
+            (Step::Lockstep, false),
+            (Step::PythonLaw, false),
+            (Step::MonteCarlo, false),
+        ]);
     }
     if o.runs(Section::Remote) {
         out.extend(o.flood_transports.iter().map(|&s| (Step::Floods(s), false)));
@@ -443,6 +461,17 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
                 let (throughput, cases) = graph::lockstep(plan, plan.opts.lockstep_s)?;
                 results.lockstep = Some(throughput);
                 results.cases.extend(cases);
+            }
+            Step::PythonLaw => {
+                results.python_law = match &plan.opts.python {
+                    Some(python) => Some(graph::python_law(plan, plan.opts.lockstep_s, python)?),
+                    None => {
+                        tracing::warn!(
+                            "no Python with the skyloop package (pip install ./python; SKYLOOP_PYTHON): the Python law's row is left out"
+                        );
+                        None
+                    }
+                }
             }
             Step::MonteCarlo => {
                 results.monte_carlo = Some(monte_carlo::run(
@@ -516,6 +545,7 @@ mod tests {
                 "real-time graph",
                 "real-time graph+",
                 "lockstep graph vs in-process",
+                "lockstep graph with the position law in Python",
                 "Monte Carlo"
             ]
         );

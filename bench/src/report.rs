@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::chain::{LOOP_SERIES, Transport};
 use super::floor::size_label;
-use super::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR, TICK};
+use super::graph::{CLOSED_LOOP, Lockstep, PythonLaw, SENSOR_TO_ACTUATOR, TICK};
 use super::monte_carlo::MonteCarlo;
 use super::remote::Floods;
 use super::rt::RtStatus;
@@ -107,6 +107,7 @@ impl Conditions {
 pub struct Results {
     pub cases: Vec<Case>,
     pub lockstep: Option<Lockstep>,
+    pub python_law: Option<PythonLaw>,
     pub monte_carlo: Option<MonteCarlo>,
     pub floods: Vec<Floods>,
 }
@@ -150,6 +151,8 @@ pub struct Report {
     pub cases: Vec<Row>,
     pub ratios: Vec<Ratio>,
     pub lockstep: Option<Lockstep>,
+    /// The PID flown by the lockstep graph with its position law built in and in Python.
+    pub python_law: Option<PythonLaw>,
     /// The lockstep tick's p50 over three 64-byte WaitSet hops of the floor, both measured in
     /// this run: a tick is three hops (state → position → attitude → plant), so 1 is the floor.
     pub tick_over_three_floor_hops: Option<f64>,
@@ -429,6 +432,7 @@ impl Report {
             cases,
             ratios,
             lockstep: results.lockstep,
+            python_law: results.python_law,
             tick_over_three_floor_hops,
             monte_carlo: results.monte_carlo,
             floods: results.floods,
@@ -570,6 +574,19 @@ impl Report {
                     n.wakeups_per_tick
                 );
             }
+        }
+        if let Some(p) = &self.python_law {
+            s += &format!(
+                "\nThe PID, {} s simulated, back to back: lockstep graph with the built-in position node {:.2} s ({:.1}×), with the position law in Python (examples/python/pid_position.py) {:.2} s (**{:.1}×**); the Python law costs **{:.1} µs a tick** more ({} ticks; same final state hash: {}).\n",
+                p.sim_s,
+                p.built_in_wall_s,
+                p.sim_s / p.built_in_wall_s,
+                p.python_wall_s,
+                p.sim_s / p.python_wall_s,
+                p.extra_per_tick_us,
+                p.ticks,
+                if p.same_hash { "yes" } else { "NO" }
+            );
         }
         if let Some(m) = &self.monte_carlo {
             s += &format!(

@@ -130,6 +130,10 @@ struct BenchArgs {
     /// Seeds of the Monte Carlo sweep (default 32; --quick 4).
     #[arg(long, value_name = "N")]
     runs: Option<usize>,
+    /// A Python with the skyloop package (pip install ./python), which flies the position law in
+    /// Python for the throughput part (default: SKYLOOP_PYTHON, else python3, if it has it).
+    #[arg(long, value_name = "PATH")]
+    python: Option<String>,
     /// Write latency.md, latency.json and the figures here.
     #[arg(long, value_name = "DIR", default_value = "out/bench")]
     out: PathBuf,
@@ -733,6 +737,9 @@ fn cmd_bench(a: BenchArgs) -> anyhow::Result<()> {
     opts.chain_ticks = a.ticks.unwrap_or(opts.chain_ticks);
     opts.realtime_s = a.seconds.unwrap_or(opts.realtime_s);
     opts.monte_carlo_runs = a.runs.unwrap_or(opts.monte_carlo_runs);
+    if a.python.is_some() {
+        opts.python = a.python;
+    }
     opts.validate()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     // The bench's run folders are its own scratch space: a crashed bench's are replaced.

@@ -21,7 +21,7 @@ pub mod trace;
 pub use error::LogError;
 pub use lost::{LogLost, TopicLoss};
 pub use mcap_log::{McapWriter, RunMetadata, WriterOptions};
-pub use metrics::{Metrics, NonFinite, Rms, Summary};
+pub use metrics::{Metrics, NonFinite, Rms, Summary, state_hash};
 pub use reading::reading;
 pub use replay::{TRACE_RATE_HZ, replay};
 pub use run_log::{Recovery, RunLog, read_log};
