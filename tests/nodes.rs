@@ -311,3 +311,33 @@ fn a_python_controller_killed_in_real_time_is_covered_by_the_failsafe_and_restar
     );
     assert_clean(vehicle, &dir);
 }
+
+#[test]
+fn a_node_on_iceoryx2_alone_flies_in_lockstep_by_the_documented_contract() {
+    let Some(python) = python_with("iceoryx2", "iceoryx2==0.10.0") else {
+        return;
+    };
+    let dir = run_dir("rawwind");
+    let script = root().join("tests/python/raw_wind.py");
+    let own = format!(
+        "role = \"wind\"\nexec = {python:?}\nargs = [{:?}]\n",
+        script.to_str().unwrap()
+    );
+    let config = "[config.scenario]\nduration_s = 20.0\n[config.wind]\nenabled = false";
+    let summary = json(
+        &fly(
+            "rawwind",
+            &graph_with("wind", &own, "iibsmc", config),
+            &dir,
+            None,
+            &[],
+        ),
+        "the graph with the wind node on iceoryx2 alone",
+    );
+    // Still air from it, as from the built-in wind node with the wind off: the same flight.
+    let built_in = sim(&["--duration", "20", "--set", "wind.enabled=false"]);
+    assert_eq!(summary["final_state_hash"], built_in["final_state_hash"]);
+    let log = skyloop_logger::read_log(dir.join("run/run.mcap")).unwrap();
+    assert_eq!(log.winds.len(), 20_000, "one wind sample a tick");
+    assert_clean("rawwind", &dir);
+}

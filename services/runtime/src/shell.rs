@@ -164,13 +164,19 @@ impl Shell {
 
     /// [`latest`](Self::latest) for an input that is published ahead of time: in lockstep woken
     /// per batch and polled ([`Wake::Polled`]), as it is there before the tick that reads it.
+    /// A node of the user's own answers each state as it comes instead, so its samples wake
+    /// their readers one by one.
     pub fn latest_ahead<T: Message>(
         &self,
         topic: &Topic<T>,
         depth: usize,
     ) -> anyhow::Result<Latest<T>> {
+        let own = publishers(&self.launch.nodes, topic)
+            .iter()
+            .any(|n| n.kind.is_none());
+        let wake = if own { Wake::EverySample } else { Wake::Polled };
         Ok(Latest {
-            sub: self.subscriber_woken(topic, depth, Wake::Polled)?,
+            sub: self.subscriber_woken(topic, depth, wake)?,
             newest: Cell::new(None),
         })
     }
