@@ -356,7 +356,11 @@ mod tests {
     fn default_launch_is_the_six_node_lockstep_graph() {
         let l = Launch::load(None).unwrap();
         assert_eq!(l.mode, Mode::Lockstep);
-        assert_eq!(l.kinds(), registry::SIMULATION);
+        let ids: Vec<&str> = l.nodes.iter().map(|n| n.id.as_str()).collect();
+        assert_eq!(
+            ids,
+            ["plant", "wind", "mission", "position", "attitude", "logger"]
+        );
         assert_eq!(l.config, Config::default());
         // Resolved: each node's ports are its kind's.
         let position = l.node("position").unwrap();

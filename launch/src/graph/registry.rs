@@ -111,9 +111,6 @@ pub static BUILT_IN: [BuiltIn; 11] = [
     },
 ];
 
-/// The simulation graph of `launch/sim.toml`, in its order.
-pub const SIMULATION: [&str; 6] = ["plant", "wind", "mission", "position", "attitude", "logger"];
-
 /// Whether the graph has a vehicle link (the bridge, or the vehicle on its far end).
 pub fn uses_link(launch: &Launch) -> bool {
     launch.has_kind(bridges::HIL_BRIDGE.name) || launch.has_kind(bridges::VEHICLE_EMULATOR.name)

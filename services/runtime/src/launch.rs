@@ -227,14 +227,6 @@ pub struct Launch {
 }
 
 impl Launch {
-    /// The nodes' kinds (a node of the user's own: its role, or `external`).
-    pub fn kinds(&self) -> Vec<&str> {
-        self.nodes
-            .iter()
-            .map(|n| n.kind_or_role().unwrap_or("external"))
-            .collect()
-    }
-
     /// Whether the graph has a built-in node of `kind`.
     pub fn has_kind(&self, kind: &str) -> bool {
         self.nodes.iter().any(|n| n.kind.as_deref() == Some(kind))
