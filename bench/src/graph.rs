@@ -228,7 +228,7 @@ pub fn imports_skyloop(python: &str) -> bool {
 pub fn python_law(plan: &Plan, sim_s: f64, python: &str) -> anyhow::Result<PythonLaw> {
     let mut launch = plan.launch.clone();
     launch.mode = Mode::Lockstep;
-    launch.controller = skyloop_types::ControllerKind::Pid;
+    launch.controller = "pid".into();
     launch.config.scenario.duration_s = sim_s;
     let dir = plan.out.join("python-law");
     std::fs::create_dir_all(&dir)?;
@@ -270,7 +270,11 @@ pub fn lockstep(plan: &Plan, sim_s: f64) -> anyhow::Result<(Lockstep, Vec<Case>)
     let mut launch = plan.launch.clone();
     launch.mode = Mode::Lockstep;
     launch.config.scenario.duration_s = sim_s;
-    let inproc = skyloop_eval::sim::run(&launch.config, launch.controller, |_| {})?;
+    let inproc = skyloop_eval::sim::run(
+        &launch.config,
+        skyloop_control::laws::named(&launch.controller)?,
+        |_| {},
+    )?;
     let ticks = launch.config.scenario.steps() as f64;
     let GraphRun {
         wall_s: graph_wall_s,

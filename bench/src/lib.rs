@@ -476,7 +476,7 @@ pub fn run(plan: &Plan, quiet: bool) -> anyhow::Result<report::Report> {
             Step::MonteCarlo => {
                 results.monte_carlo = Some(monte_carlo::run(
                     &plan.launch.config,
-                    plan.launch.controller,
+                    skyloop_control::laws::named(&plan.launch.controller)?,
                     plan.opts.monte_carlo_runs,
                 )?)
             }

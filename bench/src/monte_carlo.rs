@@ -4,7 +4,8 @@
 use std::time::Instant;
 
 use serde::Serialize;
-use skyloop_types::{Config, ControllerKind};
+use skyloop_control::laws::Law;
+use skyloop_types::Config;
 
 use skyloop_eval::sim::{Job, run_batch};
 
@@ -21,8 +22,8 @@ pub struct MonteCarlo {
     pub rms_3d_m: [f64; 3],
 }
 
-/// Seeds `cfg.seed`, `cfg.seed + 1`, … of `kind` on `cfg`.
-pub fn run(cfg: &Config, kind: ControllerKind, runs: usize) -> anyhow::Result<MonteCarlo> {
+/// Seeds `cfg.seed`, `cfg.seed + 1`, … of `law` on `cfg`.
+pub fn run(cfg: &Config, law: &'static Law, runs: usize) -> anyhow::Result<MonteCarlo> {
     let jobs = (0..runs as u64)
         .map(|i| {
             let mut cfg = cfg.clone();
@@ -30,7 +31,7 @@ pub fn run(cfg: &Config, kind: ControllerKind, runs: usize) -> anyhow::Result<Mo
             Job {
                 label: format!("seed {}", cfg.seed),
                 cfg,
-                kind,
+                law,
             }
         })
         .collect();
@@ -44,7 +45,7 @@ pub fn run(cfg: &Config, kind: ControllerKind, runs: usize) -> anyhow::Result<Mo
         workers: std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .min(runs),
-        controller: kind.name().into(),
+        controller: law.name.into(),
         sim_s: cfg.scenario.duration_s,
         wall_s,
         runs_per_minute: runs as f64 * 60.0 / wall_s,

@@ -2,20 +2,21 @@
 //! RTF = 110 s / the measured time per run (criterion prints the time; the RTF is printed too).
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use skyloop_control::laws;
 use skyloop_eval::sim;
-use skyloop_types::{Config, ControllerKind};
+use skyloop_types::Config;
 
 fn mission(c: &mut Criterion) {
     let cfg = Config::default();
     let mut group = c.benchmark_group("mission_110s");
     group.sample_size(10);
-    for kind in ControllerKind::ALL {
-        group.bench_function(kind.name(), |b| {
-            b.iter(|| sim::run(&cfg, kind, |_| {}).expect("runs"))
+    for law in laws::ALL {
+        group.bench_function(law.name, |b| {
+            b.iter(|| sim::run(&cfg, law, |_| {}).expect("runs"))
         });
-        let r = sim::run(&cfg, kind, |_| {}).expect("runs");
+        let r = sim::run(&cfg, law, |_| {}).expect("runs");
         println!(
-            "{kind}: real-time factor {:.0}x ({:.3} s wall for {} s)",
+            "{law}: real-time factor {:.0}x ({:.3} s wall for {} s)",
             r.summary.sim_s / r.summary.wall_s,
             r.summary.wall_s,
             r.summary.sim_s

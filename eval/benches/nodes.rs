@@ -7,11 +7,12 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use skyloop_control::laws;
 use skyloop_control::node::{AttitudeInput, PositionInput, controller_nodes};
 use skyloop_mission::node::MissionNode;
 use skyloop_plant::node::PlantNode;
 use skyloop_runtime::node::{Clock, Node};
-use skyloop_types::{ActuatorCommand, Config, ControllerKind};
+use skyloop_types::{ActuatorCommand, Config};
 use skyloop_wind::node::WindNode;
 
 fn nodes(c: &mut Criterion) {
@@ -56,14 +57,14 @@ fn nodes(c: &mut Criterion) {
     });
     let clock = Clock::tick(state.header.seq, dt);
     let reference = Some(mission.step(&clock, &none));
-    for kind in ControllerKind::ALL {
-        let (mut position, mut attitude) = controller_nodes(&cfg, kind);
+    for law in laws::ALL {
+        let (mut position, mut attitude) = controller_nodes(&cfg, law);
         let input = PositionInput {
             state,
             measured: None,
             reference,
         };
-        g.bench_function(format!("position/{kind}"), |b| {
+        g.bench_function(format!("position/{law}"), |b| {
             b.iter(|| position.step(&clock, black_box(&input)))
         });
         let setpoint = Some(position.step(&clock, &input).0);
@@ -72,7 +73,7 @@ fn nodes(c: &mut Criterion) {
             measured: None,
             setpoint,
         };
-        g.bench_function(format!("attitude/{kind}"), |b| {
+        g.bench_function(format!("attitude/{law}"), |b| {
             b.iter(|| attitude.step(&clock, black_box(&input)))
         });
     }

@@ -9,10 +9,9 @@ use anyhow::Context;
 
 use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
-use skyloop_types::{
-    Config, ControllerKind, ControllerStatus, Measurement, VehicleState, tick_time,
-};
+use skyloop_types::{Config, ControllerStatus, Measurement, VehicleState, tick_time};
 
+use skyloop_control::laws::Law;
 use skyloop_control::node::{
     AttitudeInput, AttitudeNode, PositionInput, PositionNode, controller_nodes,
 };
@@ -49,19 +48,19 @@ impl SimResult {
     }
 }
 
-/// Runs `kind` on the scenario of `cfg`. `progress` is called with the fraction done now and then.
+/// Runs `law` on the scenario of `cfg`. `progress` is called with the fraction done now and then.
 pub fn run(
     cfg: &Config,
-    kind: ControllerKind,
+    law: &'static Law,
     progress: impl FnMut(f64),
 ) -> anyhow::Result<SimResult> {
-    let mut results = run_fleet(cfg, &[kind], progress)?;
+    let mut results = run_fleet(cfg, &[law], progress)?;
     Ok(results.pop().expect("one result per law"))
 }
 
 /// One law's flight in a fleet: its controllers, what it has measured, and its latest plant output.
 struct Flight {
-    kind: ControllerKind,
+    law: &'static Law,
     position: PositionNode,
     attitude: AttitudeNode,
     metrics: Metrics,
@@ -69,14 +68,14 @@ struct Flight {
     out: (VehicleState, Option<Measurement>),
 }
 
-/// Runs every law of `kinds` on the scenario of `cfg` at once, in the order of `kinds`: each
+/// Runs every law of `laws` on the scenario of `cfg` at once, in the order of `laws`: each
 /// flies its own copy of the vehicle in one plant world ([`PlantNode::fleet`]), in the same wind
 /// and on the same mission, and gets bit for bit the result [`run`] gives it alone. A fleet
 /// shares the physics engine's per-step cost, which for one vehicle is most of a run. Each
 /// summary's `wall_s` is the fleet's wall time over its size, a law's share of the cost.
 pub fn run_fleet(
     cfg: &Config,
-    kinds: &[ControllerKind],
+    laws: &[&'static Law],
     mut progress: impl FnMut(f64),
 ) -> anyhow::Result<Vec<SimResult>> {
     let started = Instant::now();
@@ -85,21 +84,21 @@ pub fn run_fleet(
     let trace_every = ((1.0 / (TRACE_RATE_HZ * dt)).round() as u64).max(1);
     let progress_every = (steps / 100).max(1);
 
-    let mut plant = PlantNode::fleet(cfg, kinds.len())?;
+    let mut plant = PlantNode::fleet(cfg, laws.len())?;
     let mut wind = WindNode::new(cfg);
     let mut mission = MissionNode::new(cfg);
-    let mut flights: Vec<Flight> = kinds
+    let mut flights: Vec<Flight> = laws
         .iter()
         .enumerate()
-        .map(|(i, &kind)| {
-            let (position, attitude) = controller_nodes(cfg, kind);
+        .map(|(i, &law)| {
+            let (position, attitude) = controller_nodes(cfg, law);
             Flight {
-                kind,
+                law,
                 position,
                 attitude,
                 metrics: Metrics::new(cfg.scenario.rms_window_start_s),
                 trace: Trace {
-                    controller: kind.name().to_string(),
+                    controller: law.name.to_string(),
                     rows: Vec::with_capacity((steps / trace_every + 1) as usize),
                 },
                 out: plant.output_of(i),
@@ -107,7 +106,7 @@ pub fn run_fleet(
         })
         .collect();
 
-    let mut cmds = Vec::with_capacity(kinds.len());
+    let mut cmds = Vec::with_capacity(laws.len());
     for seq in 0..steps {
         let clock = Clock::tick(seq, dt);
         let w = wind.step(&clock, &());
@@ -152,13 +151,13 @@ pub fn run_fleet(
         }
     }
     progress(1.0);
-    let wall_s = started.elapsed().as_secs_f64() / kinds.len() as f64;
+    let wall_s = started.elapsed().as_secs_f64() / laws.len() as f64;
     let reading = reading(cfg);
     Ok(flights
         .into_iter()
         .map(|f| SimResult {
             summary: f.metrics.summary(
-                f.kind.name(),
+                f.law.name,
                 cfg.seed,
                 tick_time(steps, dt),
                 wall_s,
@@ -199,7 +198,7 @@ fn trace_row(
 pub struct Job {
     pub label: String,
     pub cfg: Config,
-    pub kind: ControllerKind,
+    pub law: &'static Law,
 }
 
 /// The fleets `cfgs` fly as: the indices of each distinct configuration, in first-seen order.
@@ -243,8 +242,8 @@ pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> 
                     let Some(fleet) = fleets.get(k) else { break };
                     let labels: Vec<&str> = fleet.iter().map(|&i| jobs[i].label.as_str()).collect();
                     let bar = bars.add(crate::output::progress_bar(&labels.join(", "), quiet));
-                    let kinds: Vec<ControllerKind> = fleet.iter().map(|&i| jobs[i].kind).collect();
-                    let r = run_fleet(&jobs[fleet[0]].cfg, &kinds, |f| {
+                    let laws: Vec<&Law> = fleet.iter().map(|&i| jobs[i].law).collect();
+                    let r = run_fleet(&jobs[fleet[0]].cfg, &laws, |f| {
                         bar.set_position((f * 1000.0) as u64)
                     });
                     bar.finish_and_clear();
@@ -269,6 +268,7 @@ pub fn run_batch(jobs: Vec<Job>, quiet: bool) -> anyhow::Result<Vec<SimResult>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use skyloop_control::laws;
 
     #[test]
     fn a_fleet_gives_each_law_its_solo_result() {
@@ -277,24 +277,20 @@ mod tests {
         cfg.scenario.duration_s = 20.0;
         cfg.sensors.preset = "gnss-imu".parse().unwrap();
         cfg.vehicle.rotors.enabled = true;
-        let kinds = [
-            ControllerKind::Indi,
-            ControllerKind::Iibsmc,
-            ControllerKind::Pid,
-        ];
-        let fleet = run_fleet(&cfg, &kinds, |_| {}).unwrap();
-        assert_eq!(fleet.len(), kinds.len());
+        let laws = ["indi", "iibsmc", "pid"].map(|n| laws::named(n).unwrap());
+        let fleet = run_fleet(&cfg, &laws, |_| {}).unwrap();
+        assert_eq!(fleet.len(), laws.len());
         let hashes: Vec<&str> = fleet
             .iter()
             .map(|r| r.summary.final_state_hash.as_str())
             .collect();
-        for (r, &kind) in fleet.iter().zip(&kinds) {
-            let alone = run(&cfg, kind, |_| {}).unwrap();
-            assert_eq!(r.summary.controller, kind.name());
+        for (r, &law) in fleet.iter().zip(&laws) {
+            let alone = run(&cfg, law, |_| {}).unwrap();
+            assert_eq!(r.summary.controller, law.name);
             let mut a = alone.summary.clone();
             a.wall_s = r.summary.wall_s;
-            assert_eq!(r.summary, a, "{}", kind.name());
-            assert_eq!(r.trace.to_csv(), alone.trace.to_csv(), "{}", kind.name());
+            assert_eq!(r.summary, a, "{law}");
+            assert_eq!(r.trace.to_csv(), alone.trace.to_csv(), "{law}");
         }
         // The laws flew differently: the fleet did not hand one flight to all.
         assert!(

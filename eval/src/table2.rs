@@ -4,8 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use serde::Serialize;
+use skyloop_control::laws;
 use skyloop_logger::{Rms, Summary};
-use skyloop_types::{Config, ControllerKind};
+use skyloop_types::Config;
 
 use crate::sim::{Job, run_batch};
 
@@ -80,12 +81,12 @@ pub fn paper_row(name: &str) -> Option<Rms> {
 }
 
 pub fn build(cfg: &Config, quiet: bool) -> anyhow::Result<(Table, Vec<crate::sim::SimResult>)> {
-    let jobs = ControllerKind::ALL
+    let jobs = laws::ALL
         .iter()
-        .map(|&kind| Job {
-            label: kind.name().into(),
+        .map(|&law| Job {
+            label: law.name.into(),
             cfg: cfg.clone(),
-            kind,
+            law,
         })
         .collect();
     let results = run_batch(jobs, quiet)?;

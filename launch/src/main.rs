@@ -11,7 +11,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use skyloop::graph::launcher::Interrupted;
-use skyloop_types::{Config, ControllerKind, SensorPreset, Validate};
+use skyloop_control::laws::{self, Law};
+use skyloop_types::{Config, SensorPreset, Validate};
 
 #[derive(Parser)]
 #[command(
@@ -66,8 +67,8 @@ struct RunArgs {
     /// Launch file (TOML); default: the embedded launch/sim.toml.
     file: Option<PathBuf>,
     /// Controller, overriding the launch file's.
-    #[arg(long)]
-    controller: Option<String>,
+    #[arg(long, value_parser = law_arg())]
+    controller: Option<&'static Law>,
     #[command(flatten)]
     overrides: Overrides,
     /// Run on the wall clock instead of in lockstep.
@@ -218,9 +219,9 @@ struct ConfigArgs {
 
 #[derive(Args)]
 struct SimArgs {
-    /// iibsmc, pid, qism, rabc, geometric, iibsmc-pid, indi or iibsmc-fixed.
-    #[arg(long, default_value = "iibsmc")]
-    controller: String,
+    /// The controller.
+    #[arg(long, default_value = "iibsmc", value_parser = law_arg())]
+    controller: &'static Law,
     #[command(flatten)]
     config: ConfigArgs,
     /// Also write the time series (CSV), the summary (JSON) and the figures here.
@@ -382,6 +383,13 @@ impl ConfigArgs {
 /// The exit code of `skyloop cmd` and `skyloop monitor` when no session to the gateway opened.
 const NOT_CONNECTED: u8 = 4;
 
+/// `--controller`: one of the laws, each with its line in `--help`.
+fn law_arg() -> impl clap::builder::TypedValueParser<Value = &'static Law> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(laws::ALL.map(|l| PossibleValue::new(l.name).help(l.about)))
+        .map(|name| laws::named(&name).expect("clap admits only the laws' names"))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // With no subcommand: the main job, the paper's scenario as a process graph.
@@ -496,10 +504,10 @@ fn cmd_suite(a: SuiteArgs) -> anyhow::Result<()> {
 }
 
 fn cmd_sim(a: SimArgs) -> anyhow::Result<()> {
-    let kind: ControllerKind = a.controller.parse()?;
+    let law = a.controller;
     let cfg = a.config.load()?;
-    let bar = output::progress_bar(&format!("sim {kind}"), a.json);
-    let result = sim::run(&cfg, kind, |f| bar.set_position((f * 1000.0) as u64))?;
+    let bar = output::progress_bar(&format!("sim {law}"), a.json);
+    let result = sim::run(&cfg, law, |f| bar.set_position((f * 1000.0) as u64))?;
     bar.finish_and_clear();
     if let Some(dir) = &a.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -530,7 +538,7 @@ fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Lau
     use skyloop::graph::launchfile::{Launch, LaunchFile, Mode};
     let mut launch = Launch::load(a.file.as_deref())?;
     if let Some(c) = &a.controller {
-        launch.controller = c.parse()?;
+        launch.controller = c.name.to_string();
     }
     if let Some(v) = &a.vehicle {
         skyloop_runtime::names::validate_vehicle(v)?;

@@ -138,7 +138,7 @@ impl PyNode {
     /// The controller the launch names (`pid`, `iibsmc`, ...).
     #[getter]
     fn controller(&self) -> String {
-        self.launch.controller.to_string()
+        self.launch.controller.clone()
     }
 
     /// Its inputs' topics, in the order a step is handed them.

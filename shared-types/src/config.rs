@@ -272,13 +272,4 @@ mod tests {
             .unwrap();
         assert_eq!(c.mission.trajectory, Trajectory::Hover);
     }
-
-    #[test]
-    fn unknown_controller_lists_the_names() {
-        let e = "lqr".parse::<ControllerKind>().unwrap_err();
-        assert!(
-            e.to_string().contains("iibsmc, pid, qism, rabc, geometric"),
-            "{e}"
-        );
-    }
 }

@@ -8,7 +8,8 @@ use anyhow::{Context, anyhow, bail};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use skyloop_types::{Config, ControllerKind, W20_LIGHT_KT, W20_MODERATE_KT, W20_SEVERE_KT};
+use skyloop_control::laws;
+use skyloop_types::{Config, W20_LIGHT_KT, W20_MODERATE_KT, W20_SEVERE_KT};
 
 /// More tasks than this is a typo in a range, not a sweep (the manifest would run to gigabytes).
 pub const MAX_TASKS: usize = 10_000_000;
@@ -443,8 +444,8 @@ impl Study {
                 Axis {
                     name: "controller".into(),
                     target: Target::Controller,
-                    values: ControllerKind::ALL
-                        .map(|k| toml::Value::String(k.name().into()))
+                    values: laws::ALL
+                        .map(|l| toml::Value::String(l.name.into()))
                         .to_vec(),
                 },
             );
@@ -575,8 +576,7 @@ impl Axis {
                     let name = v
                         .as_str()
                         .ok_or_else(|| anyhow!("{field}: a controller is a name, not {v}"))?;
-                    name.parse::<ControllerKind>()
-                        .with_context(|| field.to_string())?;
+                    laws::named(name).with_context(|| field.to_string())?;
                 }
                 Target::Key(key) => {
                     let value = config_value(&self.name, v)?;
@@ -650,7 +650,7 @@ mod tests {
     #[test]
     fn with_no_controller_axis_every_law_flies_and_named_values_resolve() {
         let t = tasks("name = \"t\"\naxes.turbulence = [\"severe\", 20]\n");
-        assert_eq!(t.len(), 2 * ControllerKind::ALL.len());
+        assert_eq!(t.len(), 2 * laws::ALL.len());
         assert_eq!(t[0].point["turbulence"], "severe");
         assert_eq!(
             t[0].set[0],
@@ -714,7 +714,7 @@ mod shipped_specs {
 
     #[test]
     fn the_specs_in_eval_sweeps_plan() {
-        let laws = ControllerKind::ALL.len();
+        let laws = laws::ALL.len();
         for (text, n) in [
             // The boundary layer for I&I-BSMC alone, 7 mass factors and 3 intensities for all.
             (super::super::DEFAULT_SPEC, 6 + 10 * laws),

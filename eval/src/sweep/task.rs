@@ -8,8 +8,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::bail;
 use serde::{Deserialize, Serialize};
+use skyloop_control::laws;
 use skyloop_logger::Summary;
-use skyloop_types::{Config, ControllerKind};
+use skyloop_types::Config;
 
 use super::manifest::{Manifest, RESULTS, Task, point_text, write_atomic};
 use crate::output::non_finite_error;
@@ -74,10 +75,10 @@ pub fn fly(m: &Manifest, cfg: &Config, fleet: &[usize]) -> anyhow::Result<Vec<Ta
         .iter()
         .map(|&i| m.task(i))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let kinds = tasks
+    let laws = tasks
         .iter()
-        .map(|t| t.planned.controller.parse())
-        .collect::<Result<Vec<ControllerKind>, _>>()?;
+        .map(|t| laws::named(&t.planned.controller))
+        .collect::<Result<Vec<_>, _>>()?;
     let result = |task: &Task, status, reason, summary| TaskResult {
         index: task.index,
         hash: task.hash.clone(),
@@ -92,7 +93,7 @@ pub fn fly(m: &Manifest, cfg: &Config, fleet: &[usize]) -> anyhow::Result<Vec<Ta
             .map(|t| result(t, Status::Infeasible, Some(why.clone()), None))
             .collect());
     }
-    let flown = crate::sim::run_fleet(cfg, &kinds, |_| {})?;
+    let flown = crate::sim::run_fleet(cfg, &laws, |_| {})?;
     let limit = m.failure.diverged_max_error_m;
     Ok(tasks
         .iter()

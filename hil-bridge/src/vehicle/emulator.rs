@@ -163,7 +163,8 @@ fn fly<F: Firmware>(
     let mut wind = WindNode::new(cfg);
     let dt = cfg.scenario.dt_s;
     let mut w = wind.step(&Clock::tick(first, dt), &());
-    let (_, mut attitude) = controller_nodes(cfg, launch.controller);
+    let law = skyloop_control::laws::named(&launch.controller)?;
+    let (_, mut attitude) = controller_nodes(cfg, law);
     let steps = cfg.scenario.steps();
     let stride = link::state_stride(&cfg.hil, &cfg.scenario);
     tracing::info!(boot, tick = first, connect = %cfg.hil.connect, cut = ?cfg.hil.cut, link = ?cfg.hil.link, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });

@@ -4,8 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+use skyloop_control::laws;
 use skyloop_runtime::graph;
-use skyloop_types::{Config, ControllerKind, Validate, source};
+use skyloop_types::{Config, Validate, source};
 use toml::Spanned;
 
 use super::registry;
@@ -120,13 +121,9 @@ impl LaunchFile for Launch {
 
         let mode = raw.mode.unwrap_or(Mode::Lockstep);
         let controller = match &raw.controller {
-            None => ControllerKind::Iibsmc,
-            Some(c) => c
-                .get_ref()
-                .parse()
-                .map_err(|e: skyloop_types::ConfigError| {
-                    field_err(c.span().start, "controller".into(), e.to_string())
-                })?,
+            None => &skyloop_control::iibsmc::LAW,
+            Some(c) => laws::named(c.get_ref())
+                .map_err(|e| field_err(c.span().start, "controller".into(), e.to_string()))?,
         };
 
         let mut table = match &raw.config_file {
@@ -286,7 +283,7 @@ impl LaunchFile for Launch {
         let launch = Launch {
             mode,
             vehicle: raw.vehicle.unwrap_or_else(|| "uav1".into()),
-            controller,
+            controller: controller.name.to_string(),
             prefix: String::new(),
             supervision: raw.supervision,
             waiting: raw.waiting,
@@ -508,7 +505,7 @@ mod tests {
             "controller = \"pid\"\n[config.scenario]\nduration_s = 5.0\n{NODES}rate_hz = 500\n"
         ))
         .unwrap();
-        assert_eq!(l.controller, ControllerKind::Pid);
+        assert_eq!(l.controller, "pid");
         assert_eq!(l.config.scenario.duration_s, 5.0);
         assert_eq!(l.config.scenario.attitude_rate_hz, 500.0);
         let back: Launch = toml::from_str(&l.to_toml()).unwrap();

@@ -2,8 +2,8 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{UnitQuaternion, Vector3};
-use skyloop_control::{Model, Reference, State, build};
-use skyloop_types::{ControllerKind, Controllers, Vehicle};
+use skyloop_control::{Model, Reference, State, laws};
+use skyloop_types::{Controllers, Vehicle};
 
 fn step(c: &mut Criterion) {
     let gains = Controllers::default();
@@ -27,13 +27,13 @@ fn step(c: &mut Criterion) {
         yaw: 0.0,
     };
     let mut group = c.benchmark_group("controller_step");
-    for kind in ControllerKind::ALL {
-        let mut ctl = build(kind, &gains, &vehicle);
-        group.bench_function(format!("{kind}/position"), |b| {
+    for law in laws::ALL {
+        let mut ctl = law.build(&gains, &vehicle);
+        group.bench_function(format!("{law}/position"), |b| {
             b.iter(|| ctl.position.step(&state, &reference, &model, 1e-3))
         });
         let q_d = UnitQuaternion::from_euler_angles(0.05, 0.0, 0.0);
-        group.bench_function(format!("{kind}/attitude"), |b| {
+        group.bench_function(format!("{law}/attitude"), |b| {
             b.iter(|| {
                 ctl.attitude
                     .step(&state, &q_d, &Vector3::zeros(), 6.4, &model, 1e-3)

@@ -5,8 +5,9 @@
 use nalgebra::Vector3;
 use skyloop_types::{IiPositionGains, PositionForm};
 
+use crate::laws::{self, Law};
 use crate::reference_attitude::{FlatRate, desired_attitude};
-use crate::{Model, PositionOutput, Reference, State};
+use crate::{Controller, Model, PositionOutput, Reference, State};
 
 /// Errors of the backstepping design, eqs 9, 10 and 19.
 #[derive(Debug, Clone, Copy)]
@@ -134,6 +135,26 @@ impl crate::PositionLaw for IiBsmc {
         }
     }
 }
+
+/// The paper's controller: this position law with the quaternion I&I attitude law.
+pub static LAW: Law = Law {
+    name: "iibsmc",
+    about: "the paper's I&I-BSMC position law with the quaternion I&I attitude law",
+    build: |g, _| Controller {
+        position: Box::new(IiBsmc::new(&g.iibsmc.position)),
+        attitude: laws::ii_attitude(g),
+    },
+};
+
+/// I&I-BSMC with its two weaknesses mended ([`IiBsmc::fixed`]).
+pub static FIXED: Law = Law {
+    name: "iibsmc-fixed",
+    about: "I&I-BSMC with no loss of gain beyond the boundary layer and the flat body rate fed forward",
+    build: |g, _| Controller {
+        position: Box::new(IiBsmc::fixed(&g.iibsmc.position)),
+        attitude: laws::ii_attitude(g),
+    },
+};
 
 #[cfg(test)]
 mod tests {

@@ -20,9 +20,10 @@ use skyloop_types::mixer::Mixer;
 use skyloop_types::{IndiGains, Vehicle};
 
 use crate::filter::Butterworth2;
+use crate::laws::Law;
 use crate::quat::angle_error;
 use crate::reference_attitude::{FlatRate, desired_attitude};
-use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
 
 /// The command as the actuators have applied it: a first-order lag of time constant `tau`.
 fn lag(applied: Vector3<f64>, command: Vector3<f64>, tau: f64, dt: f64) -> Vector3<f64> {
@@ -231,6 +232,19 @@ impl crate::AttitudeLaw for IndiAttitude {
         }
     }
 }
+
+/// Incremental nonlinear dynamic inversion, modelling the rotors when their profile is on.
+pub static LAW: Law = Law {
+    name: "indi",
+    about: "incremental nonlinear dynamic inversion for position and attitude",
+    build: |g, vehicle| {
+        let actuators = Actuators::of(vehicle);
+        Controller {
+            position: Box::new(IndiPosition::new(&g.indi, actuators)),
+            attitude: Box::new(IndiAttitude::new(&g.indi, actuators)),
+        }
+    },
+};
 
 #[cfg(test)]
 mod tests {

@@ -17,6 +17,7 @@ pub mod filter;
 pub mod ii_attitude;
 pub mod iibsmc;
 pub mod indi;
+pub mod laws;
 pub mod node;
 pub mod process;
 pub mod quat;
@@ -24,7 +25,6 @@ pub mod reference_attitude;
 pub mod tuning;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use skyloop_types::{ControllerKind, Controllers, Vehicle};
 
 /// What a controller believes about the vehicle. It can differ from the plant's truth
 /// (the scenario's wrong parameters from t = 15 s).
@@ -122,49 +122,4 @@ pub trait AttitudeLaw: Send {
 pub struct Controller {
     pub position: Box<dyn PositionLaw>,
     pub attitude: Box<dyn AttitudeLaw>,
-}
-
-/// Builds the controller `kind` with its gains from `gains`, for `vehicle` (INDI models its
-/// rotors when the rotor profile is on).
-pub fn build(kind: ControllerKind, gains: &Controllers, vehicle: &Vehicle) -> Controller {
-    use baselines::*;
-    let ii_att =
-        || Box::new(ii_attitude::IiAttitude::new(&gains.iibsmc.attitude)) as Box<dyn AttitudeLaw>;
-    match kind {
-        ControllerKind::Iibsmc => Controller {
-            position: Box::new(iibsmc::IiBsmc::new(&gains.iibsmc.position)),
-            attitude: ii_att(),
-        },
-        ControllerKind::IibsmcFixed => Controller {
-            position: Box::new(iibsmc::IiBsmc::fixed(&gains.iibsmc.position)),
-            attitude: ii_att(),
-        },
-        ControllerKind::IibsmcPid => Controller {
-            position: Box::new(pid::EquivalentPid::new(&gains.iibsmc.position)),
-            attitude: ii_att(),
-        },
-        ControllerKind::Pid => Controller {
-            position: Box::new(pid::PidPosition::new(&gains.pid)),
-            attitude: Box::new(pid::PidAttitude::new(&gains.pid)),
-        },
-        ControllerKind::Qism => Controller {
-            position: Box::new(qism::QismPosition::new(&gains.qism)),
-            attitude: Box::new(qism::QismAttitude::new(&gains.qism)),
-        },
-        ControllerKind::Rabc => Controller {
-            position: Box::new(rabc::RabcPosition::new(&gains.rabc)),
-            attitude: Box::new(rabc::RabcAttitude::new(&gains.rabc)),
-        },
-        ControllerKind::Geometric => Controller {
-            position: Box::new(geometric::GeometricPosition::new(&gains.geometric)),
-            attitude: Box::new(geometric::GeometricAttitude::new(&gains.geometric)),
-        },
-        ControllerKind::Indi => {
-            let actuators = indi::Actuators::of(vehicle);
-            Controller {
-                position: Box::new(indi::IndiPosition::new(&gains.indi, actuators)),
-                attitude: Box::new(indi::IndiAttitude::new(&gains.indi, actuators)),
-            }
-        }
-    }
 }

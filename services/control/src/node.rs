@@ -6,13 +6,14 @@ use nalgebra::Vector3;
 use skyloop_runtime::node::{Clock, Node};
 use skyloop_types::convert::{arr3, arr4, quat, vec3};
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, Config, ControllerKind, ControllerStatus, Failsafe, Header,
-    Measurement, ModelError, Reference, Vehicle, VehicleState, flags, source,
+    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, Failsafe, Header, Measurement,
+    ModelError, Reference, Vehicle, VehicleState, flags, source,
 };
 
 use crate::attitude_filter::AttitudeFilter;
 use crate::estimator::Estimator;
 use crate::failsafe::failsafe_setpoint;
+use crate::laws::Law;
 use crate::{AttitudeLaw, Controller, Model, PositionLaw, Reference as LawReference, State};
 
 /// What the controllers believe about the vehicle at time `t`: the truth until the scenario's
@@ -120,9 +121,9 @@ pub struct AttitudeInput {
     pub setpoint: Option<AttitudeSetpoint>,
 }
 
-/// Both controller nodes of `kind`, configured from `cfg`.
-pub fn controller_nodes(cfg: &Config, kind: ControllerKind) -> (PositionNode, AttitudeNode) {
-    let Controller { position, attitude } = crate::build(kind, &cfg.controllers, &cfg.vehicle);
+/// Both controller nodes of `law`, configured from `cfg`.
+pub fn controller_nodes(cfg: &Config, law: &Law) -> (PositionNode, AttitudeNode) {
+    let Controller { position, attitude } = law.build(&cfg.controllers, &cfg.vehicle);
     (
         PositionNode::new(cfg, position),
         AttitudeNode::new(cfg, attitude),
@@ -367,7 +368,7 @@ mod tests {
     #[test]
     fn the_failsafe_flies_on_the_measurement() {
         let cfg = Config::default();
-        let (_, mut attitude) = controller_nodes(&cfg, ControllerKind::Iibsmc);
+        let (_, mut attitude) = controller_nodes(&cfg, &crate::iibsmc::LAW);
         let truth = VehicleState {
             q: arr4(&quat_from_euler_zyx(0.0, 0.0, 0.3)),
             ..Default::default()

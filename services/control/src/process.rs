@@ -242,18 +242,12 @@ pub fn run_attitude_law(
 
 /// `skyloop node position`.
 pub fn run_position(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
-    shell::drive(
-        launch,
-        run_dir,
-        controller_nodes(&launch.config, launch.controller).0,
-    )
+    let law = crate::laws::named(&launch.controller)?;
+    shell::drive(launch, run_dir, controller_nodes(&launch.config, law).0)
 }
 
 /// `skyloop node attitude`.
 pub fn run_attitude(launch: &Launch, run_dir: &Path) -> anyhow::Result<()> {
-    shell::drive(
-        launch,
-        run_dir,
-        controller_nodes(&launch.config, launch.controller).1,
-    )
+    let law = crate::laws::named(&launch.controller)?;
+    shell::drive(launch, run_dir, controller_nodes(&launch.config, law).1)
 }

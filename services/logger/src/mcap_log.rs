@@ -49,7 +49,7 @@ pub mod records {
 pub struct RunMetadata {
     /// Vehicle name: channels are `skyloop/<vehicle>/<topic>`.
     pub vehicle: String,
-    /// Controller name (`ControllerKind::name`).
+    /// The controller's name, as the launch chose it.
     pub controller: String,
     pub seed: u64,
     /// "lockstep" or "realtime".

@@ -266,7 +266,7 @@ impl LoggerNode {
         let cfg = &launch.config;
         let meta = RunMetadata {
             vehicle: launch.vehicle.clone(),
-            controller: launch.controller.name().into(),
+            controller: launch.controller.clone(),
             seed: cfg.seed,
             mode: match launch.mode {
                 Mode::Lockstep => "lockstep",
@@ -296,7 +296,7 @@ impl LoggerNode {
             metrics: Metrics::new(cfg.scenario.rms_window_start_s),
             final_state: VehicleState::default(),
             started: Instant::now(),
-            controller: launch.controller.name().into(),
+            controller: launch.controller.clone(),
             seed: cfg.seed,
             dt_s: cfg.scenario.dt_s,
             reading: reading(cfg),

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use skyloop_types::{Config, ControllerKind};
+use skyloop_types::Config;
 
 use crate::graph::{Declared, Input, Output};
 
@@ -217,7 +217,8 @@ impl Declared for NodeSpec {
 pub struct Launch {
     pub mode: Mode,
     pub vehicle: String,
-    pub controller: ControllerKind,
+    /// The controller's name (the control crate's laws), checked when the launch is settled.
+    pub controller: String,
     /// iceoryx2 prefix of the run (unique per run).
     pub prefix: String,
     pub supervision: Supervision,

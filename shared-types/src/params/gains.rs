@@ -3,69 +3,6 @@ use serde::{Deserialize, Serialize};
 use super::{GeometricGains, IndiGains, PidGains, QismGains, RabcGains, Validate, check};
 use crate::ConfigError;
 
-/// The controllers skyloop can fly, by the names the command line and the reports use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    /// The paper's I&I-BSMC position law with the quaternion I&I attitude law.
-    Iibsmc,
-    /// Cascaded PID (position → velocity PID, quaternion P → rate PID).
-    Pid,
-    /// Quaternion integral sliding mode.
-    Qism,
-    /// Robust adaptive backstepping.
-    Rabc,
-    /// Geometric SE(3) tracking (Lee, Leok, McClamroch 2010) with an integral term.
-    Geometric,
-    /// The linear PID that I&I-BSMC's position law equals inside its boundary layer,
-    /// with the same I&I attitude law: it shows what the gains alone achieve.
-    IibsmcPid,
-    /// Incremental nonlinear dynamic inversion for position and attitude.
-    Indi,
-    /// I&I-BSMC with its two weaknesses mended: no loss of gain beyond the boundary layer, and
-    /// the flat body rate fed forward to the I&I attitude law.
-    IibsmcFixed,
-}
-
-impl ControllerKind {
-    pub const ALL: [ControllerKind; 8] = [
-        Self::Iibsmc,
-        Self::Pid,
-        Self::Qism,
-        Self::Rabc,
-        Self::Geometric,
-        Self::IibsmcPid,
-        Self::Indi,
-        Self::IibsmcFixed,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Iibsmc => "iibsmc",
-            Self::Pid => "pid",
-            Self::Qism => "qism",
-            Self::Rabc => "rabc",
-            Self::Geometric => "geometric",
-            Self::IibsmcPid => "iibsmc-pid",
-            Self::Indi => "indi",
-            Self::IibsmcFixed => "iibsmc-fixed",
-        }
-    }
-}
-
-impl std::fmt::Display for ControllerKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for ControllerKind {
-    type Err = ConfigError;
-    fn from_str(s: &str) -> Result<Self, ConfigError> {
-        check::named("controller", Self::ALL, Self::name, s)
-    }
-}
-
 /// Which printed form of eqs 10/20/25 the position law uses (docs/paper-notes.md (b)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -6,9 +6,10 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::GeometricGains;
 
+use crate::laws::Law;
 use crate::quat::{error, rotation};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
 
 /// `f = m̂ (−kx e_x − kv e_v − ki ∫e_x + g e3 + ẍ_d) · R e3`, `b3d` along the bracket and R_d
 /// from b3d and the heading b1d = (cos ψ, sin ψ, 0): Lee's construction is eqs 29–31, so
@@ -102,6 +103,16 @@ impl crate::AttitudeLaw for GeometricAttitude {
         }
     }
 }
+
+/// Geometric SE(3) tracking (Lee, Leok, McClamroch 2010) with an integral term.
+pub static LAW: Law = Law {
+    name: "geometric",
+    about: "geometric SE(3) tracking (Lee, Leok, McClamroch 2010) with an integral term",
+    build: |g, _| Controller {
+        position: Box::new(GeometricPosition::new(&g.geometric)),
+        attitude: Box::new(GeometricAttitude::new(&g.geometric)),
+    },
+};
 
 #[cfg(test)]
 mod tests {

@@ -5,10 +5,11 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::{IiPositionGains, PidGains};
 
+use crate::laws::{self, Law};
 use crate::quat::error;
 use crate::reference_attitude::desired_attitude;
 use crate::tuning::{EquivalentPidGains, iibsmc_equivalent_pid};
-use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
 
 /// Backward difference of an error signal; zero on the first step (no history yet).
 #[derive(Default)]
@@ -182,6 +183,27 @@ impl crate::PositionLaw for EquivalentPid {
 
 /// What the baselines' tests share: a point mass and a rigid body to fly a law in, and the
 /// identification of a closed loop's poles from its response.
+/// The cascaded PID of Table II.
+pub static LAW: Law = Law {
+    name: "pid",
+    about: "cascaded PID: position to velocity PID, quaternion P to rate PID",
+    build: |g, _| Controller {
+        position: Box::new(PidPosition::new(&g.pid)),
+        attitude: Box::new(PidAttitude::new(&g.pid)),
+    },
+};
+
+/// The linear PID that I&I-BSMC's position law equals inside its boundary layer, with the same
+/// I&I attitude law: what the gains alone achieve.
+pub static EQUIVALENT: Law = Law {
+    name: "iibsmc-pid",
+    about: "the PID that I&I-BSMC equals inside its boundary layer, with the I&I attitude law",
+    build: |g, _| Controller {
+        position: Box::new(EquivalentPid::new(&g.iibsmc.position)),
+        attitude: laws::ii_attitude(g),
+    },
+};
+
 #[cfg(test)]
 pub(crate) mod rig {
     use nalgebra::{Complex, DMatrix, DVector, UnitQuaternion, Vector3};
@@ -758,7 +780,7 @@ mod tests {
         assert_eq!(out.torque, Vector3::zeros());
     }
 
-    /// Every controller of `build()` flies the whole loop (position law → q_d, thrust →
+    /// Every law of [`laws::ALL`] flies the whole loop (position law → q_d, thrust →
     /// attitude law → torque) on a rigid body: a 2 m circle with feed-forward, a constant
     /// wind-like disturbance, and from t = 5 s the wrong model (m̂ = 0.8 m, Ĵ = 1.2 J), which
     /// is a −0.2 g/0.8 = −2.45 m/s² step on z. Through the position loops (poles ≈ −1, −2.3 ±
@@ -767,7 +789,7 @@ mod tests {
     /// switching amplitude its error decays at k, (2.45 − 1.6)/c0 e^{−0.063 × 35} ≈ 1.5 cm.
     #[test]
     fn every_controller_flies_the_full_loop_with_the_wrong_model() {
-        use skyloop_types::{ControllerKind, Controllers, Vehicle};
+        use skyloop_types::{Controllers, Vehicle};
         let truth = model();
         let (m, j) = (truth.mass, truth.inertia);
         let wrong = Model {
@@ -777,8 +799,8 @@ mod tests {
         };
         let delta = Vector3::new(0.77, 0.0, 0.0);
         let d = Vector3::new(0.0, 0.01, 0.0);
-        for kind in ControllerKind::ALL {
-            let mut c = crate::build(kind, &Controllers::default(), &Vehicle::default());
+        for law in laws::ALL {
+            let mut c = law.build(&Controllers::default(), &Vehicle::default());
             let dt = 1e-3;
             let (mut p, mut v, mut q, mut w) = (
                 Vector3::new(2.0, 0.0, 0.0),
@@ -819,7 +841,7 @@ mod tests {
                 q *= UnitQuaternion::from_scaled_axis(w * dt);
                 w += w_dot * dt;
                 let e = (p - r.p).norm();
-                assert!(e.is_finite(), "{kind}: diverged at {t}");
+                assert!(e.is_finite(), "{law}: diverged at {t}");
                 if t > 5.0 {
                     worst = worst.max(e);
                 }
@@ -829,7 +851,7 @@ mod tests {
             }
             assert!(
                 worst < 0.3 && worst_late < 0.02,
-                "{kind}: worst {worst} m after 5 s, {worst_late} m after 40 s"
+                "{law}: worst {worst} m after 5 s, {worst_late} m after 40 s"
             );
         }
     }

@@ -6,9 +6,10 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::QismGains;
 
+use crate::laws::Law;
 use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
 
 /// `Q ⊙ tanh(s/w) + k ⊙ s`.
 fn reaching(s: &Vector3<f64>, q: [f64; 3], k: [f64; 3], w: [f64; 3]) -> Vector3<f64> {
@@ -118,6 +119,16 @@ impl crate::AttitudeLaw for QismAttitude {
         }
     }
 }
+
+/// Quaternion integral sliding mode.
+pub static LAW: Law = Law {
+    name: "qism",
+    about: "quaternion integral sliding mode",
+    build: |g, _| Controller {
+        position: Box::new(QismPosition::new(&g.qism)),
+        attitude: Box::new(QismAttitude::new(&g.qism)),
+    },
+};
 
 #[cfg(test)]
 mod tests {

@@ -8,9 +8,10 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::RabcGains;
 
+use crate::laws::Law;
 use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
 
 /// The adaptive states of one loop and their update.
 #[derive(Default)]
@@ -138,6 +139,16 @@ impl crate::AttitudeLaw for RabcAttitude {
         }
     }
 }
+
+/// Robust adaptive backstepping.
+pub static LAW: Law = Law {
+    name: "rabc",
+    about: "robust adaptive backstepping",
+    build: |g, _| Controller {
+        position: Box::new(RabcPosition::new(&g.rabc)),
+        attitude: Box::new(RabcAttitude::new(&g.rabc)),
+    },
+};
 
 #[cfg(test)]
 mod tests {
