@@ -129,8 +129,12 @@ fn a_rust_law_of_your_own_in_the_built_in_shell_gives_the_built_in_hash() {
 
 /// The C attitude node of examples/c, compiled against the C library as a user would.
 fn c_attitude_node(dir: &Path) -> PathBuf {
-    let lib = artifacts().join("libskyloop_node.a");
-    assert!(lib.is_file(), "{} is not built", lib.display());
+    // `cargo build` puts it beside the binaries; `cargo test` leaves it in deps/.
+    let lib = [artifacts(), artifacts().join("deps")]
+        .map(|d| d.join("libskyloop_node.a"))
+        .into_iter()
+        .find(|l| l.is_file())
+        .expect("libskyloop_node.a is built with the workspace");
     let exe = dir.join("attitude-node");
     std::fs::create_dir_all(dir).unwrap();
     let c = root().join("examples/c");
@@ -293,7 +297,19 @@ fn a_python_controller_killed_in_real_time_is_covered_by_the_failsafe_and_restar
     let dir = flight.dir.clone();
     let landed = flight.land();
     let summary = landed.summary();
-    assert_eq!(summary["steps"], 12_000, "{}", landed.log());
+    // Flown to its end: in real time a tick the plant overran is not flown, so not every one
+    // of the 12 000 need be there (tests/faults.rs holds real-time runs to 90 % the same way).
+    let flown_s = summary["sim_s"].as_f64().unwrap();
+    assert!(
+        (flown_s - 12.0).abs() < 0.01,
+        "flown {flown_s} s: {}",
+        landed.log()
+    );
+    assert!(
+        summary["steps"].as_u64().unwrap() >= 10_800,
+        "{}",
+        landed.log()
+    );
     assert_eq!(
         landed.count(0, &["restarted node=position"]),
         1,
