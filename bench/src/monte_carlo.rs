@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use serde::Serialize;
-use skyloop_control::laws::Law;
+use skyloop_control::Law;
 use skyloop_types::Config;
 
 use skyloop_eval::sim::{Job, run_batch};

@@ -11,7 +11,7 @@ use skyloop_logger::{Metrics, Summary, Trace, TraceRow};
 use skyloop_types::convert::{euler_zyx, quat};
 use skyloop_types::{Config, ControllerStatus, Measurement, VehicleState, tick_time};
 
-use skyloop_control::laws::Law;
+use skyloop_control::Law;
 use skyloop_control::node::{
     AttitudeInput, AttitudeNode, PositionInput, PositionNode, controller_nodes,
 };

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Args, Parser, Subcommand};
 use skyloop::graph::launcher::Interrupted;
-use skyloop_control::laws::{self, Law};
+use skyloop_control::{Law, laws};
 use skyloop_types::{Config, SensorPreset, Validate};
 
 #[derive(Parser)]

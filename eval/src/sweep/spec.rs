@@ -719,8 +719,8 @@ mod shipped_specs {
             // The boundary layer for I&I-BSMC alone, 7 mass factors and 3 intensities for all.
             (super::super::DEFAULT_SPEC, 6 + 10 * laws),
             (include_str!("../../sweeps/monte-carlo.toml"), 3000),
-            // 9 scenarios of 3 seeds.
-            (crate::suite::SPEC, 9 * 3 * laws),
+            // The suite's (`skyloop suite`): 9 scenarios of 3 seeds.
+            (include_str!("../../sweeps/suite.toml"), 9 * 3 * laws),
         ] {
             let spec = Spec::parse(text, "shipped").unwrap();
             let (_, tasks) = spec.expand(&Config::default()).unwrap();

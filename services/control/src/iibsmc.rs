@@ -5,9 +5,8 @@
 use nalgebra::Vector3;
 use skyloop_types::{IiPositionGains, PositionForm};
 
-use crate::laws::{self, Law};
 use crate::reference_attitude::{FlatRate, desired_attitude};
-use crate::{Controller, Model, PositionOutput, Reference, State};
+use crate::{Controller, Law, Model, PositionOutput, Reference, State};
 
 /// Errors of the backstepping design, eqs 9, 10 and 19.
 #[derive(Debug, Clone, Copy)]
@@ -142,7 +141,7 @@ pub static LAW: Law = Law {
     about: "the paper's I&I-BSMC position law with the quaternion I&I attitude law",
     build: |g, _| Controller {
         position: Box::new(IiBsmc::new(&g.iibsmc.position)),
-        attitude: laws::ii_attitude(g),
+        attitude: Box::new(crate::ii_attitude::IiAttitude::new(&g.iibsmc.attitude)),
     },
 };
 
@@ -152,7 +151,7 @@ pub static FIXED: Law = Law {
     about: "I&I-BSMC with no loss of gain beyond the boundary layer and the flat body rate fed forward",
     build: |g, _| Controller {
         position: Box::new(IiBsmc::fixed(&g.iibsmc.position)),
-        attitude: laws::ii_attitude(g),
+        attitude: Box::new(crate::ii_attitude::IiAttitude::new(&g.iibsmc.attitude)),
     },
 };
 

@@ -20,10 +20,9 @@ use skyloop_types::mixer::Mixer;
 use skyloop_types::{IndiGains, Vehicle};
 
 use crate::filter::Butterworth2;
-use crate::laws::Law;
 use crate::quat::angle_error;
 use crate::reference_attitude::{FlatRate, desired_attitude};
-use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Law, Model, PositionOutput, Reference, State};
 
 /// The command as the actuators have applied it: a first-order lag of time constant `tau`.
 fn lag(applied: Vector3<f64>, command: Vector3<f64>, tau: f64, dt: f64) -> Vector3<f64> {
@@ -250,7 +249,7 @@ pub static LAW: Law = Law {
 mod tests {
     use super::*;
     use crate::PositionLaw as _;
-    use crate::baselines::pid::rig::cubic_poles;
+    use crate::testing::cubic_poles;
     use crate::tuning::{attitude_targets, position_targets, table_i};
 
     /// The tracking pair of each loop is the tuning rule's target without its slow root.

@@ -22,9 +22,12 @@ pub mod node;
 pub mod process;
 pub mod quat;
 pub mod reference_attitude;
+#[cfg(test)]
+pub(crate) mod testing;
 pub mod tuning;
 
 use nalgebra::{UnitQuaternion, Vector3};
+use skyloop_types::{Controllers, Vehicle};
 
 /// What a controller believes about the vehicle. It can differ from the plant's truth
 /// (the scenario's wrong parameters from t = 15 s).
@@ -123,3 +126,40 @@ pub struct Controller {
     pub position: Box<dyn PositionLaw>,
     pub attitude: Box<dyn AttitudeLaw>,
 }
+
+/// A controller by name: how to build its position and attitude laws from the gains.
+pub struct Law {
+    /// The name it is chosen by (`--controller`, `controller = ...`, `axes.controller`).
+    pub name: &'static str,
+    /// One line on what it is, for `--help` and docs.
+    pub about: &'static str,
+    /// Its laws with their gains from `[controllers]`, for `vehicle` (INDI models its rotors
+    /// when the rotor profile is on).
+    pub build: fn(&Controllers, &Vehicle) -> Controller,
+}
+
+impl Law {
+    pub fn build(&self, gains: &Controllers, vehicle: &Vehicle) -> Controller {
+        (self.build)(gains, vehicle)
+    }
+}
+
+impl std::fmt::Display for Law {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name)
+    }
+}
+
+impl std::fmt::Debug for Law {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name)
+    }
+}
+
+/// Laws are told apart by name ([`laws::ALL`]'s test keeps names unique).
+impl PartialEq for Law {
+    fn eq(&self, other: &Self) -> bool {
+        self.name == other.name
+    }
+}
+impl Eq for Law {}

@@ -13,8 +13,7 @@ use skyloop_types::{
 use crate::attitude_filter::AttitudeFilter;
 use crate::estimator::Estimator;
 use crate::failsafe::failsafe_setpoint;
-use crate::laws::Law;
-use crate::{AttitudeLaw, Controller, Model, PositionLaw, Reference as LawReference, State};
+use crate::{AttitudeLaw, Controller, Law, Model, PositionLaw, Reference as LawReference, State};
 
 /// What the controllers believe about the vehicle at time `t`: the truth until the scenario's
 /// model error sets in, then the wrong mass and inertia (docs/paper-notes.md (m)).

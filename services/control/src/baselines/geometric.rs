@@ -6,10 +6,9 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::GeometricGains;
 
-use crate::laws::Law;
 use crate::quat::{error, rotation};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Law, Model, PositionOutput, Reference, State};
 
 /// `f = m̂ (−kx e_x − kv e_v − ki ∫e_x + g e3 + ẍ_d) · R e3`, `b3d` along the bracket and R_d
 /// from b3d and the heading b1d = (cos ψ, sin ψ, 0): Lee's construction is eqs 29–31, so
@@ -116,9 +115,9 @@ pub static LAW: Law = Law {
 
 #[cfg(test)]
 mod tests {
-    use super::super::pid::rig::*;
     use super::*;
     use crate::PositionLaw as _;
+    use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_geometric};
     #[test]

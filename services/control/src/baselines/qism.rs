@@ -6,10 +6,9 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::QismGains;
 
-use crate::laws::Law;
 use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Law, Model, PositionOutput, Reference, State};
 
 /// `Q ⊙ tanh(s/w) + k ⊙ s`.
 fn reaching(s: &Vector3<f64>, q: [f64; 3], k: [f64; 3], w: [f64; 3]) -> Vector3<f64> {
@@ -132,8 +131,8 @@ pub static LAW: Law = Law {
 
 #[cfg(test)]
 mod tests {
-    use super::super::pid::rig::*;
     use super::*;
+    use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_qism};
     #[test]

@@ -8,10 +8,9 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use skyloop_types::RabcGains;
 
-use crate::laws::Law;
 use crate::quat::{AngleError, angle_error};
 use crate::reference_attitude::desired_attitude;
-use crate::{AttitudeOutput, Controller, Model, PositionOutput, Reference, State};
+use crate::{AttitudeOutput, Controller, Law, Model, PositionOutput, Reference, State};
 
 /// The adaptive states of one loop and their update.
 #[derive(Default)]
@@ -152,8 +151,8 @@ pub static LAW: Law = Law {
 
 #[cfg(test)]
 mod tests {
-    use super::super::pid::rig::*;
     use super::*;
+    use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_rabc};
     /// ρ̂ enters only at second order (ρ̂ ∝ |z2|, times tanh(z2/w)), so the identified loop is
