@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use common::*;
 use skyloop_bench::gateway::until_connected;
 use skyloop_bench::net::{self, Protocol};
-use skyloop_bench::remote::Pki;
+use skyloop_bench::pki::Pki;
 use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::gateway::station::{self, Reply, Station};

@@ -1,6 +1,6 @@
 //! The gateway hop: from the plant's publication in shared memory to a Zenoh subscriber on
 //! loopback, at the graph's 1 kHz, as a latency distribution with the samples lost, over plain
-//! TCP and over the secure transports of [`remote`](super::remote).
+//! TCP and over the secure transports of [`pki`](super::pki).
 //!
 //! A real-time graph (every node, plus the gateway with the state's rate limit above 1 kHz)
 //! runs as a child `skyloop run`; this process is the ground station. Both read
@@ -17,7 +17,7 @@ use skyloop_hil_bridge::wire;
 use skyloop_types::VehicleState;
 use zenoh::Wait;
 
-use super::remote::{Pki, Scheme};
+use super::pki::{Pki, Scheme};
 use super::{Case, Group, Plan, VEHICLE};
 use skyloop_runtime::stats::Latency;
 
