@@ -11,8 +11,8 @@ use std::time::Duration;
 use common::*;
 use serde_json::Value;
 use skyloop::graph::launcher::{LINE_FILE, LineReport};
-use skyloop_hil_bridge::mavlink::autopilot::{AutopilotEvent, EVENTS_FILE};
-use skyloop_hil_bridge::vehicle::emulator::{VehicleReport, sent_file};
+use skyloop_hil_bridge::emulator::autopilot::{AutopilotEvent, EVENTS_FILE};
+use skyloop_hil_bridge::emulator::{VehicleReport, sent_file};
 use skyloop_hil_bridge::vehicle::link::LinkState;
 use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 use skyloop_types::link_state::{FAILSAFE, HOLDING, UP};
@@ -173,7 +173,7 @@ fn paper_scenario_over_mavlink_to_an_emulated_px4_tracks_like_the_simulation() {
     // The configuration the run resolved and flew.
     let config = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
     let hil = &config.hil;
-    let budget = skyloop_hil_bridge::vehicle::link::budget(hil);
+    let budget = skyloop_hil_bridge::vehicle::capacity::budget(hil);
     let duration = config.scenario.duration_s;
     let (down, up) = (
         line.stats.to_bridge.bytes_out as f64 / duration,

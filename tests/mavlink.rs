@@ -347,7 +347,7 @@ fn companion_against(python: &str, vehicle: &str, autopilot: Autopilot) {
     let at = |v: &Value| v["at"].as_f64().unwrap();
     assert_eq!(commands.len(), 2, "{commands:?}");
     assert_eq!(commands[0]["command"], 176, "MAV_CMD_DO_SET_MODE first");
-    let mode = skyloop_hil_bridge::mavlink::offboard::offboard_request(autopilot).0;
+    let mode = skyloop_hil_bridge::vehicle::offboard::offboard_request(autopilot).0;
     assert_eq!(
         commands[0]["param2"],
         f64::from(mode),
@@ -567,11 +567,14 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
     }
     // Armed in offboard, thrust = weight, level: the height holds (the first tilt of 2-3° costs
     // under a millimetre while the on-board controller levels the vehicle; measured 1 mm).
-    let events: Vec<skyloop_hil_bridge::mavlink::autopilot::AutopilotEvent> = serde_json::from_str(
-        &std::fs::read_to_string(dir.join(skyloop_hil_bridge::mavlink::autopilot::EVENTS_FILE))
+    let events: Vec<skyloop_hil_bridge::emulator::autopilot::AutopilotEvent> =
+        serde_json::from_str(
+            &std::fs::read_to_string(
+                dir.join(skyloop_hil_bridge::emulator::autopilot::EVENTS_FILE),
+            )
             .unwrap(),
-    )
-    .unwrap();
+        )
+        .unwrap();
     // When MAVSDK is gone its setpoints stop: the autopilot's offboard-loss failsafe lands it.
     let boot = reports[0]
         .file_name()
@@ -580,11 +583,9 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
         .trim_end_matches(".postcard")
         .parse::<u32>()
         .unwrap();
-    let report: skyloop_hil_bridge::vehicle::emulator::VehicleReport = serde_json::from_str(
-        &std::fs::read_to_string(
-            dir.join(skyloop_hil_bridge::vehicle::emulator::report_file(boot)),
-        )
-        .unwrap(),
+    let report: skyloop_hil_bridge::emulator::VehicleReport = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(skyloop_hil_bridge::emulator::report_file(boot)))
+            .unwrap(),
     )
     .unwrap();
     let landing = report

@@ -1,8 +1,10 @@
-//! skyloop's bridges to the outside, in two halves:
+//! skyloop's bridges to the outside:
 //! - [`gateway`]: remote ground stations over Zenoh (telemetry out, checked commands in), and
 //!   the station client the tools use; docs/zenoh.md is its wire contract;
-//! - [`vehicle`]: the link to a vehicle that stands in for the plant, the emulated serial line
-//!   and the vehicle emulator; docs/hil.md is its wire contract.
+//! - [`vehicle`]: the link to a vehicle that stands in for the plant, over Zenoh or MAVLink to
+//!   an autopilot; docs/hil.md is its wire contract;
+//! - [`emulator`]: test equipment, the vehicle on the link's far end (plant, wind and, as PX4,
+//!   the autopilot's rules) and the emulated serial line with its faults.
 //!
 //! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] is the MAVLink endpoint for ground
 //! stations (docs/mavlink.md) and the frames a MAVLink vehicle link builds on; [`foxglove`]
@@ -10,6 +12,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod emulator;
 pub mod foxglove;
 pub mod gateway;
 pub mod mavlink;

@@ -17,21 +17,21 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use mavlink::MavHeader;
 use mavlink::dialects::common::*;
-use mavlink::{MavConnection, MavHeader, MavlinkVersion, Message as _};
 use serde::{Deserialize, Serialize};
 use skyloop_runtime::launch::Launch;
 use skyloop_runtime::monotonic_ns;
 use skyloop_types::{HilMavlink, VehicleState, flags};
 
-use super::offboard::{
-    PX4_AUTO, PX4_AUTO_LAND, PX4_MANUAL, PX4_OFFBOARD, ThrustCurve, px4_mode, setpoint_of,
-    state_messages,
-};
-use super::telemetry::status_texts;
-use crate::vehicle::emulator::{Firmware, Flight, VehicleReport};
+use super::{Firmware, Flight, VehicleReport};
+use crate::mavlink::telemetry::status_texts;
 use crate::vehicle::link::LinkState;
 use crate::vehicle::link::sequence::SequenceTracker;
+use crate::vehicle::offboard::{
+    Link, PX4_AUTO, PX4_AUTO_LAND, PX4_MANUAL, PX4_OFFBOARD, ThrustCurve, open_link, px4_mode,
+    send, setpoint_of, state_messages,
+};
 
 /// The autopilot's flight mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -260,62 +260,6 @@ pub enum Fly {
     Failsafe,
 }
 
-/// Whether a heartbeat says armed.
-pub fn armed(h: &HEARTBEAT_DATA) -> bool {
-    h.base_mode
-        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
-}
-
-pub type Link = std::sync::Arc<mavlink::Connection<MavMessage>>;
-
-/// Opens a rust-mavlink link for MAVLink 2 and a thread that hands over what it reads (the
-/// link's reads block; the flight loop must not).
-pub fn open_link(address: &str) -> anyhow::Result<(Link, mpsc::Receiver<(MavHeader, MavMessage)>)> {
-    let mut link = mavlink::connect::<MavMessage>(address)
-        .with_context(|| format!("opening the MAVLink vehicle link {address:?}"))?;
-    link.set_protocol_version(MavlinkVersion::V2);
-    let link = std::sync::Arc::new(link);
-    let (tx, rx) = mpsc::channel();
-    let reader = link.clone();
-    std::thread::Builder::new()
-        .name("mavlink-read".into())
-        .spawn(move || {
-            loop {
-                match reader.recv() {
-                    Ok(m) => {
-                        if tx.send(m).is_err() {
-                            return;
-                        }
-                    }
-                    Err(mavlink::error::MessageReadError::Io(e))
-                        if e.kind() == std::io::ErrorKind::UnexpectedEof =>
-                    {
-                        return;
-                    }
-                    Err(e) => tracing::debug!("unreadable MAVLink frame: {e}"),
-                }
-            }
-        })?;
-    Ok((link, rx))
-}
-
-/// Sends `msg` on `link`. Over UDP nobody may be listening yet (the other end comes up later, or
-/// restarts): a refused datagram is not an error.
-pub fn send(link: &Link, header: &MavHeader, msg: &MavMessage) -> anyhow::Result<()> {
-    match link.send(header, msg) {
-        Ok(_) => Ok(()),
-        Err(mavlink::error::MessageWriteError::Io(e))
-            if e.kind() == std::io::ErrorKind::ConnectionRefused =>
-        {
-            Ok(())
-        }
-        Err(e) => Err(anyhow::anyhow!(
-            "sending {} on the MAVLink link: {e}",
-            msg.message_name()
-        )),
-    }
-}
-
 /// The emulator's firmware over MAVLink: [`Rules`] on the link.
 pub struct Px4 {
     link: Link,
@@ -495,8 +439,8 @@ pub const EVENTS_FILE: &str = "autopilot.json";
 
 #[cfg(test)]
 mod tests {
-    use super::super::offboard::px4_main_mode;
     use super::*;
+    use crate::vehicle::offboard::{armed, px4_main_mode};
 
     fn rules() -> Rules {
         Rules::new(&HilMavlink::default(), 0.1)

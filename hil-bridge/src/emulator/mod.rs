@@ -2,7 +2,7 @@
 //! firmware. It is the plant and wind cores (and, when the loop is cut at the attitude setpoint,
 //! the attitude controller's core) on the wall clock, speaking only the link: skyloop's samples
 //! over Zenoh (docs/hil.md, [`OverZenoh`]) or MAVLink as a PX4 autopilot in offboard
-//! ([`crate::mavlink::autopilot`]). It shares nothing with the ground graph but the link.
+//! ([`autopilot`]). It shares nothing with the ground graph but the link.
 //!
 //! On board, as a flight controller would:
 //! - until the firmware flies (the first command; over MAVLink, armed in OFFBOARD) the vehicle
@@ -10,6 +10,9 @@
 //! - a command older than `hil.onboard_timeout_s` is not flown: the vehicle levels and descends
 //!   (the attitude node's failsafe law, on the on-board attitude controller);
 //! - every change is logged and flagged FAILSAFE in the states it sends.
+
+pub mod autopilot;
+pub mod line;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -116,7 +119,7 @@ pub fn run(
     record: bool,
 ) -> anyhow::Result<()> {
     let cfg = &launch.config;
-    link::check(&cfg.hil, &cfg.scenario)?;
+    crate::vehicle::capacity::check(&cfg.hil, &cfg.scenario)?;
     // SIGTERM ends the flight loop, so that the report is still written.
     skyloop_runtime::install_shutdown_handler()?;
     let boot = boot_id();
@@ -126,7 +129,7 @@ pub fn run(
             run_dir,
             (resume, record),
             boot,
-            crate::mavlink::autopilot::Px4::open(launch)?,
+            autopilot::Px4::open(launch)?,
         ),
         (LinkProtocol::Zenoh, Cut::AttitudeSetpoint) => fly(
             launch,

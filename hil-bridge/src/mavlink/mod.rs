@@ -4,17 +4,15 @@
 //!   ([`profile`]): what it sends ([`telemetry`]), what it accepts ([`commands`]), its
 //!   parameters ([`params`]) and missions ([`mission`]), over UDP with every frame accounted
 //!   for ([`udp`]);
-//! - the vehicle link to an autopilot (`hil.link = "mavlink"`): what goes on the wire
-//!   ([`offboard`]), the ground's end as offboard companion ([`companion`]) and the emulator as a
-//!   PX4 autopilot ([`autopilot`]).
+//!
+//! The vehicle link to an autopilot builds on the same frames: what goes on its wire and the
+//! ground's end are the vehicle link's ([`crate::vehicle`]), the emulator's PX4 is test
+//! equipment ([`crate::emulator`]).
 
-pub mod autopilot;
 pub mod commands;
-pub mod companion;
 pub mod endpoint;
 pub mod frames;
 pub mod mission;
-pub mod offboard;
 pub mod params;
 pub mod profile;
 pub mod telemetry;

@@ -17,10 +17,12 @@ use mavlink::dialects::common::*;
 use skyloop_runtime::monotonic_ns;
 use skyloop_types::{Config, HilMavlink, flags};
 
-use super::autopilot::{armed, open_link};
-use super::offboard::{StateJoin, ThrustCurve, in_offboard, offboard_request, setpoint_message};
-use crate::vehicle::link::{LinkSample as _, LinkSetpoint};
-use crate::vehicle::{Heard, Transport};
+use super::link::{LinkSample as _, LinkSetpoint};
+use super::offboard::{
+    Link, StateJoin, ThrustCurve, armed, in_offboard, offboard_request, open_link, send,
+    setpoint_message,
+};
+use super::{Heard, Transport};
 
 /// What the companion knows of the autopilot and its own requests.
 #[derive(Debug, Default)]
@@ -38,7 +40,7 @@ struct Handshake {
 }
 
 pub struct Companion {
-    link: super::autopilot::Link,
+    link: Link,
     inbox: Mutex<mpsc::Receiver<(MavHeader, MavMessage)>>,
     join: Mutex<StateJoin>,
     handshake: Mutex<Handshake>,
@@ -81,7 +83,7 @@ impl Companion {
     }
 
     fn put(&self, msg: &MavMessage) -> anyhow::Result<()> {
-        super::autopilot::send(&self.link, &self.header, msg)
+        send(&self.link, &self.header, msg)
     }
 
     fn command(&self, command: MavCmd, params: [f32; 3]) -> anyhow::Result<()> {
@@ -222,7 +224,7 @@ impl Transport<LinkSetpoint> for Companion {
         let mut h = self.handshake.lock().expect("handshake lock");
         let mut out = Vec::new();
         if now >= h.next_heartbeat_s {
-            h.next_heartbeat_s = now + super::HEARTBEAT_PERIOD_S;
+            h.next_heartbeat_s = now + crate::mavlink::HEARTBEAT_PERIOD_S;
             out.push(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
                 custom_mode: 0,
                 mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,

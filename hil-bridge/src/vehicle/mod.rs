@@ -12,9 +12,10 @@
 //! last command again for `hil.hold_s`, then stops and flags FAILSAFE, and the vehicle's
 //! on-board failsafe flies.
 
-pub mod emulator;
-pub mod line;
+pub mod capacity;
+pub mod companion;
 pub mod link;
+pub mod offboard;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -110,7 +111,7 @@ pub enum Heard {
 }
 
 /// The bridge's end of a vehicle link, whatever it speaks: skyloop's samples over Zenoh
-/// ([`OverZenoh`]) or MAVLink to an autopilot ([`crate::mavlink::companion::Companion`]). The
+/// ([`OverZenoh`]) or MAVLink to an autopilot ([`companion::Companion`]). The
 /// downlink thread receives, the uplink thread sends, both at once.
 pub trait Transport<C>: Sync {
     /// The next thing the vehicle sent, or none within `timeout`.
@@ -127,10 +128,10 @@ pub trait Transport<C>: Sync {
 /// Runs the bridge until the vehicle's last state (END) or shutdown.
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let hil = &setup.config.hil;
-    link::check(hil, &setup.config.scenario)?;
+    capacity::check(hil, &setup.config.scenario)?;
     match (hil.link, hil.cut) {
         (LinkProtocol::Mavlink, _) => {
-            let t = crate::mavlink::companion::Companion::open(&setup.config)?;
+            let t = companion::Companion::open(&setup.config)?;
             run_over::<LinkSetpoint, _>(setup, t)
         }
         (LinkProtocol::Zenoh, Cut::AttitudeSetpoint) => {

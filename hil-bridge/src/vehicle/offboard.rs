@@ -8,12 +8,15 @@
 //!   normalised to [0, 1] by the thrust curve [`ThrustCurve`]). HEARTBEAT at 1 Hz as an onboard
 //!   controller; COMMAND_LONG for the mode and arming; TIMESYNC for the round trip.
 
+use std::sync::mpsc;
+
+use anyhow::Context as _;
 use mavlink::dialects::common::*;
-use mavlink::{MAVLinkV2MessageRaw, MavHeader};
+use mavlink::{MAVLinkV2MessageRaw, MavConnection, MavHeader, MavlinkVersion, Message as _};
 use skyloop_types::{Autopilot, HilMavlink, Vehicle};
 
-use super::{HEARTBEAT_PERIOD_S, frames};
-use crate::vehicle::link::{LinkSetpoint, LinkState};
+use super::link::{LinkSetpoint, LinkState};
+use crate::mavlink::{HEARTBEAT_PERIOD_S, frames};
 
 /// PX4's main mode OFFBOARD, in bits 16–23 of HEARTBEAT's custom mode.
 pub const PX4_OFFBOARD: u8 = 6;
@@ -97,7 +100,7 @@ pub fn tick_ms(seq: u64, dt_s: f64) -> u32 {
 }
 
 /// The vehicle tick of a time stamp: the nearest tick (the states' period is at least 1 ms,
-/// which [`crate::vehicle::link::check`] holds a MAVLink link to).
+/// which [`crate::vehicle::capacity::check`] holds a MAVLink link to).
 pub fn tick_of_ms(ms: u32, dt_s: f64) -> u64 {
     (f64::from(ms) * 1e-3 / dt_s).round() as u64
 }
@@ -279,6 +282,62 @@ pub fn widest_frames() -> (usize, usize) {
     }
     let down = state_messages(&s, dt_s).iter().map(frame_len).sum();
     (down, frame_len(&up))
+}
+
+/// Whether a heartbeat says armed.
+pub fn armed(h: &HEARTBEAT_DATA) -> bool {
+    h.base_mode
+        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED)
+}
+
+pub type Link = std::sync::Arc<mavlink::Connection<MavMessage>>;
+
+/// Opens a rust-mavlink link for MAVLink 2 and a thread that hands over what it reads (the
+/// link's reads block; the flight loop must not).
+pub fn open_link(address: &str) -> anyhow::Result<(Link, mpsc::Receiver<(MavHeader, MavMessage)>)> {
+    let mut link = mavlink::connect::<MavMessage>(address)
+        .with_context(|| format!("opening the MAVLink vehicle link {address:?}"))?;
+    link.set_protocol_version(MavlinkVersion::V2);
+    let link = std::sync::Arc::new(link);
+    let (tx, rx) = mpsc::channel();
+    let reader = link.clone();
+    std::thread::Builder::new()
+        .name("mavlink-read".into())
+        .spawn(move || {
+            loop {
+                match reader.recv() {
+                    Ok(m) => {
+                        if tx.send(m).is_err() {
+                            return;
+                        }
+                    }
+                    Err(mavlink::error::MessageReadError::Io(e))
+                        if e.kind() == std::io::ErrorKind::UnexpectedEof =>
+                    {
+                        return;
+                    }
+                    Err(e) => tracing::debug!("unreadable MAVLink frame: {e}"),
+                }
+            }
+        })?;
+    Ok((link, rx))
+}
+
+/// Sends `msg` on `link`. Over UDP nobody may be listening yet (the other end comes up later, or
+/// restarts): a refused datagram is not an error.
+pub fn send(link: &Link, header: &MavHeader, msg: &MavMessage) -> anyhow::Result<()> {
+    match link.send(header, msg) {
+        Ok(_) => Ok(()),
+        Err(mavlink::error::MessageWriteError::Io(e))
+            if e.kind() == std::io::ErrorKind::ConnectionRefused =>
+        {
+            Ok(())
+        }
+        Err(e) => Err(anyhow::anyhow!(
+            "sending {} on the MAVLink link: {e}",
+            msg.message_name()
+        )),
+    }
 }
 
 #[cfg(test)]

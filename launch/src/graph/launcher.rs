@@ -10,7 +10,7 @@ use anyhow::{Context, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use skyloop_hil_bridge::vehicle::line::{Relay, RelayStats, serial_endpoint};
+use skyloop_hil_bridge::emulator::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
 use skyloop_logger::node::SUMMARY_FILE;
 use skyloop_runtime::{

@@ -104,9 +104,7 @@ pub static BUILT_IN: [BuiltIn; 11] = [
     },
     BuiltIn {
         kind: &bridges::VEHICLE_EMULATOR,
-        run: |r| {
-            skyloop_hil_bridge::vehicle::emulator::run(r.launch, r.run_dir, r.resume, r.record)
-        },
+        run: |r| skyloop_hil_bridge::emulator::run(r.launch, r.run_dir, r.resume, r.record),
         resumes: true,
     },
 ];
