@@ -114,69 +114,34 @@ pub static LAW: Law = Law {
 };
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
+    use super::super::Case;
     use super::*;
     use crate::PositionLaw as _;
     use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_geometric};
-    #[test]
-    fn geometric_poles_are_the_targets() {
-        let (ii, j) = tuning();
-        let g = tuned_geometric(&ii, &j);
-        assert_poles(
-            &position_poles(|| Box::new(GeometricPosition::new(&g)), 3),
-            &cubic_poles(&position_targets(&ii.position)[0]),
-            pole_tol,
-            "geometric position",
-        );
-        assert_poles(
-            &attitude_poles(|| Box::new(GeometricAttitude::new(&g)), 3),
-            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
-            pole_tol,
-            "geometric attitude",
-        );
-    }
 
-    /// From e(0) = 1 with the integral empty, E(s) = s(s + kv)/P(s).
-    #[test]
-    fn geometric_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
+    /// The step: from e(0) = 1 with the integral empty, E(s) = s(s + kv)/P(s).
+    pub(in crate::baselines) fn case() -> Case {
         let (ii, j) = tuning();
         let g = tuned_geometric(&ii, &j);
-        let bound = settling_bound(
-            &cubic_poles(&position_targets(&ii.position)[0]),
-            g.kv[0],
-            0.0,
-            0.01,
-        );
-        let delta = DELTA;
-        let (settled, est, err) =
-            step_and_disturbance(|| Box::new(GeometricPosition::new(&g)), delta, 6.0 * bound);
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
-            "err {err:?} est {est:?}"
-        );
-    }
-
-    #[test]
-    fn geometric_attitude_converges_from_90_degrees_and_rejects_a_torque() {
-        let (ii, j) = tuning();
-        let g = tuned_geometric(&ii, &j);
-        let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        let bound = settling_bound(&poles, g.kw[0], 0.0, ONE_DEGREE_OF_90);
-        let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(
-            || Box::new(GeometricAttitude::new(&g)),
-            d,
-            6.0 * bound,
-            6.0 * bound,
-        );
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
-            "angle {angle} est {est:?}"
-        );
+        let position_poles = cubic_poles(&position_targets(&ii.position)[0]);
+        let attitude_poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        let attitude_bound_s = settling_bound(&attitude_poles, g.kw[0], 0.0, ONE_DEGREE_OF_90);
+        Case {
+            name: "geometric",
+            step_bound_s: settling_bound(&position_poles, g.kv[0], 0.0, 0.01),
+            attitude_bound_s,
+            reject_s: 6.0 * attitude_bound_s,
+            position: Box::new({
+                let g = g.clone();
+                move || Box::new(GeometricPosition::new(&g))
+            }),
+            attitude: Box::new(move || Box::new(GeometricAttitude::new(&g))),
+            position_poles,
+            attitude_poles,
+        }
     }
 
     /// Tilted away from the commanded direction, Lee's thrust is its projection.

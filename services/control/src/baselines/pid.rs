@@ -204,7 +204,8 @@ pub static EQUIVALENT: Law = Law {
 };
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
+    use super::super::Case;
     use super::*;
     use crate::iibsmc::IiBsmc;
     use crate::testing::*;
@@ -334,32 +335,6 @@ mod tests {
         );
     }
 
-    /// The cascade cannot realise I&I-BSMC's a1 (its zeros are real): the tuned loop is
-    /// s³ + kd s² + 2√(kd ki) s + ki, poles −0.787, −2.456 ± 1.552j. The attitude cascade
-    /// matches the target exactly.
-    #[test]
-    fn pid_poles_are_the_claimed_ones() {
-        let (ii, j) = tuning();
-        let g = tuned_pid(&ii, &j);
-        let claimed = pid_position_poles();
-        assert_poles(
-            &position_poles(|| Box::new(PidPosition::new(&g)), 3),
-            &claimed,
-            pole_tol,
-            "pid position",
-        );
-        assert!(
-            (claimed.iter().map(|p| -p.re).fold(f64::INFINITY, f64::min) - 0.7873).abs() < 1e-3
-        );
-        let claimed = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        assert_poles(
-            &attitude_poles(|| Box::new(PidAttitude::new(&g)), 3),
-            &claimed,
-            pole_tol,
-            "pid attitude",
-        );
-    }
-
     /// The tuned cascade's loop: I&I's with a1 raised to 2√(a2 a0).
     fn pid_position_poles() -> Vec<nalgebra::Complex<f64>> {
         let t = position_targets(&tuning().0.position)[0];
@@ -367,47 +342,6 @@ mod tests {
             a1: 2.0 * (t.a2 * t.a0).sqrt(),
             ..t
         })
-    }
-
-    /// From e(0) = 1: ∫e_v = e − e(0) + k∫e gives E(s) = (s² + kvp s + kvi)/P(s).
-    #[test]
-    fn pid_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
-        let (ii, j) = tuning();
-        let g = tuned_pid(&ii, &j);
-        let bound = settling_bound(
-            &pid_position_poles(),
-            g.velocity_p[0],
-            g.velocity_i[0],
-            0.01,
-        );
-        let delta = DELTA;
-        let (settled, est, err) =
-            step_and_disturbance(|| Box::new(PidPosition::new(&g)), delta, 6.0 * bound);
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
-            "err {err:?} est {est:?}"
-        );
-    }
-
-    #[test]
-    fn pid_attitude_converges_from_90_degrees_and_rejects_a_torque() {
-        let (ii, j) = tuning();
-        let g = tuned_pid(&ii, &j);
-        let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        let bound = settling_bound(&poles, g.rate_p[0], g.rate_i[0], ONE_DEGREE_OF_90);
-        let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(
-            || Box::new(PidAttitude::new(&g)),
-            d,
-            6.0 * bound,
-            6.0 * bound,
-        );
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
-            "angle {angle} est {est:?}"
-        );
     }
 
     #[test]
@@ -438,5 +372,44 @@ mod tests {
             1e-3,
         );
         assert_eq!(out.torque, Vector3::zeros());
+    }
+
+    /// The cascade cannot realise I&I-BSMC's a1 (its zeros are real): the tuned loop is
+    /// s³ + kd s² + 2√(kd ki) s + ki, poles −0.787, −2.456 ± 1.552j ([`pid_position_poles`]);
+    /// the attitude cascade matches the target exactly. The step: from e(0) = 1,
+    /// ∫e_v = e − e(0) + k∫e gives E(s) = (s² + kvp s + kvi)/P(s).
+    pub(in crate::baselines) fn case() -> Case {
+        let (ii, j) = tuning();
+        let g = tuned_pid(&ii, &j);
+        let attitude_poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        let attitude_bound_s =
+            settling_bound(&attitude_poles, g.rate_p[0], g.rate_i[0], ONE_DEGREE_OF_90);
+        Case {
+            name: "pid",
+            step_bound_s: settling_bound(
+                &pid_position_poles(),
+                g.velocity_p[0],
+                g.velocity_i[0],
+                0.01,
+            ),
+            attitude_bound_s,
+            reject_s: 6.0 * attitude_bound_s,
+            position: Box::new({
+                let g = g.clone();
+                move || Box::new(PidPosition::new(&g))
+            }),
+            attitude: Box::new(move || Box::new(PidAttitude::new(&g))),
+            position_poles: pid_position_poles(),
+            attitude_poles,
+        }
+    }
+
+    #[test]
+    fn the_pid_cascades_slowest_pole_is_the_claimed_one() {
+        let slowest = pid_position_poles()
+            .iter()
+            .map(|p| -p.re)
+            .fold(f64::INFINITY, f64::min);
+        assert!((slowest - 0.7873).abs() < 1e-3, "{slowest}");
     }
 }

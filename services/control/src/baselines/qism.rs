@@ -130,27 +130,48 @@ pub static LAW: Law = Law {
 };
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
+    use super::super::Case;
     use super::*;
     use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_qism};
-    #[test]
-    fn qism_poles_are_the_targets() {
+
+    /// From 90° the surface starts far outside its layer (s(0) = c1 θ0 = 64 rad/s ≫ w = 1.7)
+    /// and reaches slowly, but the angle does not wait: linearised, θ̈ + c1 θ̇ + c0 θ = ṡ with
+    /// |ṡ| ≤ f(s0), and the surface pair (p1, p2 = −12.6, −32.7) is overdamped (impulse
+    /// response ≥ 0 with integral 1/c0), so |θ| ≤ θ0 p2/(p2 − p1) e^{p1 t} + f(s0)/c0, and
+    /// f(s0)/c0 = 0.75° < 1°. The torque is rejected at the slope of f where f(s) = d/J:
+    /// f' = 0.64 /s at the largest (1.07 rad/s²), so 40 s is 25 time constants.
+    pub(in crate::baselines) fn case() -> Case {
         let (ii, j) = tuning();
         let g = tuned_qism(&ii, &j);
-        assert_poles(
-            &position_poles(|| Box::new(QismPosition::new(&g)), 3),
-            &cubic_poles(&position_targets(&ii.position)[0]),
-            pole_tol,
-            "qism position",
-        );
-        assert_poles(
-            &attitude_poles(|| Box::new(QismAttitude::new(&g)), 3),
-            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
-            pole_tol,
-            "qism attitude",
-        );
+        let (c1, c0) = (g.attitude_slope[0], g.attitude_integral[0]);
+        let theta0 = 2.0 * 45f64.to_radians().sin();
+        let s0 = c1 * theta0;
+        let forced = (g.attitude_switch[0] * (s0 / g.attitude_boundary_layer[0]).tanh()
+            + g.attitude_linear[0] * s0)
+            / c0;
+        let disc = (c1 * c1 - 4.0 * c0).sqrt();
+        let (p1, p2) = ((-c1 + disc) / 2.0, (-c1 - disc) / 2.0);
+        let one_degree = 1f64.to_radians();
+        assert!(forced < one_degree);
+        Case {
+            name: "qism",
+            step_bound_s: step_bound(&g),
+            attitude_bound_s: (theta0 * p2 / (p2 - p1) / (one_degree - forced)).ln() / -p1,
+            reject_s: 40.0,
+            position: Box::new({
+                let g = g.clone();
+                move || Box::new(QismPosition::new(&g))
+            }),
+            attitude: Box::new({
+                let g = g.clone();
+                move || Box::new(QismAttitude::new(&g))
+            }),
+            position_poles: cubic_poles(&position_targets(&ii.position)[0]),
+            attitude_poles: cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
+        }
     }
 
     fn f_position(g: &QismGains, s: f64) -> f64 {
@@ -170,52 +191,6 @@ mod tests {
             a0: kappa * c0,
         });
         settling_bound(&poles, kappa + c1, 0.0, 0.01)
-    }
-
-    #[test]
-    fn qism_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
-        let (ii, j) = tuning();
-        let g = tuned_qism(&ii, &j);
-        let bound = step_bound(&g);
-        let delta = DELTA;
-        let (settled, est, err) =
-            step_and_disturbance(|| Box::new(QismPosition::new(&g)), delta, 6.0 * bound);
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
-            "err {err:?} est {est:?}"
-        );
-    }
-
-    /// From 90° the surface starts far outside its layer (s(0) = c1 θ0 = 64 rad/s ≫ w = 1.7)
-    /// and reaches slowly, but the angle does not wait: linearised, θ̈ + c1 θ̇ + c0 θ = ṡ with
-    /// |ṡ| ≤ f(s0), and the surface pair (p1, p2 = −12.6, −32.7) is overdamped (impulse
-    /// response ≥ 0 with integral 1/c0), so |θ| ≤ θ0 p2/(p2 − p1) e^{p1 t} + f(s0)/c0, and
-    /// f(s0)/c0 = 0.75° < 1°. The torque is rejected at the slope of f where f(s) = d/J:
-    /// f' = 0.64 /s at the largest (1.07 rad/s²), so 40 s is 25 time constants.
-    #[test]
-    fn qism_attitude_converges_from_90_degrees_and_rejects_a_torque() {
-        let (ii, j) = tuning();
-        let g = tuned_qism(&ii, &j);
-        let (c1, c0) = (g.attitude_slope[0], g.attitude_integral[0]);
-        let theta0 = 2.0 * 45f64.to_radians().sin();
-        let s0 = c1 * theta0;
-        let forced = (g.attitude_switch[0] * (s0 / g.attitude_boundary_layer[0]).tanh()
-            + g.attitude_linear[0] * s0)
-            / c0;
-        let disc = (c1 * c1 - 4.0 * c0).sqrt();
-        let (p1, p2) = ((-c1 + disc) / 2.0, (-c1 - disc) / 2.0);
-        let one_degree = 1f64.to_radians();
-        assert!(forced < one_degree);
-        let bound = (theta0 * p2 / (p2 - p1) / (one_degree - forced)).ln() / -p1;
-        let d = TORQUE;
-        let (settled, est, angle) =
-            attitude_from_90_deg(|| Box::new(QismAttitude::new(&g)), d, 6.0 * bound, 40.0);
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
-            "angle {angle} est {est:?}"
-        );
     }
 
     /// QISM's weakness, by design of the rule: a disturbance beyond the switching amplitude Q

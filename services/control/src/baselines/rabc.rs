@@ -150,74 +150,44 @@ pub static LAW: Law = Law {
 };
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
+    use super::super::Case;
     use super::*;
     use crate::testing::*;
 
     use crate::tuning::{attitude_targets, position_targets, tuned_rabc};
+
     /// ρ̂ enters only at second order (ρ̂ ∝ |z2|, times tanh(z2/w)), so the identified loop is
-    /// the cubic of (c1, c2, η).
-    #[test]
-    fn rabc_poles_are_the_targets() {
+    /// the cubic of (c1, c2, η). The step: from e(0) = 1, Δ̂ = η(e − e(0)) + η c1 ∫e, so
+    /// E(s) = (s² + (c1 + c2) s + η)/P(s); the attitude loop likewise.
+    pub(in crate::baselines) fn case() -> Case {
         let (ii, j) = tuning();
         let g = tuned_rabc(&ii, &j);
-        assert_poles(
-            &position_poles(|| Box::new(RabcPosition::new(&g)), 3),
-            &cubic_poles(&position_targets(&ii.position)[0]),
-            pole_tol,
-            "rabc position",
-        );
-        assert_poles(
-            &attitude_poles(|| Box::new(RabcAttitude::new(&g)), 3),
-            &cubic_poles(&attitude_targets(&ii.attitude, &j)[0]),
-            pole_tol,
-            "rabc attitude",
-        );
-    }
-
-    /// From e(0) = 1: Δ̂ = η(e − e(0)) + η c1 ∫e, so E(s) = (s² + (c1 + c2) s + η)/P(s).
-    #[test]
-    fn rabc_position_settles_a_1m_step_and_rejects_a_constant_disturbance() {
-        let (ii, j) = tuning();
-        let g = tuned_rabc(&ii, &j);
-        let bound = settling_bound(
-            &cubic_poles(&position_targets(&ii.position)[0]),
-            g.position_c1[0] + g.position_c2[0],
-            g.position_adaptation[0],
-            0.01,
-        );
-        let delta = DELTA;
-        let (settled, est, err) =
-            step_and_disturbance(|| Box::new(RabcPosition::new(&g)), delta, 6.0 * bound);
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            err.amax() < 1e-4 && (est - delta).amax() < 1e-3,
-            "err {err:?} est {est:?}"
-        );
-    }
-
-    #[test]
-    fn rabc_attitude_converges_from_90_degrees_and_rejects_a_torque() {
-        let (ii, j) = tuning();
-        let g = tuned_rabc(&ii, &j);
-        let poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
-        let bound = settling_bound(
-            &poles,
+        let position_poles = cubic_poles(&position_targets(&ii.position)[0]);
+        let attitude_poles = cubic_poles(&attitude_targets(&ii.attitude, &j)[0]);
+        let attitude_bound_s = settling_bound(
+            &attitude_poles,
             g.attitude_c1[0] + g.attitude_c2[0],
             g.attitude_adaptation[0],
             ONE_DEGREE_OF_90,
         );
-        let d = TORQUE;
-        let (settled, est, angle) = attitude_from_90_deg(
-            || Box::new(RabcAttitude::new(&g)),
-            d,
-            6.0 * bound,
-            6.0 * bound,
-        );
-        assert!(settled < bound, "settled at {settled} s, bound {bound} s");
-        assert!(
-            angle < 1e-4 && (est - d).amax() < 1e-4 * d.amax() + 1e-6,
-            "angle {angle} est {est:?}"
-        );
+        Case {
+            name: "rabc",
+            step_bound_s: settling_bound(
+                &position_poles,
+                g.position_c1[0] + g.position_c2[0],
+                g.position_adaptation[0],
+                0.01,
+            ),
+            attitude_bound_s,
+            reject_s: 6.0 * attitude_bound_s,
+            position: Box::new({
+                let g = g.clone();
+                move || Box::new(RabcPosition::new(&g))
+            }),
+            attitude: Box::new(move || Box::new(RabcAttitude::new(&g))),
+            position_poles,
+            attitude_poles,
+        }
     }
 }
