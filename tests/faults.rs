@@ -447,7 +447,7 @@ const SLOW_READ: Duration = Duration::from_millis(50);
 #[test]
 #[ignore = "the launcher of a_slow_subscriber_slows_nobody_down runs it as an external node"]
 fn slow_subscriber_node() {
-    use skyloop::graph::launcher::{ENV_LAUNCH, ENV_PREFIX, ENV_VEHICLE};
+    use skyloop_launcher::supervisor::{ENV_LAUNCH, ENV_PREFIX, ENV_VEHICLE};
     use skyloop_runtime::{NodeOptions, Runtime, SubscriberOptions, shutdown_requested};
     let (Ok(prefix), Ok(vehicle), Ok(launch)) = (
         std::env::var(ENV_PREFIX),
@@ -707,7 +707,7 @@ fn a_config_reload_refuses_an_invalid_value_and_applies_a_valid_one() {
         flight.dir.join("launch.toml"),
     );
     let descent = || {
-        skyloop::graph::launchfile::Launch::from_resolved(&resolved)
+        skyloop_launcher::launchfile::Launch::from_resolved(&resolved)
             .unwrap()
             .config
             .failsafe

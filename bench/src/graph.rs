@@ -10,6 +10,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use serde::Serialize;
+use skyloop_launcher::supervisor::Supervisor;
 use skyloop_logger::{RunLog, read_log};
 use skyloop_types::Header;
 
@@ -79,8 +80,9 @@ struct GraphRun {
     ipc: Vec<(String, IpcCounts)>,
 }
 
-/// Runs the graph of `launch` in `dir` (removed afterwards); with `--rt` the launcher and
-/// the nodes it starts run SCHED_FIFO.
+/// Runs the graph of `launch` in `dir` (removed afterwards) as `skyloop run` does, the bench's
+/// run folders being its scratch space (a crashed bench's are replaced); with `--rt` the
+/// launcher and the nodes it starts run SCHED_FIFO.
 fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Result<GraphRun> {
     let ids: Vec<String> = launch.nodes.iter().map(|n| n.id.clone()).collect();
     let guard = plan.opts.rt.then(|| {
@@ -89,7 +91,7 @@ fn run_graph(plan: &Plan, launch: Launch, dir: &Path, what: &str) -> anyhow::Res
         ))
     });
     let started = Instant::now();
-    let outcome = (plan.run_graph)(launch, dir);
+    let outcome = Supervisor::prepare(launch, dir, true).and_then(|mut s| s.run(|_| {}));
     let wall_s = started.elapsed().as_secs_f64();
     if let Some(g) = guard {
         plan.note(g.status.clone());

@@ -34,7 +34,7 @@ pub mod rt;
 mod sys;
 
 use std::cell::RefCell;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
@@ -283,16 +283,10 @@ pub fn peer(spec_json: &str) -> anyhow::Result<()> {
 /// The vehicle name of everything the bench runs: `skyloop/bench/<topic>`.
 pub const VEHICLE: &str = "bench";
 
-/// Flies a launch as its process graph, in a run folder, as `skyloop run` does. The launcher
-/// belongs to the command, which sits above this crate and hands it in.
-pub type RunGraph = fn(Launch, &Path) -> anyhow::Result<()>;
-
-/// What every case needs: the options, the launch of the graph cases and how to fly it, where
-/// to write, and the `--rt` outcomes collected along the way.
+/// What every case needs: the options, the launch of the graph cases, where to write, and the `--rt` outcomes collected along the way.
 pub struct Plan {
     pub opts: BenchOptions,
     pub launch: Launch,
-    pub run_graph: RunGraph,
     pub out: PathBuf,
     /// The control rate: 1 / the scenario's dt (1 kHz).
     pub rate_hz: f64,
@@ -303,13 +297,12 @@ pub struct Plan {
 impl Plan {
     /// The graph cases fly `launch` as vehicle [`VEHICLE`], so that a graph already flying the
     /// launch's own vehicle on this host neither refuses the bench nor meets its samples.
-    pub fn new(opts: BenchOptions, mut launch: Launch, run_graph: RunGraph, out: PathBuf) -> Self {
+    pub fn new(opts: BenchOptions, mut launch: Launch, out: PathBuf) -> Self {
         launch.vehicle = VEHICLE.into();
         let rate_hz = 1.0 / launch.config.scenario.dt_s;
         Self {
             opts,
             launch,
-            run_graph,
             out,
             rate_hz,
             cpus: rt::cpus(),

@@ -7,7 +7,7 @@
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use skyloop::graph::launcher::Interrupted;
+use skyloop_launcher::supervisor::Interrupted;
 use skyloop_types::Config;
 
 mod commands;

@@ -70,7 +70,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     }
     skyloop_runtime::init_tracing("bench");
     let mut launch =
-        <skyloop::graph::launchfile::Launch as skyloop::graph::launchfile::LaunchFile>::load(
+        <skyloop_launcher::launchfile::Launch as skyloop_launcher::launchfile::LaunchFile>::load(
             a.file.as_deref(),
         )?;
     launch.config = a.overrides.apply(&launch.config)?;
@@ -98,10 +98,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     }
     opts.validate()?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    // The bench's run folders are its own scratch space: a crashed bench's are replaced.
-    let run_graph: skyloop_bench::RunGraph =
-        |launch, dir| skyloop::graph::launcher::Supervisor::prepare(launch, dir, true)?.run(|_| {});
-    let plan = Plan::new(opts, launch, run_graph, a.out.clone());
+    let plan = Plan::new(opts, launch, a.out.clone());
     let report = run(&plan, a.json)?;
     report.write(&a.out)?;
     if a.json {

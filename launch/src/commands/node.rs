@@ -26,7 +26,7 @@ pub struct NodeArgs {
 }
 
 pub fn run(a: NodeArgs) -> anyhow::Result<()> {
-    use skyloop::graph::registry;
+    use skyloop_launcher::registry;
     let built_in = registry::find(&a.kind).ok_or_else(|| {
         anyhow::anyhow!(
             "unknown node kind {:?}: one of {} (a node of your own is an executable of its own)",
@@ -36,7 +36,7 @@ pub fn run(a: NodeArgs) -> anyhow::Result<()> {
     })?;
     let name = skyloop_runtime::launch::node_name(built_in.kind.name);
     skyloop_runtime::init_tracing(&name);
-    let launch = skyloop::graph::launchfile::Launch::from_resolved(&a.launch)?;
+    let launch = skyloop_launcher::launchfile::Launch::from_resolved(&a.launch)?;
     let resume = match &a.resume {
         None => None,
         Some(p) if built_in.resumes => {

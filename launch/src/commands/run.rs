@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use skyloop::graph::launcher::Interrupted;
 use skyloop_control::Law;
 use skyloop_eval::output;
+use skyloop_launcher::supervisor::Interrupted;
 
 use super::args::{Overrides, law_arg};
 use super::sound;
@@ -38,8 +38,8 @@ pub struct RunArgs {
 }
 
 /// The launch of `skyloop run`: its file (or the embedded default), then the command line.
-pub fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop::graph::launchfile::Launch> {
-    use skyloop::graph::launchfile::{Launch, LaunchFile, Mode};
+pub fn resolve_launch(a: &RunArgs) -> anyhow::Result<skyloop_launcher::launchfile::Launch> {
+    use skyloop_launcher::launchfile::{Launch, LaunchFile, Mode};
     let mut launch = Launch::load(a.file.as_deref())?;
     if let Some(c) = &a.controller {
         launch.controller = c.name.to_string();
@@ -76,7 +76,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let dt = launch.config.scenario.dt_s;
     // A graph without a logger (the vehicle's side of a HIL link, on its own host) has no summary.
     let logged = launch.has_kind(skyloop_logger::process::NODE.name);
-    let mut sup = skyloop::graph::launcher::Supervisor::prepare(launch, &run_dir, a.force)?;
+    let mut sup = skyloop_launcher::supervisor::Supervisor::prepare(launch, &run_dir, a.force)?;
     if a.file.is_some() {
         let args = a.clone();
         sup.reload_with(move || resolve_launch(&args));
