@@ -10,11 +10,11 @@ use std::time::Duration;
 
 use common::*;
 use serde_json::Value;
-use skyloop_hil_bridge::emulator::autopilot::{AutopilotEvent, EVENTS_FILE};
-use skyloop_hil_bridge::emulator::{VehicleReport, sent_file};
 use skyloop_hil_bridge::vehicle::link::LinkState;
 use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 use skyloop_launcher::supervisor::{LINE_FILE, LineReport};
+use skyloop_testbed::autopilot::{AutopilotEvent, EVENTS_FILE};
+use skyloop_testbed::{VehicleReport, sent_file};
 use skyloop_types::link_state::{FAILSAFE, HOLDING, UP};
 use skyloop_types::{HilParams, VehicleState, flags};
 

@@ -567,14 +567,10 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
     }
     // Armed in offboard, thrust = weight, level: the height holds (the first tilt of 2-3° costs
     // under a millimetre while the on-board controller levels the vehicle; measured 1 mm).
-    let events: Vec<skyloop_hil_bridge::emulator::autopilot::AutopilotEvent> =
-        serde_json::from_str(
-            &std::fs::read_to_string(
-                dir.join(skyloop_hil_bridge::emulator::autopilot::EVENTS_FILE),
-            )
-            .unwrap(),
-        )
-        .unwrap();
+    let events: Vec<skyloop_testbed::autopilot::AutopilotEvent> = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(skyloop_testbed::autopilot::EVENTS_FILE)).unwrap(),
+    )
+    .unwrap();
     // When MAVSDK is gone its setpoints stop: the autopilot's offboard-loss failsafe lands it.
     let boot = reports[0]
         .file_name()
@@ -583,9 +579,8 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
         .trim_end_matches(".postcard")
         .parse::<u32>()
         .unwrap();
-    let report: skyloop_hil_bridge::emulator::VehicleReport = serde_json::from_str(
-        &std::fs::read_to_string(dir.join(skyloop_hil_bridge::emulator::report_file(boot)))
-            .unwrap(),
+    let report: skyloop_testbed::VehicleReport = serde_json::from_str(
+        &std::fs::read_to_string(dir.join(skyloop_testbed::report_file(boot))).unwrap(),
     )
     .unwrap();
     let landing = report

@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use mavlink::dialects::common::*;
 use mavlink::{MavConnection, MavHeader};
-use skyloop_hil_bridge::emulator::line::Relay;
 use skyloop_runtime::monotonic_ns;
 use skyloop_runtime::stats::Latency;
+use skyloop_testbed::line::Relay;
 use skyloop_types::LineFaults;
 
 use super::{Case, Group, Plan, VEHICLE};

@@ -2,9 +2,10 @@
 //! - [`gateway`]: remote ground stations over Zenoh (telemetry out, checked commands in), and
 //!   the station client the tools use; docs/zenoh.md is its wire contract;
 //! - [`vehicle`]: the link to a vehicle that stands in for the plant, over Zenoh or MAVLink to
-//!   an autopilot; docs/hil.md is its wire contract;
-//! - [`emulator`]: test equipment, the vehicle on the link's far end (plant, wind and, as PX4,
-//!   the autopilot's rules) and the emulated serial line with its faults.
+//!   an autopilot; docs/hil.md is its wire contract.
+//!
+//! The test equipment of HIL runs (the vehicle emulator, the emulated serial line) is
+//! `skyloop-testbed`'s: what flies a real vehicle does not link it.
 //!
 //! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] is the MAVLink endpoint for ground
 //! stations (docs/mavlink.md) and the frames a MAVLink vehicle link builds on; [`foxglove`]
@@ -12,7 +13,6 @@
 
 #![forbid(unsafe_code)]
 
-pub mod emulator;
 pub mod foxglove;
 pub mod gateway;
 pub mod mavlink;

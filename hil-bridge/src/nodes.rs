@@ -93,16 +93,3 @@ pub const HIL_BRIDGE: Kind = Kind {
     beats: true,
     role: false,
 };
-
-/// The vehicle on the far end of the link, emulated (plant and wind cores, on-board attitude
-/// control and failsafe): not a node of the graph's shared memory, only of the link.
-pub const VEHICLE_EMULATOR: Kind = Kind {
-    name: "vehicle-emulator",
-    ports: |_: &Config| Ports::default(),
-    // A whole vehicle: plant, wind and attitude control.
-    reads: &["controller", "config"],
-    source: source::VEHICLE_LINK,
-    realtime_only: true,
-    beats: false,
-    role: false,
-};

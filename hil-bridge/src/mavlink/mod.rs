@@ -7,7 +7,7 @@
 //!
 //! The vehicle link to an autopilot builds on the same frames: what goes on its wire and the
 //! ground's end are the vehicle link's ([`crate::vehicle`]), the emulator's PX4 is test
-//! equipment ([`crate::emulator`]).
+//! equipment (the `skyloop-testbed` crate).
 
 pub mod commands;
 pub mod endpoint;

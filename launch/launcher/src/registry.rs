@@ -103,15 +103,16 @@ pub static BUILT_IN: [BuiltIn; 11] = [
         resumes: false,
     },
     BuiltIn {
-        kind: &bridges::VEHICLE_EMULATOR,
-        run: |r| skyloop_hil_bridge::emulator::run(r.launch, r.run_dir, r.resume, r.record),
+        kind: &skyloop_testbed::VEHICLE_EMULATOR,
+        run: |r| skyloop_testbed::run(r.launch, r.run_dir, r.resume, r.record),
         resumes: true,
     },
 ];
 
 /// Whether the graph has a vehicle link (the bridge, or the vehicle on its far end).
 pub fn uses_link(launch: &Launch) -> bool {
-    launch.has_kind(bridges::HIL_BRIDGE.name) || launch.has_kind(bridges::VEHICLE_EMULATOR.name)
+    launch.has_kind(bridges::HIL_BRIDGE.name)
+        || launch.has_kind(skyloop_testbed::VEHICLE_EMULATOR.name)
 }
 
 /// The built-in kind named `name`.

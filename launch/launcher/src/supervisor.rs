@@ -10,13 +10,13 @@ use anyhow::{Context, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
-use skyloop_hil_bridge::emulator::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_logger::Summary;
 use skyloop_logger::node::SUMMARY_FILE;
 use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
+use skyloop_testbed::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_types::{LinkProtocol, PTY_ENDPOINT, VehicleState, flags, source, topics};
 
 use skyloop_runtime::graph::EXTERNAL_READS;

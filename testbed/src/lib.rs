@@ -14,14 +14,19 @@
 pub mod autopilot;
 pub mod line;
 
+use skyloop_runtime::graph::{Kind, Ports};
+use skyloop_types::{Config, source};
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use crate::vehicle::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use crate::vehicle::link::{self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
+use skyloop_hil_bridge::vehicle::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use skyloop_hil_bridge::vehicle::link::{
+    self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState,
+};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
 use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Cut, LinkProtocol, VehicleState, flags};
 use zenoh::Wait;
@@ -106,7 +111,7 @@ pub trait Firmware {
 
 /// A boot id that differs between starts: the process id and the wall clock's microseconds.
 fn boot_id() -> u32 {
-    let id = (crate::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
+    let id = (skyloop_hil_bridge::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
     id.max(1)
 }
 
@@ -119,7 +124,7 @@ pub fn run(
     record: bool,
 ) -> anyhow::Result<()> {
     let cfg = &launch.config;
-    crate::vehicle::capacity::check(&cfg.hil, &cfg.scenario)?;
+    skyloop_hil_bridge::vehicle::capacity::check(&cfg.hil, &cfg.scenario)?;
     // SIGTERM ends the flight loop, so that the report is still written.
     skyloop_runtime::install_shutdown_handler()?;
     let boot = boot_id();
@@ -394,3 +399,16 @@ impl<C: OnBoard> Firmware for OverZenoh<C> {
             .map_err(|e| anyhow::anyhow!("closing the link: {e}"))
     }
 }
+
+/// The vehicle on the far end of the link, emulated (plant and wind cores, on-board attitude
+/// control and failsafe): not a node of the graph's shared memory, only of the link.
+pub const VEHICLE_EMULATOR: Kind = Kind {
+    name: "vehicle-emulator",
+    ports: |_: &Config| Ports::default(),
+    // A whole vehicle: plant, wind and attitude control.
+    reads: &["controller", "config"],
+    source: source::VEHICLE_LINK,
+    realtime_only: true,
+    beats: false,
+    role: false,
+};
