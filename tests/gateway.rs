@@ -11,7 +11,7 @@ use common::*;
 use skyloop_bench::gateway::until_connected;
 use skyloop_bench::net::{self, Protocol};
 use skyloop_bench::pki::Pki;
-use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
+use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::gateway::station::{self, Reply, Station};
 use skyloop_hil_bridge::wire;
@@ -145,7 +145,7 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
     // plant's own publication times in the window gives the count to expect; the slack is the
     // hop's jitter moving a sample across a slot boundary.
     let secs = window.as_secs_f64();
-    let mut limiter = skyloop_hil_bridge::gateway::rate::RateLimiter::new(100.0);
+    let mut limiter = skyloop_hil_bridge::rate::RateLimiter::new(100.0);
     let published = log
         .states
         .iter()

@@ -146,11 +146,11 @@ fn endpoint(seconds: f64, dir: &std::path::Path) -> anyhow::Result<Latency> {
     let mut config = skyloop_types::Config::default();
     config.mavlink.connect = format!("udpout:127.0.0.1:{port}");
     config.mavlink.rates_hz.position = ENDPOINT_RATE_HZ;
-    let setup = endpoint::Setup {
+    let setup = skyloop_hil_bridge::Setup {
         vehicle: VEHICLE.into(),
         prefix: prefix.0.clone(),
         config,
-        run_dir: dir.to_path_buf(),
+        report_dir: Some(dir.to_path_buf()),
     };
     let rt = skyloop_runtime::Runtime::new(skyloop_runtime::NodeOptions::new(
         VEHICLE,

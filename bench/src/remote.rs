@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use skyloop_hil_bridge::gateway::command::Mode;
+use skyloop_hil_bridge::command::Mode;
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::gateway::station::{self, Reply};
 use skyloop_hil_bridge::wire;

@@ -32,7 +32,7 @@ use skyloop_types::{
 pub const SERVER_FILE: &str = "foxglove.json";
 
 /// What the node needs to join a graph; [`SERVER_FILE`] goes to its run folder.
-pub use crate::Setup;
+use crate::Setup;
 
 /// What [`SERVER_FILE`] holds.
 #[derive(Debug, Clone, Serialize, serde::Deserialize)]
@@ -213,9 +213,7 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
     let well_known = WellKnownChannels::new(&ctx);
 
     let (server, served) = serve(&ctx, setup)?;
-    let path = setup.run_dir.join(SERVER_FILE);
-    std::fs::write(&path, serde_json::to_string_pretty(&served)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    setup.write_report(SERVER_FILE, &served)?;
     tracing::info!(url = %served.url, "Foxglove server up: open it in Foxglove (Open connection → Foxglove WebSocket)");
 
     let mut scene = Scene::new(&setup.config);

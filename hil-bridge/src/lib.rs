@@ -7,28 +7,46 @@
 //! The test equipment of HIL runs (the vehicle emulator, the emulated serial line) is
 //! `skyloop-testbed`'s: what flies a real vehicle does not link it.
 //!
-//! [`wire`] and [`zenoh_config`] serve both; [`mavlink`] is the MAVLink endpoint for ground
+//! [`command`] checks what a ground station asks (over Zenoh or MAVLink) and [`rate`] paces
+//! what goes out to it; [`wire`] and [`zenoh_config`] serve the gateway and the link; [`mavlink`] is the MAVLink endpoint for ground
 //! stations (docs/mavlink.md) and the frames a MAVLink vehicle link builds on; [`foxglove`]
 //! is the live view for Foxglove (docs/foxglove.md).
 
 #![forbid(unsafe_code)]
 
+pub mod command;
 pub mod foxglove;
 pub mod gateway;
 pub mod mavlink;
 pub mod nodes;
+pub mod rate;
 pub mod vehicle;
 pub mod wire;
 pub mod zenoh_config;
 
-/// What a node beside the graph (the MAVLink endpoint, Foxglove) needs to join it.
+/// What a bridge needs to join a running graph: the gateway, the MAVLink endpoint and Foxglove
+/// beside it, the vehicle link in the plant's place.
 #[derive(Debug, Clone)]
 pub struct Setup {
     pub vehicle: String,
+    /// The graph's iceoryx2 prefix.
     pub prefix: String,
     pub config: skyloop_types::Config,
-    /// Where the node leaves its report.
-    pub run_dir: std::path::PathBuf,
+    /// Where the bridge leaves its report (the run folder); none: not written.
+    pub report_dir: Option<std::path::PathBuf>,
+}
+
+impl Setup {
+    /// Writes `value` as `file` (JSON) into the report folder, if there is one.
+    fn write_report(&self, file: &str, value: &impl serde::Serialize) -> anyhow::Result<()> {
+        use anyhow::Context as _;
+        let Some(dir) = &self.report_dir else {
+            return Ok(());
+        };
+        let path = dir.join(file);
+        std::fs::write(&path, serde_json::to_string_pretty(value)?)
+            .with_context(|| format!("writing {}", path.display()))
+    }
 }
 
 /// Longest a node beside the graph sleeps without a new state, so that its stations (queries,

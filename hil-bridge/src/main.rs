@@ -4,7 +4,7 @@
 #![forbid(unsafe_code)]
 
 use clap::{Args, Parser, Subcommand};
-use skyloop_hil_bridge::{gateway, vehicle};
+use skyloop_hil_bridge::{Setup, gateway, vehicle};
 use skyloop_types::Config;
 
 #[derive(Parser)]
@@ -67,16 +67,17 @@ enum Cmd {
 fn run(cmd: Cmd) -> anyhow::Result<()> {
     skyloop_runtime::install_shutdown_handler()?;
     match cmd {
-        Cmd::Gateway(j) => gateway::run(&gateway::Setup {
+        Cmd::Gateway(j) => gateway::run(&Setup {
             config: j.config()?,
             vehicle: j.vehicle,
             prefix: j.prefix,
+            report_dir: None,
         }),
-        Cmd::Vehicle { join: j, out } => vehicle::run(&vehicle::Setup {
+        Cmd::Vehicle { join: j, out } => vehicle::run(&Setup {
             config: j.config()?,
             vehicle: j.vehicle,
             prefix: j.prefix,
-            out_dir: out,
+            report_dir: out,
         }),
     }
 }

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use serde_reflection::{ContainerFormat, Format, Named, Registry, Tracer, TracerConfig};
-use skyloop_hil_bridge::gateway::command::{Arm, Envelope, Mode, Setpoint};
+use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::vehicle::link::samples::{
     LINK_VERSION, LinkActuator, LinkSetpoint, LinkState,

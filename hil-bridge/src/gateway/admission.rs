@@ -15,8 +15,8 @@ use skyloop_types::CommandLimits;
 use zenoh::Wait;
 use zenoh::query::{Query, Queryable};
 
-use crate::gateway::command::{COMMANDS, Command, Rejection};
-use crate::gateway::rate::TokenBucket;
+use crate::command::{COMMANDS, Command, Rejection};
+use crate::rate::TokenBucket;
 use crate::wire;
 
 /// Beyond this many stations remembered, those whose buckets have refilled are forgotten (a

@@ -12,10 +12,8 @@
 //! commanded loses its liveliness token, the configured `commands.on_station_loss` applies.
 
 pub mod admission;
-pub mod command;
 pub mod diagnose;
 pub mod health;
-pub mod rate;
 pub mod station;
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -28,8 +26,8 @@ use skyloop_runtime::{
 };
 use skyloop_types::topics::*;
 use skyloop_types::{
-    ActuatorCommand, AttitudeSetpoint, Config, ControllerStatus, GuidanceCommand, Header,
-    Heartbeat, Reference, StationLoss, VehicleState, Wind, command_kind, flags, source,
+    ActuatorCommand, AttitudeSetpoint, ControllerStatus, GuidanceCommand, Header, Heartbeat,
+    Reference, StationLoss, VehicleState, Wind, command_kind, flags, source,
 };
 use zenoh::Wait;
 use zenoh::handlers::FifoChannelHandler;
@@ -37,12 +35,12 @@ use zenoh::pubsub::Publisher as ZPublisher;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::{Sample, SampleKind};
 
+use crate::command::{Checker, Command, Context, Rejection};
 use crate::gateway::admission::{Door, Pending};
-use crate::gateway::command::{Checker, Command, Context, Rejection};
 use crate::gateway::health::{Health, LinkHealth, NodeHealth};
-use crate::gateway::rate::RateLimiter;
+use crate::rate::RateLimiter;
 use crate::unix_ns;
-use crate::{wire, zenoh_config};
+use crate::{Setup, wire, zenoh_config};
 
 /// The reply to an accepted command.
 pub const ACCEPTED: &str = "accepted";
@@ -65,15 +63,6 @@ fn answer(query: &zenoh::query::Query, command: &str, outcome: &Result<(), Rejec
 /// taken from shared memory together (after a stall of the gateway) still pass when their rate allows.
 fn pub_time<T: Message>(sample: &T) -> f64 {
     sample.header().t_pub_ns as f64 * 1e-9
-}
-
-/// What the gateway needs to join a graph.
-#[derive(Debug, Clone)]
-pub struct Setup {
-    pub vehicle: String,
-    /// The graph's iceoryx2 prefix.
-    pub prefix: String,
-    pub config: Config,
 }
 
 /// One telemetry topic's Zenoh side.

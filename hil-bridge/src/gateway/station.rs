@@ -9,7 +9,7 @@ use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::sample::Sample;
 
-use crate::gateway::command::Envelope;
+use crate::command::Envelope;
 use crate::gateway::{ACCEPTED, RATE_LIMIT};
 use crate::{wire, zenoh_config};
 

@@ -1,13 +1,13 @@
 //! What a ground station asks of the endpoint, decoded. Pure: a MAVLink message in, and out
 //! either a skyloop command (the very [`Command`] a Zenoh station sends, for the same
-//! [`Checker`](crate::gateway::command::Checker)) or a request the endpoint answers itself.
+//! [`Checker`](crate::command::Checker)) or a request the endpoint answers itself.
 
 use mavlink::dialects::common::*;
 use skyloop_types::{Home, Reference};
 
 use super::profile::{self, Flight};
 use super::{frames, telemetry};
-use crate::gateway::command::{Arm, Command, Envelope, Mode, Setpoint};
+use crate::command::{Arm, Command, Envelope, Mode, Setpoint};
 
 /// What one inbound message asks for.
 #[derive(Debug, Clone, PartialEq)]

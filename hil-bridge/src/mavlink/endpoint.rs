@@ -34,8 +34,8 @@ use super::params::{self, Params, SetOutcome};
 use super::profile::Flight;
 use super::telemetry::{self, Vehicle};
 use super::udp::UdpLink;
-use crate::gateway::command::{Arm, Checker, Context, Mode, Rejection, Setpoint};
-use crate::gateway::rate::RateLimiter;
+use crate::command::{Arm, Checker, Context, Mode, Rejection, Setpoint};
+use crate::rate::RateLimiter;
 use crate::unix_ns;
 
 /// A station is alive while its heartbeats come at least this often (MAVLink's convention: a
@@ -50,7 +50,7 @@ const REFUSAL_TEXT_HZ: f64 = 2.0;
 pub const LINK_FILE: &str = "mavlink-link.json";
 
 /// What the endpoint needs to join a graph; [`LINK_FILE`] goes to its run folder.
-pub use crate::Setup;
+use crate::Setup;
 
 /// The link's counters, written to [`LINK_FILE`] when the endpoint stops.
 #[derive(Debug, Default, Serialize)]
@@ -192,9 +192,7 @@ pub fn run(setup: &Setup) -> anyhow::Result<()> {
         heartbeat.tick(NodeStatus::Running, tick)?;
         Ok(())
     })?;
-    let path = setup.run_dir.join(LINK_FILE);
-    std::fs::write(&path, serde_json::to_string_pretty(&ep.counts)?)
-        .with_context(|| format!("writing {}", path.display()))
+    setup.write_report(LINK_FILE, &ep.counts)
 }
 
 /// One rate limiter per telemetry group.

@@ -18,19 +18,17 @@ pub mod link;
 pub mod offboard;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
 use skyloop_runtime::{
     HeartbeatPublisher, NodeOptions, NodeStatus, Runtime, SubscriberOptions, WaitOutcome, Waiter,
     monotonic_ns, shutdown_requested,
 };
 use skyloop_types::topics::{LINK_STATUS, STATE};
-use skyloop_types::{Config, Cut, Header, LinkProtocol, LinkStatus, flags, link_state, source};
+use skyloop_types::{Cut, Header, LinkProtocol, LinkStatus, flags, link_state, source};
 use zenoh::Wait;
 
 use link::sequence::{Arrival, SequenceCounts, SequenceTracker};
@@ -38,22 +36,14 @@ use link::stats::{LinkTiming, TimingSummary, link_clock_us};
 use link::watch::{LinkWatch, Transition, state_name};
 use link::{LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState};
 
+use crate::Setup;
+
 /// The link status goes into shared memory this often (and at every change of state).
 const STATUS_PERIOD_S: f64 = 1.0;
 /// Longest the downlink blocks on Zenoh before it looks for a shutdown.
 const DOWNLINK_POLL: Duration = Duration::from_millis(50);
 /// The bridge's report at the end of the run, in its output folder.
 pub const REPORT_FILE: &str = "link.json";
-
-/// What the bridge needs to join a graph.
-#[derive(Debug, Clone)]
-pub struct Setup {
-    pub vehicle: String,
-    pub prefix: String,
-    pub config: Config,
-    /// Where [`REPORT_FILE`] goes (none: not written).
-    pub out_dir: Option<PathBuf>,
-}
 
 /// A restart of the vehicle's software, seen as a new boot id.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -242,11 +232,7 @@ fn run_over<C: LinkCommand, T: Transport<C>>(setup: &Setup, link: T) -> anyhow::
         latency_p99_us = report.timing.one_way.p99_us,
         "vehicle link closed"
     );
-    if let Some(dir) = &setup.out_dir {
-        let path = dir.join(REPORT_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {}", path.display()))?;
-    }
+    setup.write_report(REPORT_FILE, &report)?;
     link.close()?;
     outcome
 }

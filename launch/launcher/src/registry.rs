@@ -20,13 +20,13 @@ pub struct NodeRun<'a> {
 }
 
 impl NodeRun<'_> {
-    /// What a node beside the graph (the MAVLink endpoint, Foxglove) needs to join it.
-    fn beside(&self) -> skyloop_hil_bridge::Setup {
+    /// What a bridge needs to join the graph, its report going into the run folder.
+    fn bridge(&self) -> skyloop_hil_bridge::Setup {
         skyloop_hil_bridge::Setup {
             vehicle: self.launch.vehicle.clone(),
             prefix: self.launch.prefix.clone(),
             config: self.launch.config.clone(),
-            run_dir: self.run_dir.to_path_buf(),
+            report_dir: Some(self.run_dir.to_path_buf()),
         }
     }
 }
@@ -71,35 +71,22 @@ pub static BUILT_IN: [BuiltIn; 11] = [
     },
     BuiltIn {
         kind: &bridges::GATEWAY,
-        run: |r| {
-            skyloop_hil_bridge::gateway::run(&skyloop_hil_bridge::gateway::Setup {
-                vehicle: r.launch.vehicle.clone(),
-                prefix: r.launch.prefix.clone(),
-                config: r.launch.config.clone(),
-            })
-        },
+        run: |r| skyloop_hil_bridge::gateway::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
         kind: &bridges::MAVLINK,
-        run: |r| skyloop_hil_bridge::mavlink::endpoint::run(&r.beside()),
+        run: |r| skyloop_hil_bridge::mavlink::endpoint::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
         kind: &bridges::FOXGLOVE,
-        run: |r| skyloop_hil_bridge::foxglove::run(&r.beside()),
+        run: |r| skyloop_hil_bridge::foxglove::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
         kind: &bridges::HIL_BRIDGE,
-        run: |r| {
-            skyloop_hil_bridge::vehicle::run(&skyloop_hil_bridge::vehicle::Setup {
-                vehicle: r.launch.vehicle.clone(),
-                prefix: r.launch.prefix.clone(),
-                config: r.launch.config.clone(),
-                out_dir: Some(r.run_dir.to_path_buf()),
-            })
-        },
+        run: |r| skyloop_hil_bridge::vehicle::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
