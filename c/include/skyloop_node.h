@@ -312,8 +312,6 @@ typedef struct SkyloopHeartbeat {
 
 
 
-
-
 /*
  The last error of this thread, as text (never NULL; empty if none).
  */
