@@ -63,7 +63,7 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
         "--out",
         dir.to_str().unwrap(),
     ];
-    let child = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+    let child = Command::new(skyloop_tests::skyloop_bin())
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -159,7 +159,7 @@ fn bench_accounts_for_every_sample_and_leaves_nothing_behind() {
 
 #[test]
 fn bad_bench_options_name_the_option_and_its_limit() {
-    let out = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+    let out = Command::new(skyloop_tests::skyloop_bin())
         .args(["bench", "--runs", "0", "--out", "/nonexistent/never"])
         .output()
         .unwrap();
@@ -193,7 +193,7 @@ fn the_lockstep_tick_reports_its_notifications_and_wake_ups() {
         "--json",
         "--out",
     ];
-    let out = Command::new(env!("CARGO_BIN_EXE_skyloop"))
+    let out = Command::new(skyloop_tests::skyloop_bin())
         .args(args)
         .arg(&dir)
         .output()

@@ -5,7 +5,7 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn skyloop(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_skyloop"))
+    Command::new(skyloop_tests::skyloop_bin())
         .args(args)
         .output()
         .expect("skyloop runs")

@@ -1,7 +1,7 @@
 //! The fault campaign (issue 7): the real graph in real time, one injected fault per test.
 //! Each test states the behaviour it expects and its bounds, asserts both, prints one line
 //! `FAULT <name> detect_ms=… recover_ms=… lost=… excursion_m=…` (the README's reliability
-//! table is made of them: `cargo test --release -p skyloop --test faults -- --nocapture`), and
+//! table is made of them: `cargo test --release -p skyloop-tests --test faults -- --nocapture`), and
 //! checks that no process and no shared-memory file is left behind.
 //!
 //! Bounds come from the configured timeouts, with margins for a loaded 2-core host; the
@@ -18,8 +18,7 @@ use rustix::process::{Pid, Resource, Rlimit, prlimit};
 use skyloop_logger::{RunLog, read_log};
 use skyloop_types::{Header, VehicleState, flags, topics};
 
-mod common;
-use common::*;
+use skyloop_tests::*;
 
 /// The nodes of every graph here.
 const NODES: [&str; 6] = ["plant", "wind", "mission", "position", "attitude", "logger"];

@@ -4,16 +4,13 @@
 //! tests/python/mcap_check.py) and the ROS 2 readers (rosbags and `mcap-ros2-support`,
 //! tests/python/ros2_check.py) on the log. What they decode is judged against the run's log.
 
-mod common;
-
-use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::*;
 use serde_json::Value;
 use skyloop_bench::net::{self, Protocol};
 use skyloop_hil_bridge::foxglove::{SERVER_FILE, Served};
 use skyloop_runtime::Message;
+use skyloop_tests::*;
 use skyloop_types::Config;
 
 fn python_json(python: &str, script: &str, args: &[&str]) -> Value {
@@ -276,10 +273,9 @@ fn the_paper_s_flight_logs_under_sixty_megabytes() {
 #[test]
 fn the_layout_plots_fields_the_channels_have() {
     use skyloop_types::*;
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/foxglove/skyloop-layout.json"),
-    )
-    .unwrap();
+    let text =
+        std::fs::read_to_string(skyloop_tests::root().join("docs/foxglove/skyloop-layout.json"))
+            .unwrap();
     let layout: Value = serde_json::from_str(&text).unwrap();
     let sample = |topic: &str| -> Value {
         match topic {

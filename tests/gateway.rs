@@ -2,12 +2,9 @@
 //! node, and a Zenoh client on 127.0.0.1. What the client receives is compared with the run's
 //! MCAP log, which holds every shared-memory sample (and every command that reached shared memory).
 
-mod common;
-
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::*;
 use skyloop_bench::gateway::until_connected;
 use skyloop_bench::net::{self, Protocol};
 use skyloop_bench::pki::Pki;
@@ -15,6 +12,7 @@ use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
 use skyloop_hil_bridge::gateway::health::Health;
 use skyloop_hil_bridge::gateway::station::{self, Reply, Station};
 use skyloop_hil_bridge::wire;
+use skyloop_tests::*;
 use skyloop_types::{Reference, VehicleState, command_kind, flags};
 use zenoh::Wait;
 
@@ -407,7 +405,7 @@ fn pki(name: &str) -> Pki {
 
 /// launch/remote.toml as it is, but for the test's certificates, endpoint and length.
 fn remote_toml(pki: &Pki, endpoint: &str, duration_s: f64) -> String {
-    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
+    std::fs::read_to_string(skyloop_tests::root().join("launch/remote.toml"))
         .unwrap()
         .replace(&format!("{DEFAULT_SCHEME}/0.0.0.0:7448"), endpoint)
         .replace("certs/ca.pem", &pki.path("ca.pem"))
@@ -493,8 +491,7 @@ fn remote_access_over(scheme: &str, vehicle: &str) {
 /// certificate of another CA, nothing listening) exits 4 and says which.
 #[test]
 fn the_readme_certificate_recipe_serves_stations_on_this_host() {
-    let readme =
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+    let readme = std::fs::read_to_string(skyloop_tests::root().join("README.md")).unwrap();
     let after = readme
         .split("<!-- certificate recipe -->")
         .nth(1)
@@ -563,7 +560,7 @@ fn the_readme_certificate_recipe_serves_stations_on_this_host() {
         assert!(out.contains("server.pem: OK"), "{name}: {out}");
     }
     // remote.toml as it is, but for its port and length; its relative paths resolve in `here`.
-    let remote = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/remote.toml"))
+    let remote = std::fs::read_to_string(skyloop_tests::root().join("launch/remote.toml"))
         .unwrap()
         .replace(
             &format!("{DEFAULT_SCHEME}/0.0.0.0:7448"),

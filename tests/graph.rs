@@ -5,8 +5,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-mod common;
-use common::*;
+use skyloop_tests::*;
 
 /// The wind is on from 15 s, so 20 s covers the model error and the turbulence.
 #[test]
@@ -446,7 +445,7 @@ fn run_with_node(
 }
 
 fn skyloop_default_launch() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("sim.toml")).unwrap()
+    std::fs::read_to_string(skyloop_tests::root().join("launch/sim.toml")).unwrap()
 }
 
 /// A crash of the logger loses at most its open chunk: the log stays readable and
@@ -587,7 +586,7 @@ fn a_python_node_declared_as_a_reader_receives_every_state_bit_for_bit() {
     };
     let dir = run_dir("python");
     std::fs::create_dir_all(&dir).unwrap();
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/python/read_state.py");
+    let script = skyloop_tests::root().join("examples/python/read_state.py");
     let node = format!(
         "id = \"read-state\"\nexec = {python:?}\nargs = [{:?}]\ninputs = [\"state\"]\n",
         script.to_str().unwrap()

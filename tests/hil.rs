@@ -3,18 +3,16 @@
 //! paced, fault-injecting relay (all opened by the launcher). Real time, real processes, real
 //! Zenoh serial transport; the relay's faults come from the run's seed.
 
-mod common;
-
 use std::path::Path;
 use std::time::Duration;
 
-use common::*;
 use serde_json::Value;
 use skyloop_hil_bridge::vehicle::link::LinkState;
 use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 use skyloop_launcher::supervisor::{LINE_FILE, LineReport};
 use skyloop_testbed::autopilot::{AutopilotEvent, EVENTS_FILE};
 use skyloop_testbed::{VehicleReport, sent_file};
+use skyloop_tests::*;
 use skyloop_types::link_state::{FAILSAFE, HOLDING, UP};
 use skyloop_types::{HilParams, VehicleState, flags};
 

@@ -3,13 +3,11 @@
 //! 127.0.0.1, scripted by tests/python/mavlink_gcs.py. What it saw is judged against the run's
 //! MCAP log, which holds every state and every command that reached shared memory.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 
-use common::*;
 use serde_json::Value;
 use skyloop_hil_bridge::mavlink::profile;
+use skyloop_tests::*;
 use skyloop_types::{Autopilot, command_kind};
 
 /// A UDP port nobody uses now (the kernel's pick), where the station listens.

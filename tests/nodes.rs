@@ -3,25 +3,15 @@
 //! log. Each law here is the arithmetic of a built-in one, so that the flight can be held to the
 //! built-in's (docs/nodes.md).
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use common::*;
 use serde_json::Value;
-
-/// The repository's root: launch files name their scripts from there.
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+use skyloop_tests::*;
 
 /// Where the workspace's binaries and libraries are (the `skyloop` binary's folder).
 fn artifacts() -> PathBuf {
-    Path::new(env!("CARGO_BIN_EXE_skyloop"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
+    skyloop_bin().parent().unwrap().to_path_buf()
 }
 
 /// A Python that has the `skyloop` package (`pip install ./python`), and the PATH that puts it

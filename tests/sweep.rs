@@ -5,15 +5,13 @@
 //! local array runner instead (saying so), unless `SKYLOOP_REQUIRE_SLURM` is set, as `.ci/run`
 //! sets it. Retries are no-ops, a changed plan is caught, bad input is refused by name.
 
-mod common;
-
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::skyloop;
 use serde_json::Value;
+use skyloop_tests::skyloop;
 
 /// 2 laws × 2 mass errors × 2 seeds on a grid, and 3 draws of the turbulence for a third law;
 /// 40 s, so that the wind (on at 15 s) and the mass error (from 15 s) both act. Two tasks per
@@ -368,7 +366,7 @@ fn a_slurm_array_collects_the_same_summary_as_the_local_runner_bit_for_bit() {
             t["controller"] == "rabc" && t["point"]["mass_factor"] == 1.2 && t["point"]["seed"] == 2
         })
         .expect("the task rabc, mass 1.2, seed 2");
-    let sim = common::sim(&[
+    let sim = skyloop_tests::sim(&[
         "--controller",
         "rabc",
         "--duration",

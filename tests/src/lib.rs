@@ -1,7 +1,8 @@
-//! What the integration tests that run the real `skyloop` binary share: starting runs, finding
-//! their processes, and checking that a run leaves nothing behind. Each test uses its own
-//! vehicle name, hence its own iceoryx2 prefix (`sl-<vehicle>-…`).
-#![allow(dead_code)] // each test file uses its own subset
+//! The workspace's integration tests (this package's `[[test]]`s, one file each) start the real
+//! `skyloop` binary, as users run it; this library is what they share: finding the binary and
+//! the repository, starting runs, finding their processes, and checking that a run leaves
+//! nothing behind. Each test uses its own vehicle name, hence its own iceoryx2 prefix
+//! (`sl-<vehicle>-…`).
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -14,8 +15,55 @@ use nix::sys::signal::kill;
 use nix::unistd::Pid;
 use serde_json::Value;
 
+/// The repository's root.
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The `skyloop` binary of this build (the profile the tests were built with), brought up to date
+/// once per test binary: `cargo build` of the skyloop package, which is a no-op after the
+/// README's `cargo test --workspace --release` and builds it when one test file runs alone
+/// (`cargo test --release -p skyloop-tests --test hil`).
+pub fn skyloop_bin() -> PathBuf {
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let exe = std::env::current_exe().expect("the test binary's path");
+            let dir = exe
+                .parent()
+                .and_then(Path::parent)
+                .expect("target/<profile>/deps");
+            let profile = match dir.file_name().and_then(|n| n.to_str()) {
+                Some("debug") => "dev",
+                Some(p) => p,
+                None => "release",
+            };
+            let out = Command::new(env!("CARGO"))
+                .args([
+                    "build",
+                    "--quiet",
+                    "--profile",
+                    profile,
+                    "-p",
+                    "skyloop",
+                    "--bin",
+                    "skyloop",
+                ])
+                .current_dir(root())
+                .output()
+                .expect("cargo runs");
+            assert!(
+                out.status.success(),
+                "building skyloop: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            dir.join("skyloop")
+        })
+        .clone()
+}
+
 pub fn skyloop() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_skyloop"))
+    Command::new(skyloop_bin())
 }
 
 pub fn run_dir(name: &str) -> PathBuf {
@@ -357,9 +405,7 @@ pub fn python_with(module: &str, pip: &str) -> Option<String> {
 
 /// Runs `tests/python/<script>` with `args` under `python`.
 pub fn python_script(python: &str, script: &str, args: &[&str]) -> Output {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/python")
-        .join(script);
+    let path = root().join("tests/python").join(script);
     Command::new(python).arg(&path).args(args).output().unwrap()
 }
 
