@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 use skyloop_bench::net::{self, Protocol};
-use skyloop_hil_bridge::foxglove::{SERVER_FILE, Served};
+use skyloop_foxglove_bridge::{SERVER_FILE, Served};
 use skyloop_runtime::Message;
 use skyloop_tests::*;
 use skyloop_types::Config;

@@ -8,12 +8,13 @@ use std::time::{Duration, Instant};
 use skyloop_bench::gateway::until_connected;
 use skyloop_bench::net::{self, Protocol};
 use skyloop_bench::pki::Pki;
-use skyloop_hil_bridge::command::{Arm, Envelope, Mode, Setpoint};
-use skyloop_hil_bridge::gateway::health::Health;
-use skyloop_hil_bridge::gateway::station::{self, Reply, Station};
-use skyloop_hil_bridge::wire;
+use skyloop_bridge::command::{Arm, Envelope, Mode, Setpoint};
+use skyloop_bridge::wire;
 use skyloop_tests::*;
 use skyloop_types::{Reference, VehicleState, command_kind, flags};
+use skyloop_zenoh_bridge::gateway::health::Health;
+use skyloop_zenoh_bridge::gateway::station::{self, Reply, Station};
+use skyloop_zenoh_bridge::keys;
 use zenoh::Wait;
 
 /// A port nobody holds now for the transport of `scheme` (UDP for QUIC), for one test's gateway.
@@ -143,7 +144,7 @@ fn telemetry_arrives_at_the_configured_rates_and_matches_shared_memory() {
     // plant's own publication times in the window gives the count to expect; the slack is the
     // hop's jitter moving a sample across a slot boundary.
     let secs = window.as_secs_f64();
-    let mut limiter = skyloop_hil_bridge::rate::RateLimiter::new(100.0);
+    let mut limiter = skyloop_bridge::rate::RateLimiter::new(100.0);
     let published = log
         .states
         .iter()
@@ -704,7 +705,7 @@ fn state_arrivals(station: &Station, vehicle: &str) -> (zenoh::pubsub::Subscribe
     let sink = seen.clone();
     let sub = station
         .session()
-        .declare_subscriber(wire::telemetry_key(vehicle, "state"))
+        .declare_subscriber(keys::telemetry_key(vehicle, "state"))
         .callback(move |_| sink.lock().unwrap().push(Instant::now()))
         .wait()
         .unwrap();

@@ -7,14 +7,14 @@ use std::path::Path;
 use std::time::Duration;
 
 use serde_json::Value;
-use skyloop_hil_bridge::vehicle::link::LinkState;
-use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
 use skyloop_launcher::supervisor::{LINE_FILE, LineReport};
 use skyloop_testbed::autopilot::{AutopilotEvent, EVENTS_FILE};
 use skyloop_testbed::{VehicleReport, sent_file};
 use skyloop_tests::*;
 use skyloop_types::link_state::{FAILSAFE, HOLDING, UP};
 use skyloop_types::{HilParams, VehicleState, flags};
+use skyloop_vehicle_link::LinkState;
+use skyloop_vehicle_link::{LinkReport, REPORT_FILE};
 
 /// One real-time HIL flight at a time: each paces a serial line at its baud rate on a relay
 /// thread, and two at once on a two-core machine starve each other's line (a 3-Mbaud flight
@@ -171,7 +171,7 @@ fn paper_scenario_over_mavlink_to_an_emulated_px4_tracks_like_the_simulation() {
     // The configuration the run resolved and flew.
     let config = skyloop_types::Config::load(&dir.join("config.toml")).unwrap();
     let hil = &config.hil;
-    let budget = skyloop_hil_bridge::vehicle::capacity::budget(hil);
+    let budget = skyloop_launcher::link::budget(hil);
     let duration = config.scenario.duration_s;
     let (down, up) = (
         line.stats.to_bridge.bytes_out as f64 / duration,

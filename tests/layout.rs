@@ -17,6 +17,8 @@ struct Package {
     name: String,
     src: PathBuf,
     deps: BTreeSet<String>,
+    /// The registry crates it depends on for building.
+    external: BTreeSet<String>,
 }
 
 fn packages() -> Vec<Package> {
@@ -63,17 +65,18 @@ fn packages() -> Vec<Package> {
                 .parent()
                 .unwrap()
                 .to_path_buf();
-            let deps = p["dependencies"]
+            let (deps, external) = p["dependencies"]
                 .as_array()
                 .unwrap()
                 .iter()
-                .filter(|d| d["kind"].is_null() && members.contains(d["name"].as_str().unwrap()))
+                .filter(|d| d["kind"].is_null())
                 .map(|d| d["name"].as_str().unwrap().to_string())
-                .collect();
+                .partition(|d| members.contains(d.as_str()));
             Package {
                 name: p["name"].as_str().unwrap().to_string(),
                 src,
                 deps,
+                external,
             }
         })
         .collect()
@@ -118,6 +121,59 @@ fn the_crate_picture_in_the_architecture_doc_is_the_workspace() {
             doc == fresh,
             "docs/architecture.md's crate picture differs from the workspace: SKYLOOP_BLESS=1 cargo test --release -p skyloop-tests --test layout"
         );
+    }
+}
+
+/// A package's workspace dependencies, direct or through others, itself included.
+fn closure<'a>(packages: &'a [Package], name: &str) -> Vec<&'a Package> {
+    let mut seen = BTreeSet::new();
+    let mut stack = vec![name.to_string()];
+    while let Some(n) = stack.pop() {
+        if seen.insert(n.clone()) {
+            let p = packages.iter().find(|p| p.name == n).unwrap();
+            stack.extend(p.deps.iter().cloned());
+        }
+    }
+    packages.iter().filter(|p| seen.contains(&p.name)).collect()
+}
+
+/// Bridges by role: a bridge's crate speaks one protocol (none links both zenoh and mavlink,
+/// through its own dependencies or a sibling's), and the vehicle link that flies a real vehicle
+/// links no protocol of its own and none of the test equipment.
+#[test]
+fn each_bridge_speaks_one_protocol_and_the_vehicle_link_no_test_equipment() {
+    let packages = packages();
+    let bridges: Vec<&Package> = packages
+        .iter()
+        .filter(|p| p.src.starts_with(root().canonicalize().unwrap().join("hil-bridge")))
+        .collect();
+    assert!(bridges.len() >= 5, "the bridge crates under hil-bridge/");
+    for bridge in bridges {
+        let links = |krate: &str| {
+            closure(&packages, &bridge.name)
+                .iter()
+                .any(|p| p.external.contains(krate) || p.name == krate)
+        };
+        assert!(
+            !(links("zenoh") && links("mavlink")),
+            "{} links both zenoh and mavlink",
+            bridge.name
+        );
+        assert!(
+            !links("skyloop-testbed"),
+            "{} links the testbed",
+            bridge.name
+        );
+    }
+    let vehicle = closure(&packages, "skyloop-vehicle-link");
+    for p in vehicle {
+        for krate in ["zenoh", "mavlink", "foxglove", "rapier3d-f64"] {
+            assert!(
+                !p.external.contains(krate),
+                "the vehicle link reaches {krate} through {}",
+                p.name
+            );
+        }
     }
 }
 

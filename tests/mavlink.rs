@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use serde_json::Value;
-use skyloop_hil_bridge::mavlink::profile;
+use skyloop_mavlink_bridge::profile;
 use skyloop_tests::*;
 use skyloop_types::{Autopilot, command_kind};
 
@@ -30,7 +30,7 @@ fn script_beside(python: &str, flight: Flight, script: &str, args: &[String]) ->
 
 /// The endpoint's counters at the end of a run (`mavlink-link.json`).
 fn link_counts(dir: &Path) -> Value {
-    let path = dir.join(skyloop_hil_bridge::mavlink::endpoint::LINK_FILE);
+    let path = dir.join(skyloop_mavlink_bridge::endpoint::LINK_FILE);
     serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
 }
 
@@ -81,8 +81,7 @@ fn a_pymavlink_ground_station_sees_the_vehicle_and_only_checked_commands_fly() {
     assert_eq!(seen["version_ack"], ACCEPTED, "{seen}");
     assert!(seen["version"].as_u64().unwrap() >= 1, "AUTOPILOT_VERSION");
     let params = seen["params"].as_object().unwrap();
-    let listed =
-        skyloop_hil_bridge::mavlink::params::Params::new(&skyloop_types::Config::default());
+    let listed = skyloop_mavlink_bridge::params::Params::new(&skyloop_types::Config::default());
     assert_eq!(params.len(), listed.len(), "{params:?}");
     assert_eq!(params["MAV_SYS_ID"][0], 1);
     assert_eq!(params["MIS_TAKEOFF_ALT"][0], 2.5);
@@ -345,7 +344,7 @@ fn companion_against(python: &str, vehicle: &str, autopilot: Autopilot) {
     let at = |v: &Value| v["at"].as_f64().unwrap();
     assert_eq!(commands.len(), 2, "{commands:?}");
     assert_eq!(commands[0]["command"], 176, "MAV_CMD_DO_SET_MODE first");
-    let mode = skyloop_hil_bridge::vehicle::offboard::offboard_request(autopilot).0;
+    let mode = skyloop_mavlink_bridge::vehicle::offboard::offboard_request(autopilot).0;
     assert_eq!(
         commands[0]["param2"],
         f64::from(mode),
@@ -443,7 +442,7 @@ fn companion_against(python: &str, vehicle: &str, autopilot: Autopilot) {
             want.thrust
         );
         let q = f(&sp["q"]);
-        let want_q = skyloop_hil_bridge::mavlink::frames::attitude(want.q_d);
+        let want_q = skyloop_mavlink_bridge::frames::attitude(want.q_d);
         let angle = skyloop_types::convert::quat([q[0], q[1], q[2], q[3]])
             .angle_to(&skyloop_types::convert::quat(want_q));
         assert!(angle < 1e-5, "tick {tick}: attitude off by {angle} rad");
@@ -496,7 +495,7 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
     let cfg = skyloop_types::Config::default();
     // Level at the vehicle's first heading (ENU yaw to NED yaw), thrust = weight on the curve.
     let yaw_ned =
-        skyloop_hil_bridge::mavlink::frames::yaw(cfg.scenario.initial_euler_deg[2].to_radians());
+        skyloop_mavlink_bridge::frames::yaw(cfg.scenario.initial_euler_deg[2].to_radians());
     let hover = cfg.vehicle.mass_kg * 9.81 / (4.0 * cfg.vehicle.rotors.thrust_max_n);
     // The emulator alone, as on a vehicle's own host: no logger, no summary, a clean exit.
     let (seen, landed) = script_beside(
@@ -536,7 +535,7 @@ fn mavsdk_flies_the_emulated_px4_in_offboard() {
         .filter(|e| e.file_name().to_string_lossy().starts_with("vehicle-sent-"))
         .collect();
     assert_eq!(reports.len(), 1, "one boot");
-    let sent: Vec<skyloop_hil_bridge::vehicle::link::LinkState> =
+    let sent: Vec<skyloop_vehicle_link::LinkState> =
         postcard::from_bytes(&std::fs::read(reports[0].path()).unwrap()).unwrap();
     let positions = seen["positions"].as_array().unwrap();
     assert!(positions.len() >= 20, "{} positions", positions.len());

@@ -12,9 +12,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use skyloop_hil_bridge::gateway::station::Station;
-use skyloop_hil_bridge::wire;
+use skyloop_bridge::wire;
 use skyloop_types::VehicleState;
+use skyloop_zenoh_bridge::gateway::station::Station;
+use skyloop_zenoh_bridge::keys;
 use zenoh::Wait;
 
 use super::pki::{Pki, Scheme};
@@ -182,7 +183,7 @@ fn measure(
     let station = until_connected(endpoint, vehicle, "bench", extra)?;
     let latency: Arc<Mutex<Option<Latency>>> = Arc::default();
     let sink = latency.clone();
-    let key = wire::telemetry_key(vehicle, &skyloop_types::topics::STATE);
+    let key = keys::telemetry_key(vehicle, &skyloop_types::topics::STATE);
     let _sub = station
         .session()
         .declare_subscriber(key)

@@ -1,14 +1,14 @@
 //! The HIL link's hop: `launch/hil.toml` (the ground graph, the bridge, the emulated 921600-baud
 //! serial line and the vehicle emulator) as a child `skyloop run`, and the bridge's one-way
 //! latency (half the round trip of a state and its command, the vehicle's hold taken out;
-//! `skyloop_hil_bridge::vehicle::link::stats`) from its report. The hop has no shared clock to stamp,
+//! `skyloop_vehicle_link::stats`) from its report. The hop has no shared clock to stamp,
 //! as a real vehicle's would not: the round trip is the measurement.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
 
 use anyhow::Context;
-use skyloop_hil_bridge::vehicle::{LinkReport, REPORT_FILE};
+use skyloop_vehicle_link::{LinkReport, REPORT_FILE};
 
 use super::{Case, Group, Plan, VEHICLE};
 use skyloop_runtime::stats::Latency;

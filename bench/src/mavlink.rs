@@ -136,7 +136,7 @@ pub fn endpoint_case(plan: &Plan, under_load: bool) -> anyhow::Result<Case> {
 }
 
 fn endpoint(seconds: f64, dir: &std::path::Path) -> anyhow::Result<Latency> {
-    use skyloop_hil_bridge::mavlink::endpoint;
+    use skyloop_mavlink_bridge::endpoint;
     use skyloop_types::{VehicleState, flags, topics::STATE};
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let prefix = super::peer::Prefix::new("bench-mavlink");
@@ -146,7 +146,7 @@ fn endpoint(seconds: f64, dir: &std::path::Path) -> anyhow::Result<Latency> {
     let mut config = skyloop_types::Config::default();
     config.mavlink.connect = format!("udpout:127.0.0.1:{port}");
     config.mavlink.rates_hz.position = ENDPOINT_RATE_HZ;
-    let setup = skyloop_hil_bridge::Setup {
+    let setup = skyloop_bridge::Setup {
         vehicle: VEHICLE.into(),
         prefix: prefix.0.clone(),
         config,

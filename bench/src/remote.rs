@@ -9,12 +9,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use skyloop_hil_bridge::command::Mode;
-use skyloop_hil_bridge::gateway::health::Health;
-use skyloop_hil_bridge::gateway::station::{self, Reply};
-use skyloop_hil_bridge::wire;
+use skyloop_bridge::command::Mode;
 use skyloop_types::topics::HEALTH;
 use skyloop_types::{TelemetryRates, source};
+use skyloop_zenoh_bridge::gateway::health::Health;
+use skyloop_zenoh_bridge::gateway::station::{self, Reply};
+use skyloop_zenoh_bridge::keys;
 use zenoh::Wait;
 
 use super::gateway::{Graph, until_connected};
@@ -80,12 +80,12 @@ fn flood_run(graph: &Graph, pki: &Pki, vehicle: &str, gap: Duration) -> anyhow::
     let (a, p) = (arrivals.clone(), pids.clone());
     let session = viewer.session();
     let _states = session
-        .declare_subscriber(wire::telemetry_key(vehicle, "state"))
+        .declare_subscriber(keys::telemetry_key(vehicle, "state"))
         .callback(move |_| a.lock().expect("not poisoned").push(Instant::now()))
         .wait()
         .map_err(|e| anyhow::anyhow!("subscribing to the state: {e}"))?;
     let _health = session
-        .declare_subscriber(wire::telemetry_key(vehicle, HEALTH))
+        .declare_subscriber(keys::telemetry_key(vehicle, HEALTH))
         .callback(move |s| {
             let gateway = station::decode::<Health>(&s)
                 .ok()

@@ -100,7 +100,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.is::<skyloop_hil_bridge::gateway::station::NotConnected>() {
+            if e.is::<skyloop_zenoh_bridge::gateway::station::NotConnected>() {
                 ExitCode::from(NOT_CONNECTED)
             } else {
                 ExitCode::from(2)

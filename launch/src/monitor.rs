@@ -10,11 +10,11 @@ use ratatui::layout::{Constraint, Layout};
 use ratatui::style::{Color, Style, Stylize};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Paragraph, Row, Table};
-use skyloop_hil_bridge::gateway::health::Health;
-use skyloop_hil_bridge::gateway::station::{self, Station};
 use skyloop_types::convert::{euler_zyx, quat};
 use skyloop_types::topics::*;
 use skyloop_types::{ActuatorCommand, ControllerStatus, Reference, VehicleState, flags};
+use skyloop_zenoh_bridge::gateway::health::Health;
+use skyloop_zenoh_bridge::gateway::station::{self, Station};
 
 use crate::remote::Connection;
 

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
-use skyloop_hil_bridge::command::{Arm, Mode, Setpoint};
-use skyloop_hil_bridge::gateway::station::{Reply, Station};
+use skyloop_bridge::command::{Arm, Mode, Setpoint};
+use skyloop_zenoh_bridge::gateway::station::{Reply, Station};
 
 /// Where the gateway is and who we are: shared by `skyloop cmd` and `skyloop monitor`.
 #[derive(Args, Clone)]

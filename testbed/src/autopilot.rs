@@ -25,13 +25,13 @@ use skyloop_runtime::monotonic_ns;
 use skyloop_types::{HilMavlink, VehicleState, flags};
 
 use super::{Firmware, Flight, VehicleReport};
-use skyloop_hil_bridge::mavlink::telemetry::status_texts;
-use skyloop_hil_bridge::vehicle::link::LinkState;
-use skyloop_hil_bridge::vehicle::link::sequence::SequenceTracker;
-use skyloop_hil_bridge::vehicle::offboard::{
+use skyloop_mavlink_bridge::telemetry::status_texts;
+use skyloop_mavlink_bridge::vehicle::offboard::{
     Link, PX4_AUTO, PX4_AUTO_LAND, PX4_MANUAL, PX4_OFFBOARD, ThrustCurve, open_link, px4_mode,
     send, setpoint_of, state_messages,
 };
+use skyloop_vehicle_link::LinkState;
+use skyloop_vehicle_link::sequence::SequenceTracker;
 
 /// The autopilot's flight mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -269,7 +269,7 @@ pub struct Px4 {
     curve: ThrustCurve,
     dt_s: f64,
     boot: Instant,
-    setpoint: Option<(skyloop_hil_bridge::vehicle::link::LinkSetpoint, Instant)>,
+    setpoint: Option<(skyloop_vehicle_link::LinkSetpoint, Instant)>,
     tracker: SequenceTracker,
     next_heartbeat_s: f64,
     events: Vec<AutopilotEvent>,
@@ -294,7 +294,7 @@ impl Px4 {
             dt_s: cfg.scenario.dt_s,
             boot: Instant::now(),
             setpoint: None,
-            tracker: SequenceTracker::new(skyloop_hil_bridge::vehicle::link::state_stride(
+            tracker: SequenceTracker::new(skyloop_vehicle_link::state_stride(
                 &cfg.hil,
                 &cfg.scenario,
             )),
@@ -399,7 +399,7 @@ impl Firmware for Px4 {
         report.commands = self.tracker.counts;
         let now = self.now();
         if now >= self.next_heartbeat_s {
-            self.next_heartbeat_s = now + skyloop_hil_bridge::mavlink::HEARTBEAT_PERIOD_S;
+            self.next_heartbeat_s = now + skyloop_mavlink_bridge::HEARTBEAT_PERIOD_S;
             self.put(&self.rules.heartbeat())?;
         }
         let (fly, failsafe) = self.rules.fly(now);
@@ -440,7 +440,7 @@ pub const EVENTS_FILE: &str = "autopilot.json";
 #[cfg(test)]
 mod tests {
     use super::*;
-    use skyloop_hil_bridge::vehicle::offboard::{armed, px4_main_mode};
+    use skyloop_mavlink_bridge::vehicle::offboard::{armed, px4_main_mode};
 
     fn rules() -> Rules {
         Rules::new(&HilMavlink::default(), 0.1)

@@ -23,12 +23,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use serde::{Deserialize, Serialize};
-use skyloop_hil_bridge::vehicle::link::sequence::{Arrival, SequenceCounts, SequenceTracker};
-use skyloop_hil_bridge::vehicle::link::{
-    self, LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState,
-};
 use skyloop_runtime::{monotonic_ns, shutdown_requested};
 use skyloop_types::{ActuatorCommand, AttitudeSetpoint, Cut, LinkProtocol, VehicleState, flags};
+use skyloop_vehicle_link::sequence::{Arrival, SequenceCounts, SequenceTracker};
+use skyloop_vehicle_link::{
+    LinkActuator, LinkCommand, LinkSample, LinkSetpoint, LinkState, samples, state_stride,
+};
+use skyloop_zenoh_bridge::link;
 use zenoh::Wait;
 
 use skyloop_control::failsafe::failsafe_setpoint;
@@ -111,12 +112,13 @@ pub trait Firmware {
 
 /// A boot id that differs between starts: the process id and the wall clock's microseconds.
 fn boot_id() -> u32 {
-    let id = (skyloop_hil_bridge::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
+    let id = (skyloop_bridge::unix_ns() / 1000) as u32 ^ std::process::id().rotate_left(16);
     id.max(1)
 }
 
 /// Runs the emulated vehicle until the end of the scenario or shutdown. `resume`: the state a
-/// restarted emulator continues from (the physics went on while the software restarted).
+/// restarted emulator continues from (the physics went on while the software restarted). The
+/// link's configuration is the launcher's to check, as for the bridge on the other end.
 pub fn run(
     launch: &Launch,
     run_dir: &Path,
@@ -124,7 +126,6 @@ pub fn run(
     record: bool,
 ) -> anyhow::Result<()> {
     let cfg = &launch.config;
-    skyloop_hil_bridge::vehicle::capacity::check(&cfg.hil, &cfg.scenario)?;
     // SIGTERM ends the flight loop, so that the report is still written.
     skyloop_runtime::install_shutdown_handler()?;
     let boot = boot_id();
@@ -174,7 +175,7 @@ fn fly<F: Firmware>(
     let law = skyloop_control::laws::named(&launch.controller)?;
     let (_, mut attitude) = controller_nodes(cfg, law);
     let steps = cfg.scenario.steps();
-    let stride = link::state_stride(&cfg.hil, &cfg.scenario);
+    let stride = state_stride(&cfg.hil, &cfg.scenario);
     tracing::info!(boot, tick = first, connect = %cfg.hil.connect, cut = ?cfg.hil.cut, link = ?cfg.hil.link, "vehicle up{}", if resume.is_some() { ", resuming the flight" } else { "" });
     let mut report = VehicleReport {
         boot,
@@ -325,7 +326,7 @@ impl<C: OnBoard> OverZenoh<C> {
             .declare_subscriber(link::key(&launch.vehicle, C::KEY))
             .wait()
             .map_err(|e| anyhow::anyhow!("subscribing to the commands: {e}"))?;
-        let stride = link::state_stride(hil, &launch.config.scenario);
+        let stride = state_stride(hil, &launch.config.scenario);
         Ok(Self {
             session,
             states,
@@ -359,7 +360,7 @@ impl<C: OnBoard> Firmware for OverZenoh<C> {
                     }
                     _ => {}
                 },
-                Err(why) => link::samples::tally(&mut report.corrupt, "a command", &why),
+                Err(why) => samples::tally(&mut report.corrupt, "a command", &why),
             }
         }
         report.commands = self.tracker.counts;

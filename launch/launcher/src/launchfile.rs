@@ -313,7 +313,7 @@ impl LaunchFile for Launch {
         }
         graph::check(&self.nodes).map_err(|e| anyhow::anyhow!("the graph cannot fly: {e}"))?;
         if registry::uses_link(&self) {
-            skyloop_hil_bridge::vehicle::capacity::check(&self.config.hil, &self.config.scenario)
+            crate::link::check(&self.config.hil, &self.config.scenario)
                 .map_err(|e| anyhow::anyhow!("[config] {e}"))?;
         }
         Ok(self)

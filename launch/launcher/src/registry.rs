@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-use skyloop_hil_bridge::nodes as bridges;
 use skyloop_runtime::graph::Kind;
 use skyloop_runtime::launch::Launch;
 use skyloop_types::VehicleState;
@@ -21,8 +20,8 @@ pub struct NodeRun<'a> {
 
 impl NodeRun<'_> {
     /// What a bridge needs to join the graph, its report going into the run folder.
-    fn bridge(&self) -> skyloop_hil_bridge::Setup {
-        skyloop_hil_bridge::Setup {
+    fn bridge(&self) -> skyloop_bridge::Setup {
+        skyloop_bridge::Setup {
             vehicle: self.launch.vehicle.clone(),
             prefix: self.launch.prefix.clone(),
             config: self.launch.config.clone(),
@@ -70,35 +69,39 @@ pub static BUILT_IN: [BuiltIn; 11] = [
         resumes: false,
     },
     BuiltIn {
-        kind: &bridges::GATEWAY,
-        run: |r| skyloop_hil_bridge::gateway::run(&r.bridge()),
+        kind: &skyloop_zenoh_bridge::gateway::NODE,
+        run: |r| skyloop_zenoh_bridge::gateway::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
-        kind: &bridges::MAVLINK,
-        run: |r| skyloop_hil_bridge::mavlink::endpoint::run(&r.bridge()),
+        kind: &skyloop_mavlink_bridge::NODE,
+        run: |r| skyloop_mavlink_bridge::endpoint::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
-        kind: &bridges::FOXGLOVE,
-        run: |r| skyloop_hil_bridge::foxglove::run(&r.bridge()),
+        kind: &skyloop_foxglove_bridge::NODE,
+        run: |r| skyloop_foxglove_bridge::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
-        kind: &bridges::HIL_BRIDGE,
-        run: |r| skyloop_hil_bridge::vehicle::run(&r.bridge()),
+        kind: &skyloop_vehicle_link::NODE,
+        run: |r| crate::link::run(&r.bridge()),
         resumes: false,
     },
     BuiltIn {
         kind: &skyloop_testbed::VEHICLE_EMULATOR,
-        run: |r| skyloop_testbed::run(r.launch, r.run_dir, r.resume, r.record),
+        run: |r| {
+            let config = &r.launch.config;
+            crate::link::check(&config.hil, &config.scenario)?;
+            skyloop_testbed::run(r.launch, r.run_dir, r.resume, r.record)
+        },
         resumes: true,
     },
 ];
 
 /// Whether the graph has a vehicle link (the bridge, or the vehicle on its far end).
 pub fn uses_link(launch: &Launch) -> bool {
-    launch.has_kind(bridges::HIL_BRIDGE.name)
+    launch.has_kind(skyloop_vehicle_link::NODE.name)
         || launch.has_kind(skyloop_testbed::VEHICLE_EMULATOR.name)
 }
 
