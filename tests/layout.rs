@@ -145,7 +145,10 @@ fn each_bridge_speaks_one_protocol_and_the_vehicle_link_no_test_equipment() {
     let packages = packages();
     let bridges: Vec<&Package> = packages
         .iter()
-        .filter(|p| p.src.starts_with(root().canonicalize().unwrap().join("hil-bridge")))
+        .filter(|p| {
+            p.src
+                .starts_with(root().canonicalize().unwrap().join("hil-bridge"))
+        })
         .collect();
     assert!(bridges.len() >= 5, "the bridge crates under hil-bridge/");
     for bridge in bridges {
