@@ -75,11 +75,21 @@ mod tests {
         assert_eq!(Protocol::of_scheme("serial"), None);
     }
 
+    /// Another process on the machine may take a released port before it is bound again (the
+    /// window every picked port has), so a pick may be retried, but not every one may fail.
     #[test]
     fn a_free_udp_port_binds_for_udp() {
-        let [a, b] = free_ports::<2>(Protocol::Udp).unwrap();
-        assert_ne!(a, b);
-        UdpSocket::bind(("127.0.0.1", a)).unwrap();
-        TcpListener::bind(("127.0.0.1", free_port(Protocol::Tcp).unwrap())).unwrap();
+        let binds = |protocol| {
+            (0..5).any(|_| {
+                let [a, b] = free_ports::<2>(protocol).unwrap();
+                assert_ne!(a, b);
+                match protocol {
+                    Protocol::Udp => UdpSocket::bind(("127.0.0.1", a)).is_ok(),
+                    Protocol::Tcp => TcpListener::bind(("127.0.0.1", a)).is_ok(),
+                }
+            })
+        };
+        assert!(binds(Protocol::Udp));
+        assert!(binds(Protocol::Tcp));
     }
 }
