@@ -13,13 +13,15 @@
 //! the checker accepts reaches shared memory, as the same `command` sample a Zenoh station's
 //! command becomes. The shared-memory side never waits for the link.
 
+mod auto;
+mod link;
+mod out;
+
 use std::collections::{BTreeMap, VecDeque};
-use std::io::ErrorKind;
 
 use anyhow::Context as _;
+use mavlink::MavHeader;
 use mavlink::dialects::common::*;
-use mavlink::error::MessageReadError;
-use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig, SigningData};
 use serde::Serialize;
 use skyloop_runtime::{
     HeartbeatPublisher, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions,
@@ -29,12 +31,13 @@ use skyloop_types::topics::{COMMAND, REFERENCE, STATE};
 use skyloop_types::{GuidanceCommand, VehicleState, command_kind, flags, source};
 
 use crate::commands::{Body, Decoder, Group, Request};
-use crate::mission::{Mission, Reply, Step};
+use crate::mission::{Mission, Reply};
 use crate::params::{self, Params, SetOutcome};
 use crate::profile::Flight;
 use crate::telemetry::{self, Vehicle};
-use crate::udp::UdpLink;
-use skyloop_bridge::command::{Arm, Checker, Context, Mode, Rejection, Setpoint};
+use auto::Run;
+use link::{Link, Read};
+use skyloop_bridge::command::{Checker, Context, Mode, Rejection};
 use skyloop_bridge::rate::RateLimiter;
 use skyloop_bridge::unix_ns;
 
@@ -69,70 +72,6 @@ pub struct LinkCounts {
     pub unreadable: u64,
     /// The uploaded mission's items reached, in the order MISSION_ITEM_REACHED said them.
     pub mission_reached: Vec<u16>,
-}
-
-/// The endpoint's link: UDP framed here, every frame accounted for ([`UdpLink`]), or
-/// rust-mavlink's own connection for TCP and serial.
-enum Link {
-    Udp(UdpLink),
-    Other(mavlink::Connection<MavMessage>),
-}
-
-/// What one read of the link gave.
-enum Read {
-    Nothing,
-    Frames(crate::udp::Frames),
-    Unreadable(String),
-}
-
-impl Link {
-    fn open(address: &str, key: Option<[u8; 32]>) -> anyhow::Result<Self> {
-        let what = || format!("opening the MAVLink link mavlink.connect = {address:?}");
-        // Link id 0: one link per endpoint. Outgoing frames are signed; unsigned ones are not read.
-        let config = key.map(|k| SigningConfig::new(k, 0, true, false));
-        if let Some(udp) = UdpLink::open(address, config.clone().map(SigningData::from_config))
-            .with_context(what)?
-        {
-            return Ok(Self::Udp(udp));
-        }
-        let mut link = mavlink::connect::<MavMessage>(address).with_context(what)?;
-        link.set_protocol_version(MavlinkVersion::V2);
-        // Sends MAVLink 2; takes both, as autopilots do (a station may start in MAVLink 1),
-        // unless frames must be signed, which MAVLink 1 cannot be.
-        link.set_allow_recv_any_version(config.is_none());
-        link.setup_signing(config);
-        Ok(Self::Other(link))
-    }
-
-    fn send(&self, header: &MavHeader, msg: &MavMessage) -> Result<(), String> {
-        match self {
-            Self::Udp(l) => l.send(header, msg).map_err(|e| e.to_string()),
-            Self::Other(l) => l.send(header, msg).map(drop).map_err(|e| e.to_string()),
-        }
-    }
-
-    fn read(&self) -> Read {
-        match self {
-            Self::Udp(l) => match l.try_recv() {
-                Ok(Some(frames)) => Read::Frames(frames),
-                Ok(None) => Read::Nothing,
-                Err(e) => Read::Unreadable(e.to_string()),
-            },
-            Self::Other(l) => match l.try_recv() {
-                Ok(m) => Read::Frames(vec![Ok(m)]),
-                Err(MessageReadError::Io(e))
-                    if matches!(
-                        e.kind(),
-                        ErrorKind::WouldBlock | ErrorKind::TimedOut | ErrorKind::NotConnected
-                    ) =>
-                {
-                    // NotConnected: a TCP client that has not connected yet.
-                    Read::Nothing
-                }
-                Err(e) => Read::Unreadable(e.to_string()),
-            },
-        }
-    }
 }
 
 pub fn run(setup: &Setup) -> anyhow::Result<()> {
@@ -224,35 +163,6 @@ impl Limits {
             Group::Home => (&mut self.home, c.home),
         }
     }
-}
-
-/// One leg of a mission item: what is sent to the checker, and when it is reached.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Leg {
-    /// A go-to, reached within `radius_m` of `p`.
-    Goto {
-        p: [f64; 3],
-        yaw: Option<f64>,
-        radius_m: f64,
-    },
-    /// A climb, reached within `radius_m` of height `z`.
-    Climb { z: f64, radius_m: f64 },
-    /// A landing (or a return and landing), reached on the ground.
-    Down { rtl: bool },
-}
-
-/// The uploaded mission being flown: the current item's progress.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct Run {
-    /// The current item's legs, planned from where it starts (empty: not yet planned); a land
-    /// item at a position is two, there and then down.
-    legs: Vec<Leg>,
-    /// The leg being flown or to fly.
-    next: usize,
-    /// `next` was accepted by the checker and is being flown.
-    flying: bool,
-    /// When the item was reached: its hold time runs from then.
-    reached_at: Option<f64>,
 }
 
 /// Most own commands remembered while they come back on the command topic.
@@ -456,197 +366,6 @@ impl Endpoint<'_> {
         }
     }
 
-    /// PX4's COM_DISARM_LAND: on the ground after a landing for that long, disarm.
-    fn disarm_when_landed(&mut self, now: f64, s: &VehicleState) {
-        let on_ground = s.header.flags & flags::ON_GROUND != 0;
-        if !(self.landing && on_ground && self.vehicle.armed()) {
-            self.ground_since = None;
-            return;
-        }
-        let after = self.params.get(params::DISARM_LAND);
-        let since = *self.ground_since.get_or_insert(now);
-        if after <= 0.0 || now - since < after {
-            return;
-        }
-        match self.fly(Body::Arm(Arm { armed: false }), Sender::Autopilot, None) {
-            Ok(_) => {
-                self.landing = false;
-                self.say(MavSeverity::MAV_SEVERITY_INFO, "Disarmed by landing");
-            }
-            // Spacing: asked again on the next loop.
-            Err(Rejection::TooSoon { .. }) => {}
-            Err(why) => {
-                self.landing = false;
-                self.refuse(
-                    None,
-                    MavResult::MAV_RESULT_DENIED,
-                    "Rejected",
-                    &format!("disarm after landing: {why}"),
-                );
-            }
-        }
-    }
-
-    /// The legs of mission item `step` (a land item at a position: there first, then down).
-    fn legs(&self, step: &Step) -> Vec<Leg> {
-        let radius = self.params.get(params::ACCEPTANCE_RADIUS);
-        let here = self.vehicle.reference.map_or([0.0; 3], |r| r.p);
-        match *step {
-            Step::Waypoint {
-                p, yaw, radius_m, ..
-            } => vec![Leg::Goto {
-                p,
-                yaw,
-                radius_m: radius_m.unwrap_or(radius),
-            }],
-            Step::Loiter { p, yaw } => vec![Leg::Goto {
-                p,
-                yaw,
-                radius_m: radius,
-            }],
-            Step::Takeoff { z, .. } => vec![Leg::Climb {
-                z: z.max(here[2]),
-                radius_m: radius,
-            }],
-            Step::Land { at: Some([x, y]) } if (x - here[0]).hypot(y - here[1]) > radius => {
-                vec![
-                    Leg::Goto {
-                        p: [x, y, here[2]],
-                        yaw: None,
-                        radius_m: radius,
-                    },
-                    Leg::Down { rtl: false },
-                ]
-            }
-            Step::Land { .. } => vec![Leg::Down { rtl: false }],
-            Step::ReturnToLaunch => vec![Leg::Down { rtl: true }],
-        }
-    }
-
-    /// Flies the current item of the uploaded mission: each leg through the checker, then
-    /// MISSION_ITEM_REACHED once reached, and after its hold time the next item.
-    fn fly_mission(&mut self, now: f64, s: &VehicleState) {
-        let Some(mut run) = self.run.clone() else {
-            return;
-        };
-        let index = self.mission.current();
-        let home = self.setup.config.mavlink.home.clone();
-        let Some(step) = self
-            .mission
-            .items()
-            .get(usize::from(index))
-            .and_then(|item| Step::of(item, &home).ok())
-        else {
-            self.abort_mission(index, "no such item");
-            return;
-        };
-        if run.legs.is_empty() {
-            run.legs = self.legs(&step);
-        }
-        let leg = run.legs[run.next];
-        if !run.flying {
-            let yaw = self.vehicle.reference.map_or(0.0, |r| r.yaw);
-            let body = match leg {
-                Leg::Goto { p, yaw: y, .. } => Body::Setpoint(Setpoint::Position {
-                    p,
-                    yaw: y.unwrap_or(yaw),
-                }),
-                Leg::Climb { z, .. } => Body::Setpoint(Setpoint::Takeoff { z }),
-                Leg::Down { rtl: false } => Body::Mode(Mode::Land),
-                Leg::Down { rtl: true } => Body::Mode(Mode::Rtl),
-            };
-            match self.fly(body, Sender::Autopilot, Some(Flight::Mission)) {
-                Ok(_) => {
-                    run.flying = true;
-                    self.run = Some(run);
-                }
-                // The checker's spacing: the leg is asked again on the next loop.
-                Err(Rejection::TooSoon { .. } | Rejection::RateLimit { .. }) => {
-                    self.run = Some(run);
-                }
-                Err(why) => self.abort_mission(index, &why.to_string()),
-            }
-            return;
-        }
-        let reached = match leg {
-            Leg::Goto { p, radius_m, .. } => {
-                (0..3).map(|i| (s.p[i] - p[i]).powi(2)).sum::<f64>().sqrt() <= radius_m
-            }
-            Leg::Climb { z, radius_m } => (s.p[2] - z).abs() <= radius_m,
-            Leg::Down { .. } => s.header.flags & flags::ON_GROUND != 0,
-        };
-        if !reached {
-            self.run = Some(run);
-            return;
-        }
-        if run.next + 1 < run.legs.len() {
-            run.next += 1;
-            run.flying = false;
-            self.run = Some(run);
-            return;
-        }
-        let reached_at = match run.reached_at {
-            Some(t) => t,
-            None => {
-                self.send(&MavMessage::MISSION_ITEM_REACHED(
-                    MISSION_ITEM_REACHED_DATA { seq: index },
-                ));
-                self.counts.mission_reached.push(index);
-                tracing::info!(item = index, "mission item reached");
-                run.reached_at = Some(now);
-                now
-            }
-        };
-        let hold_s = match step {
-            // A loiter holds until told otherwise: the mission goes no further.
-            Step::Loiter { .. } => f64::INFINITY,
-            Step::Waypoint { hold_s, .. } => hold_s,
-            _ => 0.0,
-        };
-        if now - reached_at < hold_s {
-            self.run = Some(run);
-            return;
-        }
-        let count = self.mission.items().len() as u16;
-        if index + 1 < count {
-            let _ = self.mission.set_current(index + 1);
-            self.run = Some(Run::default());
-        } else {
-            // The end, as PX4's multicopter: holding where the last item left it (or landed).
-            self.run = None;
-            self.mission_state = MissionState::MISSION_STATE_COMPLETE;
-            if !matches!(leg, Leg::Down { .. }) {
-                self.flown_flight(Flight::Hold);
-            }
-        }
-        self.send_mission_current();
-    }
-
-    fn abort_mission(&mut self, index: u16, why: &str) {
-        self.run = None;
-        self.mission_state = MissionState::MISSION_STATE_PAUSED;
-        self.tell(
-            "MissionItem",
-            MavSeverity::MAV_SEVERITY_WARNING,
-            &format!("mission item {index} refused: {why}; holding"),
-        );
-        // Hold is a safety command: the checker passes it whatever the spacing.
-        let _ = self.fly(
-            Body::Mode(Mode::Hold),
-            Sender::Autopilot,
-            Some(Flight::Hold),
-        );
-        self.flown_flight(Flight::Hold);
-        self.send_mission_current();
-    }
-
-    fn send_mission_current(&mut self) {
-        let m = self
-            .mission
-            .current_message(self.mission_state, self.vehicle.flight == Flight::Mission);
-        self.send(&m);
-    }
-
     /// What the mission protocol answered.
     fn reply(&mut self, r: Reply) {
         for m in &r.send {
@@ -671,55 +390,6 @@ impl Endpoint<'_> {
     fn busy(&self) -> Option<&'static str> {
         (self.run.is_some() && self.vehicle.flight == Flight::Mission)
             .then_some("the mission is being flown: switch to AUTO.LOITER first")
-    }
-
-    fn send(&mut self, msg: &MavMessage) {
-        let cfg = &self.setup.config.mavlink;
-        let header = MavHeader {
-            system_id: u32::from(cfg.system_id),
-            component_id: cfg.component_id,
-            sequence: 0,
-        };
-        // A station that is not there (nothing listens on the UDP port) must not stop the graph.
-        match self.link.send(&header, msg) {
-            Ok(()) => self.counts.sent += 1,
-            Err(e) => tracing::debug!("MAVLink send: {e}"),
-        }
-    }
-
-    /// Telemetry, each group as its rate allows.
-    fn stream(&mut self) {
-        let now = Self::now();
-        let home = &self.setup.config.mavlink.home;
-        if self.limits.heartbeat.ready(now) {
-            self.send(&telemetry::heartbeat(&self.vehicle));
-        }
-        if self.limits.status.ready(now) {
-            for m in telemetry::status(&self.vehicle, &self.setup.config.commands) {
-                self.send(&m);
-            }
-            self.send_mission_current();
-        }
-        if self.limits.home.ready(now) {
-            self.send(&telemetry::home_position(home));
-        }
-        let Some(s) = self.vehicle.state else {
-            return;
-        };
-        // The vehicle's time since its flight began, as an autopilot stamps its estimates (it is
-        // the vehicle's boot, as far as a station can tell): a station plots the flight's own time,
-        // and one stamp names one state.
-        let boot = (s.header.t_sim_ns / 1_000_000) as u32;
-        if self.limits.attitude.ready(now) {
-            for m in telemetry::attitude(&s, boot) {
-                self.send(&m);
-            }
-        }
-        if self.limits.position.ready(now) {
-            for m in telemetry::position(&s, home, boot) {
-                self.send(&m);
-            }
-        }
     }
 
     /// What the stations sent, at most [`INBOUND_PER_LOOP`] reads.
@@ -849,46 +519,6 @@ impl Endpoint<'_> {
         Ok(())
     }
 
-    /// AUTO.MISSION: the uploaded mission from its current item (or `first`), or with none
-    /// uploaded the launch file's trajectory, which the checker judges as a mode command.
-    fn start_mission(&mut self, station: u32, ack: MavCmd, first: Option<u16>) {
-        if self.mission.items().is_empty() {
-            match self.fly(
-                Body::Mode(Mode::Mission),
-                Sender::Station(station),
-                Some(Flight::Mission),
-            ) {
-                Ok(_) => self.ack(ack, MavResult::MAV_RESULT_ACCEPTED),
-                Err(why) => self.rejected(Some(ack), &why),
-            }
-            return;
-        }
-        if !self.vehicle.armed() {
-            return self.rejected(Some(ack), &Rejection::Disarmed);
-        }
-        if let Some(f) = first
-            && let Err(why) = self.mission.set_current(f)
-        {
-            return self.refuse(Some(ack), MavResult::MAV_RESULT_DENIED, "Mission", &why);
-        }
-        if first.is_none() && self.mission_state == MissionState::MISSION_STATE_COMPLETE {
-            // A finished mission flown again starts over, as PX4 restarts it.
-            let _ = self.mission.set_current(0);
-        }
-        if self.run.is_some() && self.vehicle.flight == Flight::Mission && first.is_none() {
-            return self.ack(ack, MavResult::MAV_RESULT_ACCEPTED);
-        }
-        self.run = Some(Run::default());
-        self.mission_state = MissionState::MISSION_STATE_ACTIVE;
-        self.flown_flight(Flight::Mission);
-        self.ack(ack, MavResult::MAV_RESULT_ACCEPTED);
-        self.send_mission_current();
-        // The first leg goes to the checker now; a refusal is said and the vehicle holds.
-        if let Some(s) = self.vehicle.state {
-            self.fly_mission(Self::now(), &s);
-        }
-    }
-
     /// The parameter protocol.
     fn param(&mut self, m: &MavMessage) {
         match m {
@@ -921,61 +551,6 @@ impl Endpoint<'_> {
                 }
             }
             _ => {}
-        }
-    }
-
-    /// The checker refused: acknowledged DENIED, counted by the rejection's name
-    /// (`OutsideGeofence`, `TooSoon`, ...), and said.
-    fn rejected(&mut self, ack: Option<MavCmd>, why: &Rejection) {
-        let name = format!("{why:?}");
-        let kind = name.split(['(', ' ', '{']).next().unwrap_or("Rejected");
-        self.refuse(ack, MavResult::MAV_RESULT_DENIED, kind, &why.to_string())
-    }
-
-    fn ack(&mut self, command: MavCmd, result: MavResult) {
-        self.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-            command,
-            result,
-            ..Default::default()
-        }));
-    }
-
-    /// A refusal: acknowledged (when the message is a command), counted, and said in a
-    /// STATUSTEXT (and the log) unless one of its kind was said within 1 / [`REFUSAL_TEXT_HZ`].
-    fn refuse(&mut self, ack: Option<MavCmd>, result: MavResult, kind: &str, why: &str) {
-        *self.counts.refused.entry(kind.to_string()).or_default() += 1;
-        if let Some(cmd) = ack {
-            self.ack(cmd, result);
-        }
-        tracing::warn!("MAVLink command refused: {why}");
-        self.tell(
-            kind,
-            MavSeverity::MAV_SEVERITY_WARNING,
-            &format!("refused: {why}"),
-        );
-    }
-
-    /// A STATUSTEXT of `kind`, unless one of its kind was said within 1 / [`REFUSAL_TEXT_HZ`]:
-    /// a flood of bad requests must not become a flood of texts.
-    fn tell(&mut self, kind: &str, severity: MavSeverity, text: &str) {
-        let now = Self::now();
-        let due = self
-            .said
-            .entry(kind.to_string())
-            .or_insert_with(|| RateLimiter::new(REFUSAL_TEXT_HZ))
-            .ready(now);
-        if !due {
-            return;
-        }
-        for m in telemetry::status_texts(severity, text) {
-            self.send(&m);
-        }
-    }
-
-    fn say(&mut self, severity: MavSeverity, text: &str) {
-        tracing::info!("{text}");
-        for m in telemetry::status_texts(severity, text) {
-            self.send(&m);
         }
     }
 }

@@ -1,13 +1,15 @@
 //! `skyloop run`: starts every node of a launch file as its own process, shows progress,
 //! supervises the children, and cleans up the run's shared memory whatever happens.
 
+mod line;
+mod locks;
+
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow, bail};
-use nix::fcntl::{Flock, FlockArg};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use skyloop_logger::Summary;
@@ -16,7 +18,6 @@ use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_testbed::line::{Relay, RelayStats, serial_endpoint};
 use skyloop_types::{LinkProtocol, PTY_ENDPOINT, VehicleState, flags, source, topics};
 
 use skyloop_runtime::graph::EXTERNAL_READS;
@@ -24,6 +25,9 @@ use skyloop_runtime::launch::failure_file;
 
 use super::launchfile::{Launch, Mode, NodeSpec, OnExit, value_at};
 use super::registry;
+use line::Line;
+pub use line::{LINE_FILE, LineReport};
+use locks::{PidLock, install_reload_handler, lock_run_dir, lock_vehicle};
 
 /// How often the launcher looks at its children when nothing else wakes it.
 const POLL: Duration = Duration::from_millis(20);
@@ -32,26 +36,6 @@ const GRACE: Duration = Duration::from_secs(3);
 
 /// Where the launcher leaves the state a restarted plant resumes from (`skyloop node plant --resume`).
 const RESUME_FILE: &str = "plant-resume.json";
-/// The emulated serial line's account of the run (`LineReport`), in the run folder.
-pub const LINE_FILE: &str = "line.json";
-
-/// What the emulated serial line carried and did to it.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct LineReport {
-    /// CLOCK_MONOTONIC when the line opened, s: its fault windows count from there.
-    pub opened_s: f64,
-    pub baud: u32,
-    pub bridge_end: String,
-    pub vehicle_end: String,
-    pub stats: RelayStats,
-}
-
-/// The emulated serial line of a HIL run and when it opened.
-struct Line {
-    relay: Relay,
-    opened_s: f64,
-}
-
 /// A run stopped by SIGINT or SIGTERM: not a failure. Every node was stopped as at the end of a
 /// flight, so the log and the summary hold what flew until then; the process exits 128 + the
 /// signal's number (130 for Ctrl-C, 143 for SIGTERM), as shells report a process the signal
@@ -150,102 +134,7 @@ pub struct Supervisor {
     _run_dir: PidLock,
 }
 
-/// SIGHUP asks the launcher to re-read its launch file (`Supervisor::reload_with`).
-fn install_reload_handler() -> anyhow::Result<()> {
-    crate::sys::install_hangup_handler()
-        .map_err(|e| anyhow!("installing the SIGHUP handler: {}", std::io::Error::from(e)))
-}
-
-/// An advisory `flock` on a file that holds the pid of the process holding it, released (and
-/// the file removed) when dropped; the kernel releases it too if the process dies.
-struct PidLock {
-    path: PathBuf,
-    _file: Flock<std::fs::File>,
-}
-
-impl PidLock {
-    /// The lock, or `Err` with the pid of its holder.
-    fn acquire(path: PathBuf) -> anyhow::Result<Result<Self, String>> {
-        use std::io::Write;
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .read(true)
-            .write(true)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?;
-        let Ok(mut file) = Flock::lock(file, FlockArg::LockExclusiveNonblock) else {
-            let holder = std::fs::read_to_string(&path).unwrap_or_default();
-            return Ok(Err(holder.trim().to_string()));
-        };
-        file.set_len(0)?;
-        write!(file, "{}", std::process::id())?;
-        Ok(Ok(Self { path, _file: file }))
-    }
-}
-
-impl Drop for PidLock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.path);
-    }
-}
-
-/// One launcher per vehicle on a host: two graphs commanding one vehicle would fight over it.
-fn lock_vehicle(vehicle: &str) -> anyhow::Result<PidLock> {
-    let path = std::env::temp_dir().join(format!("skyloop-vehicle-{vehicle}.lock"));
-    PidLock::acquire(path.clone())?.map_err(|pid| {
-        anyhow!(
-            "vehicle {vehicle:?} is already flown by another launcher (pid {pid}; lock {}): one launcher per vehicle",
-            path.display()
-        )
-    })
-}
-
-/// The lock file of a run folder, and the file that shows a run was there.
-const RUN_LOCK_FILE: &str = "run.lock";
 const RUN_LAUNCH_FILE: &str = "launch.toml";
-
-/// One run per folder: two runs in one folder would each write the `launch.toml` the other's
-/// nodes read, and cross-wire. A folder that holds an earlier run is refused too, unless
-/// `replace`, which removes what is in it first.
-fn lock_run_dir(run_dir: &Path, replace: bool) -> anyhow::Result<PidLock> {
-    std::fs::create_dir_all(run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
-    let lock = PidLock::acquire(run_dir.join(RUN_LOCK_FILE))?.map_err(|pid| {
-        anyhow!(
-            "run folder {} is in use by another run (launcher pid {pid}): choose another --out",
-            run_dir.display()
-        )
-    })?;
-    if run_dir.join(RUN_LAUNCH_FILE).exists() {
-        if !replace {
-            let finished = run_dir.join(SUMMARY_FILE).exists();
-            bail!(
-                "run folder {} already holds a {} run: choose another --out, or --force to replace it",
-                run_dir.display(),
-                if finished {
-                    "finished"
-                } else {
-                    "crashed or unfinished"
-                }
-            );
-        }
-        for entry in std::fs::read_dir(run_dir)? {
-            let path = entry?.path();
-            if path.file_name() == Some(std::ffi::OsStr::new(RUN_LOCK_FILE)) {
-                continue;
-            }
-            let removed = if path.is_dir() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
-            };
-            removed.with_context(|| {
-                format!("replacing the earlier run: removing {}", path.display())
-            })?;
-        }
-    }
-    Ok(lock)
-}
 
 fn describe(status: ExitStatus) -> String {
     match (status.code(), status.signal()) {
@@ -294,50 +183,6 @@ impl Supervisor {
         };
         sup.write_launch()?;
         Ok(sup)
-    }
-
-    /// A HIL run over `"pty"` gets its serial line here: two pseudo-terminals and a relay between
-    /// them, paced to `hil.baud` and injecting `hil.faults` from the run's seed; the bridge and
-    /// the emulator are given its two ends.
-    fn open_line(launch: &mut Launch) -> anyhow::Result<Option<Line>> {
-        let uses_link = registry::uses_link(launch);
-        let hil = &mut launch.config.hil;
-        if !uses_link || hil.listen != PTY_ENDPOINT {
-            return Ok(None);
-        }
-        let relay = Relay::open(hil.baud, &hil.faults, launch.config.seed)
-            .context("opening the emulated serial line (two pseudo-terminals)")?;
-        let endpoint = |path: &std::path::Path| match hil.link {
-            LinkProtocol::Zenoh => serial_endpoint(path, hil.baud),
-            // rust-mavlink's name of a serial port.
-            LinkProtocol::Mavlink => format!("serial:{}:{}", path.display(), hil.baud),
-        };
-        (hil.listen, hil.connect) = (
-            endpoint(relay.bridge_path()),
-            endpoint(relay.vehicle_path()),
-        );
-        tracing::info!(bridge = %hil.listen, vehicle = %hil.connect, "emulated serial line open");
-        Ok(Some(Line {
-            relay,
-            opened_s: skyloop_runtime::monotonic_ns() as f64 * 1e-9,
-        }))
-    }
-
-    fn write_line_report(&self) -> anyhow::Result<()> {
-        let Some(line) = &self.line else {
-            return Ok(());
-        };
-        let hil = &self.launch.config.hil;
-        let report = LineReport {
-            opened_s: line.opened_s,
-            baud: hil.baud,
-            bridge_end: hil.listen.clone(),
-            vehicle_end: hil.connect.clone(),
-            stats: line.relay.stats(),
-        };
-        let path = self.run_dir.join(LINE_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(&report)?)
-            .with_context(|| format!("writing {}", path.display()))
     }
 
     /// The resolved launch and configuration in the run folder, which the nodes read.
