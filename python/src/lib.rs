@@ -11,6 +11,8 @@
 //! node.run(step)
 //! ```
 
+mod train;
+
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -264,9 +266,10 @@ fn default<'py>(py: Python<'py>, ty: &str) -> PyResult<Bound<'py, PyAny>> {
 }
 
 #[pymodule]
-#[pyo3(name = "skyloop")]
+#[pyo3(name = "_skyloop")]
 fn skyloop_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyNode>()?;
+    m.add_class::<train::PyBatch>()?;
     m.add_function(wrap_pyfunction!(types, m)?)?;
     m.add_function(wrap_pyfunction!(default, m)?)?;
     m.add("VALID", flags::VALID)?;

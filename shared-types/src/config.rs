@@ -52,6 +52,8 @@ pub struct Config {
     pub log: LogParams,
     /// The Foxglove live view and the log's 3D channels.
     pub foxglove: FoxgloveParams,
+    /// The training ground: a batch of vehicles as a vector environment.
+    pub train: TrainParams,
 }
 
 impl Default for Config {
@@ -71,6 +73,7 @@ impl Default for Config {
             hil: HilParams::default(),
             log: LogParams::default(),
             foxglove: FoxgloveParams::default(),
+            train: TrainParams::default(),
         }
     }
 }
@@ -179,7 +182,14 @@ impl Validate for Config {
         self.hil.validate("hil")?;
         self.log.validate("log")?;
         self.log.check_queue("log", self.scenario.dt_s)?;
-        self.foxglove.validate("foxglove")
+        self.foxglove.validate("foxglove")?;
+        self.train.validate("train")?;
+        check::rate_dividing(
+            "train",
+            "action_rate_hz",
+            self.train.action_rate_hz,
+            self.scenario.dt_s,
+        )
     }
 }
 

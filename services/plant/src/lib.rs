@@ -188,6 +188,8 @@ pub struct Plant {
     soft_bodies: rp::SoftBodySet,
     ccd: rp::CCDSolver,
     airframes: Vec<Airframe>,
+    /// What a new airframe is built from ([`Plant::place`]).
+    vehicle: Vehicle,
 }
 
 /// One vehicle of the world: its rigid body and, with the rotor profile on, its motors.
@@ -281,35 +283,8 @@ impl Plant {
                 "> 0 when rotors.enabled",
             ));
         }
-        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
-        for (name, v) in [
-            ("initial.p", &initial.p),
-            ("initial.v", &initial.v),
-            ("initial.omega", &initial.omega),
-        ] {
-            if !finite(v) {
-                return Err(PlantError::new(name, v, "finite in every component"));
-            }
-        }
-        if !initial.q.coords.iter().all(|x| x.is_finite()) {
-            return Err(PlantError::new(
-                "initial.q",
-                initial.q,
-                "a finite unit quaternion",
-            ));
-        }
         let half_extents = Vector3::from(vehicle.collision_half_extents_m);
-        let lowest = lowest_point(&initial.p, &initial.q, &half_extents);
-        // A state saved while resting sits up to the allowed penetration into the ground.
-        if lowest < -ALLOWED_PENETRATION_M {
-            return Err(PlantError::new(
-                "initial.p",
-                initial.p,
-                &format!(
-                    "such that the collision box is above the ground z = 0 (within {ALLOWED_PENETRATION_M} m)"
-                ),
-            ));
-        }
+        check_initial(initial, &half_extents)?;
 
         let mut params = rp::IntegrationParameters {
             dt,
@@ -319,7 +294,7 @@ impl Plant {
         params.normalized_allowed_linear_error = ALLOWED_PENETRATION_M / params.length_unit;
         let substeps = SUBSTEPS as f64;
 
-        let mut bodies = rp::RigidBodySet::new();
+        let bodies = rp::RigidBodySet::new();
         let mut colliders = rp::ColliderSet::new();
         // The ground: a slab whose top face is z = 0. Not a half-space: its bounding box is
         // unbounded, so the broad phase pairs it with the vehicle at any height and the narrow
@@ -333,50 +308,7 @@ impl Plant {
                 .build(),
         );
         let inertia = Vector3::from(vehicle.inertia_kgm2);
-        let e = &half_extents;
-        let mut airframe = || {
-            let body = bodies.insert(
-                rp::RigidBodyBuilder::dynamic()
-                    .pose(rp::Pose::from_parts(
-                        to_rp(&initial.p),
-                        rot_to_rp(&initial.q),
-                    ))
-                    .linvel(to_rp(&initial.v))
-                    .angvel(to_rp(&(initial.q * initial.omega)))
-                    // Mass and inertia are the vehicle's, not the box's (its collider has no density).
-                    .additional_mass_properties(rp::MassProperties::new(
-                        rp::Vector::ZERO,
-                        vehicle.mass_kg,
-                        to_rp(&inertia),
-                    ))
-                    .gyroscopic_forces_enabled(gyro == GyroScheme::Rapier)
-                    // A sleeping body would ignore a small thrust change; a plant never sleeps.
-                    .can_sleep(false)
-                    // rapier caps a body's rotation at 45° per step unless told otherwise; the plant
-                    // must not silently clip physics (at 1 kHz the cap is 785 rad/s anyway).
-                    .allow_fast_rotation(true),
-            );
-            colliders.insert_with_parent(
-                rp::ColliderBuilder::cuboid(e.x, e.y, e.z)
-                    .density(0.0)
-                    .friction(FRICTION)
-                    .collision_groups(vehicle_groups())
-                    .build(),
-                body,
-                &mut bodies,
-            );
-            // Start at hover trim so a plant started in the air does not drop while the motors spin up.
-            let rotors = r.enabled.then(|| {
-                RotorLayer::new(
-                    r,
-                    vehicle.arm_m,
-                    vehicle.mass_kg * vehicle.gravity_mps2 / 4.0,
-                )
-            });
-            Airframe { body, rotors }
-        };
-        let airframes = (0..n).map(|_| airframe()).collect();
-        Ok(Plant {
+        let mut plant = Plant {
             dt,
             inertia,
             drag_t: Vector3::from(vehicle.drag_translational),
@@ -397,8 +329,78 @@ impl Plant {
             multibody_joints: rp::MultibodyJointSet::new(),
             soft_bodies: rp::SoftBodySet::new(),
             ccd: rp::CCDSolver::new(),
-            airframes,
-        })
+            airframes: Vec::with_capacity(n),
+            vehicle: vehicle.clone(),
+        };
+        for _ in 0..n {
+            let airframe = plant.airframe(initial);
+            plant.airframes.push(airframe);
+        }
+        Ok(plant)
+    }
+
+    /// A new airframe at `initial`: its body, its collider, and with the rotor profile on its motors at hover trim.
+    fn airframe(&mut self, initial: &PlantState) -> Airframe {
+        let vehicle = &self.vehicle;
+        let r = &vehicle.rotors;
+        let e = &self.half_extents;
+        let body = self.bodies.insert(
+            rp::RigidBodyBuilder::dynamic()
+                .pose(rp::Pose::from_parts(
+                    to_rp(&initial.p),
+                    rot_to_rp(&initial.q),
+                ))
+                .linvel(to_rp(&initial.v))
+                .angvel(to_rp(&(initial.q * initial.omega)))
+                // Mass and inertia are the vehicle's, not the box's (its collider has no density).
+                .additional_mass_properties(rp::MassProperties::new(
+                    rp::Vector::ZERO,
+                    vehicle.mass_kg,
+                    to_rp(&self.inertia),
+                ))
+                .gyroscopic_forces_enabled(self.gyro == GyroScheme::Rapier)
+                // A sleeping body would ignore a small thrust change; a plant never sleeps.
+                .can_sleep(false)
+                // rapier caps a body's rotation at 45° per step unless told otherwise; the plant
+                // must not silently clip physics (at 1 kHz the cap is 785 rad/s anyway).
+                .allow_fast_rotation(true),
+        );
+        self.colliders.insert_with_parent(
+            rp::ColliderBuilder::cuboid(e.x, e.y, e.z)
+                .density(0.0)
+                .friction(FRICTION)
+                .collision_groups(vehicle_groups())
+                .build(),
+            body,
+            &mut self.bodies,
+        );
+        // Start at hover trim so a plant started in the air does not drop while the motors spin up.
+        let rotors = r.enabled.then(|| {
+            RotorLayer::new(
+                r,
+                vehicle.arm_m,
+                vehicle.mass_kg * vehicle.gravity_mps2 / 4.0,
+            )
+        });
+        Airframe { body, rotors }
+    }
+
+    /// Puts vehicle `i` at `initial` as a new vehicle: its body and collider are replaced, so no
+    /// contact, motor or solver state of its earlier flight carries over, and it flies on bit
+    /// for bit as a vehicle built there ([`Plant::fleet`]) would.
+    pub fn place(&mut self, i: usize, initial: &PlantState) -> Result<(), PlantError> {
+        check_initial(initial, &self.half_extents)?;
+        self.bodies.remove(
+            self.airframes[i].body,
+            &mut self.islands,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            true,
+        );
+        self.airframes[i] = self.airframe(initial);
+        Ok(())
     }
 
     pub fn dt(&self) -> f64 {
@@ -434,14 +436,27 @@ impl Plant {
         I: IntoIterator<Item = Command>,
         I::IntoIter: ExactSizeIterator,
     {
-        let cmds = cmds.into_iter();
-        assert_eq!(cmds.len(), self.airframes.len(), "one command per vehicle");
-        let wind = if wind.iter().all(|x| x.is_finite()) {
-            *wind
-        } else {
-            Vector3::zeros()
-        };
-        for (i, cmd) in cmds.enumerate() {
+        self.step_each(cmds.into_iter().map(|c| (c, *wind)));
+    }
+
+    /// Advances every vehicle one step, vehicle `i` on the `i`-th command and in the `i`-th
+    /// wind: a fleet whose vehicles fly apart, each in weather of its own.
+    ///
+    /// # Panics
+    /// If there is not one (command, wind) per vehicle.
+    pub fn step_each<I>(&mut self, loads: I)
+    where
+        I: IntoIterator<Item = (Command, Vector3<f64>)>,
+        I::IntoIter: ExactSizeIterator,
+    {
+        let loads = loads.into_iter();
+        assert_eq!(loads.len(), self.airframes.len(), "one command per vehicle");
+        for (i, (cmd, wind)) in loads.enumerate() {
+            let wind = if wind.iter().all(|x| x.is_finite()) {
+                wind
+            } else {
+                Vector3::zeros()
+            };
             self.load(i, &cmd, &wind);
         }
         self.pipeline.step(
@@ -531,6 +546,39 @@ impl Plant {
     pub fn rotor_thrusts(&self) -> Option<[f64; 4]> {
         self.airframes[0].rotors.as_ref().map(RotorLayer::thrusts)
     }
+}
+
+/// An initial state the plant can start from: finite, its collision box above the ground.
+fn check_initial(initial: &PlantState, half_extents: &Vector3<f64>) -> Result<(), PlantError> {
+    let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+    for (name, v) in [
+        ("initial.p", &initial.p),
+        ("initial.v", &initial.v),
+        ("initial.omega", &initial.omega),
+    ] {
+        if !finite(v) {
+            return Err(PlantError::new(name, v, "finite in every component"));
+        }
+    }
+    if !initial.q.coords.iter().all(|x| x.is_finite()) {
+        return Err(PlantError::new(
+            "initial.q",
+            initial.q,
+            "a finite unit quaternion",
+        ));
+    }
+    let lowest = lowest_point(&initial.p, &initial.q, half_extents);
+    // A state saved while resting sits up to the allowed penetration into the ground.
+    if lowest < -ALLOWED_PENETRATION_M {
+        return Err(PlantError::new(
+            "initial.p",
+            initial.p,
+            &format!(
+                "such that the collision box is above the ground z = 0 (within {ALLOWED_PENETRATION_M} m)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Height of the lowest corner of the collision box: the support point of the box along −z.

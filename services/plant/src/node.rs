@@ -32,6 +32,44 @@ pub struct PlantInput {
     pub wind: Option<Wind>,
 }
 
+/// The state sample of a plant state at `clock`'s tick (`stale`: no fresh command came).
+pub fn state_sample(st: &PlantState, clock: &Clock, stale: bool) -> VehicleState {
+    let mut h = clock.header(source::PLANT);
+    if st.on_ground {
+        h.flags |= flags::ON_GROUND;
+    }
+    if stale {
+        h.flags |= flags::STALE_INPUT;
+    }
+    VehicleState {
+        header: h,
+        p: arr3(&st.p),
+        v: arr3(&st.v),
+        q: arr4(&st.q),
+        omega: arr3(&st.omega),
+    }
+}
+
+/// What `stage` measures of `state`, stamped as the state is. Once per tick: the stage draws
+/// its noise as it measures.
+pub fn measure(stage: &mut SensorStage, state: &VehicleState) -> Measurement {
+    let r = stage.measure(
+        vec3(state.p),
+        vec3(state.v),
+        quat(state.q),
+        vec3(state.omega),
+    );
+    Measurement {
+        header: state.header,
+        p: arr3(&r.p),
+        v: arr3(&r.v),
+        q: arr4(&r.q),
+        omega: arr3(&r.omega),
+        specific_force: arr3(&r.specific_force),
+        fix_tick: state.header.seq.saturating_sub(stage.fix_age()),
+    }
+}
+
 impl PlantNode {
     pub fn new(cfg: &Config) -> anyhow::Result<Self> {
         Self::fleet(cfg, 1)
@@ -99,21 +137,11 @@ impl PlantNode {
 
     /// Vehicle `i`'s state sample of the current tick.
     pub fn state_of(&self, i: usize) -> VehicleState {
-        let st = self.plant.state_of(i);
-        let mut h = Clock::tick(self.seq, self.dt).header(source::PLANT);
-        if st.on_ground {
-            h.flags |= flags::ON_GROUND;
-        }
-        if self.stale {
-            h.flags |= flags::STALE_INPUT;
-        }
-        VehicleState {
-            header: h,
-            p: arr3(&st.p),
-            v: arr3(&st.v),
-            q: arr4(&st.q),
-            omega: arr3(&st.omega),
-        }
+        state_sample(
+            &self.plant.state_of(i),
+            &Clock::tick(self.seq, self.dt),
+            self.stale,
+        )
     }
 
     /// The current tick's state and, with the sensor stage on, its measurement. Once per tick:
@@ -125,23 +153,7 @@ impl PlantNode {
     /// Vehicle `i`'s [`PlantNode::output`].
     pub fn output_of(&mut self, i: usize) -> (VehicleState, Option<Measurement>) {
         let state = self.state_of(i);
-        let measurement = self.sensors.get_mut(i).map(|stage| {
-            let r = stage.measure(
-                vec3(state.p),
-                vec3(state.v),
-                quat(state.q),
-                vec3(state.omega),
-            );
-            Measurement {
-                header: state.header,
-                p: arr3(&r.p),
-                v: arr3(&r.v),
-                q: arr4(&r.q),
-                omega: arr3(&r.omega),
-                specific_force: arr3(&r.specific_force),
-                fix_tick: state.header.seq.saturating_sub(stage.fix_age()),
-            }
-        });
+        let measurement = self.sensors.get_mut(i).map(|stage| measure(stage, &state));
         (state, measurement)
     }
 
