@@ -119,11 +119,14 @@ fn a_rust_law_of_your_own_in_the_built_in_shell_gives_the_built_in_hash() {
 
 /// The C attitude node of examples/c, compiled against the C library as a user would.
 fn c_attitude_node(dir: &Path) -> PathBuf {
-    // `cargo build` puts it beside the binaries; `cargo test` leaves it in deps/.
+    // `cargo build` puts it beside the binaries, `cargo test` leaves it in deps/: the newer
+    // is this build's (the other may be left from an older one).
     let lib = [artifacts(), artifacts().join("deps")]
         .map(|d| d.join("libskyloop_node.a"))
         .into_iter()
-        .find(|l| l.is_file())
+        .filter_map(|l| Some((std::fs::metadata(&l).ok()?.modified().ok()?, l)))
+        .max()
+        .map(|(_, l)| l)
         .expect("libskyloop_node.a is built with the workspace");
     let exe = dir.join("attitude-node");
     std::fs::create_dir_all(dir).unwrap();
