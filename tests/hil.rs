@@ -73,7 +73,14 @@ fn vehicle_reports(dir: &Path) -> Vec<VehicleReport> {
     reports
 }
 
+/// The 3D RMS after 15 s of a flight of the paper's scenario (110 s), which its summary must have
+/// scored to the end: a summary that scored no tick has an RMS of 0, within any bound.
 fn rms_after_15(summary: &Value) -> f64 {
+    let scored_s = summary["sim_s"].as_f64().unwrap();
+    assert!(
+        summary["steps"].as_u64().unwrap() > 0 && scored_s >= 0.97 * 110.0,
+        "scored up to {scored_s} s of 110: {summary}"
+    );
     summary["rms_after_15s"]["xyz"].as_f64().unwrap()
 }
 

@@ -49,10 +49,14 @@ pub fn summary_text(s: &Summary) -> String {
         "  max error {:.4} m (after {} s: {:.4} m)\n",
         s.max_error_m, s.rms_window_start_s, s.max_error_after_15s_m
     );
-    out += &format!(
-        "  effort: thrust RMS {:.3} N, torque RMS {:.5} N·m\n",
-        s.effort.thrust_rms_n, s.effort.torque_rms_nm
-    );
+    out += &if s.effort.thrust_rms_n.is_nan() && s.effort.torque_rms_nm.is_nan() {
+        "  effort: none on the ground (the vehicle's own attitude law drives its motors)\n".into()
+    } else {
+        format!(
+            "  effort: thrust RMS {:.3} N, torque RMS {:.5} N·m\n",
+            s.effort.thrust_rms_n, s.effort.torque_rms_nm
+        )
+    };
     out += &format!(
         "  final state hash {}\n  reading: {}\n",
         s.final_state_hash, s.reading

@@ -134,7 +134,7 @@ pub fn run_fleet(
             status.delta_r_hat = attitude_status.delta_r_hat;
             status.attitude_error = attitude_status.attitude_error;
             f.metrics
-                .add(t, state.p, reference.p, cmd.thrust, cmd.torque);
+                .add(t, state.p, reference.p, Some((cmd.thrust, cmd.torque)));
             if seq % trace_every == 0 {
                 f.trace.rows.push(trace_row(
                     t, &state, &reference, &setpoint, &cmd, &status, &w,

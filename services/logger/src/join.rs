@@ -8,6 +8,9 @@
 //! stamped at or before k: what the vehicle was flying then. The logger can score tick k only
 //! once no such sample can still arrive: each publisher's seqs increase, so once it has a
 //! reference and an actuator command stamped k or later (or the flight is over).
+//!
+//! A graph with no actuator command on the ground (HIL cut at the attitude setpoint: the
+//! vehicle's own attitude law drives its motors) scores its ticks on the reference alone.
 
 use std::collections::VecDeque;
 
@@ -27,10 +30,12 @@ pub struct NewestBefore {
     /// Ticks kept waiting at most: past them, a tick whose publishers went quiet (a node down)
     /// is settled with what there is.
     patience: usize,
+    /// Whether the graph publishes actuator commands (else no tick waits for one).
+    actuated: bool,
 }
 
 impl NewestBefore {
-    pub fn new(patience: usize) -> Self {
+    pub fn new(patience: usize, actuated: bool) -> Self {
         Self {
             states: VecDeque::new(),
             references: VecDeque::new(),
@@ -39,6 +44,7 @@ impl NewestBefore {
             actuator: None,
             seen: [None; 2],
             patience,
+            actuated,
         }
     }
 
@@ -66,11 +72,12 @@ impl NewestBefore {
     pub fn settle(
         &mut self,
         over: bool,
-        mut score: impl FnMut(&VehicleState, &Reference, &ActuatorCommand),
+        mut score: impl FnMut(&VehicleState, &Reference, Option<&ActuatorCommand>),
     ) {
+        let waited = if self.actuated { 2 } else { 1 };
         while let Some(s) = self.states.front() {
             let k = s.header.seq;
-            let answered = self.seen.iter().all(|seen| seen.is_some_and(|x| x >= k));
+            let answered = (self.seen[..waited].iter()).all(|seen| seen.is_some_and(|x| x >= k));
             if !(over || answered || self.states.len() > self.patience) {
                 break;
             }
@@ -79,8 +86,10 @@ impl NewestBefore {
                 r.header.seq
             });
             newest_at(&mut self.actuators, &mut self.actuator, k, |a| a.header.seq);
-            if let (Some(r), Some(a)) = (&self.reference, &self.actuator) {
-                score(&s, r, a);
+            match (&self.reference, &self.actuator) {
+                (Some(r), Some(a)) => score(&s, r, Some(a)),
+                (Some(r), None) if !self.actuated => score(&s, r, None),
+                _ => {}
             }
         }
     }
@@ -130,14 +139,18 @@ mod tests {
     fn settled(j: &mut NewestBefore, over: bool) -> Vec<[u64; 3]> {
         let mut out = Vec::new();
         j.settle(over, |s, r, a| {
-            out.push([s.header.seq, r.header.seq, a.header.seq])
+            out.push([
+                s.header.seq,
+                r.header.seq,
+                a.map_or(u64::MAX, |a| a.header.seq),
+            ])
         });
         out
     }
 
     #[test]
     fn a_tick_is_scored_with_the_newest_answers_at_or_before_it_once_both_came() {
-        let mut j = NewestBefore::new(100);
+        let mut j = NewestBefore::new(100, true);
         for k in 0..4 {
             j.state(&state(k));
         }
@@ -153,7 +166,7 @@ mod tests {
 
     #[test]
     fn the_end_of_the_flight_or_a_silent_node_settles_what_waits() {
-        let mut j = NewestBefore::new(1);
+        let mut j = NewestBefore::new(1, true);
         j.reference(&reference(0));
         j.actuator(&actuator(0));
         for k in 0..3 {
@@ -165,5 +178,21 @@ mod tests {
         end.header.flags = flags::END;
         j.state(&end);
         assert_eq!(settled(&mut j, true), vec![[2, 0, 0]], "END is no tick");
+    }
+
+    #[test]
+    fn with_no_actuator_on_the_ground_a_tick_waits_for_its_reference_alone() {
+        let mut j = NewestBefore::new(100, false);
+        for k in 0..3 {
+            j.state(&state(k));
+        }
+        j.reference(&reference(1));
+        assert_eq!(
+            settled(&mut j, false),
+            vec![[1, 1, u64::MAX]],
+            "tick 0 has no reference"
+        );
+        j.reference(&reference(2));
+        assert_eq!(settled(&mut j, false), vec![[2, 2, u64::MAX]]);
     }
 }

@@ -5,8 +5,9 @@
 //! Two ways to lose a sample. It *overflowed* when the logger's queue of its topic was full (the
 //! logger was kept from running for longer than its stall budget) and the oldest sample gave way
 //! to the newest; it went *unwritten* when it reached the logger but not the file (a write
-//! failed: a full disk, a file-size limit). The plant publishes a state every tick, so a gap in
-//! the states' ticks is an overflow, exactly. The other topics' publishers may skip ticks of
+//! failed: a full disk, a file-size limit). The plant publishes a state every tick (a vehicle over
+//! a HIL link every state period), so a gap in the states' ticks is an overflow, exactly (over a
+//! link, or a state the link lost, which the log lacks too). The other topics' publishers may skip ticks of
 //! their own accord in real time (a node that fell behind takes the newest state), so a gap there
 //! counts only when it lies in front of a queue found full, the one case where the logger can
 //! have dropped the samples.
@@ -52,11 +53,17 @@ pub struct LossBook {
 }
 
 impl LossBook {
-    /// Samples of a topic published at every tick from 0 on (the state) arrived: every tick
-    /// skipped overflowed.
-    pub fn every_tick(&mut self, topic: &'static str, ticks: impl IntoIterator<Item = u64>) {
+    /// Samples of a topic published every `stride` ticks from 0 on (the state: every tick in
+    /// simulation, at the vehicle's state rate over a HIL link) arrived: every one skipped
+    /// overflowed.
+    pub fn every_tick(
+        &mut self,
+        topic: &'static str,
+        stride: u64,
+        ticks: impl IntoIterator<Item = u64>,
+    ) {
         for k in ticks {
-            let expected = self.last.get(topic).map_or(0, |l| l + 1);
+            let expected = self.last.get(topic).map_or(0, |l| l + stride);
             if k > expected {
                 self.overflow(topic, expected, k - 1);
             }
@@ -119,13 +126,13 @@ mod tests {
     #[test]
     fn every_gap_in_the_states_is_an_overflow_counted_by_tick() {
         let mut b = LossBook::default();
-        b.every_tick("state", [0, 1, 2, 5, 6, 9]);
+        b.every_tick("state", 1, [0, 1, 2, 5, 6, 9]);
         let s = &b.lost()["state"];
         assert_eq!(s.ticks, vec![[3, 4], [7, 8]]);
         assert_eq!((s.overflowed, s.ticks_lost(), s.unwritten), (4, 4, 0));
         // A logger that joins late has lost the ticks before its first state.
         let mut late = LossBook::default();
-        late.every_tick("state", [3, 4]);
+        late.every_tick("state", 1, [3, 4]);
         assert_eq!(late.lost()["state"].ticks, vec![[0, 2]]);
     }
 
@@ -143,7 +150,7 @@ mod tests {
     #[test]
     fn unwritten_samples_join_their_neighbours_and_books_merge_in_order() {
         let mut reader = LossBook::default();
-        reader.every_tick("state", [0, 1, 4]);
+        reader.every_tick("state", 1, [0, 1, 4]);
         let mut writer = LossBook::default();
         for k in [7, 8, 9, 10, 12] {
             writer.unwritten("state", k);
@@ -153,5 +160,13 @@ mod tests {
         let s = &reader.lost()["state"];
         assert_eq!(s.ticks, vec![[2, 3], [7, 10], [12, 12]]);
         assert_eq!((s.overflowed, s.unwritten, s.ticks_lost()), (2, 5, 7));
+    }
+
+    #[test]
+    fn states_a_period_apart_lose_nothing_and_a_missing_one_its_period() {
+        let mut b = LossBook::default();
+        b.every_tick("state", 4, [0, 4, 8, 16, 20]);
+        let lost = &b.lost()["state"];
+        assert_eq!((lost.overflowed, lost.ticks.clone()), (4, vec![[12, 15]]));
     }
 }

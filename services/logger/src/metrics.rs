@@ -67,6 +67,8 @@ pub struct Metrics {
     window_start_s: f64,
     all: SquareSums,
     window: SquareSums,
+    /// Ticks with a control output, and its sums of squares.
+    outputs: u64,
     thrust2: f64,
     torque2: f64,
     non_finite: NonFinite,
@@ -129,13 +131,18 @@ impl Metrics {
         }
     }
 
-    /// Adds one tick at simulated time `t`.
-    pub fn add(&mut self, t: f64, p: [f64; 3], p_ref: [f64; 3], thrust: f64, torque: [f64; 3]) {
+    /// Adds one tick at simulated time `t`, with its control output `(thrust, torque)` when
+    /// the graph has one (not over a HIL link cut at the attitude setpoint).
+    pub fn add(&mut self, t: f64, p: [f64; 3], p_ref: [f64; 3], output: Option<(f64, [f64; 3])>) {
         let e = [p[0] - p_ref[0], p[1] - p_ref[1], p[2] - p_ref[2]];
         self.all.add(e);
         if t >= self.window_start_s - 1e-12 {
             self.window.add(e);
         }
+        let Some((thrust, torque)) = output else {
+            return;
+        };
+        self.outputs += 1;
         self.thrust2 += thrust * thrust;
         self.torque2 += torque.iter().map(|x| x * x).sum::<f64>();
         if !(thrust.is_finite() && torque.iter().all(|x| x.is_finite())) {
@@ -156,8 +163,13 @@ impl Metrics {
         self.window.rms()
     }
 
+    /// NaN (null in JSON) when no tick had a control output.
     pub fn effort(&self) -> Effort {
-        let n = self.all.n.max(1) as f64;
+        let n = if self.outputs == 0 {
+            f64::NAN
+        } else {
+            self.outputs as f64
+        };
         Effort {
             thrust_rms_n: (self.thrust2 / n).sqrt(),
             torque_rms_nm: (self.torque2 / n).sqrt(),
@@ -214,8 +226,8 @@ mod tests {
     #[test]
     fn rms_3d_is_the_root_sum_of_axis_squares() {
         let mut m = Metrics::new(1.0);
-        m.add(0.0, [3.0, 0.0, 0.0], [0.0; 3], 0.0, [0.0; 3]);
-        m.add(1.0, [0.0, 4.0, 0.0], [0.0; 3], 0.0, [0.0; 3]);
+        m.add(0.0, [3.0, 0.0, 0.0], [0.0; 3], Some((0.0, [0.0; 3])));
+        m.add(1.0, [0.0, 4.0, 0.0], [0.0; 3], Some((0.0, [0.0; 3])));
         let r = m.rms();
         assert!((r.x - (4.5f64).sqrt()).abs() < 1e-12 && (r.y - 8.0f64.sqrt()).abs() < 1e-12);
         assert!((r.xyz - 12.5f64.sqrt()).abs() < 1e-12);
@@ -226,15 +238,19 @@ mod tests {
     #[test]
     fn a_nan_is_counted_and_never_hidden_by_the_maximum() {
         let mut m = Metrics::new(0.0);
-        m.add(0.0, [1.0, 0.0, 0.0], [0.0; 3], 6.4, [0.0; 3]);
+        m.add(0.0, [1.0, 0.0, 0.0], [0.0; 3], Some((6.4, [0.0; 3])));
         m.add(
             0.001,
             [f64::NAN, 0.0, 0.0],
             [0.0; 3],
-            6.4,
-            [f64::NAN, 0.0, 0.0],
+            Some((6.4, [f64::NAN, 0.0, 0.0])),
         );
-        m.add(0.002, [2.0, 0.0, 0.0], [0.0; 3], f64::INFINITY, [0.0; 3]);
+        m.add(
+            0.002,
+            [2.0, 0.0, 0.0],
+            [0.0; 3],
+            Some((f64::INFINITY, [0.0; 3])),
+        );
         let s = m.summary("x", 0, 0.003, 0.0, &VehicleState::default(), String::new());
         assert!(s.max_error_m.is_nan() && s.rms.xyz.is_nan());
         assert_eq!(

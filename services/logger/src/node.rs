@@ -247,6 +247,8 @@ pub struct LoggerNode {
     join: Option<NewestBefore>,
     /// The last tick scored.
     scored: Option<u64>,
+    /// Ticks between two states: 1, or a HIL vehicle's state period.
+    state_stride: u64,
     scene: Scene,
     pacer: Pacer,
     metrics: Metrics,
@@ -289,8 +291,21 @@ impl LoggerNode {
             log: Recording::start(writer, path)?,
             book: LossBook::default(),
             depth,
-            join: (launch.mode == Mode::Realtime).then(|| NewestBefore::new(depth)),
+            join: (launch.mode == Mode::Realtime).then(|| {
+                let actuated = (launch.nodes.iter())
+                    .any(|n| n.outputs.iter().any(|o| o.topic == ACTUATOR.name()));
+                NewestBefore::new(depth, actuated)
+            }),
             scored: None,
+            state_stride: if launch
+                .nodes
+                .iter()
+                .any(|n| n.kind.as_deref() == Some("hil-bridge"))
+            {
+                cfg.scenario.ticks_per_update(cfg.hil.state_rate_hz)
+            } else {
+                1
+            },
             scene: Scene::new(cfg),
             pacer: Pacer::new(&cfg.foxglove.log_hz),
             metrics: Metrics::new(cfg.scenario.rms_window_start_s),
@@ -338,7 +353,8 @@ impl Node for LoggerNode {
     fn step(&mut self, _: &Clock, input: &LoggerInput) -> Option<u64> {
         let s = &input.state;
         self.final_state = *s;
-        self.book.every_tick(STATE.name(), [s.header.seq]);
+        self.book
+            .every_tick(STATE.name(), self.state_stride, [s.header.seq]);
         for (topic, ticks) in [
             (ACTUATOR.name(), seqs(&input.actuator)),
             (ATTITUDE_SETPOINT.name(), seqs(&input.setpoint)),
@@ -372,7 +388,8 @@ impl Node for LoggerNode {
         }
         log.end_step();
         if let Some(m) = input.scored {
-            self.metrics.add(m.t, m.p, m.p_ref, m.thrust, m.torque);
+            self.metrics
+                .add(m.t, m.p, m.p_ref, Some((m.thrust, m.torque)));
             self.scored = Some(m.tick);
         }
         if let Some(join) = &mut self.join {
@@ -393,10 +410,11 @@ fn score(
     dt_s: f64,
     s: &VehicleState,
     r: &Reference,
-    a: &ActuatorCommand,
+    a: Option<&ActuatorCommand>,
 ) {
     let k = s.header.seq;
-    metrics.add(tick_time(k, dt_s), s.p, r.p, a.thrust, a.torque);
+    let output = a.map(|a| (a.thrust, a.torque));
+    metrics.add(tick_time(k, dt_s), s.p, r.p, output);
     *scored = Some(k);
 }
 

@@ -48,7 +48,7 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
         (states.iter())
             .filter_map(|s| {
                 let k = s.header.seq;
-                Some((**s, **references.get(&k)?, **actuators.get(&k)?))
+                Some((**s, **references.get(&k)?, Some(**actuators.get(&k)?)))
             })
             .collect()
     };
@@ -66,7 +66,8 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
     for (s, r, cmd) in &ticks {
         let k = s.header.seq;
         let t = k as f64 * dt; // the runner's tick_time
-        metrics.add(t, s.p, r.p, cmd.thrust, cmd.torque);
+        metrics.add(t, s.p, r.p, cmd.map(|c| (c.thrust, c.torque)));
+        let cmd = cmd.unwrap_or_default();
         last_tick = Some(k);
         if k % trace_every != 0 {
             continue;
@@ -125,17 +126,19 @@ pub fn replay(log: &RunLog, window_start_s: f64, controller: &str, seed: u64) ->
 fn newest_before(
     states: &[&VehicleState],
     log: &RunLog,
-) -> Vec<(VehicleState, Reference, ActuatorCommand)> {
+) -> Vec<(VehicleState, Reference, Option<ActuatorCommand>)> {
     let mut references: Vec<&Reference> = log.references.iter().collect();
     let mut actuators: Vec<&ActuatorCommand> = log.actuators.iter().collect();
     references.sort_by_key(|r| r.header.seq);
     actuators.sort_by_key(|a| a.header.seq);
-    let mut join = NewestBefore::new(usize::MAX);
+    // A log with no actuator command is a graph without one on the ground (its logger scored
+    // on the reference alone).
+    let mut join = NewestBefore::new(usize::MAX, !actuators.is_empty());
     states.iter().for_each(|s| join.state(s));
     references.iter().for_each(|r| join.reference(r));
     actuators.iter().for_each(|a| join.actuator(a));
     let mut ticks = Vec::with_capacity(states.len());
-    join.settle(true, |s, r, a| ticks.push((*s, *r, *a)));
+    join.settle(true, |s, r, a| ticks.push((*s, *r, a.copied())));
     ticks
 }
 

@@ -206,8 +206,7 @@ pub fn runner_result(
             t,
             k.state.p,
             k.reference.p,
-            k.actuator.thrust,
-            k.actuator.torque,
+            Some((k.actuator.thrust, k.actuator.torque)),
         );
         if seq.is_multiple_of(trace_every) {
             trace.rows.push(TraceRow {
