@@ -10,30 +10,24 @@ random start to a random target in light turbulence.
     python train_hover.py --out policy.npz            # train, then save W and b
     python train_hover.py --generations 8 --check     # short run: JSON of returns, for tests
 
-policy_position.py flies the saved policy as a graph's position node (skyloop run), and so
-over the HIL link of launch/hil.toml.
+It then flies the policy in the env on hover.toml's flight and prints its RMS; policy_position.py
+flies the saved policy as a graph's position node on the same flight, in lockstep
+(launch/policy.toml) and over the emulated HIL link (launch/hil-policy.toml).
 """
 
 import argparse
 import json
 import time
+import tomllib
+from pathlib import Path
 
 import numpy as np
 
 import skyloop
 
-# The task: hover at a target up to 1 m from the hover point, from a start up to 0.5 m from it
-# heading within 20° of north, in light turbulence from the first tick; 50 actions a second, 3 s episodes.
-OVERRIDES = [
-    "train.action=attitude",
-    "train.action_rate_hz=50",
-    "train.episode_s=3",
-    "train.target_spread_m=1.0",
-    "train.start_spread_m=0.5",
-    "train.start_heading_deg=20",
-    "wind.on_at_s=0",
-    "wind.mean_mps=[0.5, 0.0, 0.0]",
-]
+# The task and the flight it is shown on (hover.toml): the same file configures the graphs
+# that fly the policy (launch/policy.toml, launch/hil-policy.toml).
+CONFIG = Path(__file__).with_name("hover.toml")
 
 
 def act(theta, obs):
@@ -59,7 +53,7 @@ def returns(env, policies, seed):
 
 def train(generations, pairs, seed, sigma=0.05, lr=0.03, log=print):
     rng = np.random.default_rng(seed)
-    env = skyloop.VectorEnv(2 * pairs, overrides=OVERRIDES, autoreset_mode="Disabled")
+    env = skyloop.VectorEnv(2 * pairs, config=CONFIG, autoreset_mode="Disabled")
     n_obs, n_act = env.single_observation_space.shape[0], env.single_action_space.shape[0]
     theta = np.zeros(n_act * n_obs + n_act)
     split = lambda t: (t[: n_act * n_obs].reshape(n_act, n_obs), t[n_act * n_obs :])  # noqa: E731
@@ -88,7 +82,7 @@ def train(generations, pairs, seed, sigma=0.05, lr=0.03, log=print):
 
 def evaluate(theta, envs=64, seed=123):
     """Mean return over `envs` episodes of `theta`, or of uniformly random actions if None."""
-    env = skyloop.VectorEnv(envs, overrides=OVERRIDES, autoreset_mode="Disabled")
+    env = skyloop.VectorEnv(envs, config=CONFIG, autoreset_mode="Disabled")
     rng = np.random.default_rng(seed)
     if theta is None:
         policy = lambda obs: rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)  # noqa: E731
@@ -97,12 +91,31 @@ def evaluate(theta, envs=64, seed=123):
     return float(returns(env, policy, seed).mean())
 
 
+def fly(theta):
+    """The flight of hover.toml's scenario (the mission from the scenario's start, for its
+    duration, seeded as a run is) in the env: its RMS and final state, as `skyloop run`'s
+    summary gives them for the same flight in the graph."""
+    duration = tomllib.loads(CONFIG.read_text())["scenario"]["duration_s"]
+    env = skyloop.VectorEnv(
+        1,
+        config=CONFIG,
+        overrides=["train.targets=mission", f"train.episode_s={duration}"],
+        autoreset_mode="Disabled",
+    )
+    obs, _ = env.reset()
+    for _ in range(env.batch.episode_steps):
+        obs, _, terminated, truncated, _ = env.step(act(theta, obs))
+        if terminated[0] or truncated[0]:
+            break
+    return {"rms": env.batch.rms(0), "final_state_hash": env.batch.state_hash(0)}
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--generations", type=int, default=60)
     p.add_argument("--pairs", type=int, default=64, help="antithetic pairs a generation")
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--out", help="where to save the policy (numpy .npz: W, b, overrides)")
+    p.add_argument("--out", help="where to save the policy (numpy .npz: W, b)")
     p.add_argument("--check", action="store_true", help="print the returns as JSON, no log")
     a = p.parse_args()
     started = time.monotonic()
@@ -111,10 +124,11 @@ def main():
         "random": evaluate(None),
         "zero": evaluate((np.zeros_like(theta[0]), np.zeros_like(theta[1]))),
         "trained": evaluate(theta),
+        "flight": fly(theta),
         "seconds": time.monotonic() - started,
     }
     if a.out:
-        np.savez(a.out, W=theta[0], b=theta[1], overrides=np.array(OVERRIDES))
+        np.savez(a.out, W=theta[0], b=theta[1])
     print(json.dumps(result) if a.check else f"returns: {result}")
 
 

@@ -3,6 +3,8 @@
 - ``skyloop.Node``: a node of your own in a running graph (docs/nodes.md).
 - ``skyloop.VectorEnv``: the training ground, a Gymnasium vector environment on the plant, wind
   and sensors the graph flies (docs/training.md; needs ``gymnasium`` and ``numpy``).
+- ``skyloop.fly``: a trained policy as the graph's position node, observing and acting as in
+  the training ground (needs ``numpy``).
 """
 
 from ._skyloop import (  # noqa: F401
@@ -12,6 +14,7 @@ from ._skyloop import (  # noqa: F401
     NON_FINITE,
     VALID,
     Batch,
+    Interface,
     Node,
     default,
     types,
@@ -24,4 +27,8 @@ def __getattr__(name):
         from .training import VectorEnv
 
         return VectorEnv
+    if name == "fly":
+        from .policy import fly
+
+        return fly
     raise AttributeError(f"module 'skyloop' has no attribute {name!r}")

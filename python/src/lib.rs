@@ -101,8 +101,8 @@ fn laid_over<'py>(
 
 /// The node the launcher started this process as.
 #[pyclass(name = "Node", unsendable)]
-struct PyNode {
-    launch: Launch,
+pub(crate) struct PyNode {
+    pub(crate) launch: Launch,
     run_dir: std::path::PathBuf,
     spec: NodeSpec,
 }
@@ -270,6 +270,7 @@ fn default<'py>(py: Python<'py>, ty: &str) -> PyResult<Bound<'py, PyAny>> {
 fn skyloop_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyNode>()?;
     m.add_class::<train::PyBatch>()?;
+    m.add_class::<train::PyInterface>()?;
     m.add_function(wrap_pyfunction!(types, m)?)?;
     m.add_function(wrap_pyfunction!(default, m)?)?;
     m.add("VALID", flags::VALID)?;

@@ -5,12 +5,14 @@
 use std::path::Path;
 use std::sync::Mutex;
 
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use skyloop_train::{Autoreset, Batch, Outputs, Seeds};
-use skyloop_types::Config;
+use pythonize::{depythonize, pythonize};
+use skyloop_train::act::{Controls, View, observe};
+use skyloop_train::{Autoreset, Batch, Env, Ground, Outputs, Seeds};
+use skyloop_types::{ActionKind, Config, Measurement, Observe, Reference, VehicleState};
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -28,6 +30,17 @@ pub struct PyBatch {
 }
 
 impl PyBatch {
+    fn with_env<T>(&self, i: usize, f: impl FnOnce(&Env) -> T) -> PyResult<T> {
+        let batch = self.batch();
+        if i >= batch.num_envs() {
+            return Err(value_error(format!(
+                "env {i}: the batch has {} envs",
+                batch.num_envs()
+            )));
+        }
+        Ok(f(batch.env(i)))
+    }
+
     fn batch(&self) -> std::sync::MutexGuard<'_, Batch> {
         // A step that panicked left the batch mid-step: refuse it rather than fly on.
         self.batch.lock().expect("a step of this batch panicked")
@@ -154,13 +167,13 @@ impl PyBatch {
 
     /// Env `i`'s current state as `skyloop sim`'s summary hashes a final state.
     fn state_hash(&self, i: usize) -> PyResult<String> {
-        if i >= self.batch().num_envs() {
-            return Err(value_error(format!(
-                "env {i}: the batch has {} envs",
-                self.batch().num_envs()
-            )));
-        }
-        Ok(skyloop_logger::state_hash(self.batch().state(i)))
+        self.with_env(i, |e| skyloop_logger::state_hash(e.state()))
+    }
+
+    /// The RMS of env `i`'s 3D position error over every tick of its episode so far, m, as a
+    /// run's summary counts it (`rms.xyz`).
+    fn rms(&self, i: usize) -> PyResult<f64> {
+        self.with_env(i, Env::rms)
     }
 
     /// Seconds spent so far in each part of a step, summed over the threads.
@@ -177,5 +190,150 @@ impl PyBatch {
             d.set_item(name, v.as_secs_f64())?;
         }
         Ok(d)
+    }
+}
+
+/// `skyloop._skyloop.Interface`: the training ground's observation and action for a node of the
+/// graph ([`skyloop_train::act`]), so that a trained policy flown in the graph (`skyloop.fly`)
+/// sees what it saw in the env and commands what it commanded there.
+#[pyclass(name = "Interface")]
+pub struct PyInterface {
+    ground: Ground,
+    controls: Mutex<Controls>,
+}
+
+/// A dict of a sample's fields as the sample (`what` names it in the error).
+fn sample<T: serde::de::DeserializeOwned>(what: &str, d: &Bound<'_, PyAny>) -> PyResult<T> {
+    depythonize(d).map_err(|e| value_error(format!("{what}: {e}")))
+}
+
+/// The reference a node has, or, before the mission's first, one that holds the vehicle where
+/// it is.
+fn reference_or_here(
+    reference: Option<&Bound<'_, PyAny>>,
+    state: &VehicleState,
+) -> PyResult<Reference> {
+    match reference {
+        Some(r) if !r.is_none() => sample("reference", r),
+        _ => Ok(Reference {
+            p: state.p,
+            ..Default::default()
+        }),
+    }
+}
+
+#[pymethods]
+impl PyInterface {
+    /// The interface of the run `node` is in: its configuration's `[train]` section.
+    #[new]
+    fn new(node: PyRef<'_, crate::PyNode>) -> PyResult<Self> {
+        let ground = Ground::new(&node.launch.config).map_err(anyhow_error)?;
+        if ground.cfg.train.observe_wind {
+            return Err(value_error(
+                "train.observe_wind = true: a node of the graph is not handed the wind; train without it to fly in the graph",
+            ));
+        }
+        if !matches!(
+            ground.cfg.train.action,
+            ActionKind::Attitude | ActionKind::Position
+        ) {
+            return Err(value_error(
+                "train.action: a policy flies as the graph's position node with the \"attitude\" or \"position\" action (\"thrust_torque\" and \"residual\" command the motors, the attitude node's place)",
+            ));
+        }
+        let controls = Mutex::new(Controls::new(&ground));
+        Ok(Self { ground, controls })
+    }
+
+    /// Physics ticks an action is held (`train.action_rate_hz`).
+    #[getter]
+    fn ticks_per_action(&self) -> u64 {
+        self.ground.ticks_per_action
+    }
+
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.ground.obs_dim()
+    }
+
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.ground.act_dim()
+    }
+
+    /// The observation of a tick's `state` and `reference` (and, observing measurements, its
+    /// `measured`), as the env gives it.
+    #[pyo3(signature = (state, reference, measured = None))]
+    fn observe<'py>(
+        &self,
+        py: Python<'py>,
+        state: &Bound<'_, PyAny>,
+        reference: Option<&Bound<'_, PyAny>>,
+        measured: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let state: VehicleState = sample("state", state)?;
+        let reference = reference_or_here(reference, &state)?;
+        let measured = self.measured(measured)?;
+        let mut obs = vec![0.0f32; self.ground.obs_dim()];
+        let view = View {
+            state: &state,
+            measured: measured.as_ref(),
+            reference: &reference,
+            wind: [0.0; 3],
+        };
+        observe(&self.ground, &view, &mut obs);
+        Ok(PyArray1::from_vec(py, obs))
+    }
+
+    /// The attitude setpoint (a dict of its fields, no header) that `action` asks for at tick
+    /// `tick`, as the env flies it: call it every tick with the action held, since the position
+    /// action's law keeps its state from tick to tick.
+    #[pyo3(signature = (tick, state, reference, action, measured = None))]
+    fn setpoint<'py>(
+        &self,
+        py: Python<'py>,
+        tick: u64,
+        state: &Bound<'_, PyAny>,
+        reference: Option<&Bound<'_, PyAny>>,
+        action: PyReadonlyArray1<'_, f32>,
+        measured: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let action = action.as_slice().map_err(value_error)?;
+        let want = self.ground.act_dim();
+        if action.len() != want || !action.iter().all(|a| a.is_finite()) {
+            return Err(value_error(format!(
+                "action {action:?}: {want} finite values in [-1, 1]"
+            )));
+        }
+        let state: VehicleState = sample("state", state)?;
+        let reference = reference_or_here(reference, &state)?;
+        let measured = self.measured(measured)?;
+        let view = View {
+            state: &state,
+            measured: measured.as_ref(),
+            reference: &reference,
+            wind: [0.0; 3],
+        };
+        let mut controls = self
+            .controls
+            .lock()
+            .expect("a setpoint of this node panicked");
+        let sp = (controls.setpoint(&self.ground, tick, &view, action))
+            .expect("new() admits only the actions flown through a setpoint");
+        let d = pythonize(py, &sp).map_err(value_error)?;
+        d.cast::<PyDict>()?.del_item("header")?;
+        Ok(d)
+    }
+}
+
+impl PyInterface {
+    fn measured(&self, measured: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Measurement>> {
+        match (self.ground.cfg.train.observe, measured) {
+            (_, Some(m)) if !m.is_none() => sample("measured", m).map(Some),
+            (Observe::Measurement, _) => Err(value_error(
+                "train.observe = \"measurement\": give the tick's measurement",
+            )),
+            _ => Ok(None),
+        }
     }
 }

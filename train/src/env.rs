@@ -4,19 +4,16 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use skyloop_control::node::{AttitudeInput, AttitudeNode, PositionInput, PositionNode};
 use skyloop_plant::node::{measure, state_sample};
 use skyloop_plant::sensors::SensorStage;
 use skyloop_plant::{Command, Plant, PlantState};
 use skyloop_runtime::node::{Clock, Node};
-use skyloop_types::convert::{arr3, quat, quat_from_euler_zyx, vec3};
-use skyloop_types::{
-    ActionKind, ActuatorCommand, AttitudeSetpoint, Measurement, Observe, Reference, Targets,
-    VehicleState, source,
-};
+use skyloop_types::convert::{arr3, quat, vec3};
+use skyloop_types::{Measurement, Reference, Targets, VehicleState, source};
 use skyloop_wind::Dryden;
 
 use crate::Ground;
+use crate::act::{self, Controls, View};
 
 /// The ChaCha8 stream of an episode's seed that draws its start and target (the wind draws
 /// stream 0, the sensors stream 1).
@@ -47,7 +44,10 @@ pub struct Env {
     wind_now: Vector3<f64>,
     sensors: Option<SensorStage>,
     mission: Option<skyloop_mission::node::MissionNode>,
-    laws: Option<(PositionNode, AttitudeNode)>,
+    controls: Controls,
+    /// Sum of the squared position errors of the episode's ticks flown, and how many.
+    squares: f64,
+    ticks_seen: u64,
     target: Vector3<f64>,
     reference: Reference,
     /// The current tick's state and, with sensors on, its measurement.
@@ -68,7 +68,9 @@ impl Env {
             wind_now: Vector3::zeros(),
             sensors: None,
             mission: None,
-            laws: None,
+            controls: Controls::new(g),
+            squares: 0.0,
+            ticks_seen: 0,
             target: Vector3::zeros(),
             reference: Reference::default(),
             out: Default::default(),
@@ -119,8 +121,8 @@ impl Env {
             .map(|m| SensorStage::new(&m, cfg.scenario.dt_s, cfg.vehicle.gravity_mps2, seed));
         self.mission = (cfg.train.targets == Targets::Mission)
             .then(|| skyloop_mission::node::MissionNode::new(cfg));
-        self.laws = (cfg.train.action != ActionKind::ThrustTorque)
-            .then(|| skyloop_control::node::controller_nodes(cfg, g.law));
+        self.controls = Controls::new(g);
+        (self.squares, self.ticks_seen) = (0.0, 0);
         self.tick = 0;
         self.steps = 0;
         self.ended = false;
@@ -136,69 +138,16 @@ impl Env {
 
     /// The command of the current tick for `action`.
     pub fn command(&mut self, g: &Ground, action: &[f32]) -> Command {
-        let a = |i: usize| f64::from(action[i]).clamp(-1.0, 1.0);
-        let t = &g.cfg.train;
-        let clock = Clock::tick(self.tick, g.dt);
-        let (state, measured) = self.out;
-        let thrust = |x: f64| g.hover_thrust * (1.0 + x * t.thrust_range);
-        let attitude = |laws: &mut (PositionNode, AttitudeNode), sp: AttitudeSetpoint| {
-            laws.1
-                .step(
-                    &clock,
-                    &AttitudeInput {
-                        state,
-                        measured,
-                        setpoint: Some(sp),
-                    },
-                )
-                .0
+        let (state, measured) = &self.out;
+        self.squares += (vec3(state.p) - vec3(self.reference.p)).norm_squared();
+        self.ticks_seen += 1;
+        let view = View {
+            state,
+            measured: measured.as_ref(),
+            reference: &self.reference,
+            wind: self.wind_now.into(),
         };
-        let position = |laws: &mut (PositionNode, AttitudeNode), reference: Reference| {
-            let (sp, _) = laws.0.step(
-                &clock,
-                &PositionInput {
-                    state,
-                    measured,
-                    reference: Some(reference),
-                },
-            );
-            attitude(laws, sp)
-        };
-        let cmd = match t.action {
-            ActionKind::ThrustTorque => ActuatorCommand {
-                thrust: thrust(a(0)).max(0.0),
-                torque: [0, 1, 2].map(|i| a(i + 1) * t.max_torque_nm[i]),
-                ..Default::default()
-            },
-            ActionKind::Attitude => {
-                let tilt = t.max_tilt_deg.to_radians();
-                let q = quat_from_euler_zyx(a(0) * tilt, a(1) * tilt, a(2) * std::f64::consts::PI);
-                let sp = AttitudeSetpoint {
-                    header: clock.header(source::POSITION),
-                    q_d: skyloop_types::convert::arr4(&q),
-                    thrust: thrust(a(3)).max(0.0),
-                    omega_d: [0.0; 3],
-                };
-                attitude(self.laws.as_mut().expect("laws"), sp)
-            }
-            ActionKind::Position => {
-                let offset = Vector3::new(a(0), a(1), a(2)) * t.position_span_m;
-                let reference = Reference {
-                    p: arr3(&(vec3(self.reference.p) + offset)),
-                    ..self.reference
-                };
-                position(self.laws.as_mut().expect("laws"), reference)
-            }
-            ActionKind::Residual => {
-                let mut cmd = position(self.laws.as_mut().expect("laws"), self.reference);
-                let f = t.residual_fraction;
-                cmd.thrust += a(0) * f * g.hover_thrust;
-                for i in 0..3 {
-                    cmd.torque[i] += a(i + 1) * f * t.max_torque_nm[i];
-                }
-                cmd
-            }
-        };
+        let cmd = self.controls.command(g, self.tick, &view, action);
         Command {
             thrust: cmd.thrust,
             torque: vec3(cmd.torque),
@@ -268,35 +217,20 @@ impl Env {
 
     /// The observation of the current tick (docs/training.md, "Observations").
     pub fn observe(&self, g: &Ground, obs: &mut [f32]) {
-        let (p, v, q, omega) = match (g.cfg.train.observe, &self.out.1) {
-            (Observe::Measurement, Some(m)) => (m.p, m.v, m.q, m.omega),
-            _ => {
-                let s = &self.out.0;
-                (s.p, s.v, s.q, s.omega)
-            }
+        let (state, measured) = &self.out;
+        let view = View {
+            state,
+            measured: measured.as_ref(),
+            reference: &self.reference,
+            wind: self.wind_now.into(),
         };
-        let r = quat(q).to_rotation_matrix();
-        let mut at = 0;
-        let mut put = |x: f64| {
-            obs[at] = x as f32;
-            at += 1;
-        };
-        for (x, r) in p
-            .iter()
-            .zip(self.reference.p)
-            .chain(v.iter().zip(self.reference.v))
-        {
-            put(x - r);
-        }
-        for i in 0..3 {
-            for j in 0..3 {
-                put(r.matrix()[(i, j)]);
-            }
-        }
-        omega.iter().for_each(|x| put(*x));
-        if g.cfg.train.observe_wind {
-            self.wind_now.iter().for_each(|x| put(*x));
-        }
+        act::observe(g, &view, obs);
+    }
+
+    /// The RMS of the 3D position error over every tick flown in the episode so far, m (as a
+    /// run's summary counts it: each commanded tick's state against its reference).
+    pub fn rms(&self) -> f64 {
+        (self.squares / self.ticks_seen.max(1) as f64).sqrt()
     }
 
     /// The current tick's state.

@@ -10,6 +10,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod act;
 pub mod env;
 
 use std::time::{Duration, Instant};
@@ -20,7 +21,7 @@ use rayon::prelude::*;
 use skyloop_control::Law;
 use skyloop_plant::{Command, Plant, PlantState};
 use skyloop_types::convert::{quat_from_euler_zyx, vec3};
-use skyloop_types::{ActionKind, Config, Observe, VehicleState};
+use skyloop_types::{ActionKind, Config, Observe};
 use skyloop_wind::Dryden;
 
 pub use env::{Ending, Env, episode_seed};
@@ -44,6 +45,41 @@ pub struct Ground {
 }
 
 impl Ground {
+    /// What `cfg` makes of the training ground, checked.
+    pub fn new(cfg: &Config) -> anyhow::Result<Self> {
+        let t = &cfg.train;
+        if t.observe == Observe::Measurement && cfg.sensors.model().is_none() {
+            anyhow::bail!(
+                "train.observe = \"measurement\" needs the sensor stage: set sensors.preset (\"mocap\" or \"gnss-imu\")"
+            );
+        }
+        let law = skyloop_control::laws::named(&t.law).context("train.law")?;
+        let s = &cfg.scenario;
+        let [r, p, y] = s.initial_euler_deg.map(f64::to_radians);
+        let ticks_per_action = s.ticks_per_update(t.action_rate_hz);
+        Ok(Self {
+            cfg: cfg.clone(),
+            law,
+            dt: s.dt_s,
+            action_dt: ticks_per_action as f64 * s.dt_s,
+            ticks_per_action,
+            episode_steps: ((t.episode_s * t.action_rate_hz).round() as u64).max(1),
+            hover_thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2,
+            initial: PlantState {
+                p: vec3(s.initial_position_m),
+                v: Vector3::zeros(),
+                q: quat_from_euler_zyx(r, p, y),
+                omega: Vector3::zeros(),
+                on_ground: false,
+            },
+        })
+    }
+
+    /// The collective thrust of a thrust action `x` ∈ [−1, 1]: hover thrust at 0.
+    pub fn thrust(&self, x: f64) -> f64 {
+        self.hover_thrust * (1.0 + x * self.cfg.train.thrust_range)
+    }
+
     fn dryden(&self, seed: u64) -> Dryden {
         Dryden::new(
             &self.cfg.wind,
@@ -151,32 +187,8 @@ impl Batch {
         if threads == 0 {
             anyhow::bail!("threads = 0: a batch needs at least one thread");
         }
-        let t = &cfg.train;
-        if t.observe == Observe::Measurement && cfg.sensors.model().is_none() {
-            anyhow::bail!(
-                "train.observe = \"measurement\" needs the sensor stage: set sensors.preset (\"mocap\" or \"gnss-imu\")"
-            );
-        }
-        let law = skyloop_control::laws::named(&t.law).context("train.law")?;
+        let ground = Ground::new(cfg)?;
         let s = &cfg.scenario;
-        let [r, p, y] = s.initial_euler_deg.map(f64::to_radians);
-        let ticks_per_action = s.ticks_per_update(t.action_rate_hz);
-        let ground = Ground {
-            cfg: cfg.clone(),
-            law,
-            dt: s.dt_s,
-            action_dt: ticks_per_action as f64 * s.dt_s,
-            ticks_per_action,
-            episode_steps: ((t.episode_s * t.action_rate_hz).round() as u64).max(1),
-            hover_thrust: cfg.vehicle.mass_kg * cfg.vehicle.gravity_mps2,
-            initial: PlantState {
-                p: vec3(s.initial_position_m),
-                v: Vector3::zeros(),
-                q: quat_from_euler_zyx(r, p, y),
-                omega: Vector3::zeros(),
-                on_ground: false,
-            },
-        };
         let threads = threads.min(num_envs);
         let shards = (0..threads)
             .map(|k| {
@@ -304,14 +316,14 @@ impl Batch {
         })
     }
 
-    /// Env `i`'s current state (its header's tick is the episode's).
-    pub fn state(&self, i: usize) -> &VehicleState {
+    /// Env `i` (its state, its episode's tracking error).
+    pub fn env(&self, i: usize) -> &Env {
         let shard = self
             .shards
             .iter()
             .rfind(|s| s.first <= i)
             .expect("env index");
-        shard.envs[i - shard.first].state()
+        &shard.envs[i - shard.first]
     }
 
     /// Where the batch's time went since it was made.

@@ -529,6 +529,26 @@ mod tests {
         }
     }
 
+    /// Every launch file the repository ships (launch/*.toml) parses and settles, its
+    /// `config_file` found from where it lies.
+    #[test]
+    fn every_launch_file_of_the_repository_parses() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut files: Vec<_> = (std::fs::read_dir(&dir).unwrap().flatten())
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml") && !p.ends_with("Cargo.toml"))
+            .collect();
+        files.sort();
+        assert!(files.len() >= 8, "{files:?}");
+        for path in files {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let name = path.file_name().unwrap().to_string_lossy();
+            if let Err(e) = Launch::parse(&text, &name, &dir) {
+                panic!("{}: {e}", path.display());
+            }
+        }
+    }
+
     #[test]
     fn the_hil_launch_file_parses_and_the_bridge_needs_real_time() {
         let hil =
