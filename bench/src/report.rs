@@ -9,14 +9,13 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use serde::Serialize;
 
-use super::chain::{LOOP_SERIES, Transport};
+use super::chain::Transport;
 use super::floor::size_label;
-use super::graph::{CLOSED_LOOP, Lockstep, PythonLaw, SENSOR_TO_ACTUATOR, TICK};
+use super::graph::{Lockstep, PythonLaw, TICK};
 use super::monte_carlo::MonteCarlo;
 use super::remote::Floods;
 use super::rt::RtStatus;
 use super::{BenchOptions, Case, Group, Plan};
-use skyloop_runtime::BATCH_TICKS;
 use skyloop_runtime::stats::Distribution;
 
 use aims::{aims, flood_aims, lockstep_aims};

@@ -8,7 +8,7 @@ mod draw;
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow, bail};
+use anyhow::{Context, Result, bail};
 use plotters::prelude::*;
 use skyloop_logger::{Trace, TraceRow};
 

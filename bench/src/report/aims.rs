@@ -1,7 +1,14 @@
 //! The aims a report holds its figures to: each measured worst case against its limit, and
 //! whether it was met.
 
-use super::*;
+use skyloop_runtime::BATCH_TICKS;
+use skyloop_runtime::stats::Distribution;
+
+use super::{Aim, Ratio, Row, find, us};
+use crate::Group;
+use crate::chain::{LOOP_SERIES, Transport};
+use crate::graph::{CLOSED_LOOP, Lockstep, SENSOR_TO_ACTUATOR};
+use crate::remote::Floods;
 
 /// `value` against the ceiling `limit` (µs).
 fn at_most(aim: &str, measured: Option<(f64, String)>, limit: f64) -> Aim {

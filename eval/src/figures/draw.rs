@@ -1,12 +1,15 @@
 //! How a [`Figure`] is drawn with plotters: the embedded font, panels of curves, box plots,
 //! the 3D trajectory, and files of both formats.
 
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use anyhow::{Context, Result, anyhow, bail};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
+use plotters::prelude::*;
 
-use super::*;
+use super::{Curve, FONT, Figure, PALETTE, Panel, Quartiles, Stroke};
 
 /// Registers the embedded font once; every plotters text style names `FONT`.
 pub(super) fn register_font() -> Result<()> {

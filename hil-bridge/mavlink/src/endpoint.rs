@@ -19,16 +19,18 @@ mod out;
 
 use std::collections::{BTreeMap, VecDeque};
 
-use anyhow::Context as _;
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use serde::Serialize;
+use skyloop_bridge::command::{Checker, Context, Rejection};
+use skyloop_bridge::rate::RateLimiter;
+use skyloop_bridge::unix_ns;
 use skyloop_runtime::{
     HeartbeatPublisher, NodeOptions, NodeStatus, Publisher, Runtime, Subscriber, SubscriberOptions,
     monotonic_ns, shell,
 };
 use skyloop_types::topics::{COMMAND, REFERENCE, STATE};
-use skyloop_types::{GuidanceCommand, VehicleState, command_kind, flags, source};
+use skyloop_types::{GuidanceCommand, command_kind, flags, source};
 
 use crate::commands::{Body, Decoder, Group, Request};
 use crate::mission::{Mission, Reply};
@@ -37,9 +39,6 @@ use crate::profile::Flight;
 use crate::telemetry::{self, Vehicle};
 use auto::Run;
 use link::{Link, Read};
-use skyloop_bridge::command::{Checker, Context, Mode, Rejection};
-use skyloop_bridge::rate::RateLimiter;
-use skyloop_bridge::unix_ns;
 
 /// A station is alive while its heartbeats come at least this often (MAVLink's convention: a
 /// link is lost after about three missed 1 Hz heartbeats).

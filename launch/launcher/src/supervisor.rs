@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, anyhow, bail};
+use anyhow::{Context, bail};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use skyloop_logger::Summary;
@@ -18,7 +18,7 @@ use skyloop_runtime::{
     NodeOptions, Runtime, SubscriberOptions, WaitOutcome, Waiter, cleanup_dead_nodes,
     reclaim_stale_runs, remove_prefix_files, shutdown_requested, unique_prefix,
 };
-use skyloop_types::{LinkProtocol, PTY_ENDPOINT, VehicleState, flags, source, topics};
+use skyloop_types::{PTY_ENDPOINT, VehicleState, flags, source, topics};
 
 use skyloop_runtime::graph::EXTERNAL_READS;
 use skyloop_runtime::launch::failure_file;

@@ -17,17 +17,16 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use skyloop_types::VehicleState;
 use skyloop_types::topics::{LOGGER_PROGRESS, STATE, Topic};
-use skyloop_types::{Heartbeat, VehicleState, flags};
 
 use crate::graph::{published, publishers, readers};
 use crate::launch::{Launch, Mode, NodeSpec, node_name};
-use crate::node::{Clock, Node};
+use crate::node::Node;
 use crate::stats::{IpcCounts, NodeCounts};
 use crate::{
     HeartbeatPublisher, Message, NodeOptions, NodeStatus, Publisher, Runtime, RuntimeError,
-    Subscriber, SubscriberOptions, WaitList, WaitOutcome, Waiter, Wake, Wakeable,
-    shutdown_requested,
+    Subscriber, SubscriberOptions, WaitList, Waiter, Wake, Wakeable, shutdown_requested,
 };
 use pace::{Owning, Reacting, fly};
 

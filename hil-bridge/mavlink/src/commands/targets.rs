@@ -1,7 +1,15 @@
 //! SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT, read as PX4's offboard mode reads them: a
 //! position target (velocities, accelerations and rates ignored), its yaw or none.
 
-use super::*;
+use mavlink::dialects::common::{
+    MavFrame, MavResult, PositionTargetTypemask, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
+use skyloop_bridge::command::Setpoint;
+
+use super::{Body, Decoder, Request, Where};
+use crate::profile::Flight;
+use crate::{frames, telemetry};
 
 impl Decoder<'_> {
     /// A target's heading: `yaw` (NED, rad) unless the mask ignores it, then the reference's.

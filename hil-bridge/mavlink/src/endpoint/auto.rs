@@ -2,8 +2,17 @@
 //! mission flown item by item (each item's legs, reached, held, the next), aborted when refused,
 //! and a landed vehicle disarmed.
 
-use super::*;
+use mavlink::dialects::common::{
+    MISSION_ITEM_REACHED_DATA, MavCmd, MavMessage, MavResult, MavSeverity, MissionState,
+};
+use skyloop_bridge::command::{Mode, Rejection};
+use skyloop_types::{VehicleState, flags};
+
+use super::{Endpoint, Sender};
+use crate::commands::Body;
 use crate::mission::Step;
+use crate::params;
+use crate::profile::Flight;
 use skyloop_bridge::command::{Arm, Setpoint};
 
 /// One leg of a mission item: what is sent to the checker, and when it is reached.

@@ -3,10 +3,11 @@
 
 use std::io::ErrorKind;
 
+use anyhow::Context as _;
+use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
-use mavlink::{MavConnection, MavlinkVersion, SigningConfig, SigningData};
+use mavlink::{MavConnection, MavHeader, MavlinkVersion, SigningConfig, SigningData};
 
-use super::*;
 use crate::udp::UdpLink;
 
 /// The endpoint's link: UDP framed here, every frame accounted for ([`UdpLink`]), or

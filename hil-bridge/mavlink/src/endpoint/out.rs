@@ -1,7 +1,13 @@
 //! What the endpoint sends: each message framed and counted, the telemetry at its groups'
 //! rates, acknowledgements, and refusals said (STATUSTEXT) at a bounded rate.
 
-use super::*;
+use mavlink::MavHeader;
+use mavlink::dialects::common::{COMMAND_ACK_DATA, MavCmd, MavMessage, MavResult, MavSeverity};
+use skyloop_bridge::command::Rejection;
+use skyloop_bridge::rate::RateLimiter;
+
+use super::{Endpoint, REFUSAL_TEXT_HZ};
+use crate::telemetry;
 
 impl Endpoint<'_> {
     pub(super) fn send(&mut self, msg: &MavMessage) {

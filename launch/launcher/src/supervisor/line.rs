@@ -1,9 +1,13 @@
 //! The emulated serial line of a HIL run: opened before the nodes start, its account written to
 //! the run folder at the end.
 
+use anyhow::Context as _;
 use skyloop_testbed::line::{Relay, RelayStats, serial_endpoint};
+use skyloop_types::{LinkProtocol, PTY_ENDPOINT};
 
-use super::*;
+use super::Supervisor;
+use crate::launchfile::Launch;
+use crate::registry;
 
 /// The emulated serial line's account of the run (`LineReport`), in the run folder.
 pub const LINE_FILE: &str = "line.json";

@@ -1,9 +1,12 @@
 //! One launcher a vehicle and one a run folder: each holds a lock file with its pid, and a stale
 //! lock (its process gone) is taken over; and the reload signal's handler.
 
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, anyhow, bail};
 use nix::fcntl::{Flock, FlockArg};
 
-use super::*;
+use super::{RUN_LAUNCH_FILE, SUMMARY_FILE};
 
 /// SIGHUP asks the launcher to re-read its launch file (`Supervisor::reload_with`).
 pub(super) fn install_reload_handler() -> anyhow::Result<()> {

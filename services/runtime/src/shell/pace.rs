@@ -2,7 +2,17 @@
 //! flies every node alike (`fly`): waiting, freshness, the lockstep barrier, heartbeats, the end
 //! of the flight.
 
-use super::*;
+use std::time::{Duration, Instant};
+
+use anyhow::bail;
+use skyloop_types::{Heartbeat, VehicleState, flags};
+
+use super::{
+    At, HEARTBEAT_PERIOD, Process, Shell, Ticked, blame, drain_batch_wakeups, logger_must_have,
+};
+use crate::node::Clock;
+use crate::stats::IpcCounts;
+use crate::{RuntimeError, Subscriber, WaitList, WaitOutcome, Waiter, Wakeable};
 
 /// What starts a node's ticks and what becomes of its output, the one difference between the
 /// graph's nodes: the plant owns the flight's time ([`Owning`]), every other node reacts to
