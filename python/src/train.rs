@@ -302,7 +302,7 @@ impl PyInterface {
         let want = self.ground.act_dim();
         if action.len() != want || !action.iter().all(|a| a.is_finite()) {
             return Err(value_error(format!(
-                "action {action:?}: {want} finite values in [-1, 1]"
+                "action {action:?}: {want} finite values (each clamped to [-1, 1])"
             )));
         }
         let state: VehicleState = sample("state", state)?;
