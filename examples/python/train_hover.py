@@ -10,6 +10,8 @@ random start to a random target in light turbulence.
     python train_hover.py --out policy.npz            # train, then save W and b
     python train_hover.py --generations 8 --check     # short run: JSON of returns, for tests
 
+(Python 3.11 or later: it reads hover.toml with tomllib.)
+
 It then flies the policy in the env on hover.toml's flight and prints its RMS; policy_position.py
 flies the saved policy as a graph's position node on the same flight, in lockstep
 (launch/policy.toml) and over the emulated HIL link (launch/hil-policy.toml).
