@@ -38,7 +38,27 @@ pub fn skyloop_bin() -> PathBuf {
                 Some(p) => p,
                 None => "release",
             };
-            let out = Command::new(env!("CARGO"))
+            let mut cargo = Command::new(env!("CARGO"));
+            // Cargo hands a test the package's variables (CARGO_PKG_NAME, CARGO_MANIFEST_DIR,
+            // ...). Passed on, build scripts that watch them (ring's does) would run again and
+            // rebuild ring, rustls and zenoh for this build, and again for the user's next
+            // `cargo run`: the nested build must see the environment the outer one saw.
+            for (key, _) in std::env::vars_os() {
+                let key = key.to_string_lossy();
+                let set_for_tests = [
+                    "CARGO_PKG_",
+                    "CARGO_MANIFEST_",
+                    "CARGO_CRATE_",
+                    "CARGO_BIN_",
+                ]
+                .iter()
+                .any(|p| key.starts_with(p))
+                    || ["CARGO_PRIMARY_PACKAGE", "CARGO_TARGET_TMPDIR", "OUT_DIR"].contains(&&*key);
+                if set_for_tests {
+                    cargo.env_remove(&*key);
+                }
+            }
+            let out = cargo
                 .args([
                     "build",
                     "--quiet",
