@@ -271,17 +271,9 @@ impl PyInterface {
         reference: Option<&Bound<'_, PyAny>>,
         measured: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
-        let state: VehicleState = sample("state", state)?;
-        let reference = reference_or_here(reference, &state)?;
-        let measured = self.measured(measured)?;
+        let handed = self.handed(state, reference, measured)?;
         let mut obs = vec![0.0f32; self.ground.obs_dim()];
-        let view = View {
-            state: &state,
-            measured: measured.as_ref(),
-            reference: &reference,
-            wind: [0.0; 3],
-        };
-        observe(&self.ground, &view, &mut obs);
+        observe(&self.ground, &handed.view(), &mut obs);
         Ok(PyArray1::from_vec(py, obs))
     }
 
@@ -305,20 +297,12 @@ impl PyInterface {
                 "action {action:?}: {want} finite values (each clamped to [-1, 1])"
             )));
         }
-        let state: VehicleState = sample("state", state)?;
-        let reference = reference_or_here(reference, &state)?;
-        let measured = self.measured(measured)?;
-        let view = View {
-            state: &state,
-            measured: measured.as_ref(),
-            reference: &reference,
-            wind: [0.0; 3],
-        };
+        let handed = self.handed(state, reference, measured)?;
         let mut controls = self
             .controls
             .lock()
             .expect("a setpoint of this node panicked");
-        let sp = (controls.setpoint(&self.ground, tick, &view, action))
+        let sp = (controls.setpoint(&self.ground, tick, &handed.view(), action))
             .expect("new() admits only the actions flown through a setpoint");
         let d = pythonize(py, &sp).map_err(value_error)?;
         d.cast::<PyDict>()?.del_item("header")?;
@@ -326,14 +310,47 @@ impl PyInterface {
     }
 }
 
-impl PyInterface {
-    fn measured(&self, measured: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Measurement>> {
-        match (self.ground.cfg.train.observe, measured) {
-            (_, Some(m)) if !m.is_none() => sample("measured", m).map(Some),
-            (Observe::Measurement, _) => Err(value_error(
-                "train.observe = \"measurement\": give the tick's measurement",
-            )),
-            _ => Ok(None),
+/// A tick's samples as a node is handed them, parsed.
+struct Handed {
+    state: VehicleState,
+    reference: Reference,
+    measured: Option<Measurement>,
+}
+
+impl Handed {
+    /// What the env's code reads of them; a node of the graph is not handed the wind.
+    fn view(&self) -> View<'_> {
+        View {
+            state: &self.state,
+            measured: self.measured.as_ref(),
+            reference: &self.reference,
+            wind: [0.0; 3],
         }
+    }
+}
+
+impl PyInterface {
+    fn handed(
+        &self,
+        state: &Bound<'_, PyAny>,
+        reference: Option<&Bound<'_, PyAny>>,
+        measured: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Handed> {
+        let state: VehicleState = sample("state", state)?;
+        let reference = reference_or_here(reference, &state)?;
+        let measured = match (self.ground.cfg.train.observe, measured) {
+            (_, Some(m)) if !m.is_none() => Some(sample("measured", m)?),
+            (Observe::Measurement, _) => {
+                return Err(value_error(
+                    "train.observe = \"measurement\": give the tick's measurement",
+                ));
+            }
+            _ => None,
+        };
+        Ok(Handed {
+            state,
+            reference,
+            measured,
+        })
     }
 }
